@@ -1,0 +1,506 @@
+"""The ``crowdplan`` command line.
+
+Results go to stdout as JSON, logs to stderr. Every user mistake ends with a
+one-line message and a distinct exit code (listed by ``crowdplan --help`` and
+in :mod:`crowdplan.core`), never with a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from crowdplan import __version__
+from crowdplan.core import CrowdplanError, InvalidArgument, OutputError
+
+__all__ = ["main"]
+
+log = logging.getLogger("crowdplan")
+
+DEFAULT_MAP = "station"
+DEFAULT_ROBOT_RADIUS = 0.45  # half the width of a powered wheelchair plus a margin, metres
+
+EXIT_CODES = """\
+exit codes:
+  0    success
+  2    command-line usage error
+  10   map file or bundled map name not found
+  11   map YAML field missing, mistyped or out of range
+  12   map image missing or not an image
+  13   map, YAML or scenario file malformed
+  14   invalid argument value
+  15   output file cannot be written
+  16   pedestrian dataset file malformed
+  200  planning failed (other reason)
+  201  unknown planner name
+  203  start outside the map          204  goal outside the map
+  205  start in collision             206  goal in collision
+  207  planner timed out             208  no valid path
+  130  interrupted
+"""
+
+
+def _pose_arg(values: list[float], flag: str) -> np.ndarray:
+    if len(values) not in (2, 3):
+        raise InvalidArgument(f"{flag} takes X Y or X Y YAW, got {len(values)} numbers")
+    return np.array(values, dtype=float)
+
+
+def _parse_option(text: str, config_type: type | None, planner: str) -> tuple[str, Any]:
+    key, sep, raw = text.partition("=")
+    if not sep or not key:
+        raise InvalidArgument(f"--set expects KEY=VALUE, got {text!r}")
+    if config_type is None:
+        raise InvalidArgument(f"planner {planner!r} takes no options (got --set {text})")
+    fields = {f.name: f for f in dataclasses.fields(config_type)}
+    if key not in fields:
+        raise InvalidArgument(
+            f"planner {planner!r} has no option {key!r}; options: {', '.join(sorted(fields))}"
+        )
+    default = getattr(config_type(), key)
+    try:
+        if isinstance(default, bool):
+            if raw.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError(raw)
+            value: Any = raw.lower() in ("true", "1", "yes")
+        elif isinstance(default, int):
+            value = int(raw)
+        elif isinstance(default, float):
+            value = float(raw)
+        else:
+            value = raw
+    except ValueError:
+        raise InvalidArgument(
+            f"option {key}={raw!r} is not a valid {type(default).__name__}"
+        ) from None
+    return key, value
+
+
+def _map_files(spec: str) -> set[Path]:
+    """Files a map spec reads, so outputs never overwrite them."""
+    path = Path(spec)
+    files = {path.resolve()}
+    if path.suffix in (".yaml", ".yml") and path.is_file():
+        from crowdplan.maps.ros import read_map_yaml
+
+        files.add(Path(read_map_yaml(path).image).resolve())
+    return files
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    inputs = _map_files(args.map)
+    for flag in ("out", "plot"):
+        target = getattr(args, flag, None)
+        if target is not None and Path(target).resolve() in inputs:
+            raise OutputError(f"--{flag} {target} would overwrite an input file")
+    if args.out is not None and Path(args.out).suffix.lower() not in (".json", ".csv"):
+        raise InvalidArgument(f"--out must end in .json or .csv, got {args.out}")
+
+
+def _write_path_file(path: str, result: Any, summary: dict, waypoints: np.ndarray) -> None:
+    from crowdplan.fileio import write_csv, write_json
+
+    if Path(path).suffix.lower() == ".csv":
+        full = result.to_dict(include_path=True)
+        write_csv(path, full["path_columns"], full["path"])
+    else:
+        full = {**summary, **result.to_dict(include_path=True), "waypoints": waypoints.tolist()}
+        write_json(path, full)
+
+
+def _plot(path: str, grid: Any, problem: Any, result: Any, waypoints: np.ndarray) -> None:
+    from crowdplan.plotting import plot_map, plot_path, save_figure
+
+    title = (
+        f"{Path(grid.name).name if grid.name else 'map'} | {result.stats.planner} | "
+        f"length {result.length:.2f} m | radius {problem.robot_radius:g} m"
+    )
+    fig, ax = plot_map(grid, problem.robot_radius, problem.unknown, title=title)
+    plot_path(ax, result.positions, waypoints)
+    save_figure(fig, path)
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    from crowdplan.maps.bundled import load_map
+    from crowdplan.planners import Problem, make_planner, planner_config_type
+
+    start = _pose_arg(args.start, "--start")
+    goal = _pose_arg(args.goal, "--goal")
+    _check_outputs(args)
+    config_type = planner_config_type(args.planner)
+    options = dict(_parse_option(t, config_type, args.planner) for t in args.set or [])
+    if args.shortcut:
+        options["shortcut"] = True
+    planner = make_planner(args.planner, **options)
+    grid = load_map(args.map)
+    log.info("map %s", grid)
+    problem = Problem(
+        grid,
+        start,
+        goal,
+        robot_radius=args.robot_radius,
+        unknown=args.unknown,
+        seed=args.seed,
+        time_limit=args.time_limit,
+    )
+    result = planner.plan(problem)
+    waypoints = result.waypoints(args.spacing)
+    summary = {
+        "map": args.map,
+        "start": start.tolist(),
+        "goal": goal.tolist(),
+        "robot_radius": problem.robot_radius,
+        **result.to_dict(include_path=False),
+        "n_waypoints": len(waypoints),
+        "waypoint_spacing": args.spacing,
+    }
+    if args.out:
+        _write_path_file(args.out, result, summary, waypoints)
+        summary["out"] = args.out
+    if args.plot:
+        _plot(args.plot, grid, problem, result, waypoints)
+        summary["plot"] = args.plot
+    _emit(summary)
+    log.info(
+        "%s: %d poses, %.2f m, %d waypoints, %.1f ms",
+        result.stats.planner,
+        len(result.positions),
+        result.length,
+        len(waypoints),
+        result.stats.time_s * 1e3,
+    )
+    return 0
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    from crowdplan.maps.bundled import bundled_maps
+
+    entry = bundled_maps()[DEFAULT_MAP]
+    args.map = DEFAULT_MAP
+    args.start = list(entry.demo_start)
+    args.goal = list(entry.demo_goal)
+    args.planner = "astar"
+    args.set = None
+    args.shortcut = True
+    args.robot_radius = DEFAULT_ROBOT_RADIUS
+    args.unknown = "occupied"
+    args.seed = 0
+    args.time_limit = None
+    args.spacing = 1.0
+    log.info("demo: A* across the bundled %s map, %s", DEFAULT_MAP, entry.description)
+    return run_plan(args)
+
+
+def _pedestrian_root(flag: str | None) -> Path:
+    root = Path(flag) if flag else None
+    if root is None:
+        env = os.environ.get("CROWDPLAN_PEDESTRIANS")
+        root = Path(env) if env else None
+    if root is None or not root.is_dir():
+        raise InvalidArgument(
+            "pedestrian data folder not found"
+            + (f": {root}" if root else "")
+            + "; pass --data DIR (Social-GAN layout: DIR/<scene>/{train,test}/*.txt) "
+            "or set CROWDPLAN_PEDESTRIANS"
+        )
+    return root
+
+
+def _rows_as_dicts(table: Any) -> list[dict]:
+    rows = []
+    for r in table.rows:
+        rows.append(
+            {
+                "model": r.model,
+                "scene": r.scene,
+                "ade": r.ade,
+                "fde": r.fde,
+                "windows": r.num_windows,
+                "trajectories": r.num_trajectories,
+                "inside_1sigma": list(r.calibration.inside_1sigma),
+                "inside_2sigma": list(r.calibration.inside_2sigma),
+                "nll": list(r.calibration.nll),
+            }
+        )
+    return rows
+
+
+def run_predict(args: argparse.Namespace) -> int:
+    from crowdplan.humans.datasets import SCENES
+    from crowdplan.humans.evaluate import default_models, evaluate, format_table
+
+    root = _pedestrian_root(args.data)
+    scenes = list(SCENES) if args.scene == "all" else [args.scene]
+    models = default_models()
+    if args.model != "all":
+        wanted = {"a": "(a)", "b": "(b)", "c": "(c)"}[args.model]
+        models = {k: v for k, v in models.items() if k.startswith(wanted)}
+    if args.out and Path(args.out).suffix.lower() not in (".json", ".csv"):
+        raise InvalidArgument(f"--out must end in .json or .csv, got {args.out}")
+    log.info("evaluating %s on %s from %s", ", ".join(models), ", ".join(scenes), root)
+    table = evaluate(root, scenes, models, train_root=root if args.fit else None)
+    rows = _rows_as_dicts(table)
+    if args.out:
+        from crowdplan.fileio import write_csv, write_json
+
+        if Path(args.out).suffix.lower() == ".csv":
+            keys = ["model", "scene", "ade", "fde", "windows", "trajectories"]
+            write_csv(args.out, keys, [[r[k] for k in keys] for r in rows])
+        else:
+            write_json(args.out, rows)
+    if args.json:
+        _emit(rows)
+    else:
+        print(format_table(table))
+    return 0
+
+
+def run_maps(args: argparse.Namespace) -> int:
+    from crowdplan.maps.bundled import bundled_maps
+
+    maps = bundled_maps()
+    if args.json:
+        _emit({name: _asdict(entry) for name, entry in maps.items()})
+        return 0
+    for name, entry in maps.items():
+        width, height = entry.size_cells
+        print(
+            f"{name:<22} {entry.kind:<10} {width}x{height} cells at {entry.resolution:g} m  "
+            f"{entry.description}\n{'':<22} source: {entry.source}; licence: {entry.licence}"
+        )
+    return 0
+
+
+def run_planners(args: argparse.Namespace) -> int:
+    from crowdplan.planners import available_planners, planner_config_type
+
+    out = {}
+    for name, summary in available_planners().items():
+        config = planner_config_type(name)
+        options = (
+            {f.name: getattr(config(), f.name) for f in dataclasses.fields(config)}
+            if config
+            else {}
+        )
+        out[name] = {"summary": summary, "options": options}
+    _emit(out)
+    return 0
+
+
+def _asdict(obj: Any) -> Any:
+    return dataclasses.asdict(obj) if dataclasses.is_dataclass(obj) else obj
+
+
+def _emit(obj: Any) -> None:
+    from crowdplan.fileio import to_json
+
+    sys.stdout.write(to_json(obj))
+    sys.stdout.flush()
+
+
+def _add_plan_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--map",
+        required=True,
+        help="bundled map name (see 'crowdplan maps'), "
+        "ROS map_server YAML file, or MovingAI .map file",
+    )
+    p.add_argument(
+        "--start",
+        required=True,
+        nargs="+",
+        type=float,
+        metavar="X",
+        help="start X Y [YAW] in the map frame (m, rad)",
+    )
+    p.add_argument(
+        "--goal",
+        required=True,
+        nargs="+",
+        type=float,
+        metavar="X",
+        help="goal X Y [YAW] in the map frame (m, rad)",
+    )
+    p.add_argument(
+        "--planner", default="astar", help="planner name (see 'crowdplan planners'); default astar"
+    )
+    p.add_argument(
+        "--robot-radius",
+        type=float,
+        default=DEFAULT_ROBOT_RADIUS,
+        metavar="R",
+        help=f"radius of the disc bounding the robot, m (default {DEFAULT_ROBOT_RADIUS})",
+    )
+    p.add_argument(
+        "--unknown",
+        choices=("occupied", "free"),
+        default="occupied",
+        help="how unknown map cells are treated (default occupied)",
+    )
+    p.add_argument(
+        "--shortcut",
+        action="store_true",
+        help="straighten the path by line of sight (never adds a collision)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="planner option, repeatable (see 'crowdplan planners')",
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (sampling planners)")
+    p.add_argument(
+        "--time-limit", type=float, default=None, metavar="S", help="planning budget in seconds"
+    )
+    _add_output_arguments(p)
+
+
+def _add_output_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--spacing",
+        type=float,
+        default=1.0,
+        metavar="M",
+        help="waypoint spacing for the tracker, m (default 1.0)",
+    )
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        help="write the path to FILE.json (summary, path, "
+        "waypoints) or FILE.csv (x, y[, yaw, t] rows)",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="draw map, inflation, path and waypoints to FILE (.png, .svg or .pdf)",
+    )
+
+
+def _add_predict_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "predict",
+        help="score pedestrian predictors on ETH/UCY (ADE, FDE, calibration)",
+        description="Evaluate the source's linear human-motion model (at 1.2 m/s and at the "
+        "observed speed) and constant velocity on the ETH/UCY test splits with the "
+        "Social-GAN protocol (8 observed, 12 predicted steps of 0.4 s), beside the "
+        "published Social-GAN 'Linear' row.",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--scene", default="all", choices=("eth", "hotel", "univ", "zara1", "zara2", "all")
+    )
+    p.add_argument(
+        "--model",
+        default="all",
+        choices=("a", "b", "c", "all"),
+        help="a: source model at 1.2 m/s, b: at the observed speed, c: constant velocity",
+    )
+    p.add_argument(
+        "--data",
+        metavar="DIR",
+        help="ETH/UCY folder in the Social-GAN layout (default $CROWDPLAN_PEDESTRIANS)",
+    )
+    p.add_argument(
+        "--fit",
+        action="store_true",
+        help="also fit the noise levels on each scene's train split and score them (slow)",
+    )
+    p.add_argument("--json", action="store_true", help="print rows as JSON instead of a table")
+    p.add_argument("--out", metavar="FILE", help="write the rows to FILE.json or FILE.csv")
+    p.set_defaults(run=run_predict)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="crowdplan",
+        description="Motion planning for a robotic wheelchair through crowds: grid and "
+        "sampling-based planners on occupancy maps, with waypoints for an MPC tracker.",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"crowdplan {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    parser.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "plan",
+        help="plan a path on a map",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Plan a collision-free path for a disc robot from START to "
+        "GOAL. Prints a JSON summary on stdout.",
+    )
+    _add_plan_arguments(p)
+    p.set_defaults(run=run_plan)
+
+    p = sub.add_parser(
+        "demo",
+        help="run the main job on the bundled default map",
+        description=f"Plan across the bundled '{DEFAULT_MAP}' concourse between "
+        "its demo start and goal with A* for a wheelchair of radius "
+        f"{DEFAULT_ROBOT_RADIUS} m.",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _add_output_arguments(p)
+    p.set_defaults(run=run_demo)
+
+    _add_predict_parser(sub)
+
+    p = sub.add_parser(
+        "maps", help="list the bundled maps", description="List the maps that ship with crowdplan."
+    )
+    p.add_argument("--json", action="store_true", help="print the list as JSON")
+    p.set_defaults(run=run_maps)
+
+    p = sub.add_parser(
+        "planners",
+        help="list the registered planners and their options",
+        description="Print the registered planners and their options as JSON.",
+    )
+    p.set_defaults(run=run_planners)
+    return parser
+
+
+def _setup_logging(verbose: int, quiet: bool) -> None:
+    level = (
+        logging.ERROR
+        if quiet
+        else (logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING)
+    )
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("crowdplan: %(levelname)s: %(message)s"))
+    log.handlers[:] = [handler]
+    log.setLevel(level)
+    log.propagate = False
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _setup_logging(args.verbose, args.quiet)
+    try:
+        return int(args.run(args))
+    except CrowdplanError as exc:  # every user mistake: one line, its own exit code
+        name = type(exc).__name__
+        sys.stderr.write(f"crowdplan: error: {name}: {exc}\n")
+        _emit({"status": "error", "error": name, "exit_code": exc.exit_code, "message": str(exc)})
+        return exc.exit_code
+    except KeyboardInterrupt:
+        sys.stderr.write("crowdplan: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,644 @@
+"""Crowd scenarios: who starts where, walks where, how fast, on which map.
+
+A :class:`Scenario` is pure data; a :class:`~crowdplan.humans.simulation.CrowdSimulator`
+plays it. The generators follow CrowdNav's definitions (``vita-epfl/CrowdNav``,
+``crowd_sim/envs/crowd_sim.py``; ``reference/anchors.md`` section 4): human
+radius 0.3 m, preferred speed 1 m/s, a discomfort gap of 0.2 m kept between
+people when they are placed, and the robot invisible to people by default
+(they do not react to it: a deliberately hard setting for a planner).
+
+========================  =====================================  ===========
+name                      what it is                             on arrival
+========================  =====================================  ===========
+``circle_crossing``       start near a circle, goal opposite     stop
+``square_crossing``       start in one half of a square, goal    stop
+                          in the other half
+``corridor_flow``         two opposing streams in a walled       swap
+                          corridor (bidirectional flow)
+``random_destinations``   walk between random destinations on    random
+                          a map (the bundled station by default)
+========================  =====================================  ===========
+
+Destination policies (what a person does within ``goal_tolerance`` of its goal):
+
+* ``"stop"``: stay there (the goal keeps attracting, so a person pushed away
+  walks back); the crossing scenarios end once everybody has arrived.
+* ``"swap"``: the start becomes the goal and the person walks back, so a flow
+  goes on for ever.
+* ``"random"``: a new destination is drawn, uniformly among the scenario's
+  ``destinations`` other than the current one, with the simulator's generator.
+
+Every generator owns a ``numpy.random.Generator`` made from its ``seed``: the
+same arguments give the same scenario, and nothing touches global state.
+Positions are rejection-sampled so that no two discs (nor two goals) come
+closer than ``margin``; a request that does not fit raises
+:class:`~crowdplan.core.InvalidArgument` instead of looping for ever.
+
+An empty crowd (``n = 0``) is a valid scenario: it simulates nobody.
+
+Examples
+--------
+>>> sc = circle_crossing(6, radius=4.0, seed=1)
+>>> sc.n, sc.destination_policy, sc.robot_visible
+(6, 'stop', False)
+>>> bool(np.allclose(sc.goals, -sc.positions))
+True
+>>> sorted(scenario_names())
+['circle_crossing', 'corridor_flow', 'random_destinations', 'square_crossing']
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from crowdplan.core import InvalidArgument
+from crowdplan.maps.grid import OCCUPIED, OccupancyGrid
+
+__all__ = [
+    "DEFAULT_MARGIN",
+    "DEFAULT_SPEED",
+    "DestinationPolicy",
+    "Scenario",
+    "circle_crossing",
+    "corridor_flow",
+    "make_scenario",
+    "random_destinations",
+    "scenario_names",
+    "square_crossing",
+]
+
+DestinationPolicy = Literal["stop", "swap", "random"]
+_POLICIES = ("stop", "swap", "random")
+
+#: Preferred walking speed, m/s (CrowdNav's ``v_pref``).
+DEFAULT_SPEED: float = 1.0
+#: Gap kept between discs when people and goals are placed, m (CrowdNav's ``discomfort_dist``).
+DEFAULT_MARGIN: float = 0.2
+_PERSON_RADIUS = 0.3  # CrowdNav's human radius; same as humans.state.DEFAULT_RADIUS
+_WALL = 0.2  # wall thickness of the generated corridor, m
+_GOAL_DEPTH = 2.0  # corridor goals spread over this length before the end wall, m
+_CORRIDOR_RESOLUTION = 0.05
+_TRIES_PER_PERSON = 2000
+
+
+def _readonly(a: NDArray) -> NDArray:
+    a.setflags(write=False)
+    return a
+
+
+def _points(name: str, value: ArrayLike, n: int | None = None) -> NDArray[np.float64]:
+    a = np.array(value, dtype=float, copy=True)
+    if a.size == 0:
+        a = a.reshape(0, 2)
+    if a.ndim != 2 or a.shape[1] != 2 or (n is not None and a.shape[0] != n):
+        want = "(N, 2)" if n is None else f"({n}, 2)"
+        raise InvalidArgument(f"scenario {name} must have shape {want}, got {a.shape}")
+    if not np.isfinite(a).all():
+        rows = np.flatnonzero(~np.isfinite(a).all(axis=1))
+        raise InvalidArgument(f"scenario {name} has NaN or inf in rows {rows[:10].tolist()}")
+    return _readonly(a)
+
+
+def _positive(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
+    a = np.array(np.broadcast_to(np.asarray(value, dtype=float), (n,)), copy=True)
+    if not (np.isfinite(a) & (a > 0)).all():
+        raise InvalidArgument(f"scenario {name} must be finite and > 0, got {a[:10].tolist()}")
+    return _readonly(a)
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """Initial state and intentions of a crowd; immutable, arrays read-only.
+
+    Parameters
+    ----------
+    name : str
+        What generated it (used in reports).
+    positions : array_like, shape (N, 2)
+        Start positions of the disc centres, m.
+    goals : array_like, shape (N, 2)
+        First goal of each person, m.
+    speeds : array_like, shape (N,), or float
+        Preferred walking speeds, m/s, > 0.
+    radii : array_like, shape (N,), or float
+        Disc radii, m, > 0.
+    grid : OccupancyGrid or None
+        Static obstacles; ``None`` is open space.
+    robot_visible : bool
+        Whether people see (and avoid) the robot. CrowdNav's default is ``False``.
+    destination_policy : {"stop", "swap", "random"}
+        What happens on arrival (module notes).
+    destinations : array_like, shape (K, 2)
+        Candidate destinations of the ``"random"`` policy (``K >= 2``); empty otherwise.
+    goal_tolerance : float
+        A person has arrived within this distance of its goal, m, > 0.
+
+    Raises
+    ------
+    InvalidArgument
+        On a wrong shape, NaN/inf, a radius or speed <= 0, an unknown policy,
+        a ``"random"`` policy with fewer than two destinations, or a start,
+        goal or destination inside an obstacle of ``grid``.
+
+    Examples
+    --------
+    >>> sc = Scenario("pair", positions=[[0, 0], [4, 0]], goals=[[4, 0], [0, 0]])
+    >>> sc.n, sc.radii.tolist(), sc.speeds.tolist()
+    (2, [0.3, 0.3], [1.0, 1.0])
+    >>> Scenario("bad", positions=[[0, 0]], goals=[[1, 0]], radii=-1.0)
+    Traceback (most recent call last):
+    ...
+    crowdplan.core.InvalidArgument: scenario radii must be finite and > 0, got [-1.0]
+    """
+
+    name: str
+    positions: NDArray[np.float64]
+    goals: NDArray[np.float64]
+    speeds: NDArray[np.float64] | float = DEFAULT_SPEED
+    radii: NDArray[np.float64] | float = _PERSON_RADIUS
+    grid: OccupancyGrid | None = None
+    robot_visible: bool = False
+    destination_policy: DestinationPolicy = "stop"
+    destinations: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    goal_tolerance: float = 0.3
+
+    def __post_init__(self) -> None:
+        positions = _points("positions", self.positions)
+        n = positions.shape[0]
+        set_ = object.__setattr__
+        set_(self, "positions", positions)
+        set_(self, "goals", _points("goals", self.goals, n))
+        set_(self, "speeds", _positive("speeds", self.speeds, n))
+        set_(self, "radii", _positive("radii", self.radii, n))
+        set_(self, "destinations", _points("destinations", self.destinations))
+        set_(self, "robot_visible", bool(self.robot_visible))
+        tol = float(self.goal_tolerance)
+        if not (np.isfinite(tol) and tol > 0):
+            raise InvalidArgument(f"goal_tolerance must be > 0, got {self.goal_tolerance!r}")
+        set_(self, "goal_tolerance", tol)
+        if self.destination_policy not in _POLICIES:
+            raise InvalidArgument(
+                f"destination_policy must be one of {_POLICIES}, got {self.destination_policy!r}"
+            )
+        if self.destination_policy == "random" and len(self.destinations) < 2:
+            raise InvalidArgument(
+                "the 'random' destination policy needs at least 2 destinations, "
+                f"got {len(self.destinations)}"
+            )
+        if self.grid is not None and not isinstance(self.grid, OccupancyGrid):
+            raise InvalidArgument(f"grid must be an OccupancyGrid or None, got {type(self.grid)}")
+        self._check_free()
+
+    def _check_free(self) -> None:
+        if self.grid is None:
+            return
+        for what in ("positions", "goals", "destinations"):
+            pts = getattr(self, what)
+            if len(pts) == 0:
+                continue
+            bad = np.flatnonzero(~self.grid.is_free(pts))
+            if bad.size:
+                raise InvalidArgument(
+                    f"scenario {self.name!r}: {what} {bad[:10].tolist()} lie in an obstacle, "
+                    f"an unknown cell or outside map {self.grid.name!r}"
+                )
+
+    @property
+    def n(self) -> int:
+        """Number of people."""
+        return int(self.positions.shape[0])
+
+    def with_robot_visible(self, visible: bool = True) -> Scenario:
+        """A copy in which people do (or do not) see the robot."""
+        return replace(self, robot_visible=visible)
+
+
+# ----------------------------------------------------------------- placing
+def _check_count(n: int) -> int:
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+        raise InvalidArgument(f"number of people must be an integer >= 0, got {n!r}")
+    return int(n)
+
+
+def _check_length(name: str, value: float) -> float:
+    value = float(value)
+    if not (np.isfinite(value) and value > 0):
+        raise InvalidArgument(f"{name} must be a finite number > 0, got {value!r}")
+    return value
+
+
+def _check_margin(margin: float) -> float:
+    margin = float(margin)
+    if not (np.isfinite(margin) and margin >= 0):
+        raise InvalidArgument(f"margin must be a finite number >= 0, got {margin!r}")
+    return margin
+
+
+def _fits(p: NDArray, placed: NDArray, radii: NDArray, r: float, margin: float) -> bool:
+    if len(placed) == 0:
+        return True
+    gaps = np.hypot(*(placed - p).T) - radii - r
+    return bool(gaps.min() >= margin)
+
+
+def _place(
+    sample: Callable[[int], tuple[NDArray, NDArray]],
+    n: int,
+    radius: float,
+    margin: float,
+    what: str,
+    separate_goals: bool = True,
+) -> tuple[NDArray, NDArray]:
+    """Rejection-sample ``n`` (start, goal) pairs whose discs keep ``margin`` apart.
+
+    Goals are kept apart too unless ``separate_goals`` is false (shared destinations).
+    """
+    starts, goals = np.zeros((n, 2)), np.zeros((n, 2))
+    radii = np.full(n, radius)
+    tries = 0
+    for i in range(n):
+        while True:
+            tries += 1
+            if tries > _TRIES_PER_PERSON * n:
+                raise InvalidArgument(
+                    f"cannot place {n} people of radius {radius} m {margin} m apart in {what}; "
+                    f"placed {i}: use fewer people, a larger area or a smaller margin"
+                )
+            s, g = sample(i)
+            if _fits(s, starts[:i], radii[:i], radius, margin) and (
+                not separate_goals or _fits(g, goals[:i], radii[:i], radius, margin)
+            ):
+                starts[i], goals[i] = s, g
+                break
+    return starts, goals
+
+
+# -------------------------------------------------------------- generators
+def circle_crossing(
+    n: int,
+    radius: float = 4.0,
+    seed: int = 0,
+    *,
+    noise: float = 0.5,
+    speed: float = DEFAULT_SPEED,
+    person_radius: float = _PERSON_RADIUS,
+    margin: float = DEFAULT_MARGIN,
+    robot_visible: bool = False,
+) -> Scenario:
+    """People start near a circle and walk to the diametrically opposite point.
+
+    CrowdNav's ``circle_crossing``: a start at a uniform angle on the circle of
+    ``radius`` (centred at the origin) plus uniform noise in ``[-noise/2, noise/2]``
+    on each axis; the goal is the start mirrored through the centre. Starts
+    (and goals) keep ``margin`` between discs. Policy ``"stop"``.
+
+    Examples
+    --------
+    >>> sc = circle_crossing(4, radius=3.0, seed=7)
+    >>> bool(np.all(np.abs(np.hypot(*sc.positions.T) - 3.0) <= 0.5 * np.sqrt(0.5)))
+    True
+    """
+    n = _check_count(n)
+    radius = _check_length("circle radius", radius)
+    noise, margin = _check_margin(noise), _check_margin(margin)
+    rng = np.random.default_rng(seed)
+
+    def sample(_i: int) -> tuple[NDArray, NDArray]:
+        angle = rng.uniform(0.0, 2.0 * np.pi)
+        p = radius * np.array([np.cos(angle), np.sin(angle)]) + rng.uniform(-0.5, 0.5, 2) * noise
+        return p, -p
+
+    starts, goals = _place(sample, n, person_radius, margin, f"a circle of radius {radius} m")
+    return Scenario(
+        "circle_crossing", starts, goals, speed, person_radius, robot_visible=robot_visible
+    )
+
+
+def square_crossing(
+    n: int,
+    side: float = 10.0,
+    seed: int = 0,
+    *,
+    speed: float = DEFAULT_SPEED,
+    person_radius: float = _PERSON_RADIUS,
+    margin: float = DEFAULT_MARGIN,
+    robot_visible: bool = False,
+) -> Scenario:
+    """People start in one half of a square and walk to a random point in the other half.
+
+    CrowdNav's ``square_crossing``: a side ``s = +-1`` at random, the start
+    uniform in ``x in s * [0, side/2]``, ``y in [-side/2, side/2]``, the goal
+    uniform in the mirrored half ``x in -s * [0, side/2]``. The square is centred
+    at the origin. Policy ``"stop"``.
+
+    Examples
+    --------
+    >>> sc = square_crossing(5, side=8.0, seed=3)
+    >>> bool(np.all(np.sign(sc.positions[:, 0]) == -np.sign(sc.goals[:, 0])))
+    True
+    """
+    n = _check_count(n)
+    side = _check_length("square side", side)
+    margin = _check_margin(margin)
+    rng = np.random.default_rng(seed)
+    half = side / 2
+
+    def sample(_i: int) -> tuple[NDArray, NDArray]:
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        start = np.array([sign * rng.uniform(0, half), rng.uniform(-half, half)])
+        goal = np.array([-sign * rng.uniform(0, half), rng.uniform(-half, half)])
+        return start, goal
+
+    starts, goals = _place(sample, n, person_radius, margin, f"a square of side {side} m")
+    return Scenario(
+        "square_crossing", starts, goals, speed, person_radius, robot_visible=robot_visible
+    )
+
+
+def corridor_grid(
+    length: float, width: float, resolution: float = _CORRIDOR_RESOLUTION
+) -> OccupancyGrid:
+    """A closed corridor: free ``length x width`` m centred at the origin, 0.2 m walls.
+
+    Examples
+    --------
+    >>> g = corridor_grid(10.0, 3.0)
+    >>> [round(float(v), 6) for v in g.bounds()]
+    [-5.2, -1.7, 5.2, 1.7]
+    >>> bool(g.is_free([0.0, 1.45])[0]), bool(g.is_free([0.0, 1.55])[0])
+    (True, False)
+    """
+    length = _check_length("corridor length", length)
+    width = _check_length("corridor width", width)
+    nx = round((length + 2 * _WALL) / resolution)
+    ny = round((width + 2 * _WALL) / resolution)
+    wall = round(_WALL / resolution)
+    data = np.full((ny, nx), OCCUPIED, np.int8)
+    data[wall : ny - wall, wall : nx - wall] = 0
+    origin = (-(length / 2 + _WALL), -(width / 2 + _WALL), 0.0)
+    return OccupancyGrid(data, resolution, origin, name=f"corridor {length:g} x {width:g} m")
+
+
+def corridor_flow(
+    n: int,
+    length: float = 20.0,
+    width: float = 4.0,
+    seed: int = 0,
+    *,
+    speed: float = DEFAULT_SPEED,
+    person_radius: float = _PERSON_RADIUS,
+    margin: float = DEFAULT_MARGIN,
+    robot_visible: bool = False,
+) -> Scenario:
+    """Bidirectional flow in a walled corridor along x, centred at the origin.
+
+    Even-numbered people start in the west half and head for the east end,
+    odd-numbered ones the other way. Goals lie in the last 2 m before a point
+    ``0.5 m + radius`` from the end wall, at a random height. Starts keep
+    ``margin`` between discs (goals may overlap: nobody waits at one), and
+    starts and goals keep ``radius + margin`` from the side walls. Policy
+    ``"swap"``: on arrival a person walks back, so the two streams keep meeting.
+    The map is :func:`corridor_grid`.
+
+    Examples
+    --------
+    >>> sc = corridor_flow(6, length=12.0, width=3.0, seed=0)
+    >>> sc.destination_policy, sc.grid.name
+    ('swap', 'corridor 12 x 3 m')
+    >>> bool(np.all((sc.positions[::2, 0] < 0) & (sc.goals[::2, 0] > 3)))
+    True
+    """
+    n = _check_count(n)
+    grid = corridor_grid(length, width)
+    margin = _check_margin(margin)
+    y_max = width / 2 - person_radius - margin
+    x_max = length / 2 - person_radius - margin
+    x_goal = length / 2 - person_radius - 0.5
+    if y_max < 0 or x_goal - _GOAL_DEPTH <= 0:
+        raise InvalidArgument(
+            f"a {length} x {width} m corridor is too small for people of radius {person_radius} m"
+        )
+    rng = np.random.default_rng(seed)
+
+    def sample(i: int) -> tuple[NDArray, NDArray]:
+        sign = 1.0 if i % 2 == 0 else -1.0  # direction of travel along x
+        start = np.array([-sign * rng.uniform(0.0, x_max), rng.uniform(-y_max, y_max)])
+        goal = np.array(
+            [sign * rng.uniform(x_goal - _GOAL_DEPTH, x_goal), rng.uniform(-y_max, y_max)]
+        )
+        return start, goal
+
+    # Goals may overlap: on arrival a person turns back, nobody waits at a goal.
+    starts, goals = _place(
+        sample, n, person_radius, margin, f"a {length} x {width} m corridor", separate_goals=False
+    )
+    return Scenario(
+        "corridor_flow",
+        starts,
+        goals,
+        speed,
+        person_radius,
+        grid=grid,
+        robot_visible=robot_visible,
+        destination_policy="swap",
+    )
+
+
+def _poi_array(points: Any) -> NDArray[np.float64]:
+    """Points of interest as (K, 2): a mapping or sequence of ``.xy`` objects or pairs."""
+    values = list(points.values()) if isinstance(points, Mapping) else points
+    if isinstance(values, np.ndarray):
+        return _points("points_of_interest", values)
+    return _points("points_of_interest", [getattr(v, "xy", v) for v in values])
+
+
+def _component_of(labels: NDArray, grid: OccupancyGrid, pts: NDArray) -> NDArray[np.int64]:
+    """Walkable-component label of each point (0 where not walkable or outside)."""
+    cells = grid.world_to_cell(pts)
+    inside = grid.cells_in_bounds(cells)
+    out = np.zeros(len(pts), np.int64)
+    out[inside] = labels[cells[inside, 1], cells[inside, 0]]
+    return out
+
+
+def random_destinations(
+    grid: OccupancyGrid,
+    n: int,
+    seed: int = 0,
+    points_of_interest: Any = None,
+    *,
+    n_destinations: int = 8,
+    speed: float = DEFAULT_SPEED,
+    person_radius: float = _PERSON_RADIUS,
+    margin: float = DEFAULT_MARGIN,
+    goal_tolerance: float = 1.0,
+    robot_visible: bool = False,
+) -> Scenario:
+    """People walk between random destinations on a map.
+
+    Destinations are the ``points_of_interest`` (a mapping or sequence of
+    points, or of objects with an ``.xy`` such as
+    :data:`crowdplan.maps.station.STATION_POIS`), or else ``n_destinations``
+    points drawn from the free space at least ``4 * goal_tolerance`` apart.
+    Starts are uniform over the cells whose centre keeps ``person_radius +
+    margin`` from every obstacle cell centre, jittered within the cell, in the
+    same connected walkable region as the destinations (walkable: clearance
+    ``> person_radius``), keeping ``margin`` between discs. Each person's first
+    goal is a destination farther than ``goal_tolerance``; on arrival the
+    simulator draws another (policy ``"random"``). The default tolerance,
+    1 m, lets several people share a destination.
+
+    Raises
+    ------
+    InvalidArgument
+        A point of interest is not walkable for a person's disc, or points of
+        interest lie in regions that are not connected; or the map has no room.
+
+    Examples
+    --------
+    >>> from crowdplan.maps.station import station_grid, STATION_POIS
+    >>> sc = random_destinations(station_grid(), 10, seed=0, points_of_interest=STATION_POIS)
+    >>> sc.n, sc.destinations.shape, sc.destination_policy
+    (10, (16, 2), 'random')
+    """
+    n, margin = _check_count(n), _check_margin(margin)
+    rng = np.random.default_rng(seed)
+    walkable = ~grid.inflated_mask(person_radius)
+    count, labels = cv2.connectedComponents(walkable.astype(np.uint8), connectivity=8)
+    if count < 2:
+        raise InvalidArgument(f"map {grid.name!r} has no room for a person of r={person_radius} m")
+    if points_of_interest is not None:
+        destinations = _poi_array(points_of_interest)
+        region = _poi_region(grid, labels, destinations)
+    else:
+        sizes = np.bincount(labels.ravel())
+        region = int(np.argmax(sizes[1:]) + 1)
+    spawn = (~grid.inflated_mask(person_radius + margin)) & (labels == region)
+    iy, ix = np.nonzero(spawn)
+    if ix.size == 0:
+        raise InvalidArgument(f"map {grid.name!r} has no free cell with {person_radius + margin} m")
+    cells = np.column_stack([ix, iy])
+
+    def draw_free() -> NDArray:
+        k = rng.integers(len(cells))
+        jitter = rng.uniform(-0.5, 0.5, 2)
+        return grid.grid_to_world(cells[k] + 0.5 + jitter)[0]
+
+    if points_of_interest is None:
+        destinations = _spread(draw_free, n_destinations, 4 * goal_tolerance, grid.name)
+
+    def sample(_i: int) -> tuple[NDArray, NDArray]:
+        start = draw_free()
+        far = np.flatnonzero(np.hypot(*(destinations - start).T) > goal_tolerance)
+        return start, destinations[rng.choice(far)] if far.size else destinations[0]
+
+    starts, goals = _place(
+        sample, n, person_radius, margin, f"map {grid.name!r}", separate_goals=False
+    )
+    return Scenario(
+        "random_destinations",
+        starts,
+        goals,
+        speed,
+        person_radius,
+        grid=grid,
+        robot_visible=robot_visible,
+        destination_policy="random",
+        destinations=destinations,
+        goal_tolerance=goal_tolerance,
+    )
+
+
+def _poi_region(grid: OccupancyGrid, labels: NDArray, destinations: NDArray) -> int:
+    """The one walkable region every point of interest lies in, or an error naming the rest."""
+    if len(destinations) < 2:
+        raise InvalidArgument(f"need at least 2 points of interest, got {len(destinations)}")
+    comp = _component_of(labels, grid, destinations)
+    bad = np.flatnonzero(comp == 0)
+    if bad.size:
+        raise InvalidArgument(
+            f"points of interest {bad.tolist()} ({destinations[bad].tolist()}) are not "
+            f"walkable for a person's disc on map {grid.name!r}"
+        )
+    if np.unique(comp).size > 1:
+        raise InvalidArgument(
+            f"points of interest lie in {np.unique(comp).size} unconnected regions of "
+            f"map {grid.name!r}: labels {comp.tolist()}"
+        )
+    return int(comp[0])
+
+
+def _spread(draw: Callable[[], NDArray], k: int, gap: float, where: str) -> NDArray:
+    if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 2:
+        raise InvalidArgument(f"n_destinations must be an integer >= 2, got {k!r}")
+    out: list[NDArray] = []
+    for _ in range(_TRIES_PER_PERSON * k):
+        p = draw()
+        if all(np.hypot(*(p - q)) >= gap for q in out):
+            out.append(p)
+            if len(out) == k:
+                return np.array(out)
+    raise InvalidArgument(f"cannot spread {k} destinations {gap} m apart on map {where!r}")
+
+
+# ---------------------------------------------------------------- registry
+def _station_destinations(
+    n: int, seed: int = 0, grid: OccupancyGrid | None = None, points_of_interest: Any = None, **kw
+) -> Scenario:
+    """:func:`random_destinations`, on the bundled station and its points by default."""
+    if grid is None:
+        from crowdplan.maps.bundled import load_map
+        from crowdplan.maps.station import STATION_POIS
+
+        grid = load_map("station")
+        points_of_interest = STATION_POIS if points_of_interest is None else points_of_interest
+    return random_destinations(grid, n, seed, points_of_interest, **kw)
+
+
+_REGISTRY: dict[str, Callable[..., Scenario]] = {
+    "circle_crossing": circle_crossing,
+    "square_crossing": square_crossing,
+    "corridor_flow": corridor_flow,
+    "random_destinations": _station_destinations,
+}
+
+
+def scenario_names() -> list[str]:
+    """Names :func:`make_scenario` accepts."""
+    return list(_REGISTRY)
+
+
+def make_scenario(name: str, n: int, seed: int = 0, **kwargs: Any) -> Scenario:
+    """Generate a registered scenario by name (for the CLI and benchmarks).
+
+    ``random_destinations`` without a ``grid`` plays on the bundled station
+    map (``load_map("station")``) between its points of interest.
+
+    Raises
+    ------
+    InvalidArgument
+        Unknown name (the message lists the names) or an argument the generator
+        does not take.
+
+    Examples
+    --------
+    >>> make_scenario("corridor_flow", 4, seed=2, width=3.0).grid.name
+    'corridor 20 x 3 m'
+    >>> make_scenario("spiral", 4)
+    Traceback (most recent call last):
+    ...
+    crowdplan.core.InvalidArgument: no scenario named 'spiral'; scenarios: circle_crossing, \
+square_crossing, corridor_flow, random_destinations
+    """
+    if name not in _REGISTRY:
+        raise InvalidArgument(f"no scenario named {name!r}; scenarios: {', '.join(_REGISTRY)}")
+    try:
+        return _REGISTRY[name](n=n, seed=seed, **kwargs)
+    except TypeError as exc:
+        raise InvalidArgument(f"scenario {name!r}: {exc}") from exc

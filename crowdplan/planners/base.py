@@ -1,0 +1,347 @@
+"""Planner interface: :class:`Problem` in, :class:`PlanResult` out, and the registry.
+
+A planner is any object with a ``name`` and a ``plan(problem) -> PlanResult``
+method; planners are registered by name with :func:`register_planner` and
+built with :func:`make_planner`, so the CLI and benchmark code never branch on
+planner names.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from crowdplan.core import (
+    GoalOccupied,
+    GoalOutsideMapBounds,
+    InvalidArgument,
+    InvalidPlanner,
+    StartOccupied,
+    StartOutsideMapBounds,
+)
+from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
+
+__all__ = [
+    "CostBreakdown",
+    "PlanResult",
+    "PlanStats",
+    "Planner",
+    "Problem",
+    "available_planners",
+    "make_planner",
+    "planner_config_type",
+    "register_planner",
+    "resample_path",
+]
+
+
+def _pose(value: ArrayLike, what: str) -> NDArray[np.float64]:
+    pose = np.asarray(value, dtype=np.float64).reshape(-1)
+    if pose.shape[0] not in (2, 3) or not np.all(np.isfinite(pose)):
+        raise InvalidArgument(f"{what} must be (x, y) or (x, y, yaw) finite numbers, got {value!r}")
+    pose.setflags(write=False)
+    return pose
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """One planning query.
+
+    Parameters
+    ----------
+    grid : OccupancyGrid
+        The static map.
+    start, goal : array_like
+        ``(x, y)`` or ``(x, y, yaw)`` in the map frame (metres, radians).
+    robot_radius : float
+        Radius of the disc that bounds the robot, metres. The grid is
+        inflated by it.
+    footprint : array_like, optional
+        Polygon vertices (M, 2) in the robot frame, for planners that check
+        the footprint itself; the disc of ``robot_radius`` must contain it.
+    cost : ndarray, optional
+        Extra traversal cost per metre travelled through each cell, shape
+        ``grid.shape``, finite and ``>= 0`` (0 means no extra cost). A crowd
+        density or proxemic layer composed by ``crowdplan.costmaps``.
+    unknown : {"occupied", "free"}
+        How unknown cells are treated.
+    seed : int
+        Seed of the planner's own random generator (sampling planners).
+    time_limit : float, optional
+        Wall-clock budget in seconds.
+    max_iterations : int, optional
+        Iteration budget (planner-specific meaning).
+    """
+
+    grid: OccupancyGrid
+    start: NDArray[np.float64]
+    goal: NDArray[np.float64]
+    robot_radius: float = 0.0
+    footprint: NDArray[np.float64] | None = None
+    cost: NDArray[np.float64] | None = None
+    unknown: UnknownPolicy = "occupied"
+    seed: int = 0
+    time_limit: float | None = None
+    max_iterations: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", _pose(self.start, "start"))
+        object.__setattr__(self, "goal", _pose(self.goal, "goal"))
+        radius = float(self.robot_radius)
+        if not np.isfinite(radius) or radius < 0:
+            raise InvalidArgument(f"robot_radius must be >= 0, got {self.robot_radius!r}")
+        object.__setattr__(self, "robot_radius", radius)
+        if self.footprint is not None:
+            fp = np.array(self.footprint, dtype=np.float64)
+            if fp.ndim != 2 or fp.shape[1] != 2 or fp.shape[0] < 3:
+                raise InvalidArgument(f"footprint must be (M >= 3, 2) vertices, got {fp.shape}")
+            fp.setflags(write=False)
+            object.__setattr__(self, "footprint", fp)
+        if self.cost is not None:
+            cost = np.array(self.cost, dtype=np.float64)
+            if cost.shape != self.grid.shape:
+                raise InvalidArgument(
+                    f"cost layer has shape {cost.shape}, the map {self.grid.shape}"
+                )
+            if not np.all(np.isfinite(cost)) or np.any(cost < 0):
+                raise InvalidArgument("cost layer values must be finite and >= 0")
+            cost.setflags(write=False)
+            object.__setattr__(self, "cost", cost)
+        if self.time_limit is not None and not self.time_limit > 0:
+            raise InvalidArgument(f"time_limit must be > 0 seconds, got {self.time_limit!r}")
+        if self.max_iterations is not None and self.max_iterations < 1:
+            raise InvalidArgument(f"max_iterations must be >= 1, got {self.max_iterations!r}")
+
+    def blocked(self) -> NDArray[np.bool_]:
+        """Cells the robot's centre may not occupy: the grid inflated by the radius."""
+        return self.grid.inflated_mask(self.robot_radius, self.unknown)
+
+    def check_endpoints(self) -> None:
+        """Raise the Nav2-named error if the start or goal is outside or in collision."""
+        for pose, outside, occupied, what in (
+            (self.start, StartOutsideMapBounds, StartOccupied, "start"),
+            (self.goal, GoalOutsideMapBounds, GoalOccupied, "goal"),
+        ):
+            xy = pose[:2]
+            where = f"{what} ({xy[0]:g}, {xy[1]:g})"
+            if not self.grid.contains(xy)[0]:
+                xmin, ymin, xmax, ymax = self.grid.bounds()
+                raise outside(
+                    f"{where} is outside map {self.grid.name or ''} "
+                    f"[{xmin:g}, {xmax:g}] x [{ymin:g}, {ymax:g}]".replace("  ", " ")
+                )
+            if not self.grid.is_free(xy, self.robot_radius, self.unknown)[0]:
+                ix, iy = self.grid.world_to_cell(xy)[0]
+                value = int(self.grid.data[iy, ix])
+                state = "unknown" if value < 0 else ("occupied" if value >= 100 else "free")
+                raise occupied(
+                    f"{where} is in collision for robot radius {self.robot_radius:g} m "
+                    f"(cell ({ix}, {iy}) is {state}, value {value}) on map {self.grid.name}"
+                )
+
+
+@dataclass(frozen=True)
+class CostBreakdown:
+    """Cost of a path split into its parts; ``total`` is what the planner minimised."""
+
+    length: float
+    crowd: float = 0.0
+    prediction: float = 0.0
+    proxemic: float = 0.0
+    total: float = float("nan")
+
+    def __post_init__(self) -> None:
+        if np.isnan(self.total):
+            parts = self.length + self.crowd + self.prediction + self.proxemic
+            object.__setattr__(self, "total", float(parts))
+
+
+@dataclass(frozen=True)
+class PlanStats:
+    """How the planner got its result."""
+
+    planner: str
+    time_s: float
+    iterations: int = 0
+    expansions: int = 0
+    tree_size: int = 0
+    seed: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """A planned path as arrays, with its cost parts and statistics.
+
+    ``positions`` is (N, 2) in metres; ``yaw`` and ``time`` are (N,) or None.
+    """
+
+    positions: NDArray[np.float64]
+    cost: CostBreakdown
+    stats: PlanStats
+    yaw: NDArray[np.float64] | None = None
+    time: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("positions", "yaw", "time"):
+            value = getattr(self, name)
+            if value is not None:
+                arr = np.array(value, dtype=np.float64)
+                arr.setflags(write=False)
+                object.__setattr__(self, name, arr)
+
+    @property
+    def length(self) -> float:
+        """Euclidean length of the polyline, metres."""
+        return float(np.linalg.norm(np.diff(self.positions, axis=0), axis=1).sum())
+
+    def waypoints(self, spacing: float = 1.0, include_start: bool = False) -> NDArray[np.float64]:
+        """Intermediate goals about every ``spacing`` metres along the path, ending at the goal.
+
+        The path is cut into ``max(1, round(L / spacing))`` equal arc-length
+        pieces, so consecutive waypoints are within a factor 1.5 of
+        ``spacing`` (exactly ``spacing`` when it divides the length).
+        """
+        return resample_path(self.positions, spacing, include_start)
+
+    def to_dict(self, include_path: bool = True) -> dict[str, Any]:
+        """A JSON-ready summary (``status``, cost parts, statistics, path)."""
+        out: dict[str, Any] = {
+            "status": "ok",
+            "planner": self.stats.planner,
+            "length": self.length,
+            "cost": dataclasses.asdict(self.cost),
+            "stats": dataclasses.asdict(self.stats),
+            "n_poses": len(self.positions),
+        }
+        if include_path:
+            cols = [self.positions]
+            cols += [c[:, None] for c in (self.yaw, self.time) if c is not None]
+            out["path_columns"] = ["x", "y"] + [
+                n for n, c in (("yaw", self.yaw), ("t", self.time)) if c is not None
+            ]
+            out["path"] = np.hstack(cols).tolist()
+        return out
+
+
+def resample_path(
+    positions: ArrayLike, spacing: float = 1.0, include_start: bool = False
+) -> NDArray[np.float64]:
+    """Points at equal arc-length steps close to ``spacing`` along a polyline (N, 2).
+
+    Examples
+    --------
+    >>> resample_path([[0, 0], [3, 0]], spacing=1.0)
+    array([[1., 0.],
+           [2., 0.],
+           [3., 0.]])
+    """
+    pts = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    if not spacing > 0:
+        raise InvalidArgument(f"waypoint spacing must be > 0, got {spacing!r}")
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    total = s[-1]
+    if total == 0.0:
+        return pts[-1:].copy()
+    n = max(1, round(total / spacing))
+    targets = np.linspace(0.0, total, n + 1)
+    if not include_start:
+        targets = targets[1:]
+    out = np.column_stack([np.interp(targets, s, pts[:, 0]), np.interp(targets, s, pts[:, 1])])
+    out[-1] = pts[-1]
+    return out
+
+
+@runtime_checkable
+class Planner(Protocol):
+    """What every planner provides."""
+
+    name: str
+
+    def plan(self, problem: Problem) -> PlanResult:
+        """Solve ``problem`` or raise a :class:`crowdplan.core.PlanningError`."""
+        ...
+
+
+@dataclass(frozen=True)
+class _Entry:
+    factory: Callable[..., Planner]
+    config_type: type | None
+    summary: str
+
+
+_REGISTRY: dict[str, _Entry] = {}
+
+
+def register_planner(
+    name: str, config_type: type | None = None, summary: str = ""
+) -> Callable[[Callable[..., Planner]], Callable[..., Planner]]:
+    """Class decorator: make a planner constructible by ``name``.
+
+    The factory is called as ``factory(config)`` with an instance of
+    ``config_type`` (a frozen dataclass), or with no argument when there is none.
+    """
+
+    def decorate(factory: Callable[..., Planner]) -> Callable[..., Planner]:
+        if name in _REGISTRY:
+            raise ValueError(f"planner {name!r} is registered twice")
+        _REGISTRY[name] = _Entry(factory, config_type, summary or (factory.__doc__ or "").strip())
+        return factory
+
+    return decorate
+
+
+def _load_builtin_planners() -> None:
+    # Importing the modules runs their @register_planner decorators.
+    from crowdplan.planners import astar  # noqa: F401
+
+
+def available_planners() -> dict[str, str]:
+    """Registered planner names with a one-line summary each."""
+    _load_builtin_planners()
+    return {n: e.summary.splitlines()[0] if e.summary else "" for n, e in sorted(_REGISTRY.items())}
+
+
+def planner_config_type(name: str) -> type | None:
+    """The configuration dataclass of planner ``name`` (None if it takes none)."""
+    return _entry(name).config_type
+
+
+def make_planner(name: str, **config: Any) -> Planner:
+    """Build the planner registered as ``name`` with configuration fields ``config``.
+
+    Raises
+    ------
+    InvalidPlanner
+        If no planner has that name.
+    InvalidArgument
+        If a configuration field does not exist or has a bad value.
+    """
+    entry = _entry(name)
+    if entry.config_type is None:
+        if config:
+            raise InvalidArgument(f"planner {name!r} takes no options, got {sorted(config)}")
+        return entry.factory()
+    known = {f.name for f in dataclasses.fields(entry.config_type)}
+    unknown = sorted(set(config) - known)
+    if unknown:
+        raise InvalidArgument(
+            f"planner {name!r} has no option(s) {unknown}; its options are {sorted(known)}"
+        )
+    return entry.factory(entry.config_type(**config))
+
+
+def _entry(name: str) -> _Entry:
+    _load_builtin_planners()
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise InvalidPlanner(
+            f"no planner named {name!r}; available: {', '.join(sorted(_REGISTRY))}"
+        ) from None

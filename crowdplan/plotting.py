@@ -1,0 +1,113 @@
+"""Pictures of maps and plans.
+
+Figures are made with matplotlib's object API (``Figure``, not ``pyplot``), so
+nothing here needs a display or touches matplotlib's global state.
+
+>>> import numpy as np
+>>> from crowdplan.maps.grid import OccupancyGrid
+>>> grid = OccupancyGrid(np.zeros((20, 30), np.int8), 0.1)
+>>> fig, ax = plot_map(grid, robot_radius=0.2)
+>>> plot_path(ax, [[0.2, 0.2], [2.5, 1.5]], waypoints=[[1.0, 0.7], [2.5, 1.5]])
+>>> fig.savefig("/dev/null", format="png")
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.transforms import Affine2D
+from numpy.typing import ArrayLike
+
+from crowdplan.fileio import atomic_write_bytes
+from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
+
+__all__ = ["plot_map", "plot_path", "save_figure"]
+
+FREE_RGB = (1.0, 1.0, 1.0)
+OCCUPIED_RGB = (0.1, 0.1, 0.1)
+UNKNOWN_RGB = (0.75, 0.75, 0.78)
+INFLATED_RGB = (1.0, 0.78, 0.72)
+
+
+def map_image(
+    grid: OccupancyGrid, robot_radius: float = 0.0, unknown: UnknownPolicy = "occupied"
+) -> np.ndarray:
+    """RGB image (H, W, 3), row 0 at the bottom: free, occupied, unknown and inflated cells."""
+    img = np.empty((*grid.shape, 3))
+    img[:] = FREE_RGB
+    if robot_radius > 0:
+        img[grid.inflated_mask(robot_radius, unknown)] = INFLATED_RGB
+    img[grid.data < 0] = UNKNOWN_RGB
+    img[grid.data >= grid.lethal_threshold] = OCCUPIED_RGB
+    between = (grid.data > 0) & (grid.data < grid.lethal_threshold)
+    shade = 1.0 - grid.data[between].astype(float)[:, None] / 100.0 * 0.8
+    img[between] = shade
+    return img
+
+
+def plot_map(
+    grid: OccupancyGrid,
+    robot_radius: float = 0.0,
+    unknown: UnknownPolicy = "occupied",
+    ax: Axes | None = None,
+    title: str | None = None,
+) -> tuple[Figure, Axes]:
+    """Draw the grid in world coordinates, with the inflation for ``robot_radius`` shaded."""
+    if ax is None:
+        w, h = grid.size_m
+        aspect = h / w if w > 0 else 1.0
+        fig = Figure(figsize=(9, max(3.0, min(9.0, 9 * aspect)) + 0.6))
+        ax = fig.subplots()
+    else:
+        fig = ax.figure
+    ox, oy, yaw = grid.origin
+    w, h = grid.size_m
+    image = ax.imshow(
+        map_image(grid, robot_radius, unknown),
+        origin="lower",
+        extent=(ox, ox + w, oy, oy + h),
+        interpolation="nearest",
+    )
+    if yaw != 0.0:
+        transform = Affine2D().rotate_around(ox, oy, yaw) + ax.transData
+        image.set_transform(transform)
+        xmin, ymin, xmax, ymax = grid.bounds()
+        ax.set_xlim(xmin, xmax)
+        ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title if title is not None else (grid.name or "map"), fontsize=10)
+    return fig, ax
+
+
+def plot_path(
+    ax: Axes,
+    positions: ArrayLike,
+    waypoints: ArrayLike | None = None,
+    label: str = "path",
+    color: str = "tab:blue",
+) -> None:
+    """Draw a path (N, 2), its start and goal, and optional waypoints (M, 2)."""
+    pts = np.asarray(positions, dtype=float).reshape(-1, 2)
+    ax.plot(pts[:, 0], pts[:, 1], "-", color=color, lw=1.8, label=label)
+    ax.plot(*pts[0], "o", color="tab:green", ms=7, label="start")
+    ax.plot(*pts[-1], "*", color="tab:red", ms=11, label="goal")
+    if waypoints is not None:
+        wp = np.asarray(waypoints, dtype=float).reshape(-1, 2)
+        ax.plot(wp[:, 0], wp[:, 1], ".", color="tab:orange", ms=6, label="waypoints")
+    # below the axes, so it never hides the path
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4, fontsize=8, frameon=False)
+
+
+def save_figure(fig: Figure, path: str | Path, dpi: int = 150) -> Path:
+    """Save ``fig`` to ``path`` (format from the suffix) atomically."""
+    path = Path(path)
+    buf = io.BytesIO()
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    fig.savefig(buf, format=fmt, dpi=dpi, bbox_inches="tight")
+    return atomic_write_bytes(path, buf.getvalue())

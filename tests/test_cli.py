@@ -1,0 +1,229 @@
+"""The command line: outputs, and one distinct exit code per user mistake."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crowdplan.cli import main
+from crowdplan.maps.grid import OccupancyGrid
+from crowdplan.maps.ros import load_ros_map, save_ros_map
+from tests.conftest import MOVINGAI_DIR, ROSMAPS_DIR
+from tests.oracles import path_is_collision_free
+
+
+def run(capsys, *argv: str) -> tuple[int, dict, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, json.loads(out) if out.strip() else {}, err
+
+
+@pytest.fixture()
+def room(tmp_path) -> Path:
+    """A 4 m x 3 m room at 0.05 m with a wall splitting it except for a door."""
+    data = np.zeros((60, 80), np.int8)
+    data[[0, -1], :] = 100
+    data[:, [0, -1]] = 100
+    data[:, 40] = 100
+    data[25:35, 40] = 0  # the door
+    data[5:10, 60:70] = -1  # unknown patch
+    yaml_path = tmp_path / "room.yaml"
+    save_ros_map(OccupancyGrid(data, 0.05), yaml_path)
+    return yaml_path
+
+
+def test_plan_writes_summary_json_csv_and_plot(capsys, room, tmp_path):
+    out_json, out_csv, plot = tmp_path / "p.json", tmp_path / "p.csv", tmp_path / "p.png"
+    argv = [
+        "plan",
+        "--map",
+        str(room),
+        "--start",
+        "0.5",
+        "0.5",
+        "--goal",
+        "3.5",
+        "2.5",
+        "--robot-radius",
+        "0.2",
+        "--shortcut",
+    ]
+    code, summary, _ = run(capsys, *argv, "--out", str(out_json), "--plot", str(plot))
+    assert code == 0 and summary["status"] == "ok" and summary["planner"] == "astar"
+    full = json.loads(out_json.read_text())
+    path = np.array(full["path"])
+    assert path[0].tolist() == [0.5, 0.5] and path[-1].tolist() == [3.5, 2.5]
+    grid = load_ros_map(room)
+    assert path_is_collision_free(grid, path, 0.2)
+    assert len(full["waypoints"]) == summary["n_waypoints"] >= 4
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    code, _, _ = run(capsys, *argv, "--out", str(out_csv))
+    assert code == 0
+    rows = out_csv.read_text().splitlines()
+    assert rows[0] == "x,y" and len(rows) == len(path) + 1
+
+
+def test_plan_on_a_movingai_map(capsys):
+    code, summary, _ = run(
+        capsys,
+        "plan",
+        "--map",
+        str(MOVINGAI_DIR / "arena.map"),
+        "--start",
+        "3.5",
+        "3.5",
+        "--goal",
+        "40.5",
+        "40.5",
+        "--robot-radius",
+        "0",
+    )
+    assert code == 0 and summary["length"] > 37 * np.sqrt(2)
+
+
+def test_demo_runs_on_the_bundled_default(capsys, tmp_path):
+    code, summary, _ = run(capsys, "demo", "--plot", str(tmp_path / "demo.png"))
+    assert code == 0 and summary["map"] == "station" and summary["n_waypoints"] > 10
+
+
+def test_maps_and_planners_listings(capsys):
+    code, maps, _ = run(capsys, "maps", "--json")
+    assert code == 0 and "station" in maps
+    code, planners, _ = run(capsys, "planners")
+    assert code == 0 and "shortcut" in planners["astar"]["options"]
+
+
+@pytest.fixture()
+def broken(tmp_path) -> dict[str, Path]:
+    files = {}
+    image = ROSMAPS_DIR / "depot.pgm"
+    shutil.copy(image, tmp_path / "depot.pgm")
+    cases = {
+        "missing_field": "image: depot.pgm\norigin: [0, 0, 0]\n",
+        "bad_resolution": "image: depot.pgm\nresolution: -0.05\norigin: [0, 0, 0]\n",
+        "bad_thresh": "image: depot.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n"
+        "occupied_thresh: 1.5\nfree_thresh: 0.2\nnegate: 0\n",
+        "missing_image": "image: nowhere.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.2\nnegate: 0\n",
+        "not_image": "image: not_image.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.2\nnegate: 0\n",
+        "bad_yaml": "image: [depot.pgm\nresolution: 0.05\n",
+    }
+    (tmp_path / "not_image.pgm").write_text("this is text, not a picture\n")
+    for name, text in cases.items():
+        files[name] = tmp_path / f"{name}.yaml"
+        files[name].write_text(text)
+    files["bad_map"] = tmp_path / "bad.map"
+    files["bad_map"].write_text("type octile\nheight 2\nwidth 3\nmap\n...\n.x.\n")
+    return files
+
+
+@pytest.mark.parametrize(
+    ("case", "code", "needle"),
+    [
+        ("missing_field", 11, "resolution"),
+        ("bad_resolution", 11, "resolution"),
+        ("bad_thresh", 11, "occupied_thresh"),
+        ("missing_image", 12, "nowhere.pgm"),
+        ("not_image", 12, "not_image.pgm"),
+        ("bad_yaml", 13, "bad_yaml.yaml"),
+        ("bad_map", 13, "bad.map"),
+    ],
+)
+def test_bad_map_files_give_distinct_codes(capsys, broken, case, code, needle):
+    got, summary, err = run(
+        capsys, "plan", "--map", str(broken[case]), "--start", "1", "1", "--goal", "2", "2"
+    )
+    assert got == code, err
+    assert needle in err and "Traceback" not in err
+    assert summary["status"] == "error" and summary["exit_code"] == code
+
+
+@pytest.mark.parametrize(
+    ("start", "goal", "code", "needle"),
+    [
+        (["-1", "1"], ["3.5", "2.5"], 203, "start (-1, 1) is outside"),
+        (["0.5", "0.5"], ["30", "2.5"], 204, "goal (30, 2.5) is outside"),
+        (["2.02", "0.5"], ["3.5", "2.5"], 205, "start (2.02, 0.5)"),
+        (["0.5", "0.5"], ["3.25", "0.35"], 206, "unknown"),
+        (["0.5", "0.5", "0.1", "7"], ["3.5", "2.5"], 14, "--start takes X Y or X Y YAW"),
+    ],
+)
+def test_bad_start_and_goal(capsys, room, start, goal, code, needle):
+    got, _, err = run(
+        capsys,
+        "plan",
+        "--map",
+        str(room),
+        "--robot-radius",
+        "0.1",
+        "--start",
+        *start,
+        "--goal",
+        *goal,
+    )
+    assert got == code, err
+    assert needle in err
+
+
+def test_unreachable_goal_and_bad_planner_and_outputs(capsys, room, tmp_path):
+    base = [
+        "plan",
+        "--map",
+        str(room),
+        "--start",
+        "0.5",
+        "0.5",
+        "--goal",
+        "3.5",
+        "2.5",
+        "--robot-radius",
+        "0.1",
+    ]
+    got, _, err = run(capsys, *base[:-2], "--robot-radius", "0.3")  # wider than the door
+    assert got == 208 and "no path" in err.lower()
+    got, _, err = run(capsys, *base, "--planner", "teleport")
+    assert got == 201 and "teleport" in err and "astar" in err
+    got, _, err = run(capsys, *base, "--set", "colour=blue")
+    assert got == 14 and "colour" in err
+    got, _, err = run(capsys, *base, "--out", str(tmp_path / "no_dir" / "p.json"))
+    assert got == 15 and "no_dir" in err
+    got, _, err = run(capsys, *base, "--out", str(tmp_path / "p.txt"))
+    assert got == 14 and ".json or .csv" in err
+    got, _, err = run(capsys, *base, "--plot", str(room))
+    assert got == 15 and "overwrite an input" in err
+    got, _, err = run(capsys, "plan", "--map", "atlantis", "--start", "0", "0", "--goal", "1", "1")
+    assert got == 10 and "atlantis" in err and "station" in err
+
+
+def test_console_script_reports_usage_errors_without_traceback():
+    exe = Path(sys.executable).with_name("crowdplan")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "crowdplan.cli"]
+    proc = subprocess.run([*cmd, "plan", "--map"], capture_output=True, text=True, check=False)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    proc = subprocess.run([*cmd, "plan", "--help"], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0 and "--robot-radius" in proc.stdout and "208" in proc.stdout
+
+
+def test_predict_prints_the_table_and_writes_rows(capsys, tmp_path):
+    data = str(Path(__file__).parent / "data" / "pedestrians")
+    out = tmp_path / "rows.csv"
+    code = main(["predict", "--data", data, "--scene", "zara1", "--model", "c", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 0 and "ZARA1" in printed and "S-GAN Linear (published)" in printed
+    header, row = out.read_text().splitlines()
+    assert header == "model,scene,ade,fde,windows,trajectories"
+    assert row.startswith("(c) constant velocity,zara1,0.43") and row.endswith(",602,2253")
+
+
+def test_predict_without_data_names_the_option(capsys, monkeypatch):
+    monkeypatch.delenv("CROWDPLAN_PEDESTRIANS", raising=False)
+    code, summary, err = run(capsys, "predict", "--data", "/nonexistent/peds")
+    assert summary["status"] == "error"
+    assert code == 14 and "--data" in err and "/nonexistent/peds" in err
