@@ -116,16 +116,61 @@ def _write_path_file(path: str, result: Any, summary: dict, waypoints: np.ndarra
         write_json(path, full)
 
 
-def _plot(path: str, grid: Any, problem: Any, result: Any, waypoints: np.ndarray) -> None:
-    from crowdplan.plotting import plot_map, plot_path, save_figure
+def _plot(
+    path: str,
+    grid: Any,
+    problem: Any,
+    result: Any,
+    waypoints: np.ndarray,
+    crowd: np.ndarray | None = None,
+) -> None:
+    from crowdplan.plotting import plot_layer, plot_map, plot_path, save_figure
 
     title = (
         f"{Path(grid.name).name if grid.name else 'map'} | {result.stats.planner} | "
         f"length {result.length:.2f} m | radius {problem.robot_radius:g} m"
     )
     fig, ax = plot_map(grid, problem.robot_radius, problem.unknown, title=title)
+    if crowd is not None:  # keep walls visible: nobody stands in them
+        shown = np.where(grid.obstacle_mask(problem.unknown), 0.0, crowd)
+        plot_layer(ax, grid, shown, label="crowd occupancy probability per cell")
     plot_path(ax, result.positions, waypoints)
     save_figure(fig, path)
+
+
+def _crowd_probabilities(args: argparse.Namespace, grid: Any) -> np.ndarray | None:
+    """The crowd occupancy probability layer asked for by --crowd or --density, if any."""
+    if args.density:
+        return _load_density(args.density, grid)
+    if not args.crowd:
+        return None
+    from crowdplan.costmaps.crowd_layer import CrowdLayerConfig, simulated_density
+
+    pois = None
+    if args.map == DEFAULT_MAP:
+        from crowdplan.maps.station import STATION_POIS
+
+        pois = STATION_POIS
+    config = CrowdLayerConfig(people=args.people, seconds=args.crowd_seconds, seed=args.seed)
+    log.info("simulating %d people for %g s to build the crowd layer", args.people, config.seconds)
+    density = simulated_density(grid, config, pois)
+    return density.probabilities()
+
+
+def _load_density(path: str, grid: Any) -> np.ndarray:
+    try:
+        values = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise InvalidArgument(f"--density file not found: {path}") from None
+    except (OSError, ValueError) as exc:
+        raise InvalidArgument(f"--density {path} is not a .npy array: {exc}") from None
+    if values.shape != grid.shape:
+        raise InvalidArgument(
+            f"--density {path} has shape {values.shape}; the map has {grid.shape} (rows, cols)"
+        )
+    if not np.all(np.isfinite(values)) or values.min() < 0 or values.max() > 1:
+        raise InvalidArgument(f"--density {path}: probabilities must be finite and in [0, 1]")
+    return values.astype(np.float64)
 
 
 def run_plan(args: argparse.Namespace) -> int:
@@ -142,11 +187,20 @@ def run_plan(args: argparse.Namespace) -> int:
     planner = make_planner(args.planner, **options)
     grid = load_map(args.map)
     log.info("map %s", grid)
+    crowd = _crowd_probabilities(args, grid)
+    cost = None
+    if crowd is not None:
+        from crowdplan.costmaps import PlanningCost
+        from crowdplan.costmaps.crowd_layer import crowd_layer
+
+        layer = crowd_layer(crowd, grid, args.robot_radius, args.crowd_weight)
+        cost = PlanningCost(grid, [layer]).per_metre()
     problem = Problem(
         grid,
         start,
         goal,
         robot_radius=args.robot_radius,
+        cost=cost,
         unknown=args.unknown,
         seed=args.seed,
         time_limit=args.time_limit,
@@ -162,11 +216,17 @@ def run_plan(args: argparse.Namespace) -> int:
         "n_waypoints": len(waypoints),
         "waypoint_spacing": args.spacing,
     }
+    if crowd is not None:
+        summary["crowd"] = {
+            "source": args.density or f"simulated {args.crowd}, {args.people} people",
+            "weight_m_per_person": args.crowd_weight,
+            "max_cell_probability": float(crowd.max()),
+        }
     if args.out:
         _write_path_file(args.out, result, summary, waypoints)
         summary["out"] = args.out
     if args.plot:
-        _plot(args.plot, grid, problem, result, waypoints)
+        _plot(args.plot, grid, problem, result, waypoints, crowd)
         summary["plot"] = args.plot
     _emit(summary)
     log.info(
@@ -195,7 +255,16 @@ def run_demo(args: argparse.Namespace) -> int:
     args.seed = 0
     args.time_limit = None
     args.spacing = 1.0
-    log.info("demo: A* across the bundled %s map, %s", DEFAULT_MAP, entry.description)
+    args.crowd = "random_destinations"
+    args.density = None
+    args.people = 60
+    args.crowd_seconds = 40.0
+    args.crowd_weight = 5.0
+    log.info(
+        "demo: crowd-aware A* across the bundled %s map (%s) with 60 simulated people",
+        DEFAULT_MAP,
+        entry.description,
+    )
     return run_plan(args)
 
 
@@ -360,6 +429,34 @@ def _add_plan_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--time-limit", type=float, default=None, metavar="S", help="planning budget in seconds"
     )
+    crowd = p.add_argument_group(
+        "crowd cost",
+        "Add the ceiling-camera crowd density to the planning cost: each expected person met "
+        "(centre within the robot's radius plus 0.3 m) costs --crowd-weight metres.",
+    )
+    source = crowd.add_mutually_exclusive_group()
+    source.add_argument(
+        "--crowd",
+        choices=("random_destinations",),
+        help="simulate this crowd scenario on the map and count it with cameras tiling the map",
+    )
+    source.add_argument(
+        "--density",
+        metavar="FILE.npy",
+        help="per-cell occupancy probabilities (rows, cols) aligned with the map, row 0 at "
+        "the bottom",
+    )
+    crowd.add_argument("--people", type=int, default=60, help="people in the simulated crowd")
+    crowd.add_argument(
+        "--crowd-seconds", type=float, default=40.0, metavar="S", help="seconds of crowd observed"
+    )
+    crowd.add_argument(
+        "--crowd-weight",
+        type=float,
+        default=5.0,
+        metavar="W",
+        help="metres of path worth avoiding one expected person (default 5)",
+    )
     _add_output_arguments(p)
 
 
@@ -445,10 +542,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "demo",
-        help="run the main job on the bundled default map",
-        description=f"Plan across the bundled '{DEFAULT_MAP}' concourse between "
-        "its demo start and goal with A* for a wheelchair of radius "
-        f"{DEFAULT_ROBOT_RADIUS} m.",
+        help="run the main job on the bundled default map and crowd",
+        description=f"Plan across the bundled '{DEFAULT_MAP}' concourse, from its main "
+        "entrance to platform 3, for a wheelchair of radius "
+        f"{DEFAULT_ROBOT_RADIUS} m, with A* and the crowd-density cost of 60 simulated "
+        "people (random destinations) counted by ceiling cameras.",
         epilog=EXIT_CODES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 from crowdplan.fileio import atomic_write_bytes
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 
-__all__ = ["plot_map", "plot_path", "save_figure"]
+__all__ = ["plot_layer", "plot_map", "plot_path", "save_figure"]
 
 FREE_RGB = (1.0, 1.0, 1.0)
 OCCUPIED_RGB = (0.1, 0.1, 0.1)
@@ -83,6 +83,26 @@ def plot_map(
     ax.set_ylabel("y [m]")
     ax.set_title(title if title is not None else (grid.name or "map"), fontsize=10)
     return fig, ax
+
+
+def plot_layer(
+    ax: Axes, grid: OccupancyGrid, values: ArrayLike, label: str = "", cmap: str = "magma_r"
+) -> None:
+    """Overlay a cell field (H, W) aligned with ``grid``; zero cells stay transparent."""
+    field = np.ma.masked_less_equal(np.asarray(values, dtype=float), 0.0)
+    ox, oy, yaw = grid.origin
+    w, h = grid.size_m
+    image = ax.imshow(
+        field,
+        origin="lower",
+        extent=(ox, ox + w, oy, oy + h),
+        interpolation="nearest",
+        cmap=cmap,
+        alpha=0.6,
+    )
+    if yaw != 0.0:
+        image.set_transform(Affine2D().rotate_around(ox, oy, yaw) + ax.transData)
+    ax.figure.colorbar(image, ax=ax, shrink=0.7, label=label)
 
 
 def plot_path(

@@ -227,3 +227,108 @@ def test_predict_without_data_names_the_option(capsys, monkeypatch):
     code, summary, err = run(capsys, "predict", "--data", "/nonexistent/peds")
     assert summary["status"] == "error"
     assert code == 14 and "--data" in err and "/nonexistent/peds" in err
+
+
+def test_density_file_steers_the_path_around_a_crowded_band(capsys, room, tmp_path):
+    from crowdplan.costmaps import PlanningCost
+    from crowdplan.costmaps.crowd_layer import crowd_layer
+
+    grid = load_ros_map(room)
+    crowd = np.zeros(grid.shape)
+    crowd[10:50, 8:30] = 0.002  # a crowded block across the straight line
+    density = tmp_path / "crowd.npy"
+    np.save(density, crowd)
+    base = [
+        "plan",
+        "--map",
+        str(room),
+        "--start",
+        "0.3",
+        "0.3",
+        "--goal",
+        "1.7",
+        "2.6",
+        "--robot-radius",
+        "0.1",
+    ]
+    code, _, _ = run(capsys, *base, "--out", str(tmp_path / "plain.json"))
+    assert code == 0
+    code, aware, _ = run(
+        capsys,
+        *base,
+        "--density",
+        str(density),
+        "--crowd-weight",
+        "20",
+        "--out",
+        str(tmp_path / "aware.json"),
+        "--plot",
+        str(tmp_path / "c.png"),
+    )
+    assert code == 0
+    cost = PlanningCost(grid, [crowd_layer(crowd, grid, 0.1, 20.0)])
+    paths = {
+        k: np.array(json.loads((tmp_path / f"{k}.json").read_text())["path"])
+        for k in ("plain", "aware")
+    }
+    parts = {k: cost.path_parts(v)["crowd"] for k, v in paths.items()}
+    lengths = {k: np.linalg.norm(np.diff(v, axis=0), axis=1).sum() for k, v in paths.items()}
+    assert parts["aware"] < 0.5 * parts["plain"]  # it goes around the crowd...
+    assert lengths["aware"] > lengths["plain"]  # ...and pays for it in length
+    assert aware["cost"]["crowd"] == pytest.approx(parts["aware"], rel=0.05)
+
+
+@pytest.mark.parametrize(
+    ("content", "needle"),
+    [
+        (np.zeros((3, 3)), "has shape (3, 3)"),
+        (np.full((60, 80), 2.0), "in [0, 1]"),
+        ("text", "not a .npy"),
+    ],
+)
+def test_bad_density_files(capsys, room, tmp_path, content, needle):
+    path = tmp_path / "d.npy"
+    if isinstance(content, str):
+        path.write_text(content)
+    else:
+        np.save(path, content)
+    code, _, err = run(
+        capsys,
+        "plan",
+        "--map",
+        str(room),
+        "--start",
+        "0.5",
+        "0.5",
+        "--goal",
+        "3.5",
+        "2.5",
+        "--robot-radius",
+        "0.1",
+        "--density",
+        str(path),
+    )
+    assert code == 14 and needle in err
+
+
+def test_simulated_crowd_on_the_station(capsys):
+    code, summary, _ = run(
+        capsys,
+        "plan",
+        "--map",
+        "station",
+        "--start",
+        "20",
+        "1.5",
+        "--goal",
+        "27.5",
+        "23.8",
+        "--crowd",
+        "random_destinations",
+        "--people",
+        "30",
+        "--crowd-seconds",
+        "10",
+    )
+    assert code == 0 and summary["cost"]["crowd"] > 0
+    assert summary["crowd"]["source"] == "simulated random_destinations, 30 people"

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-from crowdplan.costmaps.compose import COST_PARTS, CostLayer, CostPart, PlanningCost
+from crowdplan.costmaps.compose import (
+    COST_PARTS,
+    CostLayer,
+    CostPart,
+    LayerUnit,
+    PlanningCost,
+    people_per_metre,
+)
 from crowdplan.costmaps.density import (
     Camera,
     CameraLayout,
@@ -10,6 +17,7 @@ from crowdplan.costmaps.density import (
     occupancy_probability,
 )
 from crowdplan.costmaps.edge_cost import EdgeCostForm, edge_costs
+from crowdplan.costmaps.predicted import PredictedOccupancy
 from crowdplan.costmaps.proxemics import (
     HALL_INTIMATE,
     HALL_PERSONAL,
@@ -32,10 +40,13 @@ __all__ = [
     "CostPart",
     "CrowdDensityMap",
     "EdgeCostForm",
+    "LayerUnit",
     "PersonalSpace",
     "PlanningCost",
+    "PredictedOccupancy",
     "edge_costs",
     "occupancy_probability",
+    "people_per_metre",
     "proxemic_cost",
     "proxemic_layer",
 ]

@@ -1,14 +1,23 @@
 """Weighted composition of cost layers into one planning cost.
 
 Each :class:`CostLayer` is a non-negative cell field aligned with the map (a
-crowd occupancy probability, a proxemic cost, ...) with a weight and the
-part of the cost breakdown it belongs to. :class:`PlanningCost` turns them
-into
+crowd occupancy probability, a proxemic cost, ...) with a weight, the part of
+the cost breakdown it belongs to, and its unit:
 
-* a **per-metre field** for grid search: ``sum_i w_i * values_i / h`` with
-  ``h`` the cell size, so that crossing a whole cell of value ``P`` costs
-  ``w * P`` -- the length-weighted edge form of ``costmaps.edge_cost`` --
-  whatever the direction (A* integrates this field along its steps);
+``"per_cell"``
+    the value is the cost of crossing one whole cell (the source's occupancy
+    probability ``P``): an edge pays ``sum(P_c * l_c) / h``, the
+    length-weighted form of ``costmaps.edge_cost``;
+``"per_metre"``
+    the value is already a cost per metre travelled (for example the
+    expected number of people met per metre, :func:`people_per_metre`), which
+    does not change with the resolution.
+
+:class:`PlanningCost` turns them into
+
+* a **per-metre field** for grid search: ``sum_i w_i * values_i / h`` for
+  per-cell layers plus ``sum_j w_j * values_j`` for per-metre ones
+  (A* integrates this field along its steps);
 * **edge costs per part** for sampling planners and for scoring any path,
   in either edge form.
 """
@@ -26,10 +35,33 @@ from crowdplan.core import InvalidArgument
 from crowdplan.costmaps.edge_cost import EdgeCostForm, edge_costs
 from crowdplan.maps.grid import OccupancyGrid
 
-__all__ = ["COST_PARTS", "CostLayer", "CostPart", "PlanningCost"]
+__all__ = ["COST_PARTS", "CostLayer", "CostPart", "LayerUnit", "PlanningCost", "people_per_metre"]
 
 CostPart = Literal["crowd", "proxemic", "prediction"]
 COST_PARTS: tuple[str, ...] = ("crowd", "proxemic", "prediction")
+LayerUnit = Literal["per_cell", "per_metre"]
+
+
+def people_per_metre(
+    probabilities: ArrayLike, cell_area: float, band_width: float
+) -> NDArray[np.float64]:
+    """Expected people met per metre of travel, from per-cell occupancy probabilities.
+
+    ``P / A_c`` is the density of people (per m^2) under the source's model;
+    times the width of the band in which a person's centre means contact
+    (robot diameter plus a person's), it is the expected number of people
+    whose centre lies in the band swept per metre: resolution-independent
+    (``../shared/reference/algorithms.md`` section 7.2, the density form).
+
+    Examples
+    --------
+    >>> people_per_metre([[0.0025]], cell_area=0.0025, band_width=1.5)  # 1 person/m^2
+    array([[1.5]])
+    """
+    p = np.asarray(probabilities, dtype=np.float64)
+    if not (cell_area > 0 and band_width > 0):
+        raise InvalidArgument("cell_area and band_width must be > 0")
+    return p / cell_area * band_width
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,6 +72,7 @@ class CostLayer:
     values: NDArray[np.float64]
     weight: float = 1.0
     part: CostPart = "crowd"
+    unit: LayerUnit = "per_cell"
 
     def __post_init__(self) -> None:
         values = np.array(self.values, dtype=np.float64)
@@ -51,6 +84,8 @@ class CostLayer:
             raise InvalidArgument(f"layer {self.name!r} weight must be >= 0, got {self.weight!r}")
         if self.part not in COST_PARTS:
             raise InvalidArgument(f"layer {self.name!r} part must be one of {COST_PARTS}")
+        if self.unit not in ("per_cell", "per_metre"):
+            raise InvalidArgument(f"layer {self.name!r} unit must be 'per_cell' or 'per_metre'")
         values.setflags(write=False)
         object.__setattr__(self, "values", values)
 
@@ -95,17 +130,20 @@ class PlanningCost:
         """Extra cost per metre travelled through each cell (H, W), for grid planners."""
         total = np.zeros(self.grid.shape)
         for layer in self.layers:
-            total += layer.weight * layer.values
-        return total / self.grid.resolution
+            scale = 1.0 / self.grid.resolution if layer.unit == "per_cell" else 1.0
+            total += layer.weight * scale * layer.values
+        return total
 
     def edge_costs(self, p0: ArrayLike, p1: ArrayLike) -> dict[str, NDArray[np.float64]]:
         """Weighted cost of each edge ``p0[i] -> p1[i]`` (N, 2), per part."""
         n = len(np.asarray(p0, dtype=float).reshape(-1, 2))
         parts = {part: np.zeros(n) for part in COST_PARTS}
         for layer in self.layers:
-            parts[layer.part] = parts[layer.part] + layer.weight * edge_costs(
-                layer.values, self.grid, p0, p1, self.form
-            )
+            if layer.unit == "per_metre":  # always a line integral, in metres
+                cost = edge_costs(layer.values, self.grid, p0, p1) * self.grid.resolution
+            else:
+                cost = edge_costs(layer.values, self.grid, p0, p1, self.form)
+            parts[layer.part] = parts[layer.part] + layer.weight * cost
         return parts
 
     def path_parts(self, positions: ArrayLike) -> dict[str, float]:
