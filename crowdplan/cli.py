@@ -325,11 +325,37 @@ def run_predict(args: argparse.Namespace) -> int:
             write_csv(args.out, keys, [[r[k] for k in keys] for r in rows])
         else:
             write_json(args.out, rows)
+    if args.plot:
+        _plot_prediction(args, root, scenes[0], models)
     if args.json:
         _emit(rows)
     else:
         print(format_table(table))
     return 0
+
+
+def _plot_prediction(args: argparse.Namespace, root: Path, scene: str, models: dict) -> None:
+    """Draw the busiest test window of ``scene`` with the first selected model."""
+    from crowdplan.humans.datasets import load_scene
+    from crowdplan.humans.evaluate import predict_windows
+    from crowdplan.plotting import plot_prediction, save_figure
+
+    windows = load_scene(root, scene, "test")
+    counts = np.bincount(windows.window)
+    busiest = int(np.argmax(counts)) if args.window is None else args.window
+    if not 0 <= busiest < windows.num_windows:
+        raise InvalidArgument(f"--window must be in [0, {windows.num_windows - 1}], got {busiest}")
+    name, model = next(iter(models.items()))
+    pred = predict_windows(model, windows)
+    pick = windows.window == busiest
+    fig, _ = plot_prediction(
+        windows.observed[:, pick],
+        windows.future[:, pick],
+        pred.means[:, pick],
+        pred.covariances[:, pick],
+        title=f"{scene} test window {busiest} ({int(pick.sum())} people): {name}",
+    )
+    save_figure(fig, args.plot)
 
 
 def run_maps(args: argparse.Namespace) -> int:
@@ -513,6 +539,15 @@ def _add_predict_parser(sub: Any) -> None:
     )
     p.add_argument("--json", action="store_true", help="print rows as JSON instead of a table")
     p.add_argument("--out", metavar="FILE", help="write the rows to FILE.json or FILE.csv")
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="draw one test window of the (first) scene with the (first) model's predicted "
+        "means and 1-/2-sigma ellipses",
+    )
+    p.add_argument(
+        "--window", type=int, help="window index to draw (default: the one with most people)"
+    )
     p.set_defaults(run=run_predict)
 
 

@@ -25,7 +25,14 @@ from numpy.typing import ArrayLike
 from crowdplan.fileio import atomic_write_bytes
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 
-__all__ = ["plot_layer", "plot_map", "plot_path", "save_figure"]
+__all__ = [
+    "covariance_ellipse",
+    "plot_layer",
+    "plot_map",
+    "plot_path",
+    "plot_prediction",
+    "save_figure",
+]
 
 FREE_RGB = (1.0, 1.0, 1.0)
 OCCUPIED_RGB = (0.1, 0.1, 0.1)
@@ -122,6 +129,64 @@ def plot_path(
         ax.plot(wp[:, 0], wp[:, 1], ".", color="tab:orange", ms=6, label="waypoints")
     # below the axes, so it never hides the path
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4, fontsize=8, frameon=False)
+
+
+def covariance_ellipse(
+    mean: ArrayLike, covariance: ArrayLike, n_sigma: float = 1.0
+) -> tuple[tuple[float, float], float, float, float]:
+    """``(centre, width, height, angle_deg)`` of the ``n_sigma`` ellipse of a 2-D Gaussian.
+
+    Examples
+    --------
+    >>> centre, w, h, angle = covariance_ellipse([1, 2], [[4, 0], [0, 1]], n_sigma=2)
+    >>> centre, w, h, angle
+    ((1.0, 2.0), 8.0, 4.0, 0.0)
+    """
+    cov = np.asarray(covariance, dtype=float)
+    vals, vecs = np.linalg.eigh(cov)  # ascending
+    major, minor = np.sqrt(np.maximum(vals[::-1], 0.0))
+    angle = float(np.degrees(np.arctan2(vecs[1, 1], vecs[0, 1])))
+    m = np.asarray(mean, dtype=float)
+    return (float(m[0]), float(m[1])), float(2 * n_sigma * major), float(2 * n_sigma * minor), angle
+
+
+def plot_prediction(
+    observed: ArrayLike,
+    future: ArrayLike,
+    means: ArrayLike,
+    covariances: ArrayLike,
+    title: str = "",
+    ellipse_steps: tuple[int, ...] = (3, 7, 11),
+) -> tuple[Figure, Axes]:
+    """Observed tracks (T_obs, M, 2), true futures and predicted means (T, M, 2), and the
+    1- and 2-sigma ellipses of the covariances (T, M, 2, 2) at ``ellipse_steps``."""
+    from matplotlib.patches import Ellipse
+
+    obs, fut, mu, cov = (np.asarray(a, dtype=float) for a in (observed, future, means, covariances))
+    fig = Figure(figsize=(8, 7))
+    ax = fig.subplots()
+    colours = [f"C{i % 10}" for i in range(obs.shape[1])]
+    for m, colour in enumerate(colours):
+        ax.plot(obs[:, m, 0], obs[:, m, 1], "-", color=colour, lw=2)
+        ax.plot(fut[:, m, 0], fut[:, m, 1], ":", color=colour, lw=1.5)
+        ax.plot(mu[:, m, 0], mu[:, m, 1], "--", color=colour, lw=1.0)
+        for k in ellipse_steps:
+            if k >= len(mu):
+                continue
+            for n_sigma, alpha in ((1.0, 0.35), (2.0, 0.15)):
+                centre, w, h, angle = covariance_ellipse(mu[k, m], cov[k, m], n_sigma)
+                ax.add_patch(Ellipse(centre, w, h, angle=angle, color=colour, alpha=alpha, lw=0))
+    ax.plot([], [], "k-", lw=2, label="observed (3.2 s)")
+    ax.plot([], [], "k:", label="true future (4.8 s)")
+    ax.plot([], [], "k--", label="predicted mean")
+    ax.fill([], [], color="k", alpha=0.3, label="1- and 2-sigma at 1.6, 3.2, 4.8 s")
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title, fontsize=10)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=8, frameon=False)
+    return fig, ax
 
 
 def save_figure(fig: Figure, path: str | Path, dpi: int = 150) -> Path:

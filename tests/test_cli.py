@@ -332,3 +332,28 @@ def test_simulated_crowd_on_the_station(capsys):
     )
     assert code == 0 and summary["cost"]["crowd"] > 0
     assert summary["crowd"]["source"] == "simulated random_destinations, 30 people"
+
+
+def test_predict_plot_and_bad_window(capsys, tmp_path):
+    data = str(Path(__file__).parent / "data" / "pedestrians")
+    plot = tmp_path / "pred.png"
+    code = main(
+        ["predict", "--data", data, "--scene", "hotel", "--model", "b", "--plot", str(plot)]
+    )
+    capsys.readouterr()
+    assert code == 0 and plot.read_bytes()[:4] == b"\x89PNG"
+    code, _, err = run(
+        capsys,
+        "predict",
+        "--data",
+        data,
+        "--scene",
+        "hotel",
+        "--model",
+        "b",
+        "--plot",
+        str(plot),
+        "--window",
+        "100000",
+    )
+    assert code == 14 and "--window" in err
