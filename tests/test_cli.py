@@ -17,6 +17,9 @@ from crowdplan.maps.ros import load_ros_map, save_ros_map
 from tests.conftest import MOVINGAI_DIR, ROSMAPS_DIR
 from tests.oracles import path_is_collision_free
 
+# plan across the test room, for a small robot that fits through its door
+ROOM_PLAN = ("--start", "0.5", "0.5", "--goal", "3.5", "2.5", "--robot-radius", "0.1")
+
 
 def run(capsys, *argv: str) -> tuple[int, dict, str]:
     code = main(list(argv))
@@ -173,19 +176,7 @@ def test_bad_start_and_goal(capsys, room, start, goal, code, needle):
 
 
 def test_unreachable_goal_and_bad_planner_and_outputs(capsys, room, tmp_path):
-    base = [
-        "plan",
-        "--map",
-        str(room),
-        "--start",
-        "0.5",
-        "0.5",
-        "--goal",
-        "3.5",
-        "2.5",
-        "--robot-radius",
-        "0.1",
-    ]
+    base = ["plan", "--map", str(room), *ROOM_PLAN]
     got, _, err = run(capsys, *base[:-2], "--robot-radius", "0.3")  # wider than the door
     assert got == 208 and "no path" in err.lower()
     got, _, err = run(capsys, *base, "--planner", "teleport")
@@ -292,22 +283,7 @@ def test_bad_density_files(capsys, room, tmp_path, content, needle):
         path.write_text(content)
     else:
         np.save(path, content)
-    code, _, err = run(
-        capsys,
-        "plan",
-        "--map",
-        str(room),
-        "--start",
-        "0.5",
-        "0.5",
-        "--goal",
-        "3.5",
-        "2.5",
-        "--robot-radius",
-        "0.1",
-        "--density",
-        str(path),
-    )
+    code, _, err = run(capsys, "plan", "--map", str(room), *ROOM_PLAN, "--density", str(path))
     assert code == 14 and needle in err
 
 

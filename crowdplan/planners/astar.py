@@ -201,16 +201,7 @@ def _heap_pop(keys, nodes, n):  # pragma: no cover - compiled
         nodes[i] = nodes[m]
         i = m
         c = (i << _U3) + _U1
-    while i > _U0:
-        p = (i - _U1) >> _U3
-        pk = keys[p]
-        if pk <= key:
-            break
-        keys[i] = pk
-        nodes[i] = nodes[p]
-        i = p
-    keys[i] = key
-    nodes[i] = node
+    _heap_push(keys, nodes, i, key, node)  # sift the last entry up from the hole
 
 
 @nb.njit(cache=True, inline="always")
