@@ -17,9 +17,9 @@ every repeat; only times vary.
 
 Usage::
 
-    /work/venv/bin/python benchmarks/crowd_sim.py                 # markdown table
-    /work/venv/bin/python benchmarks/crowd_sim.py --repeats 9 --json crowd.json
-    /work/venv/bin/python benchmarks/crowd_sim.py --scenarios circle_crossing --n 100
+    python benchmarks/crowd_sim.py                 # markdown table
+    python benchmarks/crowd_sim.py --repeats 9 --json crowd.json
+    python benchmarks/crowd_sim.py --scenarios circle_crossing --n 100
 
 Scenarios (sized so that 50 people fit): ``circle_crossing`` radius 8 m,
 ``square_crossing`` side 12 m, ``corridor_flow`` 40 m x 6 m, and
