@@ -358,6 +358,42 @@ def _plot_prediction(args: argparse.Namespace, root: Path, scene: str, models: d
     save_figure(fig, args.plot)
 
 
+def run_simulate(args: argparse.Namespace) -> int:
+    from crowdplan.sim import SimConfig, simulate
+    from crowdplan.sim.outputs import animate_run, write_outputs
+
+    for flag in ("out", "animate"):
+        target = getattr(args, flag)
+        if target is not None and not Path(target).parent.is_dir():
+            raise OutputError(f"--{flag} {target}: directory {Path(target).parent} does not exist")
+    if args.animate and Path(args.animate).suffix.lower() != ".gif":
+        raise InvalidArgument(
+            f"--animate writes a GIF (no ffmpeg here): use .gif, got {args.animate}"
+        )
+    config = SimConfig(
+        map=args.map,
+        scenario=None if args.scenario == "none" else args.scenario,
+        n_people=args.people,
+        seed=args.seed,
+        crowd_simulator=args.crowd_simulator,
+        start=tuple(_pose_arg(args.start, "--start")) if args.start else None,
+        goal=tuple(_pose_arg(args.goal, "--goal")) if args.goal else None,
+        planner=args.planner,
+        tracker=args.tracker,
+        time_limit=args.time_limit,
+        record_scans=bool(args.animate or args.out),
+    )
+    result = simulate(config, progress=not args.quiet)
+    summary = {"status": "ok", "outcome": result.outcome, "metrics": result.metrics}
+    if args.out:  # a stem: STEM.json, STEM.csv, STEM.png
+        paths = write_outputs(result, args.out, animate=False)
+        summary["outputs"] = {k: str(v) for k, v in paths.items()}
+    if args.animate:
+        summary.setdefault("outputs", {})["animation"] = str(animate_run(result, args.animate))
+    _emit(summary)
+    return 0
+
+
 def run_maps(args: argparse.Namespace) -> int:
     from crowdplan.maps.bundled import bundled_maps
 
@@ -507,6 +543,52 @@ def _add_output_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_simulate_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="closed loop: planner + MPC tracker driving a wheelchair among simulated people",
+        description="Simulate the wheelchair (unicycle with the joystick model in the loop, two "
+        "270-degree laser scanners) following a planner's waypoints with a tracker, among a "
+        "simulated crowd. Prints the run's metrics as JSON.",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--map", default=DEFAULT_MAP, help=f"map name or file (default {DEFAULT_MAP})")
+    p.add_argument(
+        "--scenario",
+        default="random_destinations",
+        help="crowd scenario: random_destinations, circle_crossing, square_crossing, "
+        "corridor_flow, or none",
+    )
+    p.add_argument("--people", type=int, default=10, help="people in the crowd (default 10)")
+    p.add_argument("--crowd-simulator", default="orca", choices=("orca", "social_force"))
+    p.add_argument("--planner", default="astar", help="planner name (default astar)")
+    p.add_argument("--tracker", default="mpc", choices=("mpc", "pure_pursuit"))
+    p.add_argument(
+        "--start",
+        nargs="+",
+        type=float,
+        metavar="X",
+        help="X Y [YAW] (default: the map's demo start)",
+    )
+    p.add_argument("--goal", nargs="+", type=float, metavar="X", help="X Y [YAW]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        metavar="S",
+        help="simulated seconds before a timeout",
+    )
+    p.add_argument(
+        "--out",
+        metavar="STEM",
+        help="write STEM.json (metrics), STEM.csv (trajectory) and STEM.png (the run)",
+    )
+    p.add_argument("--animate", metavar="FILE.gif", help="write an animation of the run")
+    p.set_defaults(run=run_simulate)
+
+
 def _add_predict_parser(sub: Any) -> None:
     p = sub.add_parser(
         "predict",
@@ -589,6 +671,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=run_demo)
 
     _add_predict_parser(sub)
+    _add_simulate_parser(sub)
 
     p = sub.add_parser(
         "maps", help="list the bundled maps", description="List the maps that ship with crowdplan."
@@ -635,5 +718,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def entry() -> None:  # pragma: no cover - the console script
+    """Console-script entry point: run :func:`main` and exit with its code.
+
+    OMPL's nanobind bindings print "leaked instances" reports at interpreter
+    shutdown after some planners (BIT*); they are harmless but look like
+    errors, so once everything is flushed a run that loaded OMPL leaves
+    without the interpreter's finalisation.
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if "ompl" in sys.modules:
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

@@ -32,6 +32,7 @@ from crowdplan.core import InvalidArgument
 
 __all__ = [
     "segment_cell_sums",
+    "segment_integral_scalar",
     "segment_integrals",
     "segments_touch_mask",
     "touched_cells",
@@ -229,8 +230,13 @@ def _line_params(p0, p1):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True, nogil=True)
-def _integrate_segment(values, u0, v0, u1, v1, weighted):  # pragma: no cover - compiled
-    """The same walk as ``_traverse`` without allocating: merge the two crossing sequences."""
+def segment_integral_scalar(values, u0, v0, u1, v1, weighted):  # pragma: no cover - compiled
+    """One segment's integral (``weighted``) or cell sum, for other compiled kernels.
+
+    The same walk as ``traversed_cells`` without allocating (the two sequences
+    of grid-line crossings are merged on the fly); ``inf`` outside the grid.
+    Call it from numba code; from Python use :func:`segment_integrals`.
+    """
     h, w = values.shape
     tx, dtx, nx = _line_params(u0, u1)
     ty, dty, ny = _line_params(v0, v1)
@@ -263,7 +269,7 @@ def _integrate_segment(values, u0, v0, u1, v1, weighted):  # pragma: no cover - 
 @nb.njit(cache=True, nogil=True)
 def _integrals_kernel(values, a, b, weighted, out):  # pragma: no cover - compiled
     for i in range(a.shape[0]):
-        out[i] = _integrate_segment(values, a[i, 0], a[i, 1], b[i, 0], b[i, 1], weighted)
+        out[i] = segment_integral_scalar(values, a[i, 0], a[i, 1], b[i, 0], b[i, 1], weighted)
 
 
 def segment_integrals(values: ArrayLike, uv0: ArrayLike, uv1: ArrayLike) -> NDArray[np.float64]:
