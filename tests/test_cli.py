@@ -333,3 +333,30 @@ def test_predict_plot_and_bad_window(capsys, tmp_path):
         "100000",
     )
     assert code == 14 and "--window" in err
+
+
+def test_primitives_build_rejects_a_bad_lattice(capsys, tmp_path):
+    code, _, err = run(
+        capsys, "primitives", "build", "--resolution", "0.07", "--output", str(tmp_path / "lib.npz")
+    )
+    assert code == 14 and "0.07" in err
+
+
+def test_lattice_planner_from_the_cli(capsys):
+    code, summary, _ = run(
+        capsys,
+        "plan",
+        "--map",
+        "station",
+        "--start",
+        "20",
+        "1.5",
+        "--goal",
+        "20",
+        "6",
+        "--planner",
+        "lattice-astar",
+        "--robot-radius",
+        "0.35",
+    )
+    assert code == 0 and summary["planner"] == "lattice-astar" and summary["length"] >= 4.5

@@ -1,0 +1,536 @@
+"""Lattice A* over a motion-primitive graph, and the graph that RRT*-MP shares with it.
+
+The graph
+---------
+Nodes are lattice states ``(i, j, heading, speed)`` of a
+:class:`~crowdplan.planners.primitives.PrimitiveLibrary` laid on the map: lattice
+point ``(i, j)`` is the centre of cell ``(m i, m j)`` with ``m`` the cells per
+lattice step, in the map's grid frame (a rotated map origin rotates the
+lattice with it). A node's id is ``(j * n_i + i) * n_shapes + shape``. The
+edges out of a node are the library's primitives that start in its shape,
+translated to it.
+
+* **Collision**: an edge is free when none of the primitive's touched cells
+  (supercover of its centreline) is set in :meth:`Problem.blocked`, the map
+  inflated by the robot radius; that is the disc footprint's test under the
+  grid's inflation rule. Cells off the map count as blocked.
+* **Cost**: ``J + crowd_weight * sum(field[cell] * length_in_cell)``, with
+  ``J`` the primitive's time-plus-effort cost (seconds) and ``field`` the
+  problem's per-metre cost layer (``Problem.cost``; 0 without one), over the
+  centreline cells and lengths (metres) stored in the library.
+
+Every evaluation is one fancy index of the padded flat mask and cost layer
+with the precomputed flat offsets of all the primitives of a shape
+(templates), then a ``reduceat`` per primitive: no loop over cells.
+
+Endpoints
+---------
+The start and the goal are snapped to the nearest lattice point (the snap
+distances are reported in ``stats.extra``); both are at rest. A start yaw is
+snapped to the nearest lattice heading; a start without yaw lets the planner
+choose among all headings (each is a root at cost 0). A goal yaw must be a
+lattice heading within ``heading_tolerance`` radians, otherwise
+:class:`~crowdplan.core.InvalidArgument` names the lattice headings; a goal
+without yaw accepts any heading. A snapped point whose cell is blocked raises
+:class:`~crowdplan.core.StartOccupied` or :class:`~crowdplan.core.GoalOccupied`.
+
+Search
+------
+A* with the heuristic ``distance / v_max``: every edge costs at least its
+duration ``T`` (the effort and crowd terms are ``>= 0``) and ``T >= length /
+v_max >= displacement / v_max``, so the heuristic is admissible and
+consistent, and the first goal node popped is optimal on the graph (up to
+round-off in sums). ``problem.max_iterations`` caps expansions and
+``problem.time_limit`` the wall time (:class:`PlannerTimedOut`).
+
+Results
+-------
+``positions``/``yaw``/``time`` are dense samples of the trajectory (4 per
+control interval), ``stats.extra["trajectory"]`` the same as columns
+``(x, y, yaw, v, w, t)``, ``stats.extra["states"]`` the lattice states at the
+primitive joints ``(x, y, yaw, v, w, t)``, ``stats.extra["controls"]`` the
+piecewise-constant controls ``(t0, dt, a, alpha)``, and
+``stats.extra["primitive_cost"]`` the sum of ``J``. ``cost.length`` is the
+arc length in metres, ``cost.crowd`` the weighted crowd part, ``cost.total``
+what was minimised, ``primitive_cost + crowd``.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crowdplan.core import (
+    GoalOccupied,
+    InvalidArgument,
+    NoValidPathFound,
+    PlannerTimedOut,
+    StartOccupied,
+)
+from crowdplan.planners.base import (
+    CostBreakdown,
+    PlanResult,
+    PlanStats,
+    Problem,
+    register_planner,
+)
+from crowdplan.planners.primitives import PrimitiveLibrary, get_library
+
+__all__ = ["LatticeAStar", "LatticeAStarConfig", "LatticeGraph", "lattice_path_result"]
+
+
+@dataclass(frozen=True)
+class _Template:
+    """Edges of one shape in one direction, relative to the anchor node's cell."""
+
+    prims: NDArray[np.int64]  # primitive ids
+    di: NDArray[np.int64]  # lattice offset of the other node (signed for the direction)
+    dj: NDArray[np.int64]
+    other_shape: NDArray[np.int64]
+    base_cost: NDArray[np.float64]  # J
+    touch: NDArray[np.int64]  # flat cell offsets, concatenated
+    touch_seg: NDArray[np.int64]  # start of each primitive's run in ``touch``
+    centre: NDArray[np.int64]
+    centre_len: NDArray[np.float64]
+    centre_seg: NDArray[np.int64]
+
+
+@dataclass(frozen=True, eq=False)
+class LatticeGraph:
+    """The primitive graph of ``library`` on ``problem``'s map (see the module docstring).
+
+    Build with :meth:`from_problem`.
+    """
+
+    library: PrimitiveLibrary
+    problem: Problem
+    crowd_weight: float
+    m: int
+    ni: int
+    nj: int
+    n_shapes: int
+    pad: int
+    wp: int
+    blocked: NDArray[np.bool_]  # padded, flat
+    field: NDArray[np.float64] | None  # padded, flat, per metre
+    node_free: NDArray[np.bool_]  # (nj, ni): lattice point's cell free
+    out_t: list[_Template] = field(repr=False)
+    in_t: list[_Template] = field(repr=False)
+
+    @classmethod
+    def from_problem(
+        cls, problem: Problem, library: PrimitiveLibrary, crowd_weight: float = 1.0
+    ) -> LatticeGraph:
+        """Lay ``library`` on ``problem.grid``; raise ``LibraryMismatch`` on another resolution."""
+        if not (math.isfinite(crowd_weight) and crowd_weight >= 0):
+            raise InvalidArgument(f"crowd_weight must be >= 0, got {crowd_weight!r}")
+        grid = problem.grid
+        library.check_grid(grid)
+        lat = library.config.lattice
+        m = lat.cells_per_step
+        h, w = grid.shape
+        ni, nj = (w - 1) // m + 1, (h - 1) // m + 1
+        keys = library.keys
+        # the largest offset of any cell from either end of its primitive
+        reach = np.abs(library.touch_cells).max(initial=0)
+        reach += m * int(np.abs(keys[:, 2:4]).max(initial=0))
+        pad = int(reach) + 1
+        wp = w + 2 * pad
+        blocked = np.pad(problem.blocked(), pad, constant_values=True)
+        fld = None
+        if problem.cost is not None and crowd_weight > 0:
+            fld = np.pad(problem.cost, pad, constant_values=0.0).ravel()
+        node_free = ~problem.blocked()[::m, ::m][:nj, :ni]
+        out_t, in_t = [], []
+        for s in range(lat.n_shapes):
+            out_t.append(_template(library, library.outgoing(s), wp, m, forward=True))
+            in_t.append(_template(library, library.incoming(s), wp, m, forward=False))
+        return cls(
+            library, problem, float(crowd_weight), m, ni, nj, lat.n_shapes, pad, wp,
+            blocked.ravel(), fld, node_free, out_t, in_t,
+        )  # fmt: skip
+
+    # ---- ids
+    @property
+    def n_states(self) -> int:
+        """Number of lattice states on the map."""
+        return self.ni * self.nj * self.n_shapes
+
+    def decode(self, sid: int | NDArray[np.int64]) -> tuple:
+        """``(i, j, shape)`` of state ids."""
+        p, s = np.divmod(sid, self.n_shapes)
+        j, i = np.divmod(p, self.ni)
+        return i, j, s
+
+    def encode(self, i, j, s):
+        """State ids of ``(i, j, shape)``."""
+        return (j * self.ni + i) * self.n_shapes + s
+
+    def local_xy(self, i, j) -> NDArray[np.float64]:
+        """Lattice points in the grid frame, metres (corner of cell (0, 0) at 0)."""
+        res = self.problem.grid.resolution
+        return np.stack(
+            [(self.m * np.asarray(i) + 0.5) * res, (self.m * np.asarray(j) + 0.5) * res], -1
+        )
+
+    def world_xy(self, i, j) -> NDArray[np.float64]:
+        """Lattice points in the map frame."""
+        grid = self.problem.grid
+        return grid.grid_to_world(self.local_xy(i, j).reshape(-1, 2) / grid.resolution)
+
+    # ---- edges
+    def edges(
+        self, sid: int, forward: bool = True, known: NDArray[np.float64] | None = None
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+        """Free edges out of (``forward``) or into node ``sid``.
+
+        Parameters
+        ----------
+        sid : int
+            The anchor node.
+        forward : bool
+            Edges out of ``sid`` (True) or into it.
+        known : ndarray, optional
+            Per-state values (a tree's costs): if no node at the other end
+            has a finite value, return no edges without checking any (a cheap
+            early exit; otherwise all edges are returned).
+
+        Returns
+        -------
+        prims, others, costs : ndarray
+            Primitive ids, the node at the other end, and the edge costs.
+        """
+        i, j, s = (int(v) for v in self.decode(sid))
+        t = self.out_t[s] if forward else self.in_t[s]
+        oi, oj = i + t.di, j + t.dj
+        inside = (oi >= 0) & (oi < self.ni) & (oj >= 0) & (oj < self.nj)
+        if known is not None:
+            ids = self.encode(oi[inside], oj[inside], t.other_shape[inside])
+            if not np.isfinite(known[ids]).any():
+                return t.prims[:0], t.prims[:0], t.base_cost[:0]
+        if len(t.prims) == 0:
+            return t.prims, t.prims, t.base_cost
+        base = (self.m * j + self.pad) * self.wp + (self.m * i + self.pad)
+        hit = np.logical_or.reduceat(self.blocked[base + t.touch], t.touch_seg)
+        ok = ~hit & inside
+        cost = t.base_cost
+        if self.field is not None:
+            crowd = np.add.reduceat(self.field[base + t.centre] * t.centre_len, t.centre_seg)
+            cost = cost + self.crowd_weight * crowd
+        others = self.encode(oi[ok], oj[ok], t.other_shape[ok])
+        return t.prims[ok], others, cost[ok]
+
+    def crowd_of(self, prims: NDArray[np.int64], starts: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Weighted crowd cost of primitives ``prims`` taken from nodes ``starts``."""
+        if self.field is None:
+            return np.zeros(len(prims))
+        lib = self.library
+        out = np.empty(len(prims))
+        for k, (p, sid) in enumerate(zip(prims.tolist(), starts.tolist())):
+            i, j, _ = self.decode(sid)
+            base = (self.m * int(j) + self.pad) * self.wp + (self.m * int(i) + self.pad)
+            cells = lib.centre_cells[lib.centre_ptr[p] : lib.centre_ptr[p + 1]]
+            lens = lib.centre_len[lib.centre_ptr[p] : lib.centre_ptr[p + 1]]
+            out[k] = self.crowd_weight * float(
+                (self.field[base + cells[:, 1] * self.wp + cells[:, 0]] * lens).sum()
+            )
+        return out
+
+    # ---- endpoints
+    def endpoints(
+        self, heading_tolerance: float
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64], dict[str, float]]:
+        """Root ids, goal ids and the snap distances (see the module docstring)."""
+        prob = self.problem
+        grid = prob.grid
+        lat = self.library.config.lattice
+        angles = lat.heading_angles + grid.origin[2]
+        roots = goals = None
+        info: dict[str, float] = {}
+        for pose, what, err in (
+            (prob.start, "start", StartOccupied),
+            (prob.goal, "goal", GoalOccupied),
+        ):
+            uv = grid.world_to_grid(pose[:2])[0]
+            i, j = (round((c - 0.5) / self.m) for c in uv)
+            i, j = min(max(i, 0), self.ni - 1), min(max(j, 0), self.nj - 1)
+            snapped = self.world_xy(i, j)[0]
+            info[f"{what}_snap_m"] = float(np.hypot(*(snapped - pose[:2])))
+            if not self.node_free[j, i]:
+                raise err(
+                    f"{what} ({pose[0]:g}, {pose[1]:g}) snaps to lattice point ({snapped[0]:g}, "
+                    f"{snapped[1]:g}), which is in collision for robot radius "
+                    f"{prob.robot_radius:g} m on map {grid.name or '(unnamed)'}"
+                )
+            if len(pose) == 3:
+                diff = np.abs((angles - pose[2] + np.pi) % (2 * np.pi) - np.pi)
+                k = int(np.argmin(diff))
+                info[f"{what}_heading_snap_rad"] = float(diff[k])
+                if what == "goal" and diff[k] > heading_tolerance:
+                    listed = ", ".join(f"{a:.6f}" for a in (angles + np.pi) % (2 * np.pi) - np.pi)
+                    raise InvalidArgument(
+                        f"goal heading {pose[2]:.6f} rad is not a lattice heading (nearest is "
+                        f"{diff[k]:.3g} rad away, tolerance {heading_tolerance:g}); lattice "
+                        f"headings in the map frame: {listed}"
+                    )
+                heads = np.array([k])
+            else:
+                heads = np.arange(lat.n_headings)
+            ids = self.encode(i, j, heads * lat.n_speeds)  # speed index 0: at rest
+            if what == "start":
+                roots = np.asarray(ids, dtype=np.int64)
+            else:
+                goals = np.asarray(ids, dtype=np.int64)
+        return roots, goals, info
+
+    def heuristic(self, sids: NDArray[np.int64], goal_xy: NDArray[np.float64]) -> NDArray:
+        """Lower bound ``distance / v_max`` of the cost from nodes to the goal point (local m)."""
+        i, j, _ = self.decode(sids)
+        d = self.local_xy(i, j) - goal_xy
+        return np.hypot(d[..., 0], d[..., 1]) / self.library.config.model.v_max
+
+
+def _template(
+    lib: PrimitiveLibrary, prims: NDArray[np.int64], wp: int, m: int, forward: bool
+) -> _Template:
+    keys = lib.keys[prims]
+    sign = 1 if forward else -1
+    di, dj = sign * keys[:, 2], sign * keys[:, 3]
+    other = lib.end_shape[prims] if forward else lib.start_shape[prims]
+    shift = (
+        np.zeros(len(prims), np.int64) if forward else -m * (keys[:, 3] * wp + keys[:, 2])
+    )  # parent cell from z's cell
+
+    def runs(ptr: NDArray, cells: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        counts = ptr[prims + 1] - ptr[prims]
+        seg = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+        idx = np.repeat(ptr[prims] - seg, counts) + np.arange(counts.sum())
+        flat = cells[idx, 1] * wp + cells[idx, 0] + np.repeat(shift, counts)
+        return flat.astype(np.int64), seg, idx
+
+    touch, tseg, _ = runs(lib.touch_ptr, lib.touch_cells)
+    centre, cseg, cidx = runs(lib.centre_ptr, lib.centre_cells)
+    return _Template(
+        prims, di, dj, other, lib.cost[prims], touch, tseg, centre, lib.centre_len[cidx], cseg
+    )
+
+
+# ------------------------------------------------------------------ results
+def lattice_path_result(
+    graph: LatticeGraph,
+    nodes: list[int],
+    prims: list[int],
+    planner: str,
+    t0: float,
+    iterations: int,
+    expansions: int,
+    tree_size: int,
+    extra: dict | None = None,
+    substeps: int = 4,
+) -> PlanResult:
+    """The :class:`PlanResult` of a node path ``nodes`` joined by primitives ``prims``."""
+    lib, grid = graph.library, graph.problem.grid
+    res = grid.resolution
+    i, j, s = graph.decode(np.asarray(nodes, dtype=np.int64))
+    xy = graph.local_xy(i, j).reshape(-1, 2)
+    lat = lib.config.lattice
+    head = lat.heading_angles[s // lat.n_speeds]
+    speed = np.asarray(lat.speeds)[s % lat.n_speeds]
+    times = np.concatenate([[0.0], np.cumsum(lib.duration[prims])]) if prims else np.zeros(1)
+    pieces, ctrl = [], []
+    for k, p in enumerate(prims):
+        d = lib.sample(p, substeps)
+        d[:, :2] += xy[k]
+        tk = times[k] + np.linspace(0.0, lib.duration[p], len(d))
+        pieces.append(np.column_stack([d, tk])[(1 if k else 0) :])
+        n = lib.controls.shape[1]
+        dt = lib.duration[p] / n
+        ctrl.append(
+            np.column_stack([times[k] + dt * np.arange(n), np.full(n, dt), lib.controls[p]])
+        )
+    if pieces:
+        traj = np.vstack(pieces)
+    else:
+        traj = np.array([[xy[0, 0], xy[0, 1], head[0], 0.0, 0.0, 0.0]])
+    yaw0 = grid.origin[2]
+    traj[:, :2] = grid.grid_to_world(traj[:, :2] / res)
+    traj[:, 2] = (traj[:, 2] + yaw0 + np.pi) % (2 * np.pi) - np.pi
+    states = np.column_stack(
+        [grid.grid_to_world(xy / res), (head + yaw0 + np.pi) % (2 * np.pi) - np.pi,
+         speed, np.zeros(len(nodes)), times]
+    )  # fmt: skip
+    prim_arr = np.asarray(prims, dtype=np.int64)
+    j_sum = float(lib.cost[prim_arr].sum()) if prims else 0.0
+    crowd = float(graph.crowd_of(prim_arr, np.asarray(nodes[:-1], dtype=np.int64)).sum())
+    info = {
+        "trajectory": traj,
+        "trajectory_columns": ["x", "y", "yaw", "v", "w", "t"],
+        "states": states,
+        "controls": np.vstack(ctrl) if ctrl else np.zeros((0, 4)),
+        "controls_columns": ["t0", "dt", "a", "alpha"],
+        "primitive_cost": j_sum,
+        "duration": float(times[-1]),
+        "primitive_ids": prim_arr,
+        "lattice_nodes": np.asarray(nodes, dtype=np.int64),
+    }
+    info.update(extra or {})
+    return PlanResult(
+        positions=traj[:, :2],
+        yaw=traj[:, 2],
+        time=traj[:, 5],
+        cost=CostBreakdown(
+            length=float(lib.length[prim_arr].sum()) if prims else 0.0,
+            crowd=crowd,
+            total=j_sum + crowd,
+        ),
+        stats=PlanStats(
+            planner=planner,
+            time_s=time.perf_counter() - t0,
+            iterations=iterations,
+            expansions=expansions,
+            tree_size=tree_size,
+            seed=graph.problem.seed,
+            extra=info,
+        ),
+    )
+
+
+# ------------------------------------------------------------------ planner
+@dataclass(frozen=True)
+class LatticeAStarConfig:
+    """Options of :class:`LatticeAStar`.
+
+    Parameters
+    ----------
+    library : str, optional
+        Path of a primitive library ``.npz``; the shipped default if None.
+    crowd_weight : float
+        Weight of the crowd cost against the primitive cost ``J`` (seconds).
+    heading_tolerance : float
+        Largest distance, radians, of a goal yaw from a lattice heading.
+    substeps : int
+        Samples per control interval in the returned trajectory.
+    """
+
+    library: str | None = None
+    crowd_weight: float = 1.0
+    heading_tolerance: float = 1e-3
+    substeps: int = 4
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.crowd_weight) and self.crowd_weight >= 0):
+            raise InvalidArgument(f"crowd_weight must be >= 0, got {self.crowd_weight!r}")
+        if not self.heading_tolerance >= 0:
+            raise InvalidArgument(f"heading_tolerance must be >= 0, got {self.heading_tolerance}")
+        if int(self.substeps) < 1:
+            raise InvalidArgument(f"substeps must be >= 1, got {self.substeps!r}")
+
+
+@register_planner(
+    "lattice-astar",
+    LatticeAStarConfig,
+    summary="A* over the wheelchair's motion-primitive lattice: optimal on the library's graph",
+)
+class LatticeAStar:
+    """Optimal search over the primitive graph (see the module docstring).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from crowdplan.maps.grid import OccupancyGrid
+    >>> grid = OccupancyGrid(np.zeros((40, 60), np.int8), resolution=0.05)
+    >>> r = LatticeAStar().plan(Problem(grid, start=(0.325, 0.925, 0.0), goal=(2.125, 0.925, 0.0)))
+    >>> r.stats.extra["states"][[0, -1], :2].round(3).tolist()
+    [[0.325, 0.925], [2.125, 0.925]]
+    """
+
+    name = "lattice-astar"
+
+    def __init__(self, config: LatticeAStarConfig | None = None) -> None:
+        self.config = config if config is not None else LatticeAStarConfig()
+
+    def plan(self, problem: Problem) -> PlanResult:
+        """Solve ``problem``; raise a :class:`crowdplan.core.PlanningError` subclass if not."""
+        t0 = time.perf_counter()
+        library = get_library(self.config.library)
+        library.check_grid(problem.grid)  # a wrong library is reported before anything else
+        problem.check_endpoints()
+        graph = LatticeGraph.from_problem(problem, library, self.config.crowd_weight)
+        roots, goals, info = graph.endpoints(self.config.heading_tolerance)
+        nodes, prims, expansions, reached = self._search(graph, roots, goals, t0)
+        info["goal_cost"] = reached
+        return lattice_path_result(
+            graph, nodes, prims, self.name, t0, expansions, expansions, expansions, info,
+            self.config.substeps,
+        )  # fmt: skip
+
+    @staticmethod
+    def _search(
+        graph: LatticeGraph, roots: NDArray[np.int64], goals: NDArray[np.int64], t0: float
+    ) -> tuple[list[int], list[int], int, float]:
+        problem = graph.problem
+        n = graph.n_states
+        g = np.full(n, np.inf)
+        parent = np.full(n, -1, dtype=np.int64)
+        via = np.full(n, -1, dtype=np.int64)
+        closed = np.zeros(n, dtype=np.bool_)
+        is_goal = np.zeros(n, dtype=np.bool_)
+        is_goal[goals] = True
+        gi, gj, _ = graph.decode(goals[:1])
+        goal_xy = graph.local_xy(gi, gj).reshape(2)
+        g[roots] = 0.0
+        heap = [(float(h), int(r)) for h, r in zip(graph.heuristic(roots, goal_xy), roots)]
+        heapq.heapify(heap)
+        budget = problem.max_iterations
+        deadline = None if problem.time_limit is None else t0 + problem.time_limit
+        expansions = 0
+        while heap:
+            _, u = heapq.heappop(heap)
+            if closed[u]:
+                continue
+            closed[u] = True
+            if is_goal[u]:
+                return *_trace(parent, via, u), expansions, float(g[u])
+            expansions += 1
+            if budget is not None and expansions > budget:
+                raise PlannerTimedOut(
+                    f"lattice A* expanded {budget} states (the budget) without reaching the goal"
+                )
+            if deadline is not None and expansions % 64 == 0 and time.perf_counter() > deadline:
+                raise PlannerTimedOut(
+                    f"lattice A* ran out of its {problem.time_limit:g} s budget after "
+                    f"{expansions} expansions"
+                )
+            prims, others, cost = graph.edges(u, forward=True)
+            ng = g[u] + cost
+            better = (ng < g[others]) & ~closed[others]
+            v = others[better]
+            g[v] = ng[better]
+            parent[v] = u
+            via[v] = prims[better]
+            f = ng[better] + graph.heuristic(v, goal_xy)
+            for fv, vv in zip(f.tolist(), v.tolist()):
+                heapq.heappush(heap, (fv, vv))
+        s = problem.start
+        goal = problem.goal
+        raise NoValidPathFound(
+            f"no lattice path from start ({s[0]:g}, {s[1]:g}) to goal ({goal[0]:g}, {goal[1]:g}) "
+            f"on map {problem.grid.name or '(unnamed)'} for robot radius "
+            f"{problem.robot_radius:g} m ({expansions} states expanded)"
+        )
+
+
+def _trace(
+    parent: NDArray[np.int64], via: NDArray[np.int64], node: int
+) -> tuple[list[int], list[int]]:
+    nodes, prims = [node], []
+    while parent[node] >= 0:
+        prims.append(int(via[node]))
+        node = int(parent[node])
+        nodes.append(node)
+    return nodes[::-1], prims[::-1]

@@ -1,0 +1,349 @@
+"""RRT*-MP: RRT* whose steering is a library of optimal motion primitives.
+
+After Sakcak, Bascetta, Ferretti and Prandini, "Sampling-based optimal
+kinodynamic planning with motion primitives" (Autonomous Robots 43, 2019),
+on the wheelchair library of :mod:`crowdplan.planners.primitives` and the graph
+of :mod:`crowdplan.planners.lattice_astar` (same nodes, edges, collision test,
+edge cost and endpoint snapping, so lattice A* is its optimality oracle).
+
+Algorithm
+---------
+The tree is stored in dense arrays over all lattice states (cost-to-come,
+parent, primitive) plus a children set per node; lattice samples repeat, so a
+sample that is already in the tree is treated as a choose-parent and rewire
+on the existing node, not as a new node. Each iteration:
+
+1. **Sample** a lattice state ``z``: the goal with probability ``goal_bias``;
+   with probability ``expand_bias`` the end of a random primitive out of a
+   random tree node (an *expansion sample*, which keeps the tree growing while
+   it is small compared with the map); otherwise a uniform state over the
+   free lattice points and all shapes. Once a solution of cost ``c*`` exists,
+   samples whose lower bound ``(|z - start| + |goal - z|) / v_max`` is not
+   below ``c*`` are rejected (informed sampling: they cannot improve it).
+2. **Near and nearest** are the library's reachability: the backward
+   template of ``z``'s shape (every primitive that ends in it) gives the
+   nodes that can reach ``z``, its forward template the nodes ``z`` reaches.
+   The nearest node in the cost-to-go quasi-metric is the cheapest of the
+   first set; there is no metric search.
+3. **Choose parent**: the tree node ``x`` of the backward template with the
+   smallest ``cost(x) + c(x -> z)`` over free edges; if none, the sample is
+   dropped; if ``z`` is in the tree and not improved, nothing changes.
+4. **Rewire**: each tree node ``y`` of the forward template with
+   ``cost(z) + c(z -> y) < cost(y)`` over a free edge gets ``z`` as parent;
+   the cost change is pushed down its subtree. Edge costs are positive
+   (``J >= T > 0``), so rewiring cannot make a cycle.
+
+Edge cost ``c = J + crowd_weight * crowd`` (primitive time-plus-effort cost
+plus the crowd integral along the centreline). The neighbourhood is the whole
+library, which is finite, so no shrinking radius is used: on a fixed lattice
+the tree converges to the lattice-optimal path, the one lattice A* returns.
+
+Budgets: ``problem.max_iterations`` (default ``max_iterations`` of the
+config) and ``problem.time_limit``; the planner is anytime and uses the whole
+budget, then returns the best path; :class:`PlannerTimedOut` if it has none.
+Randomness: a ``numpy.random.Generator`` seeded with ``problem.seed``.
+
+Results are as for lattice A* (see :mod:`crowdplan.planners.lattice_astar`),
+plus ``stats.extra["history"]``: rows ``(seconds, iteration, best cost)`` at
+every improvement of the solution.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crowdplan.core import InvalidArgument, PlannerTimedOut
+from crowdplan.planners.base import PlanResult, Problem, register_planner
+from crowdplan.planners.lattice_astar import LatticeGraph, lattice_path_result
+from crowdplan.planners.primitives import get_library
+
+__all__ = ["RRTStarMP", "RRTStarMPConfig"]
+
+# A rewire must improve a cost by more than this (relative) to count: rounding
+# in summed costs must not make nodes trade parents forever.
+_IMPROVE_RTOL = 1e-12
+
+
+@dataclass(frozen=True)
+class RRTStarMPConfig:
+    """Options of :class:`RRTStarMP`.
+
+    Parameters
+    ----------
+    library : str, optional
+        Path of a primitive library ``.npz``; the shipped default if None.
+    crowd_weight : float
+        Weight of the crowd cost against the primitive cost ``J`` (seconds).
+    goal_bias : float
+        Probability of sampling the goal.
+    expand_bias : float
+        Probability of an expansion sample (see the module docstring).
+    expand_tournament : int
+        An expansion sample extends the best, by cost-to-come plus
+        ``distance / v_max`` to the goal, of this many random tree nodes
+        (1: a uniformly random node).
+    informed : bool
+        Reject samples that cannot improve the current solution.
+    max_iterations : int
+        Iterations when the problem sets neither ``max_iterations`` nor
+        ``time_limit``.
+    heading_tolerance : float
+        Largest distance, radians, of a goal yaw from a lattice heading.
+    substeps : int
+        Samples per control interval in the returned trajectory.
+    """
+
+    library: str | None = None
+    crowd_weight: float = 1.0
+    goal_bias: float = 0.05
+    expand_bias: float = 0.5
+    informed: bool = True
+    expand_tournament: int = 1
+    max_iterations: int = 20000
+    heading_tolerance: float = 1e-3
+    substeps: int = 4
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.crowd_weight) and self.crowd_weight >= 0):
+            raise InvalidArgument(f"crowd_weight must be >= 0, got {self.crowd_weight!r}")
+        for name in ("goal_bias", "expand_bias"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise InvalidArgument(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
+        if self.goal_bias + self.expand_bias > 1:
+            raise InvalidArgument("goal_bias + expand_bias must be <= 1")
+        if int(self.expand_tournament) < 1:
+            raise InvalidArgument(f"expand_tournament must be >= 1, got {self.expand_tournament!r}")
+        if int(self.max_iterations) < 1:
+            raise InvalidArgument(f"max_iterations must be >= 1, got {self.max_iterations!r}")
+        if not self.heading_tolerance >= 0:
+            raise InvalidArgument(f"heading_tolerance must be >= 0, got {self.heading_tolerance}")
+        if int(self.substeps) < 1:
+            raise InvalidArgument(f"substeps must be >= 1, got {self.substeps!r}")
+
+
+class _Tree:
+    """Cost-to-come, parent and children of every lattice state in the tree."""
+
+    def __init__(self, n: int, roots: NDArray[np.int64]) -> None:
+        self.cost = np.full(n, np.inf)
+        self.parent = np.full(n, -1, dtype=np.int64)
+        self.via = np.full(n, -1, dtype=np.int64)
+        self.children: dict[int, set[int]] = {}
+        self._nodes = np.empty(max(1024, 2 * len(roots)), dtype=np.int64)
+        self._nodes[: len(roots)] = roots
+        self.size = len(roots)
+        self.cost[roots] = 0.0
+
+    @property
+    def nodes(self) -> NDArray[np.int64]:
+        """Ids of the states in the tree, in the order they joined."""
+        return self._nodes[: self.size]
+
+    def _add(self, node: int) -> None:
+        if self.size == len(self._nodes):
+            self._nodes = np.concatenate([self._nodes, np.empty_like(self._nodes)])
+        self._nodes[self.size] = node
+        self.size += 1
+
+    def attach(self, node: int, parent: int, prim: int, cost: float) -> None:
+        """Make ``parent`` the parent of ``node`` at ``cost``; push the change to the subtree."""
+        old_parent = int(self.parent[node])
+        old = self.cost[node]
+        if old_parent >= 0:
+            self.children[old_parent].discard(node)
+        elif not math.isfinite(old):
+            self._add(node)
+        self.parent[node] = parent
+        self.via[node] = prim
+        self.children.setdefault(parent, set()).add(node)
+        self.cost[node] = cost
+        if math.isfinite(old) and node in self.children:
+            delta = cost - old
+            stack = list(self.children[node])
+            while stack:
+                c = stack.pop()
+                self.cost[c] += delta
+                stack.extend(self.children.get(c, ()))
+
+    def path(self, node: int) -> tuple[list[int], list[int]]:
+        nodes, prims = [node], []
+        while self.parent[node] >= 0:
+            prims.append(int(self.via[node]))
+            node = int(self.parent[node])
+            nodes.append(node)
+        return nodes[::-1], prims[::-1]
+
+
+@register_planner(
+    "rrtstar-mp",
+    RRTStarMPConfig,
+    summary="RRT*-MP: kinodynamic RRT* over the wheelchair's optimal motion-primitive lattice",
+)
+class RRTStarMP:
+    """RRT* with a motion-primitive library (see the module docstring).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from crowdplan.maps.grid import OccupancyGrid
+    >>> grid = OccupancyGrid(np.zeros((40, 60), np.int8), resolution=0.05)
+    >>> problem = Problem(grid, start=(0.325, 0.925, 0.0), goal=(2.125, 0.925, 0.0),
+    ...                   max_iterations=300)
+    >>> r = RRTStarMP().plan(problem)
+    >>> r.stats.extra["states"][-1, :2].round(3).tolist()
+    [2.125, 0.925]
+    """
+
+    name = "rrtstar-mp"
+
+    def __init__(self, config: RRTStarMPConfig | None = None) -> None:
+        self.config = config if config is not None else RRTStarMPConfig()
+
+    def plan(self, problem: Problem) -> PlanResult:
+        """Solve ``problem``; raise a :class:`crowdplan.core.PlanningError` subclass if not."""
+        t0 = time.perf_counter()
+        cfg = self.config
+        library = get_library(cfg.library)
+        library.check_grid(problem.grid)  # a wrong library is reported before anything else
+        problem.check_endpoints()
+        graph = LatticeGraph.from_problem(problem, library, cfg.crowd_weight)
+        roots, goals, info = graph.endpoints(cfg.heading_tolerance)
+        tree, best, history, iterations = self._grow(graph, roots, goals, t0)
+        if best < 0:
+            budget = f"{problem.time_limit:g} s" if problem.time_limit is not None else "the budget"
+            raise PlannerTimedOut(
+                f"RRT*-MP found no path from start ({problem.start[0]:g}, {problem.start[1]:g}) "
+                f"to goal ({problem.goal[0]:g}, {problem.goal[1]:g}) in {iterations} iterations "
+                f"({budget}); the tree holds {tree.size} states"
+            )
+        nodes, prims = tree.path(best)
+        info["history"] = np.array(history).reshape(-1, 3)
+        return lattice_path_result(
+            graph, nodes, prims, self.name, t0, iterations, 0, tree.size, info, cfg.substeps
+        )
+
+    def _grow(
+        self, graph: LatticeGraph, roots: NDArray[np.int64], goals: NDArray[np.int64], t0: float
+    ) -> tuple[_Tree, int, list[tuple[float, int, float]], int]:
+        """Run the iterations; return the tree, the best goal node (-1: none) and the history."""
+        cfg, problem = self.config, graph.problem
+        rng = np.random.default_rng(problem.seed)
+        tree = _Tree(graph.n_states, roots)
+        max_it = problem.max_iterations
+        if max_it is None:
+            max_it = cfg.max_iterations if problem.time_limit is None else np.iinfo(np.int64).max
+        deadline = None if problem.time_limit is None else t0 + problem.time_limit
+        free_points = np.flatnonzero(graph.node_free.ravel())
+        si, sj, _ = graph.decode(roots[:1])
+        gi, gj, _ = graph.decode(goals[:1])
+        start_xy = graph.local_xy(si, sj).reshape(2)
+        goal_xy = graph.local_xy(gi, gj).reshape(2)
+        history: list[tuple[float, int, float]] = []
+        best, best_cost = -1, math.inf
+
+        def update_best(it: int) -> None:
+            nonlocal best, best_cost
+            k = int(np.argmin(tree.cost[goals]))
+            c = float(tree.cost[goals[k]])
+            if c < best_cost:
+                best, best_cost = int(goals[k]), c
+                history.append((time.perf_counter() - t0, it, c))
+
+        update_best(0)  # the start may already be a goal
+        it = 0
+        while it < max_it:
+            it += 1
+            if deadline is not None and time.perf_counter() > deadline:
+                break
+            z = self._sample(graph, tree, rng, goals, free_points, goal_xy)
+            if z < 0:
+                continue
+            if cfg.informed and best_cost < math.inf:
+                lb = (
+                    graph.heuristic(np.array([z]), start_xy)[0]
+                    + graph.heuristic(np.array([z]), goal_xy)[0]
+                )
+                if lb >= best_cost:
+                    continue
+            if not self._choose_parent(graph, tree, z):
+                continue
+            self._rewire(graph, tree, z)
+            if best_cost == math.inf or tree.cost[goals].min() < best_cost:
+                update_best(it)
+        return tree, best, history, it
+
+    def _sample(
+        self,
+        graph: LatticeGraph,
+        tree: _Tree,
+        rng: np.random.Generator,
+        goals: NDArray[np.int64],
+        free_points: NDArray[np.int64],
+        goal_xy: NDArray[np.float64],
+    ) -> int:
+        """A lattice state id, or -1 for an expansion sample that leaves the lattice."""
+        u = rng.random()
+        cfg = self.config
+        if u < cfg.goal_bias:
+            return int(goals[rng.integers(len(goals))])
+        if u < cfg.goal_bias + cfg.expand_bias:
+            node = self._pick_node(graph, tree, rng, goal_xy)
+            i, j, s = (int(v) for v in graph.decode(node))
+            t = graph.out_t[s]
+            if len(t.prims) == 0:
+                return -1
+            k = rng.integers(len(t.prims))
+            oi, oj = i + int(t.di[k]), j + int(t.dj[k])
+            if not (0 <= oi < graph.ni and 0 <= oj < graph.nj):
+                return -1
+            return int(graph.encode(oi, oj, int(t.other_shape[k])))
+        point = int(free_points[rng.integers(len(free_points))])
+        return point * graph.n_shapes + int(rng.integers(graph.n_shapes))
+
+    def _pick_node(
+        self,
+        graph: LatticeGraph,
+        tree: _Tree,
+        rng: np.random.Generator,
+        goal_xy: NDArray[np.float64],
+    ) -> int:
+        """A tree node for an expansion sample: the best of a few random ones by cost + h."""
+        nodes = tree.nodes[rng.integers(tree.size, size=self.config.expand_tournament)]
+        if len(nodes) == 1:
+            return int(nodes[0])
+        f = tree.cost[nodes] + graph.heuristic(nodes, goal_xy)
+        return int(nodes[np.argmin(f)])
+
+    @staticmethod
+    def _choose_parent(graph: LatticeGraph, tree: _Tree, z: int) -> bool:
+        """Connect or improve ``z`` through its cheapest free parent in the tree."""
+        prims, parents, cost = graph.edges(z, forward=False, known=tree.cost)
+        if len(prims) == 0:
+            return False
+        total = tree.cost[parents] + cost
+        k = int(np.argmin(total))
+        c = float(total[k])
+        if not (math.isfinite(c) and c < tree.cost[z] - _IMPROVE_RTOL * c):
+            return False
+        tree.attach(z, int(parents[k]), int(prims[k]), c)
+        return True
+
+    @staticmethod
+    def _rewire(graph: LatticeGraph, tree: _Tree, z: int) -> None:
+        """Give ``z`` as parent to the tree nodes it reaches more cheaply."""
+        prims, children, cost = graph.edges(z, forward=True, known=tree.cost)
+        if len(prims) == 0:
+            return
+        new = tree.cost[z] + cost
+        old = tree.cost[children]
+        better = np.flatnonzero(np.isfinite(old) & (new < old - _IMPROVE_RTOL * new))
+        for k in better.tolist():
+            y = int(children[k])
+            # an earlier rewire of this loop may already have lowered y's cost
+            if new[k] < tree.cost[y] - _IMPROVE_RTOL * new[k]:
+                tree.attach(y, z, int(prims[k]), float(new[k]))
