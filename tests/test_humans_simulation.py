@@ -2,9 +2,9 @@
 
 Tolerances (stated once, used everywhere):
 
-* ``DISC_TOL = 0.01 m``: two people's discs may overlap by at most 1 cm. ORCA's
-  fallback linear program and the social-force contact projection (8 sweeps)
-  both leave sub-millimetre to few-millimetre residues in dense crowds.
+* ``DISC_TOL = 0.001 m``: two people's discs may overlap by at most 1 mm. ORCA
+  keeps a 5 cm margin inside RVO2, and the social-force contact projection runs
+  until nothing overlaps (at most 40 sweeps), leaving sub-millimetre residues.
 * ``WALL_TOL = 0.01 m``: a person's disc may reach at most 1 cm into an
   obstacle *cell square* (exact box distance, computed here independently of
   the simulators, from the obstacle cells themselves).
@@ -40,7 +40,7 @@ from crowdplan.maps.bundled import load_map
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.maps.station import STATION_POIS
 
-DISC_TOL = 0.01
+DISC_TOL = 0.001
 WALL_TOL = 0.01
 DT = 0.1
 BACKENDS = ["orca", "social_force"]

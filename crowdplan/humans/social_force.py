@@ -101,7 +101,8 @@ class SocialForceConfig:
     cutoff : float
         People farther apart than this (m, centre distance) exert no force.
     contact_iterations : int
-        Sweeps of the hard-contact projection per step (0 disables it).
+        Most sweeps of the hard-contact projection per step (0 disables it); they
+        stop as soon as nothing overlaps.
     """
 
     tau: float = 0.5
@@ -114,7 +115,7 @@ class SocialForceConfig:
     wall_range: float = 0.2
     max_speed_factor: float = 1.3
     cutoff: float = 8.0
-    contact_iterations: int = 8
+    contact_iterations: int = 40
 
     def __post_init__(self) -> None:
         for name in (
