@@ -40,6 +40,7 @@ exit codes:
   14   invalid argument value
   15   output file cannot be written
   16   pedestrian dataset file malformed
+  17   experiment file invalid (crowdplan bench)
   200  planning failed (other reason)
   201  unknown planner name
   203  start outside the map          204  goal outside the map
@@ -434,6 +435,26 @@ def run_primitives_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_bench(args: argparse.Namespace) -> int:
+    from crowdplan.bench import run_bench as run_campaign_file
+
+    report = run_campaign_file(
+        args.experiment,
+        args.out,
+        executor=args.executor,
+        workers=args.workers,
+        dask_address=args.dask_address,
+        restart=args.restart,
+        progress=not args.quiet,
+        plots=not args.no_plots,
+    )
+    if args.json:
+        _emit(report.to_dict())
+    else:
+        print(report.table)
+    return 0
+
+
 def run_maps(args: argparse.Namespace) -> int:
     from crowdplan.maps.bundled import bundled_maps
 
@@ -581,6 +602,28 @@ def _add_output_arguments(p: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="draw map, inflation, path and waypoints to FILE (.png, .svg or .pdf)",
     )
+
+
+def _add_bench_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "bench",
+        help="run a planner-comparison campaign (OMPL benchmark logs + Planner Arena database)",
+        description="Run every planner of an experiment file (TOML or YAML: maps, queries, "
+        "planners, crowds, weights, budgets, repetitions) on a process pool, a Dask cluster "
+        "or serially; write OMPL benchmark logs, the SQLite database Planner Arena reads, a "
+        "summary table and plots. An interrupted campaign resumes where it stopped.",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("experiment", help="experiment file (.toml, .yaml); see examples/")
+    p.add_argument("--out", default=None, help="output folder (default bench-<name>)")
+    p.add_argument("--executor", choices=("process", "dask", "serial"), default="process")
+    p.add_argument("--workers", type=int, default=None, help="parallel workers (default: cores)")
+    p.add_argument("--dask-address", default=None, help="scheduler address of a Dask cluster")
+    p.add_argument("--restart", action="store_true", help="discard finished runs and start over")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(run=run_bench)
 
 
 def _add_primitives_parser(sub: Any) -> None:
@@ -756,6 +799,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_predict_parser(sub)
     _add_simulate_parser(sub)
     _add_primitives_parser(sub)
+    _add_bench_parser(sub)
 
     p = sub.add_parser(
         "maps", help="list the bundled maps", description="List the maps that ship with crowdplan."

@@ -20,6 +20,8 @@ code  exception                   meaning
 15    OutputError                 an output file cannot be written
 16    DatasetFormatError          a pedestrian dataset line is malformed
                                   (``crowdplan.humans.datasets``)
+17    ExperimentError             an experiment file is invalid
+                                  (``crowdplan.bench.experiment``)
 200   PlanningError               planning failed for another reason
 201   InvalidPlanner              no planner registered under that name
 203   StartOutsideMapBounds       start lies outside the map

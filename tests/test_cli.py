@@ -360,3 +360,14 @@ def test_lattice_planner_from_the_cli(capsys):
         "0.35",
     )
     assert code == 0 and summary["planner"] == "lattice-astar" and summary["length"] >= 4.5
+
+
+def test_bench_rejects_a_bad_experiment_before_running(capsys, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        'name = "x"\n[[maps]]\nmap = "station"\n[[planners]]\nplanner = "astra"\n'
+        "[[budgets]]\ntime_limit = 1.0\n"
+    )
+    code, summary, err = run(capsys, "bench", str(bad), "--out", str(tmp_path / "out"))
+    assert code == 17 and "astra" in err and "bad.toml" in err
+    assert not (tmp_path / "out").exists()

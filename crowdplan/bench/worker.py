@@ -1,0 +1,413 @@
+"""One benchmark run: :func:`execute_run` turns a :class:`RunSpec` into a JSON-ready record.
+
+This is the function every executor ships to its workers (a process pool, a
+Dask cluster or the calling process), so it takes and returns plain data.
+Maps and crowd layers are cached per worker process: building a crowd layer
+simulates a crowd for tens of seconds of simulated time, once per worker
+rather than once per run; the simulation is seeded, so every worker builds
+the same layer.
+
+Two kinds of planner run here:
+
+* **crowdplan planners** (``astar``, ``rrtstar``, ... from the registry),
+  logged as ``crowdplan_<label>``; their OMPL adapters optimise the crowd
+  objective and repair paths to the exact collision rule;
+* **unmodified OMPL planners** (``ompl:RRTConnect``, ...), run by OMPL's own
+  ``ompl.tools.Benchmark`` (one run per task, so executors and resume work
+  the same), logged under OMPL's own name ``geometric_<Class>`` with OMPL's
+  own run and progress properties. They optimise path length (OMPL's default
+  objective); crowdplan *measures* the crowd cost of the path they return.
+
+Both report, beside OMPL's standard ``time``, ``solved``, ``status`` and
+``solution length``, crowdplan's extras: ``solution cost`` (length plus every
+cost part), ``crowd cost``, ``proxemic cost``, ``prediction cost``,
+``expected people met``, ``exact collision free`` (crowdplan's
+closed-square rule), ``min human distance`` and ``replans``. The last two
+belong to closed-loop runs and are NULL / 0 for plan-only runs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import math
+import os
+import platform
+import socket
+import time
+import traceback
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crowdplan.bench.experiment import OMPL_PREFIX, CrowdSpec, RunSpec, _load_grid, ompl_setter
+from crowdplan.bench.ompl_log import STATUS
+from crowdplan.core import (
+    GoalOccupied,
+    GoalOutsideMapBounds,
+    NoValidPathFound,
+    PlannerTimedOut,
+    PlanningError,
+    StartOccupied,
+    StartOutsideMapBounds,
+)
+from crowdplan.maps.grid import OccupancyGrid
+
+__all__ = ["execute_run"]
+
+_ERROR_STATUS: tuple[tuple[type[BaseException], str], ...] = (
+    (PlannerTimedOut, "timeout"),
+    (StartOccupied, "invalid_start"),
+    (StartOutsideMapBounds, "invalid_start"),
+    (GoalOccupied, "invalid_goal"),
+    (GoalOutsideMapBounds, "invalid_goal"),
+    (NoValidPathFound, "infeasible"),
+    (PlanningError, "unknown"),
+)
+
+
+def execute_run(spec: RunSpec) -> dict[str, Any]:
+    """Run one planning query and return its record (never raises for a planner failure).
+
+    A planner error becomes a run with ``solved = 0`` and OMPL's status for it
+    (timeout 4, invalid start 1 / goal 2, infeasible 9); any other exception
+    is status 7 (Crash) with the traceback in ``error``.
+    """
+    if spec.kind != "plan":
+        raise ValueError(f"run kind {spec.kind!r} is not supported by this worker")
+    t0 = time.perf_counter()
+    started = datetime.datetime.now().strftime("%Y-%m-%d %H:%M:%S")
+    problem = _problem(spec)
+    if spec.planner.is_ompl:
+        record = _run_ompl(spec, problem)
+    else:
+        record = _run_crowdplan(spec, problem)
+    record.update(
+        key=spec.key,
+        spec=spec.to_dict(),
+        log_name=spec.planner.log_name,
+        wall_s=time.perf_counter() - t0,
+        started=started,
+        host=socket.gethostname(),
+        pid=os.getpid(),
+    )
+    return record
+
+
+# ---------------------------------------------------------------- problems
+@lru_cache(maxsize=16)
+def _crowd_probabilities(map_spec: str, crowd: CrowdSpec) -> NDArray[np.float64] | None:
+    grid = _load_grid(map_spec)
+    if crowd.scenario == "none":
+        return None
+    if crowd.scenario == "density":
+        values = np.load(crowd.density, allow_pickle=False).astype(np.float64)
+        if values.shape != grid.shape:
+            raise ValueError(f"density {crowd.density} has shape {values.shape}, map {grid.shape}")
+        return values
+    from crowdplan.costmaps.crowd_layer import CrowdLayerConfig, simulated_density
+
+    pois = None
+    if map_spec == "station":
+        from crowdplan.maps.station import STATION_POIS
+
+        pois = STATION_POIS
+    config = CrowdLayerConfig(people=crowd.people, seconds=crowd.seconds, seed=crowd.seed)
+    return simulated_density(grid, config, pois).probabilities()
+
+
+@lru_cache(maxsize=16)
+def _cost_field(
+    map_spec: str, crowd: CrowdSpec, weight: float, radius: float
+) -> NDArray[np.float64] | None:
+    probabilities = _crowd_probabilities(map_spec, crowd)
+    if probabilities is None or weight == 0:
+        return None
+    from crowdplan.costmaps import PlanningCost
+    from crowdplan.costmaps.crowd_layer import crowd_layer
+
+    grid = _load_grid(map_spec)
+    return PlanningCost(grid, [crowd_layer(probabilities, grid, radius, weight)]).per_metre()
+
+
+def _problem(spec: RunSpec) -> Any:
+    from crowdplan.planners.base import Problem
+
+    exp = spec.experiment
+    grid = _load_grid(exp.map)
+    return Problem(
+        grid,
+        exp.query.start,
+        exp.query.goal,
+        robot_radius=spec.robot_radius,
+        cost=_cost_field(exp.map, exp.crowd, exp.crowd_weight, spec.robot_radius),
+        unknown=spec.unknown,
+        seed=spec.seed,
+        time_limit=exp.budget.time_limit,
+        max_iterations=spec.max_iterations,
+    )
+
+
+# ----------------------------------------------------------------- metrics
+def _path_metrics(spec: RunSpec, problem: Any, positions: NDArray[np.float64] | None) -> dict:
+    """crowdplan's extra run properties for a path (None: an unsolved run)."""
+    from crowdplan.maps.collision import DiscChecker
+    from crowdplan.planners.rrtstar import path_cost
+
+    out: dict[str, Any] = {"min human distance REAL": None, "replans INTEGER": 0}
+    if positions is None:
+        return out
+    length, crowd = path_cost(problem, positions)
+    checker = DiscChecker(problem.grid, problem.robot_radius, problem.unknown)
+    weight = spec.experiment.crowd_weight
+    out.update(
+        {
+            "solution length REAL": length,
+            "crowd cost REAL": crowd,
+            "expected people met REAL": crowd / weight if weight > 0 else None,
+            "exact collision free BOOLEAN": checker.path_free(positions),
+        }
+    )
+    return out
+
+
+def _status_of(exc: BaseException) -> str:
+    for cls, status in _ERROR_STATUS:
+        if isinstance(exc, cls):
+            return status
+    return "crash"
+
+
+# --------------------------------------------------------------- crowdplan
+def _run_crowdplan(spec: RunSpec, problem: Any) -> dict[str, Any]:
+    from crowdplan.planners.base import make_planner, planner_config_type
+
+    options = dict(spec.planner.options)
+    config_type = planner_config_type(spec.planner.planner)
+    settings = {"planner": spec.planner.planner}
+    if config_type is not None:
+        import dataclasses
+
+        settings.update({k: str(v) for k, v in dataclasses.asdict(config_type(**options)).items()})
+    planner = make_planner(spec.planner.planner, **options)
+    _warm_up(planner, problem.cost is not None)
+    t0 = time.perf_counter()
+    try:
+        result = planner.plan(problem)
+    except Exception as exc:  # a failed run is data, not an error of the campaign
+        stats = getattr(exc, "stats", None)
+        status = _status_of(exc)
+        props = {
+            "time REAL": stats.time_s if stats else time.perf_counter() - t0,
+            "solved BOOLEAN": False,
+            "status ENUM": STATUS[status],
+            "iterations INTEGER": stats.iterations if stats else None,
+            "graph states INTEGER": stats.tree_size if stats else None,
+            **_path_metrics(spec, problem, None),
+        }
+        error = f"{type(exc).__name__}: {exc}"
+        if status == "crash":
+            error += "\n" + traceback.format_exc()
+        return _record(spec, settings, props, [], None, error, deterministic=False)
+    s = result.stats
+    props = {
+        "time REAL": s.time_s,
+        "solved BOOLEAN": True,
+        "status ENUM": STATUS["exact"],
+        "approximate solution BOOLEAN": False,
+        "solution cost REAL": result.cost.total,
+        "proxemic cost REAL": result.cost.proxemic,
+        "prediction cost REAL": result.cost.prediction,
+        "iterations INTEGER": s.iterations,
+        "expansions INTEGER": s.expansions,
+        "graph states INTEGER": s.tree_size,
+        "seed INTEGER": s.seed,
+        **_path_metrics(spec, problem, result.positions),
+    }
+    props["solution length REAL"] = result.length
+    props["crowd cost REAL"] = result.cost.crowd
+    history = [(t, c) for t, c in s.extra.get("cost_over_time", []) if math.isfinite(c)]
+    if not history:  # one-shot planners: the cost is known from the time they return
+        history = [(s.time_s, result.cost.total)]
+    progress = [{"time REAL": t, "best cost REAL": c} for t, c in history]
+    deterministic = bool(s.extra.get("deterministic", s.extra.get("stopped_by") != "time"))
+    return _record(spec, settings, props, progress, result.positions, None, deterministic)
+
+
+_WARM: set[tuple[str, bool]] = set()
+
+
+def _warm_up(planner: Any, with_cost: bool) -> None:
+    """Plan once on a tiny map before the first timed run of a planner in this process.
+
+    The first call of a numba kernel compiles it (or loads it from the cache),
+    which would be counted as the first run's planning time on every worker.
+    """
+    from crowdplan.planners.base import Problem
+
+    key = (planner.name, with_cost)
+    if key in _WARM:
+        return
+    _WARM.add(key)
+    grid = OccupancyGrid(np.zeros((20, 20), np.int8), resolution=0.1)
+    cost = np.full(grid.shape, 0.5) if with_cost else None
+    tiny = Problem(grid, (0.25, 0.25), (1.75, 1.75), cost=cost, time_limit=0.5, max_iterations=50)
+    with contextlib.suppress(
+        Exception
+    ):  # a planner unfit for the tiny map warms up on its first run
+        planner.plan(tiny)
+
+
+def _record(
+    spec: RunSpec,
+    settings: dict[str, str],
+    properties: dict[str, Any],
+    progress: list[dict[str, Any]],
+    positions: NDArray[np.float64] | None,
+    error: str | None,
+    deterministic: bool,
+) -> dict[str, Any]:
+    props = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in properties.items()}
+    props["deterministic BOOLEAN"] = deterministic
+    return {
+        "settings": settings,
+        "properties": props,
+        "progress": progress,
+        "path": None if positions is None else np.round(positions, 9).tolist(),
+        "error": error,
+        "deterministic": deterministic,
+    }
+
+
+# -------------------------------------------------------------------- OMPL
+def _parse(value: str, name: str) -> Any:
+    """An OMPL run-property string as a number (its type is the name's last word)."""
+    kind = name.rsplit(" ", 1)[-1]
+    if value == "" or value.lower() in ("nan", "inf", "-inf"):
+        return None
+    if kind in ("INTEGER", "BOOLEAN", "ENUM"):
+        return int(float(value))
+    return float(value)
+
+
+@contextlib.contextmanager
+def _quiet_ompl():
+    from ompl import util as ou
+
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
+        yield
+    finally:
+        ou.setLogLevel(level)
+
+
+def _run_ompl(spec: RunSpec, problem: Any) -> dict[str, Any]:
+    """One run of an unmodified OMPL planner through ``ompl.tools.Benchmark``."""
+    from ompl import geometric as og
+    from ompl import tools as ot
+    from ompl import util as ou
+
+    name = spec.planner.planner[len(OMPL_PREFIX) :]
+    options = dict(spec.planner.options)
+    simplify = bool(options.pop("simplify", False))
+    try:
+        problem.check_endpoints()
+    except PlanningError as exc:
+        props = {"time REAL": 0.0, "solved BOOLEAN": False, "status ENUM": STATUS[_status_of(exc)]}
+        return _record(spec, {}, props, [], None, f"{type(exc).__name__}: {exc}", False)
+    with _quiet_ompl():
+        ou.RNG.setSeed(max(1, spec.seed))  # before any OMPL object that samples exists
+        setup = _simple_setup(problem)
+        planner = getattr(og, name)(setup.getSpaceInformation())
+        for key, value in options.items():
+            getattr(planner, ompl_setter(key))(value)
+        bench = ot.Benchmark(setup, spec.experiment.name)
+        bench.addPlanner(planner)
+        request = ot.Request(
+            maxTime=spec.experiment.budget.time_limit,
+            maxMem=8192.0,
+            runCount=1,
+            displayProgress=False,
+            saveConsoleOutput=False,
+            simplify=simplify,
+        )
+        bench.benchmark(request)
+        data = bench.getRecordedExperimentData().planners[0]
+        run = data.runs[0].to_dict()
+        series = data.runsProgressData[0] if data.runsProgressData else []
+        positions = _ompl_solution(setup, problem)
+        settings = {k: str(v) for k, v in data.common.to_dict().items()}
+        planner.clear()
+        del bench, planner, setup
+    props = {k: _parse(v, k) for k, v in run.items()}
+    metrics = _path_metrics(spec, problem, positions)
+    # OMPL's own solution length stays; crowdplan's measurement has its own name
+    metrics["crowdplan length REAL"] = metrics.pop("solution length REAL", None)
+    props.update(metrics)
+    if positions is not None:
+        props["solution cost REAL"] = props["crowdplan length REAL"] + props["crowd cost REAL"]
+    progress = [{k: _parse(v, k) for k, v in sample.items()} for sample in series]
+    settings["simplify"] = str(simplify)
+    return _record(spec, settings, props, progress, positions, None, deterministic=False)
+
+
+def _simple_setup(problem: Any) -> Any:
+    """OMPL ``SimpleSetup`` in the map's local metric frame, validity from the inflated grid.
+
+    The same space as crowdplan's OMPL adapters: ``(u, v) * resolution``,
+    motions checked every half cell (OMPL's 1 % of the extent steps over
+    walls on a large map).
+    """
+    from ompl import base as ob
+    from ompl import geometric as og
+
+    grid: OccupancyGrid = problem.grid
+    res = grid.resolution
+    blocked = problem.blocked()
+    space = ob.RealVectorStateSpace(2)
+    bounds = ob.RealVectorBounds(2)
+    bounds.setLow(0, 0.0)
+    bounds.setHigh(0, grid.width * res)
+    bounds.setLow(1, 0.0)
+    bounds.setHigh(1, grid.height * res)
+    space.setBounds(bounds)
+    setup = og.SimpleSetup(space)
+    free = np.pad(~blocked, ((0, 1), (0, 1)), constant_values=False)
+    width, inv = free.shape[1], 1.0 / res
+    flat = free.ravel().tobytes()  # a bytes lookup is the cheapest Python callback
+
+    def valid(state: Any) -> bool:
+        return flat[int(state[1] * inv) * width + int(state[0] * inv)] == 1
+
+    setup.setStateValidityChecker(valid)
+    si = setup.getSpaceInformation()
+    si.setStateValidityCheckingResolution(0.5 * res / si.getMaximumExtent())
+    states = []
+    for xy in (problem.start, problem.goal):
+        local = grid.world_to_grid(xy[:2])[0] * res
+        state = si.allocState()
+        state[0], state[1] = float(local[0]), float(local[1])
+        states.append(state)
+    setup.setStartAndGoalStates(states[0], states[1], float(np.finfo(float).eps))
+    return setup
+
+
+def _ompl_solution(setup: Any, problem: Any) -> NDArray[np.float64] | None:
+    if not setup.haveExactSolutionPath():
+        return None
+    path = setup.getSolutionPath()
+    local = np.array(
+        [[path.getState(i)[0], path.getState(i)[1]] for i in range(path.getStateCount())]
+    )
+    world = problem.grid.grid_to_world(local / problem.grid.resolution)
+    world[0], world[-1] = problem.start[:2], problem.goal[:2]
+    return world
+
+
+def machine_info() -> str:
+    """One line about this machine, for the logs' cpuinfo block."""
+    cpu = platform.processor() or platform.machine()
+    return f"{cpu}, {os.cpu_count()} CPUs, {platform.platform()}"
