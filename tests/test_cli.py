@@ -369,5 +369,5 @@ def test_bench_rejects_a_bad_experiment_before_running(capsys, tmp_path):
         "[[budgets]]\ntime_limit = 1.0\n"
     )
     code, summary, err = run(capsys, "bench", str(bad), "--out", str(tmp_path / "out"))
-    assert code == 17 and "astra" in err and "bad.toml" in err
+    assert code == 17 and "astra" in err and "bad.toml" in err and summary["exit_code"] == 17
     assert not (tmp_path / "out").exists()
