@@ -299,7 +299,7 @@ def register_planner(
 
 def _load_builtin_planners() -> None:
     # Importing the modules runs their @register_planner decorators.
-    from crowdplan.planners import astar, lattice_astar, rrtstar, rrtstar_mp  # noqa: F401
+    from crowdplan.planners import astar, lattice_astar, rrtstar, rrtstar_mp, rrtx  # noqa: F401
 
 
 def available_planners() -> dict[str, str]:

@@ -1,0 +1,1195 @@
+"""RRTX (Otte & Frazzoli, IJRR 2016): a goal-rooted tree repaired on the fly, (x, y) or (x, y, t).
+
+The core, :class:`RRTX`, follows the paper's procedures (``reference/algorithms.md``
+section 2.3; each method's docstring names its procedure): a graph of
+samples with original and running out/in-neighbour sets, a shortest-path
+tree rooted at the goal with cost-to-goal ``g`` and look-ahead ``lmc``,
+epsilon-consistency, a priority queue keyed ``(min(g, lmc), g)``,
+``cullNeighbors``, ``rewireNeighbors``, ``reduceInconsistency``,
+``updateLMC``, ``propagateDescendants`` with orphans, ``verifyQueue``,
+``verifyOrphan``, ``addNewObstacle`` / ``removeObstacle``, ``updateRobot``
+(the robot's target node ``v_bot`` moving along the tree, reconnecting from
+the actual pose by a doubling ball search when its edge is invalidated), and
+the shrinking ball ``r = min(delta, gamma (log n / n)^(1/d))``. It is generic
+over a *space* (:mod:`crowdplan.planners.rrtx_spaces`): the plane (x, y) and
+space-time (x, y, t).
+
+Edges and costs
+---------------
+An edge ``(v, u)`` goes from ``v`` towards the goal side ``u`` (in space-time
+``u`` is later). Every edge keeps its *base* cost (finite, from the space)
+and a count of the disc obstacles that block it; its current cost is
+infinite while blocked (blocked edges are kept, so removing the obstacle
+restores them: pitfall 4 of section 2.7). Edges are created only between
+states joined by a statically valid motion.
+
+General cost changes (section 2.8) go through :meth:`RRTX.change_edge_costs`:
+a *fall* is handled like an obstacle removal (the start node may take the
+cheaper edge, then is queued if epsilon-inconsistent); a *rise* of a parent
+edge orphans the node when it makes its ``lmc`` an underestimate by more than
+``orphan_threshold`` (a hysteresis: ``0`` orphans on every rise and keeps the
+tree exact; the default, ``epsilon``, accepts a stale cost of at most epsilon
+per hop); a rise of a non-parent edge needs nothing. A batch ends with
+``propagateDescendants``, ``verifyQueue(v_bot)`` and ``reduceInconsistency``.
+
+Deviation from the transcribed pseudo-code: ``cullNeighbors`` drops a
+running edge ``(v, u)`` from *both* ends (``Nr+(v)`` and ``u``'s in-set,
+where the edge was recorded as an original in-neighbour), so every edge is
+known to both of its nodes and the graph RRTX repairs is one graph; the
+transcription removes it from ``Nr-(u)``, where it never is.
+
+Space-time
+----------
+* States ``(x, y, t)``; an edge is admissible iff ``dt > 0`` and
+  ``|dp| <= v_max dt`` (``SpaceTimeSpace.admissible``).
+* **Goal: a virtual root.** Node 0 has no state and ``g = lmc = 0``; *goal
+  nodes* at the goal position, every ``goal_dt`` seconds over the time window,
+  are its children through zero-cost edges, so "arrive at the goal at any
+  time in the horizon" is one tree. The root edges are never blocked and
+  never culled. (A chain of wait-at-goal nodes would make waiting at the goal
+  cost time, which the travel-time cost must not charge after arrival.)
+* **Cost: travel time** (s) plus ``prediction_weight`` times the integral of
+  the predicted collision probability plus ``proxemic_weight`` times the
+  integral of the proxemic cost (:class:`~crowdplan.planners.rrtx_spaces.PeopleCost`).
+  Travel time, not length, because with length waiting would be free and
+  "wait for everyone to leave" would always be optimal.
+* **Pruning**: states earlier than the current time are deleted at each
+  update (their parents are later, so no live node loses its parent); new
+  goal nodes are added as the window ``[t, t + time_horizon]`` slides.
+* **People moving**: at each update only edges whose end lies in a box that
+  a person can affect (:meth:`PeopleCost.reach_boxes`, through the spatial
+  index of nodes) or whose cost involved people before are recomputed.
+
+Replanner rates
+---------------
+:class:`RRTXReplanner.update` is meant to be called at a fixed rate (5 Hz
+by default, ``RRTXConfig.replan_rate``) with the latest people; the first
+call grows ``initial_samples`` samples, later calls ``samples_per_update``.
+
+Examples
+--------
+>>> import numpy as np
+>>> from crowdplan.maps.grid import OccupancyGrid
+>>> from crowdplan.planners.base import Problem
+>>> data = np.zeros((30, 30), np.int8); data[0:20, 15] = 100
+>>> problem = Problem(OccupancyGrid(data, 0.1), (0.5, 0.5), (2.5, 0.5), robot_radius=0.1,
+...                   max_iterations=600, seed=3)
+>>> result = RRTXPlanner(RRTXConfig(delta=0.6)).plan(problem)
+>>> result.positions[[0, -1]].tolist(), bool(result.length > 3.0)   # around the wall
+([[0.5, 0.5], [2.5, 0.5]], True)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import math
+import time
+from dataclasses import dataclass, field
+from itertools import chain
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from crowdplan.core import GoalOccupied, InvalidArgument, NoValidPathFound, PlannerTimedOut
+from crowdplan.humans.prediction import LinearHumanModel
+from crowdplan.humans.state import Pedestrians
+from crowdplan.maps.grid import OccupancyGrid
+from crowdplan.planners.base import (
+    CostBreakdown,
+    PlanResult,
+    PlanStats,
+    Problem,
+    register_planner,
+)
+from crowdplan.planners.rrtx_spaces import GridIndex, PeopleCost, PlaneSpace, SpaceTimeSpace
+
+__all__ = ["RRTX", "RRTXConfig", "RRTXPlanner", "RRTXReplanner", "TimedPath"]
+
+INF = math.inf
+ROOT = 0
+Edge = tuple[int, int]
+
+
+@dataclass(frozen=True)
+class RRTXConfig:
+    """Parameters of RRTX and of its replanner.
+
+    Parameters
+    ----------
+    epsilon : float
+        Consistency threshold (cost units: m in the plane, s in space-time).
+    orphan_threshold : float or None
+        Parent-edge rise that orphans a node (None: ``epsilon``).
+    delta : float
+        Saturation (steer) distance and largest ball radius, key units (m).
+    gamma : float or None
+        Ball constant; None: ``1.1 (2 (1 + 1/d))^(1/d) (mu / zeta_d)^(1/d)``.
+    max_nodes : int
+        No more samples are added beyond this many live nodes.
+    v_max : float
+        Top speed, m/s (space-time).
+    time_horizon : float
+        Time window of space-time planning, s: the goal must be reached by ``t + time_horizon``.
+    goal_dt : float
+        Spacing of the goal nodes in time, s.
+    prediction_horizon : float
+        People are predicted this far; later times use the last prediction, s.
+    cost_dt : float
+        Integration step of the people costs along an edge while planning, s.
+    report_dt : float
+        Integration step of the returned path's cost parts, s (finer, and with no
+        probability floor, so the reported parts are the model's integrals).
+    prediction_weight, proxemic_weight : float
+        Weights (s per s) of the collision-probability and proxemic integrals.
+    probability_floor, proxemic_cutoff : float
+        Truncations of :class:`~crowdplan.planners.rrtx_spaces.PeopleCost`.
+    initial_samples, samples_per_update : int
+        Samples drawn by the first and by each later :meth:`RRTXReplanner.update`.
+    replan_rate : float
+        Rate at which the simulator is expected to call ``update``, Hz (documentation
+        and default of the simulator's wiring; the planner itself is driven by calls).
+    reach_tolerance : float
+        Distance (m) at which the robot counts as having reached its target node.
+    goal_tolerance : float
+        Within this distance (m) of the goal the replanner returns the last leg only.
+    space : {"xy", "xyt"}
+        State space of the one-shot :meth:`RRTXPlanner.plan`.
+    seed : int
+        Seed of the replanner's generator (``plan`` uses ``problem.seed``).
+    """
+
+    epsilon: float = 0.05
+    orphan_threshold: float | None = None
+    delta: float = 1.5
+    gamma: float | None = None
+    max_nodes: int = 3000
+    v_max: float = 0.55
+    time_horizon: float = 60.0
+    goal_dt: float = 1.0
+    prediction_horizon: float = 5.0
+    cost_dt: float = 0.2
+    report_dt: float = 0.01
+    prediction_weight: float = 10.0
+    proxemic_weight: float = 1.0
+    probability_floor: float = 1e-4
+    proxemic_cutoff: float = 1e-3
+    initial_samples: int = 1500
+    samples_per_update: int = 100
+    replan_rate: float = 5.0
+    reach_tolerance: float = 0.15
+    goal_tolerance: float = 0.2
+    space: Literal["xy", "xyt"] = "xy"
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        positive = ("delta", "v_max", "time_horizon", "goal_dt", "prediction_horizon", "cost_dt")
+        for name in (*positive, "report_dt", "replan_rate", "reach_tolerance", "goal_tolerance"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise InvalidArgument(f"RRTXConfig.{name} must be > 0, got {value!r}")
+        for name in ("epsilon", "prediction_weight", "proxemic_weight"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InvalidArgument(f"RRTXConfig.{name} must be >= 0, got {value!r}")
+        if self.orphan_threshold is not None and not self.orphan_threshold >= 0:
+            raise InvalidArgument(f"orphan_threshold must be >= 0, got {self.orphan_threshold!r}")
+        if self.gamma is not None and not self.gamma > 0:
+            raise InvalidArgument(f"gamma must be > 0, got {self.gamma!r}")
+        for name in ("max_nodes", "initial_samples", "samples_per_update"):
+            if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 0:
+                raise InvalidArgument(f"RRTXConfig.{name} must be a whole number >= 0")
+        if self.space not in ("xy", "xyt"):
+            raise InvalidArgument(f"space must be 'xy' or 'xyt', got {self.space!r}")
+
+
+@dataclass
+class RRTXCounters:
+    """Work done, cumulative (the replanner reports per-update differences)."""
+
+    samples: int = 0
+    nodes_added: int = 0
+    popped: int = 0
+    orphaned: int = 0
+    rewired: int = 0
+    edges_recomputed: int = 0
+    pruned: int = 0
+    reconnections: int = 0
+
+
+class RRTX:
+    """The RRTX graph, tree and queue over a space (see the module notes).
+
+    Parameters
+    ----------
+    space : PlaneSpace or SpaceTimeSpace
+        What a state is; see :mod:`crowdplan.planners.rrtx_spaces`.
+    root : array_like or None
+        The goal state (the plane), or None for a virtual root (space-time).
+    config : RRTXConfig
+    rng : numpy.random.Generator
+        Owned by the caller; the only source of randomness.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from crowdplan.maps.grid import OccupancyGrid
+    >>> space = PlaneSpace(OccupancyGrid(np.zeros((20, 20), np.int8), 0.1))
+    >>> tree = RRTX(space, [1.5, 1.5], RRTXConfig(delta=0.5), np.random.default_rng(0))
+    >>> tree.grow(200)
+    >>> tree.set_robot([0.2, 0.2]); bool(np.isfinite(tree.g[tree.v_bot]))
+    True
+    """
+
+    def __init__(
+        self,
+        space: PlaneSpace | SpaceTimeSpace,
+        root: ArrayLike | None,
+        config: RRTXConfig,
+        rng: np.random.Generator,
+    ) -> None:
+        self.space = space
+        self.cfg = config
+        self.rng = rng
+        self.dim = space.dim
+        self.eps = float(config.epsilon)
+        self.orphan_threshold = (
+            self.eps if config.orphan_threshold is None else float(config.orphan_threshold)
+        )
+        cap = 256
+        self.X = np.full((cap, self.dim), np.nan)
+        self.K = np.full((cap, self.dim), np.nan)
+        self.g = np.full(cap, INF)
+        self.lmc = np.full(cap, INF)
+        self.parent = np.full(cap, -1, dtype=np.int64)
+        self.alive = np.zeros(cap, dtype=bool)
+        self.orphan = np.zeros(cap, dtype=bool)
+        self.in_queue = np.zeros(cap, dtype=bool)
+        self.children: list[set[int]] = []
+        self.out0: list[set[int]] = []  # N0+(v): original out-neighbours
+        self.outr: list[set[int]] = []  # Nr+(v): running out-neighbours
+        self.in0: list[set[int]] = []  # N0-(v)
+        self.inr: list[set[int]] = []  # Nr-(v)
+        self.base: dict[Edge, float] = {}  # finite cost from the space
+        self.cost: dict[Edge, float] = {}  # current cost: inf while blocked
+        self.length: dict[Edge, float] = {}  # key-space length (culling)
+        self.blockers: dict[Edge, int] = {}
+        self.people_edges: set[Edge] = set()  # edges whose cost involves people
+        self.obstacles: dict[int, tuple[NDArray[np.float64], float, set[Edge]]] = {}
+        self._next_obstacle = 0
+        self.n = 0
+        self.n_alive = 0
+        self.index = GridIndex(config.delta, self.dim)
+        self._heap: list[tuple[float, float, int, int]] = []
+        self._qkey: dict[int, tuple[float, float]] = {}
+        self._tick = 0
+        self._orphans: list[int] = []
+        self.v_bot = -1
+        self.robot: NDArray[np.float64] | None = None
+        self.max_edge_xy = 0.0
+        self.max_edge_dt = 0.0
+        self.counters = RRTXCounters()
+        self.virtual_root = root is None
+        self.gamma = config.gamma if config.gamma is not None else self._default_gamma()
+        state = np.full(self.dim, np.nan) if root is None else np.asarray(root, dtype=float)
+        v = self._new_node(state, indexed=not self.virtual_root)
+        self.g[v] = self.lmc[v] = 0.0
+
+    # ------------------------------------------------------------ storage
+    def _default_gamma(self) -> float:
+        d = self.dim
+        zeta = math.pi ** (d / 2) / math.gamma(d / 2 + 1)
+        return 1.1 * (2 * (1 + 1 / d)) ** (1 / d) * (self.space.measure() / zeta) ** (1 / d)
+
+    def _grow_arrays(self) -> None:
+        cap = 2 * len(self.g)
+        for name, fill in (("X", np.nan), ("K", np.nan)):
+            old = getattr(self, name)
+            new = np.full((cap, self.dim), fill)
+            new[: len(old)] = old
+            setattr(self, name, new)
+        for name, fill in (
+            ("g", INF),
+            ("lmc", INF),
+            ("parent", -1),
+            ("alive", False),
+            ("orphan", False),
+            ("in_queue", False),
+        ):
+            old = getattr(self, name)
+            new = np.full(cap, fill, dtype=old.dtype)
+            new[: len(old)] = old
+            setattr(self, name, new)
+
+    def _new_node(self, state: NDArray[np.float64], indexed: bool = True) -> int:
+        if self.n == len(self.g):
+            self._grow_arrays()
+        v = self.n
+        self.n += 1
+        self.X[v] = state
+        self.alive[v] = True
+        self.n_alive += 1
+        for sets in (self.children, self.out0, self.outr, self.in0, self.inr):
+            sets.append(set())
+        if indexed:
+            self.K[v] = self.space.key(state)
+            self.index.insert(v, self.K[v])
+        return v
+
+    def out(self, v: int) -> chain[int]:
+        """``N+(v)``: original and running out-neighbours."""
+        return chain(self.out0[v], self.outr[v])
+
+    def into(self, v: int) -> chain[int]:
+        """``N-(v)``: original and running in-neighbours."""
+        return chain(self.in0[v], self.inr[v])
+
+    def _add_edge(self, v: int, u: int, cost: float, sensitive: bool, original_for: int) -> None:
+        """Record edge ``(v, u)``; ``original_for`` is the node being inserted (v or u)."""
+        e = (v, u)
+        if original_for == v:
+            self.out0[v].add(u)
+            self.inr[u].add(v)
+        else:
+            self.outr[v].add(u)
+            self.in0[u].add(v)
+        self.base[e] = cost
+        blocks = sum(1 for c, r, _ in self.obstacles.values() if self._hits(e, c, r))
+        for c, r, edges in self.obstacles.values():
+            if self._hits(e, c, r):
+                edges.add(e)
+        if blocks:
+            self.blockers[e] = blocks
+        self.cost[e] = INF if blocks else cost
+        if sensitive:
+            self.people_edges.add(e)
+        if (v != ROOT and u != ROOT) or not self.virtual_root:
+            ka, kb = self.K[v], self.K[u]
+            self.length[e] = float(np.linalg.norm(kb - ka))
+            self.max_edge_xy = max(
+                self.max_edge_xy, float(np.hypot(*(self.X[u, :2] - self.X[v, :2])))
+            )
+            if self.dim == 3:
+                self.max_edge_dt = max(self.max_edge_dt, float(self.X[u, 2] - self.X[v, 2]))
+        else:
+            self.length[e] = 0.0
+
+    def _hits(self, e: Edge, centre: NDArray, radius: float) -> bool:
+        v, u = e
+        if self.virtual_root and ROOT in e:
+            return False
+        return bool(self.space.hits_disc(self.X[[v]], self.X[[u]], centre, radius)[0])
+
+    def _drop_edge(self, v: int, u: int) -> None:
+        e = (v, u)
+        for s in (self.out0[v], self.outr[v]):
+            s.discard(u)
+        for s in (self.in0[u], self.inr[u]):
+            s.discard(v)
+        for d in (self.base, self.cost, self.length, self.blockers):
+            d.pop(e, None)
+        self.people_edges.discard(e)
+
+    # ------------------------------------------------------------ queue
+    def key(self, v: int) -> tuple[float, float]:
+        """Queue key ``(min(g, lmc), g)``, compared lexicographically."""
+        return (min(self.g[v], self.lmc[v]), self.g[v])
+
+    def verify_queue(self, v: int) -> None:
+        """``verifyQueue``: insert ``v`` or update its key (lazy entries, stale ones skipped)."""
+        k = self.key(v)
+        self._tick += 1
+        heapq.heappush(self._heap, (k[0], k[1], self._tick, v))
+        self._qkey[v] = k
+        self.in_queue[v] = True
+
+    def _queue_remove(self, v: int) -> None:
+        self.in_queue[v] = False
+        self._qkey.pop(v, None)
+
+    def _top(self) -> tuple[tuple[float, float], int] | None:
+        heap = self._heap
+        while heap:
+            k0, k1, _, v = heap[0]
+            if self.in_queue[v] and self._qkey.get(v) == (k0, k1):
+                return (k0, k1), v
+            heapq.heappop(heap)  # stale: removed, or re-keyed since
+        return None
+
+    def verify_orphan(self, v: int) -> None:
+        """``verifyOrphan``: take ``v`` out of the queue and mark it an orphan."""
+        if self.in_queue[v]:
+            self._queue_remove(v)
+        if not self.orphan[v]:
+            self.orphan[v] = True
+            self._orphans.append(v)
+
+    # ------------------------------------------------------------ tree
+    def make_parent_of(self, p: int, v: int) -> None:
+        """``makeParentOf``: ``p+(v) = p`` with both children sets updated."""
+        old = self.parent[v]
+        if old >= 0:
+            self.children[old].discard(v)
+        self.parent[v] = p
+        self.children[p].add(v)
+
+    def radius(self) -> float:
+        """``shrinkingBallRadius``: ``min(delta, gamma (log n / n)^(1/d))``, n live nodes."""
+        n = max(self.n_alive, 2)
+        return min(self.cfg.delta, self.gamma * (math.log(n) / n) ** (1.0 / self.dim))
+
+    def cull_neighbors(self, v: int, r: float) -> None:
+        """``cullNeighbors``: drop running out-edges longer than ``r``, except the parent edge."""
+        for u in list(self.outr[v]):  # copy: the set shrinks while we walk it
+            if self.length[(v, u)] > r and self.parent[v] != u:
+                self._drop_edge(v, u)
+
+    def rewire_neighbors(self, v: int, r: float) -> None:
+        """``rewireNeighbors``: offer ``v`` as parent to its in-neighbours."""
+        if not self.g[v] > self.lmc[v] + self.eps:
+            return
+        self.cull_neighbors(v, r)
+        lmc_v = self.lmc[v]
+        for u in list(self.into(v)):
+            if u == self.parent[v]:
+                continue
+            c = self.cost[(u, v)] + lmc_v
+            if self.lmc[u] > c:
+                self.lmc[u] = c
+                self.make_parent_of(v, u)
+                self.counters.rewired += 1
+                if self.g[u] > self.lmc[u] + self.eps:
+                    self.verify_queue(u)
+
+    def update_lmc(self, v: int, r: float) -> None:
+        """``updateLMC``: ``v`` takes the best parent among its non-orphan out-neighbours."""
+        self.cull_neighbors(v, r)
+        best, p = self.lmc[v], -1
+        for u in self.out(v):
+            if self.orphan[u] or self.parent[u] == v:
+                continue
+            c = self.cost[(v, u)] + self.lmc[u]
+            if c < best:
+                best, p = c, u
+        if p >= 0:
+            self.lmc[v] = best
+            self.make_parent_of(p, v)
+
+    def reduce_inconsistency(self) -> None:
+        """``reduceInconsistency``: pop until ``v_bot`` is consistent and ahead of the queue."""
+        r = self.radius()
+        b = self.v_bot
+        while True:
+            top = self._top()
+            if top is None:
+                return
+            if b >= 0:
+                kb = self.key(b)
+                if not (
+                    top[0] < kb or self.lmc[b] != self.g[b] or self.g[b] == INF or self.in_queue[b]
+                ):
+                    return
+            v = top[1]
+            heapq.heappop(self._heap)
+            self._queue_remove(v)
+            self.counters.popped += 1
+            if self.g[v] > self.lmc[v] + self.eps:
+                self.update_lmc(v, r)
+                self.rewire_neighbors(v, r)
+            self.g[v] = self.lmc[v]
+
+    def propagate_descendants(self) -> None:
+        """``propagateDescendants``: orphan whole subtrees and re-queue their boundary."""
+        if not self._orphans:
+            return
+        stack = list(self._orphans)
+        while stack:  # transitive closure of the children sets
+            v = stack.pop()
+            for c in self.children[v]:
+                if not self.orphan[c]:
+                    self.verify_orphan(c)
+                    stack.append(c)
+        orphans = self._orphans
+        for v in orphans:  # boundary: non-orphan parent candidates re-offer themselves
+            for u in chain(self.out(v), (int(self.parent[v]),)):
+                if u >= 0 and not self.orphan[u] and self.alive[u]:
+                    self.g[u] = INF
+                    self.verify_queue(u)
+        for v in orphans:
+            self.g[v] = self.lmc[v] = INF
+            p = self.parent[v]
+            if p >= 0:
+                self.children[p].discard(v)
+                self.parent[v] = -1
+            self.orphan[v] = False
+        self.counters.orphaned += len(orphans)
+        self._orphans = []
+
+    def _finish_batch(self) -> None:
+        self.propagate_descendants()
+        if self.v_bot >= 0:
+            self.verify_queue(self.v_bot)
+        self.reduce_inconsistency()
+
+    # ------------------------------------------------------------ growth
+    def near(self, state: NDArray, r: float) -> NDArray[np.int64]:
+        """Live indexed nodes within key distance ``r`` of ``state``."""
+        return self.index.ball(self.space.key(state), r, self.K)
+
+    def nearest_parent(self, x: NDArray) -> int:
+        """The nearest node (key metric) that ``x`` could move to; ball doubling, then a scan."""
+        k = self.space.key(x)
+        radius = self.cfg.delta
+        for _ in range(4):
+            ids = self.index.ball(k, radius, self.K)
+            ids = ids[self.space.admissible(np.repeat(x[None], len(ids), 0), self.X[ids])]
+            if len(ids):
+                return int(ids[np.argmin(np.sum((self.K[ids] - k) ** 2, axis=1))])
+            radius *= 2.0
+        ids = np.flatnonzero(self.alive[: self.n] & ~np.isnan(self.K[: self.n, 0]))
+        ids = ids[self.space.admissible(np.repeat(x[None], len(ids), 0), self.X[ids])]
+        if len(ids) == 0:
+            return -1
+        return int(ids[np.argmin(np.sum((self.K[ids] - k) ** 2, axis=1))])
+
+    def extend(self, x: NDArray, r: float, nearest: int = -1) -> int:
+        """``extend`` + ``findParent``: insert ``x`` with its best parent and its neighbour sets.
+
+        Returns the new node, or -1 when no collision-free edge leads to the tree.
+        """
+        near = self.near(x, r)
+        if nearest >= 0 and nearest not in set(near.tolist()):
+            near = np.append(near, nearest)
+        if len(near) == 0:
+            return -1
+        xs = np.repeat(x[None], len(near), 0)
+        ok_out = self.space.edges_valid(xs, self.X[near])  # x -> u
+        ok_in = self.space.edges_valid(self.X[near], xs)  # u -> x
+        if not ok_out.any():
+            return -1
+        c_out = np.full(len(near), INF)
+        s_out = np.zeros(len(near), dtype=bool)
+        c_out[ok_out], s_out[ok_out] = self.space.edge_costs(xs[ok_out], self.X[near[ok_out]])
+        blocked = self._blocked_mask(xs, self.X[near])
+        total = np.where(blocked, INF, c_out) + self.lmc[near]
+        best = int(np.argmin(total))
+        if not np.isfinite(total[best]):
+            return -1
+        v = self._new_node(x)
+        self.lmc[v] = float(total[best])
+        self.make_parent_of(int(near[best]), v)
+        for j in np.flatnonzero(ok_out):
+            self._add_edge(v, int(near[j]), float(c_out[j]), bool(s_out[j]), original_for=v)
+        if ok_in.any():
+            c_in, s_in = self.space.edge_costs(self.X[near[ok_in]], xs[ok_in])
+            for j, c, s in zip(np.flatnonzero(ok_in), c_in, s_in):
+                self._add_edge(int(near[j]), v, float(c), bool(s), original_for=v)
+        self.counters.nodes_added += 1
+        return v
+
+    def _blocked_mask(self, A: NDArray, B: NDArray) -> NDArray[np.bool_]:
+        blocked = np.zeros(len(A), dtype=bool)
+        for c, rad, _ in self.obstacles.values():
+            blocked |= self.space.hits_disc(A, B, c, rad)
+        return blocked
+
+    def insert_goal_node(self, state: ArrayLike) -> int:
+        """Add a goal node under the virtual root (zero-cost edge) and connect it to its ball."""
+        x = np.asarray(state, dtype=float)
+        r = self.radius()
+        near = self.near(x, r)
+        v = self._new_node(x)
+        self.lmc[v] = 0.0
+        self.make_parent_of(ROOT, v)
+        self._add_edge(v, ROOT, 0.0, False, original_for=v)
+        if len(near):
+            xs = np.repeat(x[None], len(near), 0)
+            for A, B, incoming in ((xs, self.X[near], False), (self.X[near], xs, True)):
+                ok = self.space.edges_valid(A, B)
+                if not ok.any():
+                    continue
+                c, s = self.space.edge_costs(A[ok], B[ok])
+                for j, cj, sj in zip(np.flatnonzero(ok), c, s):
+                    u = int(near[j])
+                    a, b = (u, v) if incoming else (v, u)
+                    self._add_edge(a, b, float(cj), bool(sj), original_for=v)
+        self.rewire_neighbors(v, r)
+        self.verify_queue(v)
+        self.reduce_inconsistency()
+        return v
+
+    def step(self) -> int:
+        """One iteration of the main loop: sample, saturate, ``extend``, rewire, reduce."""
+        self.counters.samples += 1
+        x = self.space.sample(self.rng)
+        if x is None:
+            return -1
+        u = self.nearest_parent(x)
+        if u < 0:
+            return -1
+        x = self.space.steer(self.X[u], x, self.cfg.delta)
+        if not self.space.state_free(x):
+            return -1
+        r = self.radius()
+        v = self.extend(x, r, nearest=u)
+        if v >= 0:
+            self.rewire_neighbors(v, r)
+            self.verify_queue(v)  # the new node's g is inf: queue it (as Otte's code does)
+            self.reduce_inconsistency()
+        return v
+
+    def grow(self, samples: int, deadline: float | None = None) -> None:
+        """Run ``samples`` iterations (fewer at ``max_nodes`` or past ``deadline``)."""
+        for i in range(samples):
+            if self.n_alive >= self.cfg.max_nodes + 1:
+                return
+            if deadline is not None and time.perf_counter() > deadline:
+                return
+            if i % 25 == 0:
+                self._inform()
+            self.step()
+
+    def _inform(self) -> None:
+        """Tell the space the best known cost, so it can stop sampling where no better
+        path can pass (space-time: the cost is at least the travel time)."""
+        bound = getattr(self.space, "set_cost_bound", None)
+        if bound is None or self.robot is None:
+            return
+        best = INF
+        if self.v_bot >= 0:
+            best = float(self._robot_edge(self.robot, np.array([self.v_bot]))[0]) + float(
+                self.lmc[self.v_bot]
+            )
+        bound(best)
+
+    # ------------------------------------------------------------ changes
+    def _nodes_in_boxes(self, boxes: list[tuple[NDArray, NDArray]]) -> set[int]:
+        found: set[int] = set()
+        for lo, hi in boxes:
+            ids = self.index.box(self.space.key(lo), self.space.key(hi))
+            if len(ids):
+                k = self.K[ids]
+                inside = np.all((k >= self.space.key(lo)) & (k <= self.space.key(hi)), axis=1)
+                found.update(ids[inside].tolist())
+        return found
+
+    def edges_at(self, nodes: set[int]) -> set[Edge]:
+        """Every edge with an end in ``nodes``."""
+        edges: set[Edge] = set()
+        for v in nodes:
+            edges.update((v, u) for u in self.out(v))
+            edges.update((u, v) for u in self.into(v))
+        return edges
+
+    def change_edge_costs(self, edges: list[Edge], new_base: ArrayLike) -> None:
+        """General edge-cost changes (section 2.8): falls like removals, parent rises orphan.
+
+        ``new_base`` are the new finite costs; blocked edges stay infinite.
+        """
+        costs = np.asarray(new_base, dtype=float).reshape(-1)
+        for e, c in zip(edges, costs):
+            if e not in self.base:
+                continue
+            self.base[e] = float(c)
+            if e not in self.blockers:
+                self._set_cost(e, float(c))
+        self._finish_batch()
+
+    def _set_cost(self, e: Edge, new: float) -> None:
+        v, u = e
+        old = self.cost[e]
+        self.cost[e] = new
+        if new < old:  # like removeObstacle, with updateLMC's guards
+            if not self.orphan[u] and self.parent[u] != v and self.lmc[v] > new + self.lmc[u]:
+                self.lmc[v] = new + self.lmc[u]
+                self.make_parent_of(u, v)
+            if self.g[v] > self.lmc[v] + self.eps:
+                self.verify_queue(v)
+        elif new > old and self.parent[v] == u:  # like addNewObstacle, with hysteresis
+            if new + self.lmc[u] > self.lmc[v] + self.orphan_threshold:
+                self.verify_orphan(v)
+
+    def refresh_people_costs(self, boxes: list[tuple[NDArray, NDArray]]) -> int:
+        """Recompute the edges near people (in ``boxes``, or costed by people before)."""
+        edges = self.edges_at(self._nodes_in_boxes(boxes)) | self.people_edges
+        edges = [e for e in edges if e in self.base and not (self.virtual_root and ROOT in e)]
+        if not edges:
+            return 0
+        v = np.fromiter((e[0] for e in edges), np.int64, len(edges))
+        u = np.fromiter((e[1] for e in edges), np.int64, len(edges))
+        costs, sensitive = self.space.edge_costs(self.X[v], self.X[u])
+        for e, s in zip(edges, sensitive):
+            if s:
+                self.people_edges.add(e)
+            else:
+                self.people_edges.discard(e)
+        self.counters.edges_recomputed += len(edges)
+        self.change_edge_costs(edges, costs)
+        return len(edges)
+
+    def add_obstacle(self, centre: ArrayLike, radius: float) -> int:
+        """``addNewObstacle`` for a disc (x, y, radius); ``propagateDescendants``; reduce."""
+        c = np.asarray(centre, dtype=float)[:2]
+        reach = float(radius) + self.space.robot_radius + self.max_edge_xy
+        lo = np.array([c[0] - reach, c[1] - reach] + [-1e300] * (self.dim - 2))
+        hi = np.array([c[0] + reach, c[1] + reach] + [1e300] * (self.dim - 2))
+        candidates = [
+            e
+            for e in self.edges_at(self._nodes_in_boxes([(lo, hi)]))
+            if not (self.virtual_root and ROOT in e)
+        ]
+        hit: set[Edge] = set()
+        if candidates:
+            v = np.array([e[0] for e in candidates])
+            u = np.array([e[1] for e in candidates])
+            mask = self.space.hits_disc(self.X[v], self.X[u], c, float(radius))
+            hit = {e for e, m in zip(candidates, mask) if m}
+        oid = self._next_obstacle
+        self._next_obstacle += 1
+        self.obstacles[oid] = (c, float(radius), hit)
+        for e in hit:
+            self.blockers[e] = self.blockers.get(e, 0) + 1
+            self.cost[e] = INF
+            if self.parent[e[0]] == e[1]:
+                self.verify_orphan(e[0])
+        self._finish_batch()
+        return oid
+
+    def remove_obstacle(self, oid: int) -> None:
+        """``removeObstacle``: restore the edges no other obstacle blocks, ``updateLMC``, reduce."""
+        _, _, edges = self.obstacles.pop(oid)
+        starts: set[int] = set()
+        for e in edges:
+            if e not in self.blockers:
+                continue  # culled or pruned since
+            self.blockers[e] -= 1
+            if self.blockers[e] == 0:
+                del self.blockers[e]
+                self.cost[e] = self.base[e]
+                starts.add(e[0])
+        r = self.radius()
+        for v in starts:
+            self.update_lmc(v, r)
+            if self.lmc[v] != self.g[v]:
+                self.verify_queue(v)
+        self.reduce_inconsistency()
+
+    def remove_node(self, v: int) -> None:
+        """Delete ``v`` and its edges (pruning); its children become orphans."""
+        for u in list(self.out(v)):
+            self._drop_edge(v, u)
+        for u in list(self.into(v)):
+            self._drop_edge(u, v)
+        for c in list(self.children[v]):
+            self.verify_orphan(c)
+        p = self.parent[v]
+        if p >= 0:
+            self.children[p].discard(v)
+        self.parent[v] = -1
+        if self.in_queue[v]:
+            self._queue_remove(v)
+        if self.orphan[v]:
+            self.orphan[v] = False
+            self._orphans.remove(v)
+        self.index.remove(v, self.K[v])
+        self.alive[v] = False
+        self.n_alive -= 1
+        self.g[v] = self.lmc[v] = INF
+        if self.v_bot == v:
+            self.v_bot = -1
+
+    def prune_before(self, t: float) -> int:
+        """Delete the states earlier than ``t`` (space-time); returns how many."""
+        ids = np.flatnonzero(self.alive[: self.n] & (self.X[: self.n, 2] < t))
+        ids = ids[ids != ROOT]
+        # Latest first: a node's children are earlier, so they go before it matters.
+        for v in ids[np.argsort(-self.X[ids, 2])]:
+            self.remove_node(int(v))
+        self.counters.pruned += len(ids)
+        self._finish_batch()
+        return len(ids)
+
+    # ------------------------------------------------------------ robot
+    def _robot_edge(self, pose: NDArray, ids: NDArray) -> NDArray[np.float64]:
+        """Cost of the robot's motion ``pose -> ids`` (inf where invalid or blocked)."""
+        cost = np.full(len(ids), INF)
+        if len(ids) == 0:
+            return cost
+        ps = np.repeat(pose[None], len(ids), 0)
+        ok = self.space.edges_valid(ps, self.X[ids]) & ~self._blocked_mask(ps, self.X[ids])
+        if ok.any():
+            cost[ok] = self.space.edge_costs(ps[ok], self.X[ids[ok]])[0]
+        return cost
+
+    def find_new_target(self, pose: NDArray) -> int:
+        """``findNewTarget``: the node minimising ``d(pose, u) + lmc(u)``, ball doubling."""
+        self.counters.reconnections += 1
+        radius = self.radius()
+        if self.v_bot >= 0 and self.alive[self.v_bot]:
+            dist = float(np.linalg.norm(self.space.key(pose) - self.K[self.v_bot]))
+            radius = max(radius, min(dist, self.cfg.delta))
+        live = np.flatnonzero(self.alive[: self.n] & ~np.isnan(self.K[: self.n, 0]))
+        if len(live) == 0:
+            return -1
+        extent = float(np.linalg.norm(self.K[live].max(0) - self.K[live].min(0)))
+        while True:
+            ids = self.near(pose, radius)
+            ids = ids[np.isfinite(self.lmc[ids])]
+            if len(ids):
+                total = self._robot_edge(pose, ids) + self.lmc[ids]
+                j = int(np.argmin(total))
+                if np.isfinite(total[j]):
+                    return int(ids[j])
+            if radius > extent + self.cfg.delta:
+                return -1
+            radius *= 2.0
+
+    def set_robot(self, pose: ArrayLike) -> None:
+        """``updateRobot``: move ``v_bot`` along the tree as the robot reaches it; reconnect
+        from the actual pose when the robot's edge is invalid or ``v_bot`` lost its path."""
+        x = np.asarray(pose, dtype=float)
+        self.robot = x
+        b = self.v_bot
+        while b >= 0 and self._reached(x, b) and self.parent[b] >= 0:
+            if self.virtual_root and self.parent[b] == ROOT:
+                break
+            b = int(self.parent[b])
+        # A target farther than delta was a fallback of the doubling search (made while
+        # the tree was sparse): look again for a nearer one.
+        valid = (
+            b >= 0
+            and self.alive[b]
+            and np.isfinite(self.lmc[b])
+            and float(np.linalg.norm(self.space.key(x) - self.K[b])) <= self.cfg.delta
+            and np.isfinite(self._robot_edge(x, np.array([b]))[0])
+        )
+        self.v_bot = b if valid else self.find_new_target(x)
+        if self.v_bot >= 0:
+            self.verify_queue(self.v_bot)
+            self.reduce_inconsistency()
+
+    def _reached(self, pose: NDArray, b: int) -> bool:
+        if self.dim == 3 and pose[2] >= self.X[b, 2]:
+            return True  # its time has come: the robot is at it or late for it
+        return float(np.hypot(*(pose[:2] - self.X[b, :2]))) <= self.cfg.reach_tolerance
+
+    def tree_path(self, v: int) -> list[int]:
+        """Nodes from ``v`` along parents to the goal (virtual root excluded)."""
+        path: list[int] = []
+        while v >= 0 and len(path) <= self.n:
+            if self.virtual_root and v == ROOT:
+                break
+            path.append(v)
+            v = int(self.parent[v])
+        return path
+
+    def graph_edges(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+        """All edges ``(v, u, current cost)`` (for independent checks)."""
+        es = list(self.cost.items())
+        v = np.array([e[0] for e, _ in es], dtype=np.int64)
+        u = np.array([e[1] for e, _ in es], dtype=np.int64)
+        c = np.array([c for _, c in es], dtype=float)
+        return v, u, c
+
+
+# ---------------------------------------------------------------- results
+@dataclass(frozen=True, eq=False)
+class TimedPath:
+    """A timed path for the tracker, with its cost parts.
+
+    ``positions`` (N, 2) m and ``times`` (N,) s on the caller's clock, the first
+    row the robot's pose at the call. ``valid`` is False when no path to the
+    goal is known: then the path holds the robot where it is.
+    """
+
+    positions: NDArray[np.float64]
+    times: NDArray[np.float64]
+    length: float
+    duration: float
+    prediction: float
+    proxemic: float
+    cost: float
+    valid: bool = True
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    def cost_breakdown(self, prediction_weight: float, proxemic_weight: float) -> CostBreakdown:
+        """The parts as :class:`CostBreakdown` (weighted people parts; total in seconds)."""
+        return CostBreakdown(
+            length=self.length,
+            prediction=prediction_weight * self.prediction,
+            proxemic=proxemic_weight * self.proxemic,
+            total=self.cost,
+        )
+
+
+def _path_from_states(
+    space: PlaneSpace | SpaceTimeSpace, states: NDArray, valid: bool, stats: dict
+) -> TimedPath:
+    A, B = states[:-1], states[1:]
+    parts = space.edge_parts(A, B) if len(A) else {}
+    cost = space.edge_costs(A, B)[0].sum() if len(A) else 0.0
+    times = states[:, 2] if space.dim == 3 else np.full(len(states), np.nan)
+    return TimedPath(
+        positions=states[:, :2].copy(),
+        times=times.copy(),
+        length=float(parts["length"].sum()) if parts else 0.0,
+        duration=float(times[-1] - times[0]) if space.dim == 3 else 0.0,
+        prediction=float(parts.get("prediction", np.zeros(1)).sum()) if parts else 0.0,
+        proxemic=float(parts.get("proxemic", np.zeros(1)).sum()) if parts else 0.0,
+        cost=float(cost),
+        valid=valid,
+        stats=stats,
+    )
+
+
+# -------------------------------------------------------------- replanner
+class RRTXReplanner:
+    """RRTX in (x, y, t) among predicted people, driven by the simulator.
+
+    Parameters
+    ----------
+    grid : OccupancyGrid
+        The static map.
+    goal : array_like
+        Goal position ``(x, y)`` (a yaw, if given, is ignored).
+    robot_radius : float
+        Radius of the robot's disc, m.
+    config : RRTXConfig
+
+    Notes
+    -----
+    Call :meth:`update` at ``config.replan_rate`` (5 Hz by default). Each
+    call: prunes past states and slides the goal window; replaces the people
+    prediction and recomputes only the edges near people (old or new),
+    through the orphan machinery for rises and rewiring for falls; moves the
+    robot's node (``updateRobot``); grows the tree; returns the timed path.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from crowdplan.humans import Pedestrians
+    >>> grid = OccupancyGrid(np.zeros((40, 60), np.int8), 0.1)
+    >>> cfg = RRTXConfig(initial_samples=300, samples_per_update=20, time_horizon=20.0)
+    >>> planner = RRTXReplanner(grid, goal=(5.0, 2.0), robot_radius=0.3, config=cfg)
+    >>> crowd = Pedestrians([1], [[3.0, 0.5]], [[0.0, 1.0]])
+    >>> path = planner.update((1.0, 2.0, 0.0), crowd, t=0.0)
+    >>> path.valid, path.positions[0].tolist(), path.positions[-1].tolist()
+    (True, [1.0, 2.0], [5.0, 2.0])
+    >>> bool(np.all(np.diff(path.times) > 0))
+    True
+    """
+
+    def __init__(
+        self,
+        grid: OccupancyGrid,
+        goal: ArrayLike,
+        robot_radius: float = 0.35,
+        config: RRTXConfig | None = None,
+    ) -> None:
+        self.cfg = config or RRTXConfig(space="xyt")
+        self.grid = grid
+        self.goal = np.asarray(goal, dtype=float).reshape(-1)[:2].copy()
+        self.robot_radius = float(robot_radius)
+        self.rng = np.random.default_rng(self.cfg.seed)
+        self.space = SpaceTimeSpace(
+            grid,
+            robot_radius,
+            v_max=self.cfg.v_max,
+            prediction_weight=self.cfg.prediction_weight,
+            proxemic_weight=self.cfg.proxemic_weight,
+            goal_xy=self.goal,
+        )
+        if not self.space.state_free(np.array([*self.goal, 0.0])):
+            raise GoalOccupied(
+                f"goal ({self.goal[0]:g}, {self.goal[1]:g}) is in collision for robot radius "
+                f"{robot_radius:g} m on map {grid.name}"
+            )
+        self.tree: RRTX | None = None
+        self._last_goal_t = -INF
+        self.updates = 0
+
+    def _people_cost(self, people: Pedestrians | None, t: float) -> PeopleCost | None:
+        if people is None or len(people) == 0:
+            return None
+        return PeopleCost(
+            people,
+            t0=t,
+            robot_radius=self.robot_radius,
+            horizon=self.cfg.prediction_horizon,
+            cost_dt=self.cfg.cost_dt,
+            probability_floor=self.cfg.probability_floor,
+            proxemic_cutoff=self.cfg.proxemic_cutoff,
+            model=LinearHumanModel(speed="observed", noise="continuous"),
+        )
+
+    def _add_goal_nodes(self, t: float) -> None:
+        assert self.tree is not None
+        step = self.cfg.goal_dt
+        first = max(self._last_goal_t + step, math.ceil(t / step) * step)
+        for tk in np.arange(first, t + self.cfg.time_horizon + 1e-9, step):
+            self.tree.insert_goal_node([self.goal[0], self.goal[1], float(tk)])
+            self._last_goal_t = float(tk)
+
+    def update(self, robot_state: ArrayLike, people: Pedestrians | None, t: float) -> TimedPath:
+        """Replan from ``robot_state`` ``(x, y, theta[, v, w])`` at time ``t`` among ``people``.
+
+        Returns the timed path from the robot's position at ``t`` to the goal.
+        """
+        t0 = time.perf_counter()
+        state = np.asarray(robot_state, dtype=float).reshape(-1)
+        if state.shape[0] < 2 or not np.all(np.isfinite(state[:2])) or not math.isfinite(t):
+            raise InvalidArgument(f"robot_state must start with finite (x, y), got {robot_state!r}")
+        pose = np.array([state[0], state[1], float(t)])
+        sp = self.space
+        sp.t_now, sp.t_max, sp.start_xy = float(t), float(t) + self.cfg.time_horizon, pose[:2]
+        before = _counts(self.tree)
+        people_cost = self._people_cost(people, t)
+        if self.tree is None:
+            sp.people_cost = people_cost
+            self.tree = RRTX(sp, None, self.cfg, self.rng)
+            self._add_goal_nodes(t)
+            self.tree.set_robot(pose)
+            samples = self.cfg.initial_samples
+        else:
+            self.tree.prune_before(float(t))
+            self._add_goal_nodes(t)
+            old = sp.people_cost
+            sp.people_cost = people_cost
+            boxes = (
+                []
+                if people_cost is None
+                else people_cost.reach_boxes(
+                    t, sp.t_max, self.tree.max_edge_xy, self.tree.max_edge_dt
+                )
+            )
+            if old is not None or people_cost is not None:
+                self.tree.refresh_people_costs(boxes)
+            samples = self.cfg.samples_per_update
+        tree = self.tree
+        tree.set_robot(pose)
+        tree.grow(samples)
+        tree.set_robot(pose)
+        self.updates += 1
+        stats = _diff(before, _counts(tree))
+        stats.update(
+            update_s=time.perf_counter() - t0, tree_size=tree.n_alive - 1, radius=tree.radius()
+        )
+        return self._result(pose, stats)
+
+    def _result(self, pose: NDArray, stats: dict) -> TimedPath:
+        planning = self.space.people_cost
+        if planning is not None:  # report the parts at the fine step, without truncation
+            self.space.people_cost = dataclasses.replace(
+                planning, cost_dt=self.cfg.report_dt, probability_floor=0.0
+            )
+        try:
+            return self._path(pose, stats)
+        finally:
+            self.space.people_cost = planning
+
+    def _path(self, pose: NDArray, stats: dict) -> TimedPath:
+        tree = self.tree
+        assert tree is not None
+        if np.hypot(*(pose[:2] - self.goal)) <= self.cfg.goal_tolerance:
+            dt = max(float(np.hypot(*(pose[:2] - self.goal))) / self.cfg.v_max, 1e-3)
+            states = np.array([pose, [*self.goal, pose[2] + dt]])
+            return _path_from_states(self.space, states, True, stats)
+        if tree.v_bot < 0:
+            hold = np.array([pose, [pose[0], pose[1], pose[2] + self.cfg.time_horizon]])
+            return _path_from_states(self.space, hold, False, stats)
+        nodes = tree.tree_path(tree.v_bot)
+        states = np.vstack([pose[None], tree.X[nodes]])
+        stats["tree_cost"] = float(tree.lmc[tree.v_bot])
+        return _path_from_states(self.space, states, True, stats)
+
+
+def _counts(tree: RRTX | None) -> dict[str, int]:
+    if tree is None:
+        return {}
+    return dict(vars(tree.counters))
+
+
+def _diff(before: dict[str, int], after: dict[str, int]) -> dict[str, Any]:
+    out: dict[str, Any] = {k: v - before.get(k, 0) for k, v in after.items()}
+    out["nodes_repaired"] = out.get("popped", 0) + out.get("orphaned", 0)
+    return out
+
+
+# ----------------------------------------------------------- registry planner
+@register_planner(
+    "rrtx", RRTXConfig, summary="RRTX: goal-rooted replanning tree (x, y) or (x, y, t)"
+)
+class RRTXPlanner:
+    """One-shot RRTX for the registry: static (x, y), or (x, y, t) with no people.
+
+    ``problem.max_iterations`` samples (default ``config.initial_samples``),
+    optionally cut by ``problem.time_limit``; the path is the tree path from
+    the start to the goal. ``problem.cost`` (per metre) is part of the edge
+    cost in the plane.
+    """
+
+    name = "rrtx"
+
+    def __init__(self, config: RRTXConfig | None = None) -> None:
+        self.config = config or RRTXConfig()
+
+    def plan(self, problem: Problem) -> PlanResult:
+        """Solve ``problem`` or raise :class:`NoValidPathFound` / :class:`PlannerTimedOut`."""
+        t_start = time.perf_counter()
+        problem.check_endpoints()
+        cfg = self.config
+        rng = np.random.default_rng(problem.seed)
+        start, goal = problem.start[:2], problem.goal[:2]
+        samples = problem.max_iterations or cfg.initial_samples
+        deadline = None if problem.time_limit is None else t_start + problem.time_limit
+        if cfg.space == "xy":
+            space: PlaneSpace | SpaceTimeSpace = PlaneSpace(
+                problem.grid, problem.robot_radius, problem.unknown, cost_layer=problem.cost
+            )
+            tree = RRTX(space, goal, cfg, rng)
+            pose = start.copy()
+        else:
+            space = SpaceTimeSpace(
+                problem.grid,
+                problem.robot_radius,
+                problem.unknown,
+                v_max=cfg.v_max,
+                t_now=0.0,
+                t_max=cfg.time_horizon,
+                start_xy=start,
+                goal_xy=goal,
+            )
+            tree = RRTX(space, None, cfg, rng)
+            for tk in np.arange(cfg.goal_dt, cfg.time_horizon + 1e-9, cfg.goal_dt):
+                tree.insert_goal_node([goal[0], goal[1], float(tk)])
+            pose = np.array([start[0], start[1], 0.0])
+        tree.set_robot(pose)
+        tree.grow(samples, deadline)
+        tree.set_robot(pose)
+        elapsed = time.perf_counter() - t_start
+        if tree.v_bot < 0:
+            err = (
+                PlannerTimedOut if deadline and time.perf_counter() > deadline else NoValidPathFound
+            )
+            raise err(
+                f"rrtx found no path from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, "
+                f"{goal[1]:g}) on map {problem.grid.name} with {tree.n_alive - 1} nodes "
+                f"after {tree.counters.samples} samples"
+            )
+        states = np.vstack([pose[None], tree.X[tree.tree_path(tree.v_bot)]])
+        parts = space.edge_parts(states[:-1], states[1:])
+        stats = PlanStats(
+            "rrtx",
+            elapsed,
+            iterations=tree.counters.samples,
+            tree_size=tree.n_alive - 1,
+            seed=problem.seed,
+            extra={"radius": tree.radius(), "space": cfg.space},
+        )
+        if cfg.space == "xy":
+            cost = CostBreakdown(float(parts["length"].sum()), crowd=float(parts["crowd"].sum()))
+            return PlanResult(states, cost, stats)
+        duration = float(states[-1, 2] - states[0, 2])
+        cost = CostBreakdown(float(parts["length"].sum()), total=duration)
+        return PlanResult(states[:, :2], cost, stats, time=states[:, 2])

@@ -1,0 +1,436 @@
+"""RRTX (``crowdplan.planners.rrtx``) against independent references.
+
+* Cost-to-goal: scipy's Dijkstra (``scipy.sparse.csgraph``) on the graph RRTX
+  holds, with its current edge costs, after every obstacle / cost event:
+  ``|g(v_bot) - D(v_bot)| <= epsilon * hops`` (exact for epsilon = 0).
+* Tree invariants: acyclic, every node with a parent has a finite parent edge,
+  no orphan left between events.
+* Space-time: every edge has ``dt > 0`` and ``|dp| <= v_max dt``; after people
+  move, every stored edge cost equals a fresh computation (so restricting the
+  recomputation to edges near people missed none).
+* Returned paths: collision-free by ``tests/oracles.py`` (scipy EDT + shapely),
+  and their predicted-collision and proxemic integrals recomputed with
+  ``PredictedOccupancy`` / ``proxemic_cost`` over all people, at the same fine
+  step, equal the reported ones.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from crowdplan.core import GoalOccupied, InvalidArgument, NoValidPathFound
+from crowdplan.costmaps.predicted import PredictedOccupancy
+from crowdplan.costmaps.proxemics import proxemic_cost
+from crowdplan.humans import LinearHumanModel, Pedestrians
+from crowdplan.maps.grid import OccupancyGrid
+from crowdplan.planners.base import Problem
+from crowdplan.planners.rrtx import ROOT, RRTX, RRTXConfig, RRTXPlanner, RRTXReplanner
+from crowdplan.planners.rrtx_plot import plot_rrtx_frame
+from crowdplan.planners.rrtx_spaces import GridIndex, PeopleCost, PlaneSpace, SpaceTimeSpace
+from tests.oracles import path_is_collision_free
+
+RADIUS = 0.1
+
+
+def walls_grid() -> OccupancyGrid:
+    data = np.zeros((40, 60), np.int8)
+    data[0:28, 20] = 100
+    data[12:40, 40] = 100
+    return OccupancyGrid(data, resolution=0.1, name="walls")
+
+
+# ---------------------------------------------------------------- oracles
+def dijkstra_cost_to_goal(tree: RRTX) -> np.ndarray:
+    """Cost-to-goal of every node by scipy, on the edges RRTX holds (finite current costs).
+
+    With a virtual root the goal nodes are the sources (their root edges cost 0,
+    which a sparse matrix could not hold as an edge).
+    """
+    v, u, c = tree.graph_edges()
+    keep = np.isfinite(c) & (u != ROOT if tree.virtual_root else True)
+    # Reverse the edges: a search from the goal over u -> v gives cost-to-goal of v.
+    n = tree.n
+    graph = csr_matrix((c[keep], (u[keep], v[keep])), shape=(n, n))
+    if tree.virtual_root:
+        sources = [x for x in range(n) if tree.alive[x] and x != ROOT and (x, ROOT) in tree.cost]
+        return dijkstra(graph, directed=True, indices=sources, min_only=True)
+    return dijkstra(graph, directed=True, indices=ROOT)
+
+
+def check_tree(tree: RRTX) -> None:
+    """Acyclic; finite parent edges; children sets mirror parents; no orphan left."""
+    alive = np.flatnonzero(tree.alive[: tree.n])
+    assert not tree.orphan[: tree.n].any()
+    for v in alive:
+        p = tree.parent[v]
+        if p >= 0:
+            assert tree.alive[p]
+            assert np.isfinite(tree.cost[(v, p)]), f"parent edge of {v} is blocked"
+            assert v in tree.children[p]
+        seen, x = set(), v
+        while x >= 0:
+            assert x not in seen, f"cycle through {x}"
+            seen.add(x)
+            x = tree.parent[x]
+        for c in tree.children[v]:
+            assert tree.parent[c] == v
+
+
+def check_bot(tree: RRTX) -> None:
+    d = dijkstra_cost_to_goal(tree)
+    b = tree.v_bot
+    assert b >= 0
+    hops = len(tree.tree_path(b))
+    if not np.isfinite(d[b]):
+        assert tree.g[b] == np.inf
+        return
+    assert abs(tree.g[b] - d[b]) <= tree.eps * hops + 1e-9 * max(1.0, d[b])
+    # The tree path's actual cost is a path in the same graph: never below the optimum.
+    path = tree.tree_path(b)
+    cost = sum(tree.cost[(a, c)] for a, c in itertools.pairwise(path))
+    assert cost >= d[b] - 1e-9 * max(1.0, d[b])
+
+
+def plane_tree(epsilon: float, seed: int = 1, samples: int = 350) -> RRTX:
+    space = PlaneSpace(walls_grid(), RADIUS)
+    cfg = RRTXConfig(epsilon=epsilon, delta=0.8)
+    tree = RRTX(space, [5.6, 3.6], cfg, np.random.default_rng(seed))
+    tree.grow(samples)
+    tree.set_robot([0.4, 0.4])
+    return tree
+
+
+_TREES: dict[float, RRTX] = {}
+
+
+def cached_tree(epsilon: float) -> RRTX:
+    if epsilon not in _TREES:
+        _TREES[epsilon] = plane_tree(epsilon)
+    return copy.deepcopy(_TREES[epsilon])
+
+
+def apply_event(tree: RRTX, event: tuple, rng: np.random.Generator) -> None:
+    kind = event[0]
+    if kind == "add":
+        tree.add_obstacle(event[1:3], event[3])
+    elif kind == "remove" and tree.obstacles:
+        tree.remove_obstacle(sorted(tree.obstacles)[event[1] % len(tree.obstacles)])
+    elif kind == "cost":
+        edges = sorted(tree.base)
+        pick = rng.choice(len(edges), size=min(event[1], len(edges)), replace=False)
+        chosen = [edges[i] for i in pick]
+        factors = rng.uniform(0.3, 3.0, size=len(chosen))
+        tree.change_edge_costs(chosen, [tree.base[e] * f for e, f in zip(chosen, factors)])
+
+
+events = st.lists(
+    st.one_of(
+        st.tuples(
+            st.just("add"),
+            st.floats(0.3, 5.7),
+            st.floats(0.3, 3.7),
+            st.floats(0.1, 0.7),
+        ),
+        st.tuples(st.just("remove"), st.integers(0, 10)),
+        st.tuples(st.just("cost"), st.integers(1, 300)),
+    ),
+    min_size=1,
+    max_size=6,
+)
+
+
+# ---------------------------------------------------------------- plane
+@pytest.mark.parametrize("epsilon", [0.0, 0.05])
+def test_static_tree_matches_dijkstra(epsilon: float) -> None:
+    tree = cached_tree(epsilon)
+    check_tree(tree)
+    check_bot(tree)
+    assert tree.n_alive > 200
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(events=events, seed=st.integers(0, 2**16), epsilon=st.sampled_from([0.0, 0.05]))
+def test_events_keep_g_within_epsilon_of_dijkstra(events, seed, epsilon) -> None:
+    tree = cached_tree(epsilon)
+    rng = np.random.default_rng(seed)
+    for event in events:
+        apply_event(tree, event, rng)
+        check_tree(tree)
+        check_bot(tree)
+
+
+def test_blocking_the_path_orphans_and_repairs_and_removal_restores() -> None:
+    tree = cached_tree(0.0)
+    before = tree.g[tree.v_bot]
+    path = tree.tree_path(tree.v_bot)
+    mid = tree.X[path[len(path) // 2]]
+    oid = tree.add_obstacle(mid, 0.3)
+    assert tree.counters.orphaned > 0
+    check_tree(tree)
+    check_bot(tree)
+    assert tree.g[tree.v_bot] > before  # the old path is blocked and was optimal
+    tree.remove_obstacle(oid)
+    check_tree(tree)
+    check_bot(tree)
+    assert tree.g[tree.v_bot] == pytest.approx(before, rel=1e-12)
+
+
+def test_robot_reconnects_when_its_target_is_blocked() -> None:
+    tree = cached_tree(0.0)
+    old = tree.v_bot
+    tree.add_obstacle(tree.X[old], 0.15)  # every edge at the target node is blocked
+    tree.set_robot([0.4, 0.4])
+    assert tree.v_bot != old
+    assert np.isfinite(tree.g[tree.v_bot])
+    assert tree.counters.reconnections >= 2
+
+
+def test_cull_keeps_the_parent_and_radius_shrinks() -> None:
+    tree = cached_tree(0.05)
+    r = tree.radius()
+    assert r < tree.cfg.delta
+    for v in np.flatnonzero(tree.alive[: tree.n]):
+        tree.cull_neighbors(int(v), r)
+        for u in tree.outr[v]:
+            assert tree.length[(v, u)] <= r or tree.parent[v] == u
+    check_tree(tree)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    pts=st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), min_size=1, max_size=60),
+    centre=st.tuples(st.floats(-6, 6), st.floats(-6, 6)),
+    r=st.floats(0.0, 3.0),
+    drop=st.integers(0, 59),
+)
+def test_grid_index_ball_equals_brute_force(pts, centre, r, drop) -> None:
+    keys = np.array(pts, dtype=float)
+    index = GridIndex(1.0, 2)
+    for i, k in enumerate(keys):
+        index.insert(i, k)
+    alive = np.ones(len(keys), bool)
+    if drop < len(keys):
+        index.remove(drop, keys[drop])
+        alive[drop] = False
+    got = sorted(index.ball(centre, r, keys).tolist())
+    d2 = np.sum((keys - np.array(centre)) ** 2, axis=1)
+    assert got == np.flatnonzero(alive & (d2 <= r * r)).tolist()
+
+
+# -------------------------------------------------------- registry planner
+def test_plan_plane_is_collision_free_and_reproducible() -> None:
+    problem = Problem(
+        walls_grid(), (0.4, 0.4), (5.6, 3.6), robot_radius=RADIUS, max_iterations=600, seed=5
+    )
+    planner = RRTXPlanner(RRTXConfig(delta=0.8))
+    a, b = planner.plan(problem), planner.plan(problem)
+    assert path_is_collision_free(problem.grid, a.positions, RADIUS)
+    assert a.positions[0].tolist() == [0.4, 0.4] and a.positions[-1].tolist() == [5.6, 3.6]
+    assert np.array_equal(a.positions, b.positions)
+    assert a.cost.length >= np.hypot(5.2, 3.2)
+    assert a.stats.planner == "rrtx" and a.stats.tree_size > 100
+
+
+def test_plan_space_time_without_people() -> None:
+    grid = OccupancyGrid(np.zeros((30, 50), np.int8), 0.1)
+    cfg = RRTXConfig(space="xyt", time_horizon=20.0, delta=1.0)
+    problem = Problem(grid, (0.5, 0.5), (4.5, 2.5), robot_radius=RADIUS, max_iterations=500)
+    result = RRTXPlanner(cfg).plan(problem)
+    dt, dp = np.diff(result.time), np.linalg.norm(np.diff(result.positions, axis=0), axis=1)
+    assert np.all(dt > 0) and np.all(dp <= cfg.v_max * dt)
+    assert result.cost.total == pytest.approx(result.time[-1])
+    assert result.time[-1] >= np.hypot(4.0, 2.0) / cfg.v_max  # no faster than top speed
+
+
+def test_plan_raises_when_goal_is_cut_off() -> None:
+    data = np.zeros((20, 40), np.int8)
+    data[:, 20] = 100
+    problem = Problem(OccupancyGrid(data, 0.1), (0.5, 1.0), (3.5, 1.0), max_iterations=200)
+    with pytest.raises(NoValidPathFound, match="rrtx found no path"):
+        RRTXPlanner(RRTXConfig(delta=0.6)).plan(problem)
+
+
+def test_config_is_validated() -> None:
+    with pytest.raises(InvalidArgument, match="delta"):
+        RRTXConfig(delta=0.0)
+    with pytest.raises(InvalidArgument, match="space"):
+        RRTXConfig(space="xyz")
+
+
+# -------------------------------------------------------------- space-time
+def crowd(t: float) -> Pedestrians:
+    """Three people on straight lines; their true state at time t."""
+    p0 = np.array([[3.0, 0.3], [6.0, 2.0], [4.5, 3.8]])
+    v = np.array([[0.0, 0.9], [-0.8, 0.0], [0.3, -0.7]])
+    return Pedestrians([1, 2, 3], p0 + t * v, v)
+
+
+ST_CFG = RRTXConfig(
+    epsilon=0.0,
+    delta=1.2,
+    time_horizon=25.0,
+    initial_samples=500,
+    samples_per_update=40,
+    probability_floor=0.0,
+    proxemic_cutoff=1e-3,
+    seed=3,
+)
+
+
+def run_replanner(steps: int = 6, cfg: RRTXConfig = ST_CFG):
+    grid = OccupancyGrid(np.zeros((40, 80), np.int8), 0.1, name="hall")
+    planner = RRTXReplanner(grid, goal=(7.3, 2.0), robot_radius=0.3, config=cfg)
+    pose, t, out = np.array([0.5, 2.0, 0.0]), 0.0, []
+    for _ in range(steps):
+        path = planner.update(pose, crowd(t), t)
+        out.append((t, path, crowd(t)))
+        t += 1.0 / cfg.replan_rate
+        x = np.interp(t, path.times, path.positions[:, 0])
+        y = np.interp(t, path.times, path.positions[:, 1])
+        pose = np.array([x, y, 0.0])
+    return planner, out
+
+
+@pytest.fixture(scope="module")
+def replanned():
+    return run_replanner()
+
+
+def test_space_time_edges_go_forward_within_top_speed(replanned) -> None:
+    planner, _ = replanned
+    tree = planner.tree
+    v, u, _ = tree.graph_edges()
+    real = u != ROOT
+    A, B = tree.X[v[real]], tree.X[u[real]]
+    dt = B[:, 2] - A[:, 2]
+    assert np.all(dt > 0)
+    assert np.all(np.hypot(*(B[:, :2] - A[:, :2]).T) <= ST_CFG.v_max * dt)
+
+
+def test_space_time_tree_matches_dijkstra_after_people_moved(replanned) -> None:
+    planner, _ = replanned
+    check_tree(planner.tree)
+    check_bot(planner.tree)
+
+
+def test_every_edge_cost_is_current_after_people_moved(replanned) -> None:
+    """Only edges near people were recomputed; none that changed was missed."""
+    planner, _ = replanned
+    tree = planner.tree
+    edges = [e for e in tree.base if ROOT not in e]
+    v = np.array([e[0] for e in edges])
+    u = np.array([e[1] for e in edges])
+    fresh, _ = tree.space.edge_costs(tree.X[v], tree.X[u])
+    stored = np.array([tree.base[e] for e in edges])
+    assert np.allclose(stored, fresh, rtol=1e-12, atol=1e-12)
+    assert tree.counters.edges_recomputed < len(edges) * (len(replanned[1]) - 1)
+
+
+def test_states_in_the_past_are_pruned(replanned) -> None:
+    planner, out = replanned
+    t_last = out[-1][0]
+    tree = planner.tree
+    live = np.flatnonzero(tree.alive[: tree.n])
+    live = live[live != ROOT]
+    assert tree.X[live, 2].min() >= t_last
+    assert tree.counters.pruned > 0
+
+
+def test_returned_paths_are_valid_and_their_costs_check_out(replanned) -> None:
+    planner, out = replanned
+    model = LinearHumanModel(speed="observed", noise="continuous")
+    for t, path, people in out:
+        assert path.valid
+        assert path.times[0] == t and path.positions[-1].tolist() == [7.3, 2.0]
+        assert path_is_collision_free(planner.grid, path.positions, 0.3)
+        dt = np.diff(path.times)
+        assert np.all(dt > 0)
+        assert np.all(np.linalg.norm(np.diff(path.positions, axis=0), axis=1) <= 0.55 * dt)
+        occ = PredictedOccupancy(people, 0.3, model=model, t0=t, horizon=5.0)
+        pred, prox = independent_integrals(path, occ, people, ST_CFG.report_dt, t, 5.0)
+        assert path.prediction == pytest.approx(pred, rel=1e-9, abs=1e-12)
+        assert path.proxemic == pytest.approx(prox, rel=1e-9, abs=1e-12)
+        total = path.duration + 10.0 * pred + 1.0 * prox
+        assert path.cost == pytest.approx(total, rel=1e-9)
+
+
+def independent_integrals(path, occ, people, step, t0, horizon):
+    """Midpoint rule at ``step`` over every person, with the library's public models."""
+    pred = prox = 0.0
+    for (p0, t_a), (p1, t_b) in zip(
+        zip(path.positions[:-1], path.times[:-1]), zip(path.positions[1:], path.times[1:])
+    ):
+        k = max(1, int(np.ceil((t_b - t_a) / step - 1e-9)))
+        frac = (np.arange(k) + 0.5) / k
+        pts = p0 + frac[:, None] * (p1 - p0)
+        ts = t_a + frac * (t_b - t_a)
+        w = (t_b - t_a) / k
+        pred += float(np.sum(occ.at(pts, ts)) * w)
+        tau = np.clip(ts - t0, 0.0, horizon)
+        best = np.zeros(k)
+        for i in range(len(people)):
+            mu = people.positions[i] + tau[:, None] * people.velocities[i]
+            f = proxemic_cost(pts - mu, [[0.0, 0.0]], people.velocities[i : i + 1])
+            best = np.maximum(best, np.where(f < ST_CFG.proxemic_cutoff, 0.0, f))
+        prox += float(np.sum(best) * w)
+    return pred, prox
+
+
+def test_people_cost_matches_predicted_occupancy_on_random_edges() -> None:
+    rng = np.random.default_rng(0)
+    people = Pedestrians(
+        np.arange(12), rng.uniform(0, 8, (12, 2)), rng.normal(0, 0.8, (12, 2)), radii=0.3
+    )
+    pc = PeopleCost(people, t0=1.0, robot_radius=0.3, cost_dt=0.05, probability_floor=0.0)
+    A = np.column_stack([rng.uniform(0, 8, (200, 2)), rng.uniform(1.0, 9.0, 200)])
+    step = rng.uniform(-1, 1, (200, 2))
+    B = np.column_stack([A[:, :2] + step, A[:, 2] + rng.uniform(1.0, 3.0, 200)])
+    pred, _ = pc.integrals(A, B)
+    seg, pts, ts, w = pc.samples(A, B)
+    occ = PredictedOccupancy(people, 0.3, t0=1.0, horizon=5.0)
+    expected = np.bincount(seg, occ.at(pts, ts) * w, minlength=len(A))
+    assert np.allclose(pred, expected, rtol=1e-9, atol=1e-12)
+    assert (pred > 0).sum() > 20  # the test touches people
+    # With a floor, each skipped person-sample is provably below it.
+    floored = PeopleCost(people, 1.0, 0.3, cost_dt=0.05, probability_floor=1e-3)
+    err = np.abs(floored.integrals(A, B)[0] - pred)
+    assert np.all(err <= 1e-3 * len(people) * (B[:, 2] - A[:, 2]) + 1e-12)
+
+
+def test_replanner_rejects_bad_input() -> None:
+    grid = OccupancyGrid(np.zeros((20, 20), np.int8), 0.1)
+    with pytest.raises(GoalOccupied):
+        RRTXReplanner(grid, goal=(0.05, 0.05), robot_radius=0.3)
+    planner = RRTXReplanner(grid, goal=(1.0, 1.0), robot_radius=0.1)
+    with pytest.raises(InvalidArgument):
+        planner.update([np.nan, 0.0, 0.0], None, 0.0)
+
+
+def test_plot_frame_draws_time_coloured_path_and_ellipses(replanned) -> None:
+    import io
+
+    planner, out = replanned
+    t, path, people = out[-1]
+    fig = plot_rrtx_frame(planner.grid, path, people, t=t, robot_radius=0.3, show_tree=planner.tree)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    assert buf.getvalue()[:4] == b"\x89PNG"
+    ax = fig.axes[0]
+    assert len(ax.patches) >= len(people)  # one predicted ellipse per person at least
+    assert len(ax.collections) >= 1  # the time-coloured path
+
+
+def test_space_time_space_admissibility() -> None:
+    grid = OccupancyGrid(np.zeros((20, 20), np.int8), 0.1)
+    sp = SpaceTimeSpace(grid, v_max=0.5)
+    A = np.array([[0.5, 0.5, 1.0]] * 3)
+    B = np.array([[0.5, 0.5, 1.0], [0.5, 0.5, 0.5], [0.9, 0.8, 2.0]])
+    assert sp.admissible(A, B).tolist() == [False, False, True]
