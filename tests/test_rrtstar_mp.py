@@ -336,3 +336,17 @@ def test_bad_options_are_refused():
         LatticeAStarConfig(crowd_weight=-1.0)
     with pytest.raises(InvalidArgument, match="no option"):
         make_planner("rrtstar-mp", radius=3)
+
+
+def test_cost_over_time_matches_the_history_rows():
+    from crowdplan.maps.bundled import load_map
+    from crowdplan.planners import Problem, make_planner
+
+    grid = load_map("station")
+    problem = Problem(grid, (20.0, 1.5), (20.0, 6.0), robot_radius=0.35, max_iterations=3000)
+    result = make_planner("rrtstar-mp").plan(problem)
+    history = result.stats.extra["history"]
+    pairs = result.stats.extra["cost_over_time"]
+    assert len(pairs) == len(history) >= 1
+    assert [c for _, c in pairs] == sorted((c for _, c in pairs), reverse=True)
+    assert pairs[-1][1] == history[-1, 2]

@@ -45,7 +45,8 @@ Randomness: a ``numpy.random.Generator`` seeded with ``problem.seed``.
 
 Results are as for lattice A* (see :mod:`crowdplan.planners.lattice_astar`),
 plus ``stats.extra["history"]``: rows ``(seconds, iteration, best cost)`` at
-every improvement of the solution.
+every improvement of the solution, and ``stats.extra["cost_over_time"]``: the
+``(seconds, best cost)`` pairs, the same key the OMPL planners use.
 """
 
 from __future__ import annotations
@@ -223,6 +224,7 @@ class RRTStarMP:
             )
         nodes, prims = tree.path(best)
         info["history"] = np.array(history).reshape(-1, 3)
+        info["cost_over_time"] = [(float(t), float(c)) for t, _, c in info["history"]]
         return lattice_path_result(
             graph, nodes, prims, self.name, t0, iterations, 0, tree.size, info, cfg.substeps
         )
