@@ -53,7 +53,10 @@ other mask is reloaded every query. The open list is an 8-ary heap of
 single-integer keys (``f`` rounded to 2**-40 relative with a tie key in the
 freed bits, see ``_TIE_BITS``) with lazy deletion. Ties in ``f`` go to the
 deeper node (larger ``g``) by default, which on open maps expands little more
-than the path itself. The workspace for an ``H x W`` map holds
+than the path itself. The child of an expansion whose key is below every key
+in the heap (typically the next cell down a plateau of ``f``) skips the heap
+and is expanded next, which saves a push and a pop for most expansions and
+changes nothing in the order. The workspace for an ``H x W`` map holds
 ``12 * (H + 2) * (W + 2)`` bytes plus the heap; :func:`clear_workspace`
 releases it.
 
@@ -225,17 +228,23 @@ def _octile(dx, dy):  # pragma: no cover - compiled
 
 @nb.njit(cache=True, inline="always")
 def _relax(
-    state, gs, keys, nodes, n, v, ng, hx, hy, open_tag, tag, k, tie_scale, tie_flip
+    state, gs, ck, cn, m, v, ng, hx, hy, open_tag, tag, k, tie_scale, tie_flip
 ):  # pragma: no cover
-    """Offer free cell v at cost ng, offset (hx, hy) from the goal; return the heap size."""
+    """Offer free cell v at cost ng, offset (hx, hy) from the goal; return the child count.
+
+    An improved cell is opened and its (key, node) appended to the child
+    buffer ``ck``/``cn`` at ``m``; _search files the buffer after the
+    expansion.
+    """
     sv = state[v]
     if (sv >> _TAG_SHIFT) == tag and ng >= gs[v]:
-        return n
+        return m
     gs[v] = ng
     state[v] = open_tag | np.uint32(k)
     hv = _octile(hx, hy)
-    _heap_push(keys, nodes, n, _key(ng + hv, hv, tie_scale, tie_flip), np.uint32(v))
-    return n + _U1
+    ck[m] = _key(ng + hv, hv, tie_scale, tie_flip)
+    cn[m] = np.uint32(v)
+    return m + _U1
 
 
 @nb.njit(cache=True)
@@ -271,11 +280,18 @@ def _search(
     pops, some open cell on an optimal path carries its optimal g and an
     f <= the optimum, and the goal's key is no greater than that cell's.
 
+    The children of an expansion are collected in a buffer and filed after
+    it: the one with the smallest key, if that key is below the heap's
+    smallest (the heap's next pop), goes into a one-entry slot that the next
+    iteration takes instead of popping the heap; the others are pushed. The
+    expansion order is the one the heap alone would give (up to equal keys).
+
     ``n`` is the heap size to resume from (0: start afresh) and
     ``expansions`` the count so far. Returns (status, cost of the goal,
     expansions, heap size); the status _HEAP_FULL asks the caller to grow the
     heap arrays and call again with the returned size and count (checked
-    before each expansion, which pushes at most 8 entries).
+    before each expansion, which pushes at most 8 entries; a cell held in the
+    slot is pushed back into the heap first, so nothing is lost).
     """
     tag = np.uint32(tag)
     open_tag = np.uint32(tag << _TAG_SHIFT)
@@ -289,7 +305,7 @@ def _search(
     gy = int((goal + 0.5) * inv_wp)
     gx = goal - gy * wp
     tie_flip = np.uint64(_TIE_MAX) if invert_tie else np.uint64(0)
-    cap = np.uint64(keys.size - 8)
+    cap = np.uint64(keys.size - 9)
     sy = int((start + 0.5) * inv_wp)
     h_start = _octile(start - sy * wp - gx, sy - gy)
     tie_scale = _TIE_MAX / max(h_start, 1.0)
@@ -302,12 +318,26 @@ def _search(
         keys[0] = _key(h_start, 0.0, tie_scale, tie_flip)
         nodes[0] = np.uint32(start)
         n = _U1
-    while n > _U0:
+    ck = np.empty(8, np.uint64)
+    cn = np.empty(8, np.uint32)
+    has_slot = False
+    slot_key = _U0
+    slot_node = np.uint32(0)
+    while True:
         if n > cap:
+            if has_slot:  # room: n <= cap + 8 < keys.size
+                _heap_push(keys, nodes, n, slot_key, slot_node)
+                n += _U1
             return _HEAP_FULL, 0.0, expansions, n
-        u = np.uint64(nodes[0])
-        _heap_pop(keys, nodes, n)
-        n -= _U1
+        if has_slot:
+            u = np.uint64(slot_node)
+            has_slot = False
+        elif n > _U0:
+            u = np.uint64(nodes[0])
+            _heap_pop(keys, nodes, n)
+            n -= _U1
+        else:
+            break
         su = state[u]
         if (su >> 3) == closed_key:
             continue  # a stale entry: u was closed with a smaller g
@@ -334,23 +364,24 @@ def _search(
         fs = (state[u - uwp] & blocked_bit) == 0
         d1 = gu + 1.0
         d2 = gu + SQRT2
+        m = _U0
         if fe:
             v = u + _U1
             ng = gu + 1.0 + 0.5 * (cu + cost[ci + _U1]) if has_cost else d1
-            n = _relax(
-                state, gs, keys, nodes, n, v, ng, rx + 1, ry, open_tag, tag, 0, tie_scale, tie_flip
+            m = _relax(
+                state, gs, ck, cn, m, v, ng, rx + 1, ry, open_tag, tag, 0, tie_scale, tie_flip
             )
         if fw:
             v = u - _U1
             ng = gu + 1.0 + 0.5 * (cu + cost[ci - _U1]) if has_cost else d1
-            n = _relax(
-                state, gs, keys, nodes, n, v, ng, rx - 1, ry, open_tag, tag, 1, tie_scale, tie_flip
+            m = _relax(
+                state, gs, ck, cn, m, v, ng, rx - 1, ry, open_tag, tag, 1, tie_scale, tie_flip
             )
         if fn:
             v = u + uwp
             ng = gu + 1.0 + 0.5 * (cu + cost[ci + uw]) if has_cost else d1
-            n = _relax(
-                state, gs, keys, nodes, n, v, ng, rx, ry + 1, open_tag, tag, 2, tie_scale, tie_flip
+            m = _relax(
+                state, gs, ck, cn, m, v, ng, rx, ry + 1, open_tag, tag, 2, tie_scale, tie_flip
             )
             if fe:
                 v = u + uwp + _U1
@@ -359,12 +390,12 @@ def _search(
                         ng = gu + SQRT2 * (1.0 + 0.5 * (cu + cost[ci + uw + _U1]))
                     else:
                         ng = d2
-                    n = _relax(
+                    m = _relax(
                         state,
                         gs,
-                        keys,
-                        nodes,
-                        n,
+                        ck,
+                        cn,
+                        m,
                         v,
                         ng,
                         rx + 1,
@@ -382,12 +413,12 @@ def _search(
                         ng = gu + SQRT2 * (1.0 + 0.5 * (cu + cost[ci + uw - _U1]))
                     else:
                         ng = d2
-                    n = _relax(
+                    m = _relax(
                         state,
                         gs,
-                        keys,
-                        nodes,
-                        n,
+                        ck,
+                        cn,
+                        m,
                         v,
                         ng,
                         rx - 1,
@@ -401,8 +432,8 @@ def _search(
         if fs:
             v = u - uwp
             ng = gu + 1.0 + 0.5 * (cu + cost[ci - uw]) if has_cost else d1
-            n = _relax(
-                state, gs, keys, nodes, n, v, ng, rx, ry - 1, open_tag, tag, 3, tie_scale, tie_flip
+            m = _relax(
+                state, gs, ck, cn, m, v, ng, rx, ry - 1, open_tag, tag, 3, tie_scale, tie_flip
             )
             if fe:
                 v = u - uwp + _U1
@@ -411,12 +442,12 @@ def _search(
                         ng = gu + SQRT2 * (1.0 + 0.5 * (cu + cost[ci - uw + _U1]))
                     else:
                         ng = d2
-                    n = _relax(
+                    m = _relax(
                         state,
                         gs,
-                        keys,
-                        nodes,
-                        n,
+                        ck,
+                        cn,
+                        m,
                         v,
                         ng,
                         rx + 1,
@@ -434,12 +465,12 @@ def _search(
                         ng = gu + SQRT2 * (1.0 + 0.5 * (cu + cost[ci - uw - _U1]))
                     else:
                         ng = d2
-                    n = _relax(
+                    m = _relax(
                         state,
                         gs,
-                        keys,
-                        nodes,
-                        n,
+                        ck,
+                        cn,
+                        m,
                         v,
                         ng,
                         rx - 1,
@@ -450,6 +481,23 @@ def _search(
                         tie_scale,
                         tie_flip,
                     )
+        # File the children. One whose key is below every heap key would be
+        # the next pop: keep the smallest such in the slot, past the heap.
+        if m > _U0:
+            bound = keys[0] if n > _U0 else ~_U0
+            best = m
+            for i in range(m):
+                if ck[i] < bound:
+                    bound = ck[i]
+                    best = i
+            for i in range(m):
+                if i != best:
+                    _heap_push(keys, nodes, n, ck[i], cn[i])
+                    n += _U1
+            if best < m:
+                has_slot = True
+                slot_key = ck[best]
+                slot_node = cn[best]
     return _UNREACHABLE, np.inf, expansions, n
 
 
