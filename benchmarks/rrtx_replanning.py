@@ -5,6 +5,8 @@ For each crowd size the replanner is driven as the simulator drives it: one
 returned timed path, people walking on straight lines (their true future is
 the prediction's mean). Reported per crowd size: median and 90th-percentile
 wall time of an update (the first, which grows the initial tree, separately),
+the median CPU time of the process per update (the planner is single-threaded,
+so on a shared machine this is the figure that does not move with other load),
 live tree size, edges recomputed and nodes repaired (popped + orphaned) per
 update, and whether every path was valid.
 
@@ -41,9 +43,9 @@ def run(n: int, updates: int, seed: int) -> dict:
     pose, t = np.array([1.0, 4.0, 0.0]), 0.0
     rows = []
     for _ in range(updates):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         path = planner.update(pose, crowd(n, seed, t), t)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         rows.append(
             (
                 wall,
@@ -51,6 +53,7 @@ def run(n: int, updates: int, seed: int) -> dict:
                 path.stats["edges_recomputed"],
                 path.stats["nodes_repaired"],
                 path.valid,
+                cpu,
             )
         )
         t += 1.0 / cfg.replan_rate
@@ -68,6 +71,8 @@ def run(n: int, updates: int, seed: int) -> dict:
         "first_update_s": rows[0][0],
         "update_median_s": float(np.median(later)),
         "update_p90_s": float(np.percentile(later, 90)),
+        "first_cpu_s": rows[0][5],
+        "update_cpu_median_s": float(np.median([r[5] for r in rows[1:]])),
         "tree_size_last": rows[-1][1],
         "edges_recomputed_median": float(np.median([r[2] for r in rows[1:]])),
         "nodes_repaired_median": float(np.median([r[3] for r in rows[1:]])),
@@ -84,14 +89,16 @@ def main() -> None:
     args = parser.parse_args()
     results = [run(n, args.updates, args.seed) for n in args.people]
     head = (
-        f"{'people':>6} {'first s':>8} {'median s':>9} {'p90 s':>7} {'tree':>6} "
+        f"{'people':>6} {'first s':>8} {'median s':>9} {'p90 s':>7} {'cpu 1st':>7} "
+        f"{'cpu med':>7} {'tree':>6} "
         f"{'edges/upd':>9} {'repaired/upd':>12} valid"
     )
     print(head)
     for r in results:
         print(
             f"{r['people']:>6} {r['first_update_s']:>8.2f} {r['update_median_s']:>9.3f} "
-            f"{r['update_p90_s']:>7.3f} {r['tree_size_last']:>6} "
+            f"{r['update_p90_s']:>7.3f} {r['first_cpu_s']:>7.2f} "
+            f"{r['update_cpu_median_s']:>7.3f} {r['tree_size_last']:>6} "
             f"{r['edges_recomputed_median']:>9.0f} {r['nodes_repaired_median']:>12.0f} "
             f"{r['all_valid']}"
         )

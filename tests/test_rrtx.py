@@ -210,10 +210,11 @@ def test_cull_keeps_the_parent_and_radius_shrinks() -> None:
     centre=st.tuples(st.floats(-6, 6), st.floats(-6, 6)),
     r=st.floats(0.0, 3.0),
     drop=st.integers(0, 59),
+    scan_below=st.sampled_from([0, 4096]),  # the bucket walk, and the vectorised scan
 )
-def test_grid_index_ball_equals_brute_force(pts, centre, r, drop) -> None:
+def test_grid_index_ball_equals_brute_force(pts, centre, r, drop, scan_below) -> None:
     keys = np.array(pts, dtype=float)
-    index = GridIndex(1.0, 2)
+    index = GridIndex(1.0, 2, scan_below=scan_below)
     for i, k in enumerate(keys):
         index.insert(i, k)
     alive = np.ones(len(keys), bool)
@@ -403,6 +404,94 @@ def test_people_cost_matches_predicted_occupancy_on_random_edges() -> None:
     floored = PeopleCost(people, 1.0, 0.3, cost_dt=0.05, probability_floor=1e-3)
     err = np.abs(floored.integrals(A, B)[0] - pred)
     assert np.all(err <= 1e-3 * len(people) * (B[:, 2] - A[:, 2]) + 1e-12)
+
+
+@pytest.mark.parametrize("speed", ["observed", 1.2])
+def test_people_cost_matches_the_models_with_standing_people(speed) -> None:
+    """Standing people take the isotropic branch (scipy's chi-square); a nominal
+    walking speed moves the mean off the observed velocity: both against the public models,
+    and the proxemic integral against ``proxemic_cost`` over every person."""
+    rng = np.random.default_rng(4)
+    n = 10
+    vel = rng.normal(0, 0.8, (n, 2))
+    vel[:3] = [[0.0, 0.0], [0.05, 0.0], [0.0, -0.15]]  # below the 0.2 m/s walking threshold
+    people = Pedestrians(np.arange(n), rng.uniform(0, 6, (n, 2)), vel, radii=0.3)
+    model = LinearHumanModel(speed=speed, noise="continuous")
+    pc = PeopleCost(
+        people, t0=1.0, robot_radius=0.3, cost_dt=0.05, probability_floor=0.0, model=model
+    )
+    A = np.column_stack([rng.uniform(0, 6, (150, 2)), rng.uniform(1.0, 8.0, 150)])
+    B = np.column_stack(
+        [A[:, :2] + rng.uniform(-1, 1, (150, 2)), A[:, 2] + rng.uniform(0.5, 3.0, 150)]
+    )
+    pred, prox = pc.integrals(A, B)
+    seg, pts, ts, w = pc.samples(A, B)
+    occ = PredictedOccupancy(people, 0.3, model=model, t0=1.0, horizon=5.0)
+    expected = np.bincount(seg, occ.at(pts, ts) * w, minlength=len(A))
+    assert np.allclose(pred, expected, rtol=1e-9, atol=1e-12)
+    assert (pred > 0).sum() > 20
+    means = model.predict(people, times=np.clip(ts - 1.0, 0.0, 5.0)).means  # (S, N, 2)
+    f = np.zeros(len(ts))
+    for i in range(n):
+        fi = proxemic_cost(pts - means[:, i], [[0.0, 0.0]], people.velocities[i : i + 1])
+        f = np.maximum(f, np.where(fi < pc.proxemic_cutoff, 0.0, fi))
+    assert np.allclose(prox, np.bincount(seg, f * w, minlength=len(A)), rtol=1e-9, atol=1e-12)
+
+
+def _two_leg_cost(space: SpaceTimeSpace, points: np.ndarray, v_max: float) -> float:
+    """Cost of the polyline driven at top speed from t = 0, by the space's edge costs."""
+    legs = np.hypot(*np.diff(points, axis=0).T)
+    X = np.column_stack([points, np.concatenate([[0.0], np.cumsum(legs) / v_max])])
+    return float(space.edge_costs(X[:-1], X[1:])[0].sum())
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_plan_goes_around_a_standing_person(seed) -> None:
+    """One person stands on the straight line, close enough that the robot meets them while
+    the prediction is still sharp. Reference: the best two-leg detour at top speed over a
+    fine sweep of the passing offset, either side (an upper bound of the optimum). The plan
+    must beat the straight line clearly and cost at most 20 % more than that detour (the
+    sparse tree over (x, y, t) is not the optimum: 6 to 16 % above it over seeds 0-3)."""
+    grid = OccupancyGrid(np.zeros((40, 60), np.int8), 0.1, name="hall 6 x 4")
+    person = np.array([2.0, 2.0])
+    people = Pedestrians([1], [person], [[0.0, 0.0]])
+    start, goal = np.array([0.8, 2.0]), np.array([5.2, 2.0])
+    cfg = RRTXConfig(seed=seed, time_horizon=20.0, initial_samples=1500, max_nodes=2000)
+    planner = RRTXReplanner(grid, goal=goal, robot_radius=0.35, config=cfg)
+    path = planner.update((*start, 0.0), people, 0.0)
+    assert path.valid and path_is_collision_free(grid, path.positions, 0.35)
+    space = planner.space
+    passing = [person + np.array([0.0, off]) for off in np.linspace(0.5, 1.8, 53)]
+    passing += [2 * person - p for p in passing]  # the other side
+    detour = min(_two_leg_cost(space, np.array([start, p, goal]), cfg.v_max) for p in passing)
+    straight = _two_leg_cost(space, np.array([start, goal]), cfg.v_max)
+    assert detour < 0.7 * straight  # the scene does call for a detour
+    assert path.cost < 0.8 * straight
+    assert path.cost <= 1.2 * detour
+    assert np.min(np.hypot(*(path.positions - person).T)) > 0.5  # it passes beside them
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    pts=st.lists(
+        st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(-5, 5)), min_size=1, max_size=60
+    ),
+    lo=st.tuples(st.floats(-1e6, 5), st.floats(-1e6, 5), st.floats(-1e300, 5)),
+    size=st.tuples(st.floats(0, 1e6), st.floats(0, 1e6), st.floats(0, 1e300)),
+    scan_below=st.sampled_from([0, 4096]),
+)
+def test_grid_index_box_holds_every_point_inside(pts, lo, size, scan_below) -> None:
+    """Small boxes read buckets, huge ones compare keys: either way nothing inside is missed."""
+    keys = np.array(pts, dtype=float)
+    index = GridIndex(1.0, 3, scan_below=scan_below)
+    for i, k in enumerate(keys):
+        index.insert(i, k)
+    lo_a = np.array(lo)
+    hi_a = np.minimum(lo_a + np.array(size), 1e300)
+    got = set(index.box(lo_a, hi_a).tolist())
+    inside = np.flatnonzero(np.all((keys >= lo_a) & (keys <= hi_a), axis=1))
+    assert set(inside.tolist()) <= got
+    assert got <= set(range(len(keys)))
 
 
 def test_replanner_rejects_bad_input() -> None:

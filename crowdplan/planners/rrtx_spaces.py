@@ -26,9 +26,12 @@ Spatial index
 cell side equal to the largest query radius (the saturation distance
 ``delta``), so a ball query reads at most ``3^dim`` buckets, insertion and
 deletion (pruning of past states) are O(1), and nothing is ever rebuilt. A
-``scipy.spatial.cKDTree`` is static: rebuilding it per insertion is
-O(n log n), and a rebuilt tree plus a buffer still needs a second structure
-for deletions (``reference/algorithms.md`` section 2.7, pitfall 8).
+query box wider than the occupied buckets (people's reach boxes, obstacle
+boxes open in time) is answered by one vectorised comparison over the stored
+keys instead of a Python walk over buckets. A ``scipy.spatial.cKDTree`` is
+static: rebuilding it per insertion is O(n log n), and a rebuilt tree plus a
+buffer still needs a second structure for deletions (``reference/algorithms.md``
+section 2.7, pitfall 8).
 
 Space-time costs
 ----------------
@@ -51,23 +54,38 @@ the variances grow with time). A pair is skipped when the bound is below
 ``probability_floor`` (default ``1e-4``; ``0`` keeps every pair whose bound
 exceeds ``1e-15``, which matches ``PredictedOccupancy`` to rounding). The
 proxemic Gaussian is bounded the same way by ``proxemic_cutoff``, and values
-below the cutoff count as 0.
+below the cutoff count as 0. The same bound is applied again per midpoint
+sample (the offset and spread at that sample), so only pairs that can reach
+the floor are integrated.
+
+The per-(sample, person) work runs in one compiled pass (``_integrals_kernel``,
+numba) that evaluates, pair by pair, the very expressions of
+:func:`crowdplan.humans.occupancy.disc_overlap_probability` (48-point
+Gauss-Legendre in the covariance eigenframe; isotropic pairs go back to
+scipy's non-central chi-square) and of ``proxemic_cost``, so the integrals
+equal the library's models to rounding. Most of its time is the quadrature
+of pairs beyond the prediction horizon, where every person is frozen at its
+last predicted mean with its widest spread (about 2 m laterally at 5 s).
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import ndtr, ndtri
+from scipy.special import chndtr, ndtri
 
 from crowdplan.core import InvalidArgument
-from crowdplan.costmaps.proxemics import PersonalSpace, proxemic_cost
-from crowdplan.humans.occupancy import disc_overlap_probability
+from crowdplan.costmaps.proxemics import PersonalSpace
+
+# The kernel below must evaluate exactly the library's disc integral: same node count,
+# window and isotropy test (private constants, imported rather than copied so they cannot drift).
+from crowdplan.humans.occupancy import _ISOTROPIC_RTOL, _WINDOW_SIGMAS, QUADRATURE_NODES
 from crowdplan.humans.prediction import LinearHumanModel
 from crowdplan.humans.state import Pedestrians
 from crowdplan.maps.collision import DiscChecker
@@ -80,8 +98,30 @@ __all__ = ["GridIndex", "PeopleCost", "PlaneSpace", "SpaceTimeSpace"]
 _NEGLIGIBLE = 1e-15
 
 
+# Up to this many points a query compares all stored keys at once (about 20 us for
+# 4000 points in 3-D), faster than reading 27 buckets from Python; beyond it the
+# buckets keep queries O(1) in the number of points.
+_SCAN_BELOW = 4096
+
+
 class GridIndex:
     """Uniform bucket hash of points (ids with key coordinates), with insertion and deletion.
+
+    Small queries read the ``3^dim`` or so buckets they overlap (dictionary
+    look-ups on integer cell tuples); a query box spanning more cells than
+    there are occupied buckets (the people's reach boxes, obstacle boxes open
+    in time), or any query while the index holds at most ``scan_below``
+    points (default 4096), is answered by one vectorised comparison over the stored keys
+    instead, which is exact and costs O(n) array work rather than Python loops.
+
+    Parameters
+    ----------
+    cell : float
+        Bucket side in key units (the largest ball radius asked for).
+    dim : int
+        Number of key coordinates.
+    scan_below : int
+        Up to this many points, every query compares all stored keys.
 
     Examples
     --------
@@ -96,46 +136,69 @@ class GridIndex:
     [0]
     """
 
-    def __init__(self, cell: float, dim: int) -> None:
+    def __init__(self, cell: float, dim: int, scan_below: int = _SCAN_BELOW) -> None:
         if not cell > 0:
             raise InvalidArgument(f"index cell must be > 0, got {cell!r}")
         self.cell = float(cell)
         self.dim = int(dim)
+        self.scan_below = int(scan_below)
         self._buckets: dict[tuple[int, ...], set[int]] = {}
+        self._keys = np.full((64, self.dim), np.nan)  # row i: key of id i (NaN: absent)
+        self._count = 0
 
     def _cell(self, key: ArrayLike) -> tuple[int, ...]:
-        return tuple(int(c) for c in np.floor(np.asarray(key, dtype=float) / self.cell))
+        inv = 1.0 / self.cell
+        return tuple(math.floor(float(c) * inv) for c in np.asarray(key, dtype=float))
 
     def insert(self, i: int, key: ArrayLike) -> None:
         """Add point ``i`` at ``key``."""
-        self._buckets.setdefault(self._cell(key), set()).add(int(i))
+        i = int(i)
+        k = np.asarray(key, dtype=float)
+        if i >= len(self._keys):
+            grown = np.full((max(2 * len(self._keys), i + 1), self.dim), np.nan)
+            grown[: len(self._keys)] = self._keys
+            self._keys = grown
+        bucket = self._buckets.setdefault(self._cell(k), set())
+        if i not in bucket:
+            self._count += 1
+        bucket.add(i)
+        self._keys[i] = k
 
     def remove(self, i: int, key: ArrayLike) -> None:
         """Remove point ``i`` (which must have been inserted at ``key``)."""
         cell = self._cell(key)
         bucket = self._buckets[cell]
+        if int(i) in bucket:
+            self._count -= 1
         bucket.discard(int(i))
         if not bucket:
             del self._buckets[cell]
+        self._keys[int(i)] = np.nan
 
     def box(self, lo: ArrayLike, hi: ArrayLike) -> NDArray[np.int64]:
         """Ids in every bucket overlapping the box ``[lo, hi]`` (a superset of the points in it)."""
-        lo_c = np.floor(np.asarray(lo, dtype=float) / self.cell)
-        hi_c = np.floor(np.asarray(hi, dtype=float) / self.cell)
-        span = np.maximum(hi_c - lo_c + 1, 0)
+        inv = 1.0 / self.cell
+        lo_c = [math.floor(max(float(c), -1e300) * inv) for c in np.asarray(lo, dtype=float)]
+        hi_c = [math.floor(min(float(c), 1e300) * inv) for c in np.asarray(hi, dtype=float)]
+        span = 1.0
+        for a, b in zip(lo_c, hi_c):
+            span *= max(b - a + 1, 0)
+        if span == 0:
+            return np.zeros(0, dtype=np.int64)
+        if span > len(self._buckets) or self._count <= self.scan_below:
+            # A huge box, or few points: one comparison over the stored keys (NaN rows
+            # compare False) is cheaper than a Python walk over buckets.
+            k = self._keys
+            inside = np.all(
+                (k >= np.asarray(lo, dtype=float)) & (k <= np.asarray(hi, dtype=float)), axis=1
+            )
+            return np.flatnonzero(inside).astype(np.int64)
         ids: list[int] = []
-        if float(np.prod(span)) > len(self._buckets):
-            # A huge box: reading the occupied buckets is cheaper than enumerating cells.
-            for cell, bucket in self._buckets.items():
-                c = np.asarray(cell)
-                if np.all(c >= lo_c) and np.all(c <= hi_c):
-                    ids.extend(bucket)
-        else:
-            ranges = [range(int(a), int(b) + 1) for a, b in zip(lo_c, hi_c)]
-            for cell in _product(ranges):
-                bucket = self._buckets.get(cell)
-                if bucket:
-                    ids.extend(bucket)
+        get = self._buckets.get
+        for cell in itertools.product(*(range(a, b + 1) for a, b in zip(lo_c, hi_c))):
+            bucket = get(cell)
+            if bucket:
+                ids.extend(bucket)
         return np.fromiter(ids, dtype=np.int64, count=len(ids))
 
     def ball(
@@ -150,16 +213,7 @@ class GridIndex:
         return ids[d2 <= radius * radius]
 
     def __len__(self) -> int:
-        return sum(len(b) for b in self._buckets.values())
-
-
-def _product(ranges: list[range]) -> Iterable[tuple[int, ...]]:
-    if not ranges:
-        yield ()
-        return
-    for head in ranges[0]:
-        for tail in _product(ranges[1:]):
-            yield (head, *tail)
+        return self._count
 
 
 def _point_segment_distance(
@@ -357,49 +411,39 @@ class PeopleCost:
     def _tau(self, t: ArrayLike) -> NDArray[np.float64]:
         return np.clip(np.asarray(t, dtype=float) - self.t0, 0.0, self.horizon)
 
-    def _min_offsets(self, A: NDArray, B: NDArray) -> tuple[NDArray, NDArray]:
-        """Least |offset| along heading and normal, robot minus predicted mean: (E, N) each.
-
-        The offset is linear in time on ``[t_a, t_c]`` and ``[t_c, t_b]``, where
-        ``t_c`` is the end of the prediction horizon clamped into the edge.
-        """
-        e, n, _ = self._frames()
-        ta, tb = A[:, 2], B[:, 2]
-        tc = np.clip(self.t0 + self.horizon, ta, tb)
-        dt = np.where(tb > ta, tb - ta, 1.0)
-        xc = A[:, :2] + ((tc - ta) / dt)[:, None] * (B[:, :2] - A[:, :2])
-        pos, vel = self.people.positions, self.people.velocities
-
-        def rel(x: NDArray, t: NDArray) -> NDArray:  # (E, N, 2)
-            mu = pos[None] + self._tau(t)[:, None, None] * vel[None]
-            return x[:, None, :] - mu
-
-        ra, rc, rb = rel(A[:, :2], ta), rel(xc, tc), rel(B[:, :2], tb)
-        out = []
-        for axis in (e, n):
-            fa, fc, fb = (np.sum(r * axis[None], axis=-1) for r in (ra, rc, rb))
-            out.append(np.minimum(_piece_min(fa, fc), _piece_min(fc, fb)))
-        return out[0], out[1]
-
-    def _near(self, A: NDArray, B: NDArray) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-        """Which (edge, person) pairs may contribute to each integral: (E, N) masks."""
-        d_e, d_n = self._min_offsets(A, B)
-        s_e, s_n = self._axis_std(self._tau(B[:, 2]))  # variances never shrink with time
-        R = self.robot_radius + self.people.radii[None]
-        bound = _tail(d_e - R, s_e) * _tail(d_n - R, s_n)
-        near_p = bound >= max(self.probability_floor, _NEGLIGIBLE)
-        # The proxemic Gaussian decides "walking" by its own speed rule, so bound it
-        # isotropically with its widest spread (frame-free: |d|^2 >= d_e^2 + d_n^2).
-        s_max = self._proxemic_spread()[None]
-        prox_bound = np.exp(-0.5 * (d_e**2 + d_n**2) / s_max**2)
-        near_x = prox_bound >= max(self.proxemic_cutoff, _NEGLIGIBLE)
-        return near_p, near_x
+    @functools.cached_property
+    def _kernel_people(self) -> NDArray[np.float64]:
+        """Per-person matrix of the kernel (columns ``_PX`` ...): the mean velocity, heading
+        and "walking" flag as ``LinearHumanModel.predict`` computes them, the radius, and
+        the proxemic frame, spreads and squared reach as ``proxemic_cost`` computes them."""
+        people, model = self.people, self.model
+        e, _, moving = self._frames()
+        speeds = people.speeds
+        walk = speeds if model.speed == "observed" else np.full_like(speeds, model.speed)
+        vel = np.where(moving[:, None], walk[:, None] * e, people.velocities)
+        pv = people.velocities
+        p_speed = np.hypot(pv[:, 0], pv[:, 1])
+        front, side, rear = self.space.spreads(p_speed)
+        p_moving = p_speed >= self.space.min_speed
+        p_e = np.where(
+            p_moving[:, None], pv / np.where(p_moving, p_speed, 1.0)[:, None], [1.0, 0.0]
+        )
+        cut = max(self.proxemic_cutoff, _NEGLIGIBLE)
+        # |d|^2 beyond which even the widest spread gives less than the cutoff; the slack
+        # only keeps a few more pairs, whose values then fall below the cutoff anyway.
+        reach2 = -2.0 * self._proxemic_spread() ** 2 * math.log(cut) * (1.0 + 1e-9)
+        columns = (
+            people.positions[:, 0], people.positions[:, 1], vel[:, 0], vel[:, 1],
+            e[:, 0], e[:, 1], moving, people.radii, p_e[:, 0], p_e[:, 1], p_moving,
+            front, side, rear, reach2,
+        )  # fmt: skip
+        return np.ascontiguousarray(np.column_stack(columns).astype(float))
 
     # -- the integrals -------------------------------------------------------
     def samples(self, A: NDArray, B: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """Midpoint samples: ``(edge index, points (S, 2), times (S,), weights (S,))``."""
         dt = B[:, 2] - A[:, 2]
-        k = np.maximum(1, np.ceil(dt / self.cost_dt - 1e-9)).astype(np.int64)
+        k = self._pieces(dt)
         seg = np.repeat(np.arange(len(A)), k)
         first = np.repeat(np.cumsum(k) - k, k)
         frac = (np.arange(len(seg)) - first + 0.5) / k[seg]
@@ -407,42 +451,52 @@ class PeopleCost:
         ts = A[seg, 2] + frac * dt[seg]
         return seg, pts, ts, dt[seg] / k[seg]
 
+    def _pieces(self, dt: NDArray) -> NDArray[np.int64]:
+        return np.maximum(1, np.ceil(dt / self.cost_dt - 1e-9)).astype(np.int64)
+
     def integrals(self, A: ArrayLike, B: ArrayLike) -> tuple[NDArray, NDArray]:
-        """``(prediction, proxemic)`` integrals (s) of the edges ``A[i] -> B[i]`` (E, 3)."""
-        A = np.asarray(A, dtype=float).reshape(-1, 3)
-        B = np.asarray(B, dtype=float).reshape(-1, 3)
-        pred_int, prox_int = np.zeros(len(A)), np.zeros(len(A))
-        if len(A) == 0 or len(self.people) == 0:
-            return pred_int, prox_int
-        near_p, near_x = self._near(A, B)
-        edges = np.flatnonzero(near_p.any(1) | near_x.any(1))
-        if len(edges) == 0:
-            return pred_int, prox_int
-        seg, pts, ts, w = self.samples(A[edges], B[edges])
-        tau_u, k_of = np.unique(self._tau(ts), return_inverse=True)
-        pred = self.model.predict(self.people, times=tau_u)
-        s, i = np.nonzero(near_p[edges][seg])
-        if len(s):
-            R = self.robot_radius + self.people.radii[i]
-            p = disc_overlap_probability(
-                pred.means[k_of[s], i], pred.covariances[k_of[s], i], pts[s], R
-            )
-            log_free = np.zeros(len(seg))
+        """``(prediction, proxemic)`` integrals (s) of the edges ``A[i] -> B[i]`` (E, 3).
+
+        One compiled pass over edges, their midpoint samples and the people
+        (``_integrals_kernel``); pairs are skipped only where the rigorous bound
+        of the module notes is below the floor, first per edge, then per sample.
+        """
+        A = np.ascontiguousarray(np.asarray(A, dtype=float).reshape(-1, 3))
+        B = np.ascontiguousarray(np.asarray(B, dtype=float).reshape(-1, 3))
+        E = len(A)
+        if E == 0 or len(self.people) == 0:
+            return np.zeros(E), np.zeros(E)
+        k = self._pieces(B[:, 2] - A[:, 2])
+        first = np.cumsum(k) - k
+        S = int(k.sum())
+        seg = np.empty(S, np.int64)
+        w, log_free, best = np.empty(S), np.empty(S), np.empty(S)
+        thr = max(self.probability_floor, _NEGLIGIBLE)
+        # A factor Phi_c(z) with z > z_p is below thr (the slack absorbs ndtri's rounding).
+        z_p = float(-ndtri(thr)) * (1.0 + 1e-9) + 1e-12
+        model = self.model
+        par = np.array(
+            [self.t0, self.horizon, model.noise_intensity, model.sigma_speed,
+             model.min_std**2, self.robot_radius, z_p, thr,
+             max(self.proxemic_cutoff, _NEGLIGIBLE)],
+            dtype=float,
+        )  # fmt: skip
+        P = self._kernel_people
+        iso_count = np.zeros(E, np.int64)
+        _integrals_kernel(A, B, k, first, P, par, _QUAD, seg, w, log_free, best, iso_count)
+        if iso_count.any():  # standing people: a second pass writes their pairs out
+            edges = np.flatnonzero(iso_count)
+            offsets = np.cumsum(iso_count[edges]) - iso_count[edges]
+            iso = np.empty((int(iso_count.sum()), 4))
+            _iso_pairs(edges, offsets, A, B, k, first, P, par, _QUAD, seg, w, log_free, best, iso)
+            s_i, i_i = iso[:, 0].astype(np.int64), iso[:, 1].astype(np.int64)
+            d2, var = iso[:, 2], iso[:, 3]
+            R = self.robot_radius + self.people.radii[i_i]
+            p = np.clip(chndtr(R * R / var, 2.0, d2 / var), 0.0, 1.0)
             with np.errstate(divide="ignore"):  # p = 1 -> log 0 -> probability exactly 1
-                np.add.at(log_free, s, np.log1p(-p))
-            pred_int[edges] = np.bincount(seg, -np.expm1(log_free) * w, minlength=len(edges))
-        s, i = np.nonzero(near_x[edges][seg])
-        if len(s):
-            best = np.zeros(len(seg))
-            for person in np.unique(i):
-                sel = s[i == person]
-                offset = pts[sel] - pred.means[k_of[sel], person]
-                f = proxemic_cost(
-                    offset, [[0.0, 0.0]], self.people.velocities[person : person + 1], self.space
-                )
-                f[f < self.proxemic_cutoff] = 0.0
-                np.maximum.at(best, sel, f)
-            prox_int[edges] = np.bincount(seg, best * w, minlength=len(edges))
+                np.add.at(log_free, s_i, np.log1p(-p))
+        pred_int = np.bincount(seg, -np.expm1(log_free) * w, minlength=E)
+        prox_int = np.bincount(seg, best * w, minlength=E)
         return pred_int, prox_int
 
     def reach_boxes(
@@ -480,16 +534,6 @@ class PeopleCost:
             for j in range(len(self.people)):
                 boxes.append((np.array([*lo[j], ta - pad_t]), np.array([*hi[j], tb + pad_t])))
         return boxes
-
-
-def _piece_min(f0: NDArray, f1: NDArray) -> NDArray:
-    """Least |f| over a linear piece from ``f0`` to ``f1``."""
-    return np.where(f0 * f1 <= 0, 0.0, np.minimum(np.abs(f0), np.abs(f1)))
-
-
-def _tail(gap: NDArray, std: NDArray) -> NDArray:
-    """``P(|N(0, std^2) offset| reaches the disc)`` bound: 1 when ``gap <= 0``, else ``Phi_c``."""
-    return np.where(gap <= 0, 1.0, ndtr(-np.maximum(gap, 0.0) / std))
 
 
 # -------------------------------------------------------------- space-time
@@ -541,7 +585,15 @@ class SpaceTimeSpace(_MapPart):
     def sample(self, rng: np.random.Generator) -> NDArray[np.float64] | None:
         """A free position, then a time in the double cone (reachable from the robot now,
         able to reach the goal before ``t_max`` and before ``t_now + cost_bound``);
-        None if the cone is empty there."""
+        None if the cone is empty there.
+
+        The time is ``lo + (hi - lo) u^2`` with ``u`` uniform: denser near the earliest
+        reachable time. Travel time is part of every cost, so good paths run near top
+        speed, and their states lie near the lower face of the cone, where uniform
+        times put few samples. The density, ``1 / (2 sqrt(s))`` on the unit interval, stays
+        at least half the uniform one everywhere, so every part of the cone is still
+        sampled (what the asymptotic optimality of RRT-type planners asks of a sampler).
+        """
         p = self._sample_xy(rng)
         if p is None:
             return None
@@ -552,7 +604,7 @@ class SpaceTimeSpace(_MapPart):
             hi -= float(np.hypot(*(p - self.goal_xy))) / self.v_max
         if hi <= lo:
             return None
-        return np.array([p[0], p[1], rng.uniform(lo, hi)])
+        return np.array([p[0], p[1], lo + (hi - lo) * rng.uniform() ** 2])
 
     def steer(self, a: NDArray, b: NDArray, delta: float) -> NDArray[np.float64]:
         """``saturate`` in the key metric (keeps the speed of the segment ``a -> b``)."""
@@ -598,3 +650,227 @@ class SpaceTimeSpace(_MapPart):
     def measure(self) -> float:
         """Free area times the scaled time window, m^3."""
         return self.free_area() * self.v_max * max(self.t_max - self.t_now, 1e-9)
+
+
+# ------------------------------------------------------------ compiled kernel
+# The per-(sample, person) work of PeopleCost.integrals. It reproduces, pair by
+# pair, crowdplan.humans.occupancy.disc_overlap_probability ("auto": eigenframe
+# of the covariance, 48-point Gauss-Legendre along the major axis, zero beyond
+# 8 major standard deviations) and crowdplan.costmaps.proxemics.proxemic_cost,
+# with the same floating-point expressions, so the integrals agree with the
+# library's models to rounding (tests/test_rrtx.py checks 1e-9 against
+# PredictedOccupancy). Isotropic pairs (standing people, tau = 0) are handed back
+# to Python for scipy's non-central chi-square CDF, which numba lacks.
+
+_SQRTH = math.sqrt(0.5)
+_SQRT_2PI = math.sqrt(2.0 * math.pi)
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(QUADRATURE_NODES)
+# The window of the quadrature is the whole disc whenever the major spread is wide
+# (beyond a few seconds of prediction, the common case): its angles are then fixed,
+# computed here with the very expressions of _quadrature, so their sines are reused.
+_TH_LO = math.asin(-1.0)
+_HALF = 0.5 * (math.asin(1.0) - _TH_LO)
+_FULL_THETA = _TH_LO + _HALF * (_GL_NODES + 1.0)
+_QUAD = np.ascontiguousarray(
+    np.stack([_GL_NODES, _GL_WEIGHTS, np.sin(_FULL_THETA), np.cos(_FULL_THETA)])
+)
+
+# Columns of the per-person matrix handed to the kernel.
+_PX, _PY, _VX, _VY, _EX, _EY, _WALK, _RAD, _FX, _FY, _FWALK, _FRONT, _SIDE, _REAR, _REACH2 = range(
+    15
+)
+# Entries of the scalar parameter vector.
+_T0, _HOR, _Q, _SSPEED, _FLOOR, _RROBOT, _ZP, _THR, _CUT = range(9)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _ndtr(a: float) -> float:
+    """``scipy.special.ndtr``'s branches: erf near 0, erfc in the tails."""
+    x = a * _SQRTH
+    z = abs(x)
+    if z < _SQRTH:
+        return 0.5 + 0.5 * math.erf(x)
+    y = 0.5 * math.erfc(z)
+    return 1.0 - y if x > 0 else y
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _tail_bound(gap: float, std: float) -> float:
+    """The module's one-axis bound: 1 when the gap is closed, else ``Phi_c(gap / std)``."""
+    return 1.0 if gap <= 0 else _ndtr(-gap / std)
+
+
+@nb.njit(cache=True, nogil=True)
+def _quadrature(c1, c2, s1, s2, r, quad):
+    """``occupancy._quadrature`` for one pair (offset ``(c1, c2)`` in the eigenframe)."""
+    lo = min(max((c1 - _WINDOW_SIGMAS * s1) / r, -1.0), 1.0)
+    hi = min(max((c1 + _WINDOW_SIGMAS * s1) / r, -1.0), 1.0)
+    full = lo == -1.0 and hi == 1.0
+    th_lo, th_hi = math.asin(lo), math.asin(hi)
+    half = 0.5 * (th_hi - th_lo)
+    acc = 0.0
+    for k in range(quad.shape[1]):
+        if full:
+            sin_t, cos_t = quad[2, k], quad[3, k]
+        else:
+            theta = th_lo + half * (quad[0, k] + 1.0)
+            sin_t, cos_t = math.sin(theta), math.cos(theta)
+        u, h = r * sin_t, r * cos_t
+        z1 = (u - c1) / s1
+        density = math.exp(-0.5 * z1 * z1) / (_SQRT_2PI * s1)
+        band = _ndtr((h - c2) / s2) - _ndtr((-h - c2) / s2)
+        acc += quad[1, k] * density * band * h
+    return acc * half
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _piece_min(f0: float, f1: float) -> float:
+    """Least ``|f|`` over a linear piece from ``f0`` to ``f1``."""
+    return 0.0 if f0 * f1 <= 0 else min(abs(f0), abs(f1))
+
+
+@nb.njit(cache=True, nogil=True)
+def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, iso_at):
+    """Samples of edge ``j``: weights, ``sum log(1 - P_i)`` and the proxemic maximum.
+
+    Isotropic pairs are counted; with ``iso_at >= 0`` they are also written to
+    ``iso`` rows ``iso_at, iso_at + 1, ...`` (sample, person, |offset|^2, variance).
+    Returns the count.
+    """
+    N = P.shape[0]
+    t0, horizon, q, sigma_speed = par[_T0], par[_HOR], par[_Q], par[_SSPEED]
+    floor_var, robot_radius, z_p, thr_p, prox_cut = (
+        par[_FLOOR], par[_RROBOT], par[_ZP], par[_THR], par[_CUT]
+    )  # fmt: skip
+    near_p = np.zeros(N, dtype=np.bool_)
+    near_x = np.zeros(N, dtype=np.bool_)
+    ta, tb = A[j, 2], B[j, 2]
+    ax, ay, bx, by = A[j, 0], A[j, 1], B[j, 0], B[j, 1]
+    # Edge level (the module's bound): least |offset| along heading and normal, the
+    # offset being linear on [ta, tc] and [tc, tb], tc the horizon's end in the edge.
+    tc = min(max(t0 + horizon, ta), tb)
+    span = tb - ta if tb > ta else 1.0
+    fc = (tc - ta) / span
+    cx, cy = ax + fc * (bx - ax), ay + fc * (by - ay)
+    tau_a = min(max(ta - t0, 0.0), horizon)
+    tau_c = min(max(tc - t0, 0.0), horizon)
+    tau_b = min(max(tb - t0, 0.0), horizon)
+    any_near = False
+    for i in range(N):
+        px0, py0, vx, vy, e0, e1 = P[i, _PX], P[i, _PY], P[i, _VX], P[i, _VY], P[i, _EX], P[i, _EY]
+        rax, ray = ax - (px0 + tau_a * vx), ay - (py0 + tau_a * vy)
+        rcx, rcy = cx - (px0 + tau_c * vx), cy - (py0 + tau_c * vy)
+        rbx, rby = bx - (px0 + tau_b * vx), by - (py0 + tau_b * vy)
+        fa, fcc, fb = rax * e0 + ray * e1, rcx * e0 + rcy * e1, rbx * e0 + rby * e1
+        d_e = min(_piece_min(fa, fcc), _piece_min(fcc, fb))
+        fa, fcc, fb = -rax * e1 + ray * e0, -rcx * e1 + rcy * e0, -rbx * e1 + rby * e0
+        d_n = min(_piece_min(fa, fcc), _piece_min(fcc, fb))
+        # Variances never shrink with time: the largest is at the edge's end.
+        vt = q * tau_b**3 / 3.0
+        vl = (sigma_speed * tau_b) ** 2
+        if P[i, _WALK] > 0:
+            vl, vt = vl + floor_var, vt + floor_var
+        else:
+            vl = vt = vl + vt + floor_var
+        s_e, s_n = math.sqrt(vl), math.sqrt(vt)
+        R = robot_radius + P[i, _RAD]
+        g_e, g_n = d_e - R, d_n - R
+        if not (g_e > z_p * s_e or g_n > z_p * s_n):  # else one factor is below the floor
+            near_p[i] = _tail_bound(g_e, s_e) * _tail_bound(g_n, s_n) >= thr_p
+        near_x[i] = d_e * d_e + d_n * d_n <= P[i, _REACH2]
+        any_near = any_near or near_p[i] or near_x[i]
+    n_iso = 0
+    s0, k = first[j], k_of[j]
+    dt = tb - ta
+    for m in range(k):
+        s = s0 + m
+        frac = (m + 0.5) / k
+        px, py = ax + frac * (bx - ax), ay + frac * (by - ay)
+        seg[s] = j
+        wts[s] = dt / k
+        log_free[s] = 0.0
+        best[s] = 0.0
+        if not any_near:
+            continue
+        tau = min(max(ta + frac * dt - t0, 0.0), horizon)
+        # The model's variances depend on tau only, not on the person: the covariance
+        # eigenframe of a walking person is its heading frame, and the major axis is
+        # the lateral one once the lateral noise exceeds the longitudinal one.
+        vt0 = q * tau**3 / 3.0
+        vl0 = (sigma_speed * tau) ** 2
+        vl, vt = vl0 + floor_var, vt0 + floor_var
+        lat_major = vt >= vl
+        major, minor = (vt, vl) if lat_major else (vl, vt)
+        iso_walk = major - minor <= _ISOTROPIC_RTOL * major
+        s_major, s_minor = math.sqrt(major), math.sqrt(minor)
+        var_stand = vl0 + vt0 + floor_var
+        s_stand = math.sqrt(var_stand)
+        lf, top = 0.0, 0.0
+        for i in range(N):
+            if not (near_p[i] or near_x[i]):
+                continue
+            ox = P[i, _PX] + tau * P[i, _VX] - px  # mean minus robot
+            oy = P[i, _PY] + tau * P[i, _VY] - py
+            d2 = ox * ox + oy * oy
+            if near_p[i]:
+                if P[i, _WALK] > 0:
+                    e0, e1 = P[i, _EX], P[i, _EY]
+                    u0, u1 = (-e1, e0) if lat_major else (e0, e1)
+                    s1, s2, isotropic, var = s_major, s_minor, iso_walk, major
+                else:  # standing: isotropic, any frame
+                    u0, u1 = 1.0, 0.0
+                    s1, s2, isotropic, var = s_stand, s_stand, True, var_stand
+                R = robot_radius + P[i, _RAD]
+                c1 = ox * u0 + oy * u1
+                c2 = oy * u0 - ox * u1
+                g1, g2 = abs(c1) - R, abs(c2) - R
+                if g1 > z_p * s1 or g2 > z_p * s2:
+                    pass  # one factor of the bound is below the floor
+                elif _tail_bound(g1, s1) * _tail_bound(g2, s2) < thr_p:
+                    pass
+                elif isotropic:
+                    if iso_at >= 0:
+                        r = iso_at + n_iso
+                        iso[r, 0], iso[r, 1], iso[r, 2], iso[r, 3] = s, i, d2, var
+                    n_iso += 1
+                elif math.sqrt(d2) - R < _WINDOW_SIGMAS * s1:
+                    p = min(max(_quadrature(c1, c2, s1, s2, R, quad), 0.0), 1.0)
+                    lf += -math.inf if p >= 1.0 else math.log1p(-p)
+            if near_x[i] and d2 <= P[i, _REACH2]:  # else provably below the cutoff
+                fx, fy = P[i, _FX], P[i, _FY]
+                mm = -ox * fx - oy * fy
+                lat = ox * fy - oy * fx
+                side = P[i, _SIDE]
+                if P[i, _FWALK] > 0:
+                    s_long = P[i, _FRONT] if mm > 0 else P[i, _REAR]
+                else:
+                    s_long = side
+                f = math.exp(-0.5 * ((mm / s_long) ** 2 + (lat / side) ** 2))
+                if f >= prox_cut and f > top:
+                    top = f
+        log_free[s] = lf
+        best[s] = top
+    return n_iso
+
+
+@nb.njit(cache=True, nogil=True)
+def _integrals_kernel(A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso_count):
+    """All edges (each writes only its own samples); isotropic pairs only counted.
+
+    Serial on purpose: the planner calls this hundreds of times per update on a
+    few dozen edges (``extend``), where starting threads costs more than it saves.
+    """
+    empty = np.empty((0, 4))
+    for j in range(A.shape[0]):
+        iso_count[j] = _edge_pass(
+            j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, empty, -1
+        )
+
+
+@nb.njit(cache=True, nogil=True)
+def _iso_pairs(edges, offsets, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso):
+    """Second pass over the few edges with isotropic pairs, writing those pairs out."""
+    for r in range(edges.shape[0]):
+        _edge_pass(
+            edges[r], A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, offsets[r]
+        )
