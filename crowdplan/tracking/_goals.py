@@ -1,0 +1,172 @@
+"""Path bookkeeping shared by the MPC adapters: tangents, goal switching, braking.
+
+The rules are documented for users in :mod:`crowdplan.tracking.wheelchair`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "advance_goal",
+    "approach",
+    "approach_along",
+    "brake_plan",
+    "next_waypoint",
+    "tangents",
+    "timed_reference",
+]
+
+
+def tangents(pos: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Unit direction leaving each waypoint (arriving, for the last one).
+
+    Zero-length segments (repeated waypoints) take the next non-zero
+    direction, or the previous one at the end; a path without any length
+    gets ``(1, 0)`` (the caller replaces it).
+
+    Examples
+    --------
+    >>> tangents(np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [1.0, 2.0]])).tolist()
+    [[1.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, 1.0]]
+    """
+    n = len(pos)
+    seg = np.diff(pos, axis=0)
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    ok = length > 1e-12
+    if not ok.any():
+        return np.tile([1.0, 0.0], (n, 1))
+    dirs = np.zeros((n - 1, 2))
+    dirs[ok] = seg[ok] / length[ok, None]
+    idx = np.where(ok, np.arange(n - 1), n)
+    nxt = np.minimum.accumulate(idx[::-1])[::-1]  # next non-zero segment
+    last_ok = int(np.flatnonzero(ok)[-1])
+    nxt = np.where(nxt >= n - 1, last_ok, nxt)
+    return np.vstack((dirs[nxt], dirs[last_ok]))
+
+
+def advance_goal(
+    p: NDArray[np.float64],
+    refs: NDArray[np.float64],
+    tans: NDArray[np.float64],
+    k: int,
+    radius: float,
+) -> int:
+    """Switching rule: advance ``k`` while ``p`` is near ``refs[k]`` or past it.
+
+    "Past" means beyond the line through ``refs[k]`` perpendicular to
+    ``tans[k]``.  ``k`` never decreases and stops at the last waypoint.
+
+    Examples
+    --------
+    >>> refs = np.array([[0.0, 0.0], [1.0, 0.0], [5.0, 0.0]])
+    >>> advance_goal(np.array([0.5, 0.3]), refs, tangents(refs), 0, 0.8)
+    2
+    """
+    last = len(refs) - 1
+    while k < last:
+        d = p - refs[k]
+        if float(np.hypot(*d)) > radius and float(d @ tans[k]) < 0.0:
+            break
+        k += 1
+    return k
+
+
+def approach(
+    p: NDArray[np.float64], goal: NDArray[np.float64], speed: float | None, tau: float, n: int
+) -> NDArray[np.float64]:
+    """Stage references from ``p`` towards ``goal`` at ``speed``, stopping on it.
+
+    ``speed=None`` returns ``goal`` itself (a constant reference: plain
+    regulation).  Otherwise row ``i`` is ``p + min(i tau speed, |goal - p|) e``
+    with ``e`` the unit vector to the goal, ``i = 0 .. n``.
+
+    Examples
+    --------
+    >>> approach(np.zeros(2), np.array([0.3, 0.0]), 1.0, 0.2, 3)[:, 0].tolist()
+    [0.0, 0.2, 0.3, 0.3]
+    """
+    if speed is None:
+        return goal
+    d = goal - p
+    dist = float(np.hypot(*d))
+    if dist < 1e-9:
+        return np.broadcast_to(goal, (n + 1, len(goal))).copy()
+    reach = np.minimum(speed * tau * np.arange(n + 1), dist)
+    return p + reach[:, None] * (d / dist)
+
+
+def next_waypoint(
+    p: NDArray[np.float64], pos: NDArray[np.float64], tans: NDArray[np.float64], j: int, last: int
+) -> int:
+    """First waypoint from ``j`` (never past ``last``) that ``p`` has not passed yet.
+
+    Passed means ``(p - pos[j]) . tans[j] >= 0``; the index never decreases.
+
+    Examples
+    --------
+    >>> pos = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    >>> next_waypoint(np.array([1.2, 0.0]), pos, tangents(pos), 0, 2)
+    2
+    """
+    while j < last and float((p - pos[j]) @ tans[j]) >= 0.0:
+        j += 1
+    return j
+
+
+def approach_along(
+    p: NDArray[np.float64], corners: NDArray[np.float64], speed: float, tau: float, n: int
+) -> NDArray[np.float64]:
+    """Stage references from ``p`` along the polyline ``p, corners...`` at ``speed``.
+
+    Row ``i`` is the point at arc length ``min(i tau speed, L)`` of the
+    polyline, ``L`` its length: it stops on the last corner.
+
+    Examples
+    --------
+    >>> corners = np.array([[0.2, 0.0], [0.2, 1.0]])
+    >>> approach_along(np.zeros(2), corners, 1.0, 0.2, 3).round(9).tolist()
+    [[0.0, 0.0], [0.2, 0.0], [0.2, 0.2], [0.2, 0.4]]
+    """
+    pts = np.vstack((p, corners))
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    s = np.concatenate(([0.0], np.cumsum(seg)))
+    at = np.minimum(speed * tau * np.arange(n + 1), s[-1])
+    return np.column_stack((np.interp(at, s, pts[:, 0]), np.interp(at, s, pts[:, 1])))
+
+
+def timed_reference(
+    t: float, times: NDArray[np.float64], refs: NDArray[np.float64], tau: float, n: int
+) -> NDArray[np.float64]:
+    """Reference rows interpolated at ``t + i tau``, ``i = 0 .. n`` (clamped).
+
+    Examples
+    --------
+    >>> timed_reference(0.0, np.array([0.0, 1.0]), np.array([[0.0], [1.0]]), 0.5, 3)[:, 0].tolist()
+    [0.0, 0.5, 1.0, 1.0]
+    """
+    ts = t + tau * np.arange(n + 1)
+    return np.column_stack([np.interp(ts, times, refs[:, j]) for j in range(refs.shape[1])])
+
+
+def brake_plan(
+    u_now: NDArray[np.float64], du_max: NDArray[np.float64], n: int
+) -> NDArray[np.float64]:
+    """The safe fallback: slow down along the current velocity at the comfort limit.
+
+    Row ``k`` is ``u_now (1 - (k + 1) f)`` clipped at 0, with ``f`` the
+    largest fraction such that no axis changes by more than ``du_max`` per
+    step.  The direction is kept, so the stop is in a straight line.
+
+    Examples
+    --------
+    >>> brake_plan(np.array([0.1, 0.0]), np.array([0.04, 0.04]), 4)[:, 0].round(3).tolist()
+    [0.06, 0.02, 0.0, 0.0]
+    """
+    mag = np.abs(u_now)
+    with np.errstate(divide="ignore"):
+        ratios = np.where(mag > 0, du_max / np.where(mag > 0, mag, 1.0), np.inf)
+    f = float(min(1.0, ratios.min())) if np.isfinite(ratios.min()) else 1.0
+    factors = np.maximum(0.0, 1.0 - f * np.arange(1, n + 1))
+    return factors[:, None] * u_now

@@ -1,0 +1,355 @@
+"""The tracker interface shared by every path follower, and input validation.
+
+A tracker turns a path (numpy arrays, as every planner returns it) into one
+velocity command per control cycle.  Every tracker in :mod:`crowdplan.tracking`
+implements the :class:`Tracker` protocol, so navigation code and the simulator
+can swap an MPC for a baseline without changing a line.
+
+Conventions
+-----------
+* Frames and units follow REP-103: world frame, metres, radians, yaw
+  counter-clockwise.  ``state`` is ``(x, y, theta)`` of the robot's reference
+  point (the wheel-axle centre of the wheelchair), optionally followed by the
+  measured forward speed ``v`` and yaw rate ``w``: ``(x, y, theta, v, w)``.
+* ``obstacles`` are convex polygons in the world frame, each a ``(K, 2)``
+  array of vertices (``K >= 1``; one vertex is a point obstacle, two a segment).
+  :func:`crowdplan.tracking.obstacles.extract_obstacles` produces them from
+  laser scans.
+* Caller mistakes (an empty path, a NaN in the state, a waypoint outside the
+  given bounds) raise :class:`crowdplan.core.InvalidArgument` at once.  Trouble
+  inside the controller (an infeasible QP, a solver failure) never raises: the
+  tracker brakes and says so in :attr:`Command.status`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from crowdplan.core import InvalidArgument
+
+__all__ = [
+    "STATUSES",
+    "Command",
+    "PathArrays",
+    "Tracker",
+    "as_obstacles",
+    "as_path",
+    "as_state",
+    "as_time",
+    "wrap_angle",
+]
+
+#: Every value :attr:`Command.status` can take.
+#:
+#: ``"tracking"``
+#:     following the path (MPC solved, or the baseline's pursuit law).
+#: ``"aligning"``
+#:     at the start of a path, turning in place towards it (the initial
+#:     heading was far off; see :class:`crowdplan.tracking.WheelchairParams`).
+#: ``"recovering"``
+#:     stalled short of the goal (at rest for ``stall_steps``); turning in place
+#:     towards the nearest direction the body may drive (the footprint is a disc
+#:     about the axle, so the turn moves no part of it closer to anything).
+#: ``"final_heading"``
+#:     the final position is reached; turning in place to the final yaw.
+#: ``"done"``
+#:     position and heading reached; the command is zero from now on.
+#: ``"braking_infeasible"``
+#:     the MPC problem had no solution (e.g. an obstacle appeared inside the
+#:     stopping distance); the tracker brakes within the comfort limit.
+#: ``"braking_solver_failed"``
+#:     the solver stopped without a solution accurate enough to trust (iteration
+#:     limit, or the optional wall-clock limit on a real robot; numerical trouble);
+#:     the tracker brakes the same way.
+#: ``"idle"``
+#:     no path has been set; the command is zero.
+STATUSES: tuple[str, ...] = (
+    "tracking",
+    "aligning",
+    "recovering",
+    "final_heading",
+    "done",
+    "braking_infeasible",
+    "braking_solver_failed",
+    "idle",
+)
+
+
+@dataclass(frozen=True)
+class Command:
+    """One velocity command, with what the tracker knows about it.
+
+    Parameters
+    ----------
+    v : float
+        Forward speed in m/s (body x axis).
+    w : float
+        Yaw rate in rad/s, counter-clockwise positive.
+    joystick : tuple of float or None
+        ``(x_J, y_J)`` joystick deflection for the wheelchair (see
+        :func:`crowdplan.tracking.wheelchair.velocity_to_joystick`); ``None`` for
+        bases that take velocities.
+    status : str
+        One of :data:`STATUSES`.
+    solve_time_s : float
+        Wall time spent in the optimiser for this command (0 for trackers
+        without one).
+    info : dict
+        Diagnostics.  MPC trackers put the predicted trajectory of the
+        controlled point under ``"prediction"`` (``(N + 1, 2)``) and the active
+        obstacle half-planes under ``"half_planes"`` as ``(normals (M, 2),
+        offsets (M,))``.  Not part of equality or hashing.
+    vx, vy : float
+        Body-frame velocity for an omnidirectional base (``vx`` equals ``v``
+        there); 0 for a differential drive.
+
+    Examples
+    --------
+    >>> cmd = Command(v=0.3, w=-0.1, joystick=None, status="tracking")
+    >>> cmd.is_braking
+    False
+    """
+
+    v: float
+    w: float
+    joystick: tuple[float, float] | None = None
+    status: str = "tracking"
+    solve_time_s: float = 0.0
+    info: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
+    vx: float = 0.0
+    vy: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.status not in STATUSES:
+            raise InvalidArgument(f"Command status {self.status!r} is not one of {STATUSES}")
+
+    @property
+    def is_braking(self) -> bool:
+        """Whether this is the safe fallback (infeasible QP or failed solver)."""
+        return self.status.startswith("braking")
+
+    @classmethod
+    def zero(cls, status: str, *, joystick: bool = False, **info: Any) -> Command:
+        """A standstill command with the given status.
+
+        Examples
+        --------
+        >>> Command.zero("idle").v
+        0.0
+        """
+        return cls(0.0, 0.0, (0.0, 0.0) if joystick else None, status, 0.0, dict(info))
+
+
+@runtime_checkable
+class Tracker(Protocol):
+    """What navigation code needs from a path follower.
+
+    A tracker is stateful: :meth:`set_path` gives it a path, then
+    :meth:`step` is called once per control cycle until :attr:`done`.
+    """
+
+    def set_path(
+        self,
+        positions: ArrayLike,
+        yaw: ArrayLike | None = None,
+        times: ArrayLike | None = None,
+    ) -> None:
+        """Replace the path: positions ``(N, 2)``, optional yaw and times ``(N,)``."""
+        ...
+
+    def step(self, state: ArrayLike, t: float, obstacles: Sequence[ArrayLike] = ()) -> Command:
+        """Return the command for ``state`` at time ``t`` given convex obstacles."""
+        ...
+
+    @property
+    def done(self) -> bool:
+        """Whether the final position and heading have been reached."""
+        ...
+
+    def reset(self) -> None:
+        """Forget the path and all internal state (warm starts, progress)."""
+        ...
+
+
+@dataclass(frozen=True, eq=False)
+class PathArrays:
+    """A validated path: read-only float arrays.
+
+    Attributes
+    ----------
+    positions : ndarray, shape (N, 2)
+    yaw : ndarray, shape (N,), or None
+    times : ndarray, shape (N,), strictly increasing, or None
+    """
+
+    positions: NDArray[np.float64]
+    yaw: NDArray[np.float64] | None
+    times: NDArray[np.float64] | None
+
+    def __len__(self) -> int:
+        return int(self.positions.shape[0])
+
+
+def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    a = np.array(a, dtype=float)  # a copy: never alias the caller's array
+    a.setflags(write=False)
+    return a
+
+
+def as_path(
+    positions: ArrayLike,
+    yaw: ArrayLike | None = None,
+    times: ArrayLike | None = None,
+    *,
+    bounds: tuple[float, float, float, float] | None = None,
+) -> PathArrays:
+    """Validate a path and return read-only copies of its arrays.
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 2)
+        Waypoints, ``N >= 1``.  A single waypoint is a go-to-goal task.
+    yaw, times : array_like, shape (N,), optional
+        Headings (the last one is the final heading) and time stamps
+        (strictly increasing).
+    bounds : (x_min, y_min, x_max, y_max), optional
+        Workspace (e.g. the map's extent).  A tracker has no map, so without
+        bounds any finite waypoint is accepted.
+
+    Raises
+    ------
+    InvalidArgument
+        Empty path, wrong shapes, non-finite values, times not increasing, or
+        a waypoint outside ``bounds`` (the message names its index).
+
+    Examples
+    --------
+    >>> as_path([[0, 0], [1, 0]]).positions.shape
+    (2, 2)
+    >>> as_path([[0, 0], [5, 0]], bounds=(0, 0, 4, 4))
+    Traceback (most recent call last):
+    ...
+    crowdplan.core.InvalidArgument: waypoint 1 at (5, 0) is outside the bounds (0, 0, 4, 4)
+    """
+    pos = np.asarray(positions, dtype=float)
+    if pos.ndim != 2 or pos.shape[1] != 2:
+        raise InvalidArgument(f"path positions must have shape (N, 2), got {pos.shape}")
+    if pos.shape[0] == 0:
+        raise InvalidArgument("path is empty: at least one waypoint is needed")
+    if not np.all(np.isfinite(pos)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(pos), axis=1))[0])
+        raise InvalidArgument(f"waypoint {bad} is not finite: {pos[bad].tolist()}")
+    yaw_a = _optional_column(yaw, "yaw", len(pos))
+    times_a = _optional_column(times, "times", len(pos))
+    if times_a is not None and np.any(np.diff(times_a) <= 0):
+        raise InvalidArgument("path times must be strictly increasing")
+    if bounds is not None:
+        _check_bounds(pos, bounds)
+    return PathArrays(
+        _readonly(pos),
+        None if yaw_a is None else _readonly(yaw_a),
+        None if times_a is None else _readonly(times_a),
+    )
+
+
+def _optional_column(a: ArrayLike | None, name: str, n: int) -> NDArray[np.float64] | None:
+    if a is None:
+        return None
+    arr = np.asarray(a, dtype=float)
+    if arr.shape != (n,):
+        raise InvalidArgument(f"path {name} must have shape ({n},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidArgument(f"path {name} contains non-finite values")
+    return arr
+
+
+def _check_bounds(pos: NDArray[np.float64], bounds: tuple[float, float, float, float]) -> None:
+    x0, y0, x1, y1 = (float(b) for b in bounds)
+    if not (x0 < x1 and y0 < y1):
+        raise InvalidArgument(f"bounds {bounds} must be (x_min, y_min, x_max, y_max)")
+    outside = (pos[:, 0] < x0) | (pos[:, 0] > x1) | (pos[:, 1] < y0) | (pos[:, 1] > y1)
+    if np.any(outside):
+        i = int(np.flatnonzero(outside)[0])
+        px, py = (f"{c:g}" for c in pos[i])
+        b = ", ".join(f"{c:g}" for c in (x0, y0, x1, y1))
+        raise InvalidArgument(f"waypoint {i} at ({px}, {py}) is outside the bounds ({b})")
+
+
+def as_state(state: ArrayLike) -> NDArray[np.float64]:
+    """Validate a robot state ``(x, y, theta)`` or ``(x, y, theta, v, w)``.
+
+    Returns a new float array of length 3 or 5.
+
+    Raises
+    ------
+    InvalidArgument
+        Wrong length or a non-finite entry (a NaN pose from localisation must
+        not silently become a command).
+
+    Examples
+    --------
+    >>> as_state((1, 2, 0.5)).tolist()
+    [1.0, 2.0, 0.5]
+    """
+    s = np.array(state, dtype=float).reshape(-1)
+    if s.shape[0] not in (3, 5):
+        raise InvalidArgument(f"state must be (x, y, theta) or (x, y, theta, v, w), got {s.shape}")
+    if not np.all(np.isfinite(s)):
+        raise InvalidArgument(f"state is not finite: {s.tolist()}")
+    return s
+
+
+def as_time(t: float) -> float:
+    """Validate a time stamp (finite seconds).
+
+    Examples
+    --------
+    >>> as_time(1)
+    1.0
+    """
+    tf = float(t)
+    if not math.isfinite(tf):
+        raise InvalidArgument(f"time must be finite, got {t!r}")
+    return tf
+
+
+def as_obstacles(obstacles: Sequence[ArrayLike]) -> list[NDArray[np.float64]]:
+    """Validate obstacle polygons: each ``(K, 2)`` with ``K >= 1``, finite.
+
+    A bare ``(2,)`` point is accepted as a one-vertex polygon.
+
+    Examples
+    --------
+    >>> [o.shape for o in as_obstacles([[[1, 1], [2, 1], [2, 2]], [3, 3]])]
+    [(3, 2), (1, 2)]
+    """
+    out = []
+    for i, ob in enumerate(obstacles):
+        a = np.asarray(ob, dtype=float)
+        if a.shape == (2,):
+            a = a.reshape(1, 2)
+        if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] == 0:
+            raise InvalidArgument(f"obstacle {i} must have shape (K, 2) with K >= 1, got {a.shape}")
+        out.append(a)
+    if out and not np.isfinite(np.concatenate(out)).all():  # one check for all: a hot path
+        bad = next(i for i, a in enumerate(out) if not np.isfinite(a).all())
+        raise InvalidArgument(f"obstacle {bad} has non-finite vertices")
+    return out
+
+
+def wrap_angle(a: ArrayLike) -> NDArray[np.float64] | float:
+    """Wrap angles to ``[-pi, pi)``.
+
+    Examples
+    --------
+    >>> round(wrap_angle(3 * np.pi / 2), 6)
+    -1.570796
+    """
+    w = (np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi
+    return float(w) if w.ndim == 0 else w

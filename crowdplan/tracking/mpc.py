@@ -1,0 +1,828 @@
+"""A generic linear MPC solved with OSQP, set up once and then only updated.
+
+Model ``x(k+1) = A x(k) + B_k u(k)`` over a horizon of ``N`` steps (``B_k = B``
+unless ``time_varying_B``: then every solve gives one ``B_k`` per stage, for a
+model linearised along a predicted trajectory), cost
+
+.. math::
+
+    J = \\sum_{k=0}^{N-1} \\|x_k - r_k\\|_Q^2 + \\|u_k\\|_R^2 + \\|x_N - r_N\\|_P^2
+
+subject to, for every stage,
+
+* an input box ``u_min <= u_k <= u_max`` (fixed),
+* ``n_input_planes`` input half-planes ``G_k u_k <= g_k`` whose values may
+  change at every solve (a polygon, e.g. a speed limit rotated each step),
+* a per-axis rate limit ``|u_k - u_{k-1}| <= du_max`` where ``u_{-1}`` is the
+  input applied last (omit it and the first stage is free),
+* ``n_state_planes`` state half-planes ``H_k x_k <= h_k`` on ``x_1 .. x_N``
+  (obstacles), changing at every solve; unused slots are inactive;
+* ``n_soft_state_planes`` *soft* state half-planes ``S_k x_k <= s_k + e_k``
+  with one slack ``e_k >= 0`` per stage ``k = 1 .. N`` shared by all of that
+  stage's soft planes (so it measures the deepest intrusion), penalised by
+  ``soft_quadratic e_k^2 + soft_linear e_k`` in the cost: a desired margin
+  that gives way, at a price, when the hard constraints leave no other way.
+
+The QP follows OSQP's MPC example (``osqp/osqp:docs/examples/mpc.rst``):
+decision vector ``z = (x_0 .. x_N, u_0 .. u_{N-1})``, dynamics as equality
+rows, ``x_0`` fixed through its bounds.  The sparsity pattern is allocated once
+with explicit zeros for every coefficient that may change, so each solve is
+``update(q, l, u, Ax)`` plus a warm-started ``solve`` -- never a new ``setup``.
+
+Accuracy
+--------
+At OSQP's default tolerance (1e-3) hard limits were measured broken by up to
+2.4e-2 (``reference/peers-measured.md``).  Here:
+
+1. the solver runs at ``eps = 1e-4`` with solution polishing;
+2. every inequality is *pulled in* by ``backoff`` (3e-4) before solving, so the
+   small residual ADMM stops with (or a polish that fails) lands inside the true
+   limits -- 3e-4 m/s of a 0.04 m/s rate limit, 0.3 mm of clearance;
+3. the violation of the returned point is then *measured* against the true
+   bounds (``max(l - A z, A z - u, 0)``).  Above ``max_violation`` (1e-4) the
+   problem is re-solved, warm, at ``eps_retry = 1e-5``; if that is still not
+   accurate enough, the solution is reported as ``"failed"`` rather than
+   returned;
+4. when solution polishing fails (a degenerate active set, e.g. a rate limit
+   and the input box active on the same axis), the ADMM point at ``eps = 1e-4``
+   can be feasible but measurably off the optimum (4e-3 m/s on an input in a
+   case found by the scipy cross-check); with ``refine_unpolished`` (default)
+   it is then re-solved, warm, at ``eps_retry`` too, and the refined point is
+   kept when it is feasible (else the first one).
+
+A solution with ``status == "solved"`` therefore always satisfies every
+constraint to ``max_violation``.
+
+Determinism.  The solver stops on an iteration cap only (``max_iter``) unless
+``time_limit`` is set: a wall-clock limit makes the result depend on the
+machine's load, so simulations, tests and benchmarks leave it at 0.  On a real
+robot a time limit can bound the worst control step; then a step that runs
+out of time is ``"failed"`` and the tracker brakes.  It is accepted even when OSQP stopped at its
+iteration limit: a point that meets every constraint is safe to apply, if not
+quite optimal.  Infeasibility is OSQP's certificate (``eps_prim_inf = 1e-4``).
+
+Warm start
+----------
+Each solve starts from the previous solution shifted one step ahead (inputs
+and per-stage duals move up a stage; states re-simulated from the new
+``x0``), the receding-horizon guess; after a failure, from the last good one.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+
+from crowdplan.core import InvalidArgument
+
+__all__ = ["LinearMPC", "LinearMPCConfig", "MPCProblem", "MPCSolution"]
+
+_INF = np.inf
+
+
+def _frozen_array(a: ArrayLike | None, name: str, shape: tuple[int, ...] | None = None):
+    if a is None:
+        return None
+    arr = np.array(a, dtype=float)
+    if shape is not None and arr.shape != shape:
+        raise InvalidArgument(f"LinearMPCConfig.{name} must have shape {shape}, got {arr.shape}")
+    if np.any(np.isnan(arr)):
+        raise InvalidArgument(f"LinearMPCConfig.{name} contains NaN")
+    arr.setflags(write=False)
+    return arr
+
+
+def _check_psd(m: NDArray[np.float64], name: str) -> None:
+    if not np.all(np.isfinite(m)) or not np.allclose(m, m.T):
+        raise InvalidArgument(f"LinearMPCConfig.{name} must be finite and symmetric")
+    if np.linalg.eigvalsh(m).min() < -1e-12:
+        raise InvalidArgument(f"LinearMPCConfig.{name} must be positive semidefinite")
+
+
+@dataclass(frozen=True, eq=False)
+class LinearMPCConfig:
+    """Problem structure and solver settings of a :class:`LinearMPC`.
+
+    Attributes
+    ----------
+    A : ndarray (nx, nx)
+    B : ndarray (nx, nu)
+        Input matrix; with ``time_varying_B`` the default of every stage and
+        the sparsity pattern is the full ``nx x nu`` block.
+    time_varying_B : bool
+        Accept per-stage input matrices in :meth:`LinearMPC.solve`.
+    N : int
+        Horizon (number of inputs).
+    Q, R : ndarray (nx, nx), (nu, nu)
+        Stage weights (positive semidefinite).
+    P : ndarray (nx, nx)
+        Terminal weight.
+    u_min, u_max : ndarray (nu,), optional
+        Input box; ``+-inf`` entries are allowed.
+    n_input_planes : int
+        Input half-plane slots per stage (values passed to :meth:`LinearMPC.solve`).
+    du_max : ndarray (nu,), optional
+        Per-axis input-rate limit per step.
+    n_state_planes : int
+        State half-plane slots per stage ``k = 1 .. N``.
+    n_soft_state_planes : int
+        Soft state half-plane slots per stage ``k = 1 .. N`` (module notes).
+    soft_quadratic, soft_linear : float
+        Weights of the stage slack of the soft planes, ``>= 0``, not both 0.
+    eps_abs, eps_rel : float
+        OSQP tolerances of the first attempt.
+    eps_retry : float
+        Tolerance of the one accurate retry.
+    max_violation : float
+        Largest constraint violation a ``"solved"`` solution may have.
+    max_iter : int
+        OSQP iteration limit per attempt.
+    time_limit : float
+        OSQP wall-clock limit per attempt, seconds; 0 (default) = none, the
+        iteration cap alone stops the solver, so results do not depend on the
+        machine's speed or load.  For a real robot a limit (e.g. 0.02) bounds
+        the worst step; never in simulation or tests (module notes).
+    refine_unpolished : bool
+        Re-solve at ``eps_retry`` when polishing fails (see "Accuracy").
+    backoff : float
+        Tightening of every inequality for the solver (see "Accuracy").
+    shift_warm_start : bool
+        Warm-start from the shifted previous solution (else OSQP's own).
+    osqp_options : mapping
+        Extra OSQP settings for ``setup`` (override the ones above).
+    """
+
+    A: NDArray[np.float64]
+    B: NDArray[np.float64]
+    N: int
+    Q: NDArray[np.float64]
+    R: NDArray[np.float64]
+    P: NDArray[np.float64]
+    u_min: NDArray[np.float64] | None = None
+    u_max: NDArray[np.float64] | None = None
+    n_input_planes: int = 0
+    du_max: NDArray[np.float64] | None = None
+    n_state_planes: int = 0
+    n_soft_state_planes: int = 0
+    soft_quadratic: float = 1e3
+    soft_linear: float = 10.0
+    time_varying_B: bool = False
+    eps_abs: float = 1e-4
+    eps_rel: float = 1e-4
+    eps_retry: float = 1e-5
+    max_violation: float = 1e-4
+    backoff: float = 3e-4
+    max_iter: int = 1000
+    time_limit: float = 0.0
+    refine_unpolished: bool = True
+    shift_warm_start: bool = True
+    osqp_options: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        a = _frozen_array(self.A, "A")
+        if a is None or a.ndim != 2 or a.shape[0] != a.shape[1]:
+            raise InvalidArgument("LinearMPCConfig.A must be square")
+        nx = a.shape[0]
+        b = _frozen_array(self.B, "B")
+        if b is None or b.ndim != 2 or b.shape[0] != nx:
+            raise InvalidArgument(f"LinearMPCConfig.B must have shape ({nx}, nu)")
+        nu = b.shape[1]
+        fields = {
+            "A": a,
+            "B": b,
+            "Q": _frozen_array(self.Q, "Q", (nx, nx)),
+            "R": _frozen_array(self.R, "R", (nu, nu)),
+            "P": _frozen_array(self.P, "P", (nx, nx)),
+            "u_min": _frozen_array(self.u_min, "u_min", (nu,)),
+            "u_max": _frozen_array(self.u_max, "u_max", (nu,)),
+            "du_max": _frozen_array(self.du_max, "du_max", (nu,)),
+        }
+        for name, value in fields.items():
+            object.__setattr__(self, name, value)
+        for name in ("Q", "R", "P"):
+            _check_psd(getattr(self, name), name)
+        self._check_scalars()
+
+    def _check_scalars(self) -> None:
+        if int(self.N) != self.N or self.N < 1:
+            raise InvalidArgument(f"LinearMPCConfig.N must be a positive integer, got {self.N}")
+        if (
+            self.soft_quadratic < 0
+            or self.soft_linear < 0
+            or (self.soft_quadratic == 0 and self.soft_linear == 0)
+        ):
+            raise InvalidArgument("soft_quadratic, soft_linear must be >= 0, not both 0")
+        if self.n_input_planes < 0 or self.n_state_planes < 0 or self.n_soft_state_planes < 0:
+            raise InvalidArgument("plane slot counts must be >= 0")
+        if (self.u_min is None) != (self.u_max is None):
+            raise InvalidArgument("give both u_min and u_max, or neither")
+        if self.u_min is not None and np.any(self.u_min > self.u_max):
+            raise InvalidArgument("u_min must be <= u_max")
+        if self.du_max is not None and np.any(self.du_max < 0):
+            raise InvalidArgument("du_max must be >= 0")
+        for name in ("eps_abs", "eps_rel", "eps_retry", "max_violation"):
+            if not getattr(self, name) > 0:
+                raise InvalidArgument(f"LinearMPCConfig.{name} must be > 0")
+        if not (math.isfinite(self.time_limit) and self.time_limit >= 0):
+            raise InvalidArgument(f"LinearMPCConfig.time_limit must be >= 0, got {self.time_limit}")
+
+    @property
+    def nx(self) -> int:
+        """State dimension."""
+        return int(self.A.shape[0])
+
+    @property
+    def nu(self) -> int:
+        """Input dimension."""
+        return int(self.B.shape[1])
+
+
+@dataclass(frozen=True, eq=False)
+class MPCSolution:
+    """Result of one :meth:`LinearMPC.solve`.
+
+    Attributes
+    ----------
+    status : str
+        ``"solved"`` (every constraint within ``max_violation``),
+        ``"infeasible"`` (OSQP proved primal infeasibility) or ``"failed"``
+        (iteration/time limit, inaccurate or numerical trouble).
+    x : ndarray (N + 1, nx) or None
+        Predicted states (``x[0]`` is the measured state); ``None`` unless solved.
+    u : ndarray (N, nu) or None
+        Optimal inputs; ``u[0]`` is to be applied.  ``None`` unless solved.
+    osqp_status : str
+        OSQP's own status string of the last attempt.
+    iterations : int
+        ADMM iterations over all attempts.
+    attempts : int
+        1, or 2 when the accurate retry ran.
+    max_violation : float
+        Measured constraint violation of the returned point (``inf`` if none).
+    solve_time_s : float
+        Wall time of the whole call (updates, solves, checks).
+    cost : float
+        ``J`` at the returned point, the slack penalty included.
+    slack : ndarray (N,) or None
+        Stage slacks ``e_1 .. e_N`` of the soft planes (``None`` without them).
+    """
+
+    status: str
+    x: NDArray[np.float64] | None
+    u: NDArray[np.float64] | None
+    osqp_status: str
+    iterations: int
+    attempts: int
+    max_violation: float
+    solve_time_s: float
+    cost: float = field(default=math.nan)
+    slack: NDArray[np.float64] | None = None
+
+    @property
+    def ok(self) -> bool:
+        """Whether the solution can be applied."""
+        return self.status == "solved"
+
+
+@dataclass(frozen=True, eq=False)
+class MPCProblem:
+    """The data of the last :meth:`LinearMPC.solve`, as given (before back-off).
+
+    For logging, and for solving the same problem with another solver.
+    Unused plane slots appear with zero coefficients and ``inf`` offsets.
+
+    Attributes
+    ----------
+    x0 : ndarray (nx,)
+    x_ref : ndarray (N + 1, nx)
+    u_prev : ndarray (nu,) or None
+    input_planes : (G (N, n_input_planes, nu), g (N, n_input_planes))
+    state_planes : (H (N, n_state_planes, nx), h (N, n_state_planes)), for x_1 .. x_N
+    B : ndarray (N, nx, nu)
+        The input matrix of each stage.
+    soft_state_planes : (S (N, n_soft, nx), s (N, n_soft))
+        The soft state planes, for x_1 .. x_N.
+    """
+
+    x0: NDArray[np.float64]
+    x_ref: NDArray[np.float64]
+    u_prev: NDArray[np.float64] | None
+    input_planes: tuple[NDArray[np.float64], NDArray[np.float64]]
+    state_planes: tuple[NDArray[np.float64], NDArray[np.float64]]
+    B: NDArray[np.float64] | None = None
+    soft_state_planes: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+
+
+class _Layout:
+    """Row blocks of the constraint matrix and where the variable entries sit."""
+
+    def __init__(self, cfg: LinearMPCConfig) -> None:
+        nx, nu, n = cfg.nx, cfg.nu, cfg.N
+        self.n_slack = n if cfg.n_soft_state_planes > 0 else 0
+        self.nz = (n + 1) * nx + n * nu + self.n_slack
+        self.e0 = (n + 1) * nx + n * nu  # first slack column
+        self.row = 0
+        self.rows: list[NDArray[np.int64]] = []
+        self.cols: list[NDArray[np.int64]] = []
+        self.vals: list[NDArray[np.float64]] = []
+        self.slot: list[NDArray[np.int64]] = []  # -1 fixed, else index into the variable data
+        self.n_var = 0
+        self.dyn = self._dynamics(cfg)
+        self.var_b = slice(0, self.n_var)  # variable entries: B_k, then input, state planes
+        self.box = self._box(cfg) if cfg.u_min is not None else None
+        v0 = self.n_var
+        self.inp = self._planes(cfg.n_input_planes, nu, n, self.ucol, 0)
+        self.var_inp = slice(v0, self.n_var)
+        self.rate = self._rate(cfg) if cfg.du_max is not None else None
+        v0 = self.n_var
+        self.state = self._planes(cfg.n_state_planes, nx, n, self.xcol, 1)
+        self.var_state = slice(v0, self.n_var)
+        v0 = self.n_var
+        self.soft = self._planes(cfg.n_soft_state_planes, nx, n, self.xcol, 1)
+        self.var_soft = slice(v0, self.n_var)
+        ms = cfg.n_soft_state_planes
+        for k in range(self.n_slack):  # - e_k in every soft row of stage k
+            self._add(self.soft.start + k * ms + np.arange(ms), np.full(ms, self.e0 + k), -1.0)
+        self.slack = self._block(self.n_slack)  # e_k >= 0
+        self._add(
+            self.slack.start + np.arange(self.n_slack), self.e0 + np.arange(self.n_slack), 1.0
+        )
+        self.m = self.row
+
+    def stage_blocks(self) -> list[tuple[slice, int]]:
+        """Row blocks that are stacked stage by stage, with their stage counts."""
+        out = [(self.dyn, self._n + 1)]
+        for block in (self.box, self.inp, self.rate, self.state, self.soft, self.slack):
+            if block is not None and block.stop > block.start:
+                out.append((block, self._n))
+        return out
+
+    def xcol(self, k: int) -> int:
+        return k * self._nx
+
+    def ucol(self, k: int) -> int:
+        return self._ux0 + k * self._nu
+
+    def _add(self, r, c, v, var: bool = False) -> None:
+        r, c = np.asarray(r, dtype=np.int64), np.asarray(c, dtype=np.int64)
+        self.rows.append(r)
+        self.cols.append(c)
+        self.vals.append(np.broadcast_to(np.asarray(v, dtype=float), r.shape).copy())
+        if var:
+            self.slot.append(np.arange(self.n_var, self.n_var + r.size))
+            self.n_var += r.size
+        else:
+            self.slot.append(np.full(r.size, -1, dtype=np.int64))
+
+    def _block(self, height: int) -> slice:
+        s = slice(self.row, self.row + height)
+        self.row += height
+        return s
+
+    def _dynamics(self, cfg: LinearMPCConfig) -> slice:
+        nx, nu, n = cfg.nx, cfg.nu, cfg.N
+        self._nx, self._nu, self._ux0, self._n = nx, nu, (n + 1) * nx, n
+        rows = self._block((n + 1) * nx)
+        eye = np.arange(nx)
+        self._add(eye, eye, -1.0)  # -x_0 = -x0 (bounds)
+        ai, aj = np.nonzero(cfg.A)
+        if cfg.time_varying_B:  # the full block, row-major per stage, as variable entries
+            bi, bj = np.divmod(np.arange(nx * nu), nu)
+        else:
+            bi, bj = np.nonzero(cfg.B)
+        for k in range(n):
+            r0 = (k + 1) * nx
+            self._add(r0 + ai, self.xcol(k) + aj, cfg.A[ai, aj])
+            self._add(r0 + bi, self.ucol(k) + bj, cfg.B[bi, bj], var=cfg.time_varying_B)
+            self._add(r0 + eye, self.xcol(k + 1) + eye, -1.0)
+        return rows
+
+    def _box(self, cfg: LinearMPCConfig) -> slice:
+        rows = self._block(cfg.N * cfg.nu)
+        idx = np.arange(cfg.N * cfg.nu)
+        self._add(rows.start + idx, self._ux0 + idx, 1.0)
+        return rows
+
+    def _planes(self, m: int, dim: int, n: int, col, k0: int) -> slice:
+        rows = self._block(m * n)
+        if m == 0:
+            return rows
+        for k in range(n):
+            r = rows.start + k * m + np.repeat(np.arange(m), dim)
+            c = col(k + k0) + np.tile(np.arange(dim), m)
+            self._add(r, c, 0.0, var=True)  # explicit zeros keep the pattern
+        return rows
+
+    def _rate(self, cfg: LinearMPCConfig) -> slice:
+        nu, n = cfg.nu, cfg.N
+        rows = self._block(n * nu)
+        idx = np.arange(n * nu)
+        self._add(rows.start + idx, self._ux0 + idx, 1.0)
+        later = idx[nu:]
+        self._add(rows.start + later, self._ux0 + later - nu, -1.0)
+        return rows
+
+    def matrix(self) -> tuple[sp.csc_matrix, NDArray[np.int64]]:
+        """The CSC matrix (explicit zeros kept) and the data index of each variable entry."""
+        r, c = np.concatenate(self.rows), np.concatenate(self.cols)
+        v, s = np.concatenate(self.vals), np.concatenate(self.slot)
+        order = np.lexsort((r, c))
+        r, c, v, s = r[order], c[order], v[order], s[order]
+        indptr = np.concatenate(([0], np.cumsum(np.bincount(c, minlength=self.nz))))
+        mat = sp.csc_matrix((v, r, indptr), shape=(self.m, self.nz))
+        var_pos = np.empty(self.n_var, dtype=np.int64)
+        var_pos[s[s >= 0]] = np.flatnonzero(s >= 0)
+        return mat, var_pos
+
+
+class LinearMPC:
+    """Linear MPC on OSQP: one ``setup``, then updates and warm starts.
+
+    Parameters
+    ----------
+    config : LinearMPCConfig
+
+    Examples
+    --------
+    A double integrator in one axis brought to rest at 1, input in [-1, 1]:
+
+    >>> cfg = LinearMPCConfig(
+    ...     A=[[1, 0.1], [0, 1]], B=[[0.005], [0.1]], N=20,
+    ...     Q=np.diag([1.0, 0.1]), R=[[0.01]], P=np.diag([10.0, 1.0]),
+    ...     u_min=[-1.0], u_max=[1.0])
+    >>> mpc = LinearMPC(cfg)
+    >>> sol = mpc.solve([0.0, 0.0], x_ref=[1.0, 0.0])
+    >>> sol.status, bool(abs(sol.u[0, 0]) <= 1 + 1e-4), sol.x.shape
+    ('solved', True, (21, 2))
+    """
+
+    def __init__(self, config: LinearMPCConfig) -> None:
+        self.config = config
+        self._layout = _Layout(config)
+        self._A, self._var_pos = self._layout.matrix()
+        self._l, self._u = self._initial_bounds()
+        self._P = self._cost_matrix()
+        self._solver = osqp.OSQP()
+        settings: dict[str, Any] = {
+            "eps_abs": config.eps_abs,
+            "eps_rel": config.eps_rel,
+            "eps_prim_inf": 1e-4,
+            "eps_dual_inf": 1e-4,
+            "max_iter": config.max_iter,
+            "time_limit": config.time_limit if config.time_limit > 0 else 1e10,  # 1e10: none
+            "polishing": True,
+            "polish_refine_iter": 5,
+            "warm_starting": True,
+            "verbose": False,
+        }
+        settings.update(config.osqp_options)
+        self._solver.setup(
+            self._P, np.zeros(self._layout.nz), self._A, self._l, self._u, **settings
+        )
+        self._last_good: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        self._b_stages = np.broadcast_to(config.B, (config.N, config.nx, config.nu)).copy()
+        self.last_problem: MPCProblem | None = None
+
+    # -- set-up -------------------------------------------------------------
+    def _initial_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        cfg, lay = self.config, self._layout
+        lo, hi = np.full(lay.m, -_INF), np.full(lay.m, _INF)
+        lo[lay.dyn], hi[lay.dyn] = 0.0, 0.0
+        if lay.box is not None:
+            lo[lay.box] = np.tile(cfg.u_min, cfg.N)
+            hi[lay.box] = np.tile(cfg.u_max, cfg.N)
+        if lay.rate is not None:
+            lo[lay.rate] = np.tile(-cfg.du_max, cfg.N)
+            hi[lay.rate] = np.tile(cfg.du_max, cfg.N)
+            lo[lay.rate.start : lay.rate.start + cfg.nu] = -_INF  # no u_prev yet
+            hi[lay.rate.start : lay.rate.start + cfg.nu] = _INF
+        lo[lay.slack] = 0.0  # e_k >= 0
+        return lo, hi
+
+    def _cost_matrix(self) -> sp.csc_matrix:
+        cfg = self.config
+        blocks = [cfg.Q] * cfg.N + [cfg.P] + [cfg.R] * cfg.N
+        if self._layout.n_slack:
+            # OSQP minimises J / 2 (as for Q and R): soft_quadratic here, soft_linear / 2 in q.
+            blocks.append(cfg.soft_quadratic * np.eye(self._layout.n_slack))
+        return sp.triu(sp.block_diag(blocks, format="csc"), format="csc")
+
+    # -- per step -----------------------------------------------------------
+    def solve(
+        self,
+        x0: ArrayLike,
+        x_ref: ArrayLike,
+        *,
+        u_prev: ArrayLike | None = None,
+        input_planes: tuple[ArrayLike, ArrayLike] | None = None,
+        state_planes: tuple[ArrayLike, ArrayLike] | None = None,
+        soft_state_planes: tuple[ArrayLike, ArrayLike] | None = None,
+        B: ArrayLike | None = None,
+    ) -> MPCSolution:
+        """Solve for the current state; never raises on solver trouble.
+
+        Parameters
+        ----------
+        x0 : array_like (nx,)
+            Measured state.
+        x_ref : array_like (nx,) or (N + 1, nx)
+            Reference: one regulation target, or one per stage ``0 .. N``.
+        u_prev : array_like (nu,), optional
+            Input applied last, for the rate limit of the first stage.
+        input_planes : (G, g), optional
+            ``G`` of shape ``(M, nu)`` (every stage) or ``(N, M, nu)``, ``g``
+            ``(M,)`` or ``(N, M)``, ``M <= n_input_planes``; ``G u_k <= g``.
+        state_planes : (H, h), optional
+            Same for the states ``x_1 .. x_N``: ``H (M, nx)`` or ``(N, M, nx)``.
+        soft_state_planes : (S, s), optional
+            The same for the soft planes (``n_soft_state_planes`` slots).
+        B : array_like (N, nx, nu), optional
+            Input matrix of each stage (config ``time_varying_B`` only);
+            omitted, every stage uses the config's ``B``.
+
+        Raises
+        ------
+        InvalidArgument
+            Wrong shapes or non-finite data (caller errors, not solver trouble).
+        """
+        t0 = time.perf_counter()
+        cfg = self.config
+        x0a = self._vector(x0, cfg.nx, "x0")
+        lo, hi = self._l.copy(), self._u.copy()
+        lo[: cfg.nx] = hi[: cfg.nx] = -x0a
+        if u_prev is not None and self._layout.rate is not None:
+            up = self._vector(u_prev, cfg.nu, "u_prev")
+            r0 = self._layout.rate.start
+            lo[r0 : r0 + cfg.nu] = up - cfg.du_max
+            hi[r0 : r0 + cfg.nu] = up + cfg.du_max
+        data = self._A.data.copy()
+        b_stages = self._fill_b(data, B)
+        inp = self._fill_planes(
+            data, hi, input_planes, "input", self._layout.inp, cfg.n_input_planes
+        )
+        sta = self._fill_planes(
+            data, hi, state_planes, "state", self._layout.state, cfg.n_state_planes
+        )
+        soft = self._fill_planes(
+            data, hi, soft_state_planes, "soft state", self._layout.soft, cfg.n_soft_state_planes
+        )
+        q = self._linear_cost(x_ref)
+        self.last_problem = MPCProblem(
+            x0a, self._ref, None if u_prev is None else np.asarray(u_prev, dtype=float).copy(),
+            inp, sta, b_stages, soft,
+        )  # fmt: skip
+        self._A.data[:] = data
+        lo_t, hi_t = self._tightened(lo, hi)
+        self._solver.update(q=q, l=lo_t, u=hi_t, Ax=data.copy())
+        if self._last_good is not None and self.config.shift_warm_start:
+            self._solver.warm_start(*self._shifted(x0a))
+        return self._solve(lo, hi, q, t0)
+
+    def _tightened(self, lo, hi) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Inequality bounds pulled in by ``backoff`` (equalities untouched).
+
+        ADMM stops with a small residual; solving against slightly tighter
+        bounds makes the returned point satisfy the true ones, so the costly
+        accurate retry is rarely needed.
+        """
+        b = self.config.backoff
+        lo_t, hi_t = lo.copy(), hi.copy()
+        if b == 0.0:
+            return lo_t, hi_t
+        ineq = slice(self._layout.dyn.stop, self._layout.m)
+        lo_t[ineq] += b
+        hi_t[ineq] -= b
+        crossed = lo_t > hi_t  # a bound gap narrower than 2 b: use its middle
+        if crossed.any():
+            mid = 0.5 * (lo[crossed] + hi[crossed])
+            lo_t[crossed] = hi_t[crossed] = mid
+        return lo_t, hi_t
+
+    def _shifted(self, x0: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The last solution moved one step ahead: the receding-horizon guess.
+
+        Inputs and per-stage duals move up one stage (the last stage repeats);
+        the states are re-simulated from the new ``x0`` with the shifted inputs,
+        so the guess satisfies the dynamics exactly.
+        """
+        assert self._last_good is not None
+        cfg, lay = self.config, self._layout
+        z, y = self._last_good
+        _, u = self._unpack(z)
+        u = np.vstack((u[1:], u[-1:]))
+        x = np.empty((cfg.N + 1, cfg.nx))
+        x[0] = x0
+        for k in range(cfg.N):
+            x[k + 1] = cfg.A @ x[k] + self._b_stages[k] @ u[k]
+        y = y.copy()
+        for block, stages in lay.stage_blocks():
+            yb = y[block].reshape(stages, -1)
+            yb[:-1] = yb[1:].copy()
+            y[block] = yb.reshape(-1)
+        e = z[lay.e0 :]
+        e = np.concatenate((e[1:], e[-1:])) if e.size else e
+        return np.concatenate((x.reshape(-1), u.reshape(-1), e)), y
+
+    def reset(self) -> None:
+        """Drop the warm start (e.g. after a jump in the state or a new task)."""
+        self._last_good = None
+        self._solver.warm_start(x=np.zeros(self._layout.nz), y=np.zeros(self._layout.m))
+
+    def _vector(self, a: ArrayLike, n: int, name: str) -> NDArray[np.float64]:
+        v = np.asarray(a, dtype=float).reshape(-1)
+        if v.shape != (n,) or not np.all(np.isfinite(v)):
+            raise InvalidArgument(
+                f"{name} must be {n} finite numbers, got {np.asarray(a).tolist()}"
+            )
+        return v
+
+    def _linear_cost(self, x_ref: ArrayLike) -> NDArray[np.float64]:
+        cfg = self.config
+        r = np.asarray(x_ref, dtype=float)
+        if r.shape == (cfg.nx,):
+            r = np.broadcast_to(r, (cfg.N + 1, cfg.nx))
+        if r.shape != (cfg.N + 1, cfg.nx) or not np.all(np.isfinite(r)):
+            raise InvalidArgument(
+                f"x_ref must be finite with shape ({cfg.nx},) or ({cfg.N + 1}, {cfg.nx})"
+            )
+        self._ref = r
+        qx = np.empty((cfg.N + 1, cfg.nx))
+        qx[:-1] = -r[:-1] @ cfg.Q  # Q symmetric
+        qx[-1] = -r[-1] @ cfg.P
+        qe = np.full(self._layout.n_slack, 0.5 * cfg.soft_linear)
+        return np.concatenate((qx.reshape(-1), np.zeros(cfg.N * cfg.nu), qe))
+
+    def _fill_b(self, data, B: ArrayLike | None) -> NDArray[np.float64]:
+        """Write the stages' input matrices into the matrix data; returns them (N, nx, nu)."""
+        cfg = self.config
+        if B is None:
+            stages = np.broadcast_to(cfg.B, (cfg.N, cfg.nx, cfg.nu))
+        else:
+            if not cfg.time_varying_B:
+                raise InvalidArgument("B given but the config is not time_varying_B")
+            stages = np.asarray(B, dtype=float)
+            if stages.shape != (cfg.N, cfg.nx, cfg.nu) or not np.all(np.isfinite(stages)):
+                raise InvalidArgument(
+                    f"B must be finite with shape ({cfg.N}, {cfg.nx}, {cfg.nu}), got {stages.shape}"
+                )
+        if cfg.time_varying_B:
+            data[self._var_pos[self._layout.var_b]] = stages.reshape(-1)
+        self._b_stages = stages.copy()
+        return self._b_stages
+
+    def _fill_planes(self, data, hi, planes, name: str, rows: slice, slots: int):
+        """Write plane coefficients into the matrix data and offsets into ``hi``."""
+        dim = self.config.nu if name == "input" else self.config.nx
+        if slots == 0:
+            if planes is not None and np.asarray(planes[0]).size:
+                raise InvalidArgument(f"{name} planes given but the config has no slots for them")
+            return np.zeros((self.config.N, 0, dim)), np.zeros((self.config.N, 0))
+        cfg = self.config
+        dim = cfg.nu if name == "input" else cfg.nx
+        coef = np.zeros((cfg.N, slots, dim))
+        off = np.full((cfg.N, slots), _INF)  # unused slot: 0 . x <= inf
+        if planes is not None:
+            g_mat, g_vec = self._planes_array(planes, name, dim, slots)
+            m = g_mat.shape[1]
+            coef[:, :m], off[:, :m] = g_mat, g_vec
+        data[self._var_pos[self._slot_range(rows)]] = coef.reshape(-1)
+        hi[rows] = off.reshape(-1)
+        return coef, off
+
+    def _slot_range(self, rows: slice) -> slice:
+        lay = self._layout
+        if rows == lay.inp:
+            return lay.var_inp
+        return lay.var_state if rows == lay.state else lay.var_soft
+
+    def _planes_array(self, planes, name: str, dim: int, slots: int):
+        cfg = self.config
+        g_mat = np.asarray(planes[0], dtype=float)
+        g_vec = np.asarray(planes[1], dtype=float)
+        if g_mat.ndim == 2:
+            g_mat = np.broadcast_to(g_mat, (cfg.N, *g_mat.shape))
+            g_vec = np.broadcast_to(g_vec, (cfg.N, *g_vec.shape))
+        if (
+            g_mat.ndim != 3
+            or g_mat.shape[0] != cfg.N
+            or g_mat.shape[2] != dim
+            or g_vec.shape != g_mat.shape[:2]
+        ):
+            raise InvalidArgument(
+                f"{name} planes must be ((M, {dim}), (M,)) or ((N, M, {dim}), (N, M))"
+            )
+        if g_mat.shape[1] > slots:
+            raise InvalidArgument(f"{g_mat.shape[1]} {name} planes given, only {slots} slots")
+        if not (np.all(np.isfinite(g_mat)) and not np.any(np.isnan(g_vec))):
+            raise InvalidArgument(f"{name} planes contain non-finite values")
+        return g_mat, g_vec
+
+    def _solve(self, lo, hi, q, t0: float) -> MPCSolution:
+        cfg = self.config
+        res = self._solver.solve(raise_error=False)
+        iters, attempts = int(res.info.iter), 1
+        status, viol = self._classify(res, lo, hi)
+        refine = status == "solved" and cfg.refine_unpolished and self._unpolished(res)
+        if status == "retry" or refine:
+            # Copies: OSQP may reuse its result buffers on the next solve.
+            kept = SimpleNamespace(x=res.x.copy(), y=res.y.copy(), info=res.info)
+            first = (kept, status, viol)
+            # Accurate retry, warm from the first attempt; tolerances restored after.
+            self._solver.update_settings(eps_abs=cfg.eps_retry, eps_rel=cfg.eps_retry)
+            res = self._solver.solve(raise_error=False)
+            self._solver.update_settings(eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel)
+            iters, attempts = iters + int(res.info.iter), 2
+            status, viol = self._classify(res, lo, hi)
+            if status != "solved" and refine:
+                res, status, viol = first  # the refinement failed: keep the feasible point
+            elif status == "retry":
+                status = "failed"
+        if status != "solved":
+            self._recover_warm_start()
+            return MPCSolution(
+                status,
+                None,
+                None,
+                res.info.status,
+                iters,
+                attempts,
+                viol,
+                time.perf_counter() - t0,
+            )
+        self._last_good = (res.x.copy(), res.y.copy())
+        x, u = self._unpack(res.x)
+        slack = res.x[self._layout.e0 :].copy() if self._layout.n_slack else None
+        cost = self._cost(x, u, slack)
+        return MPCSolution(
+            "solved",
+            x,
+            u,
+            res.info.status,
+            iters,
+            attempts,
+            viol,
+            time.perf_counter() - t0,
+            cost,
+            slack,
+        )
+
+    def _cost(self, x: NDArray[np.float64], u: NDArray[np.float64], slack) -> float:
+        """``J`` of the docstring (with the slack penalty), recomputed from the
+        solution (OSQP's objective lacks the constant ``r' Q r`` terms)."""
+        cfg = self.config
+        r = self._ref
+        e = x - r
+        stage = np.einsum("ki,ij,kj->", e[:-1], cfg.Q, e[:-1]) + np.einsum(
+            "ki,ij,kj->", u, cfg.R, u
+        )
+        soft = 0.0
+        if slack is not None:
+            soft = float(cfg.soft_quadratic * slack @ slack + cfg.soft_linear * slack.sum())
+        return float(stage + e[-1] @ cfg.P @ e[-1]) + soft
+
+    def _unpolished(self, res) -> bool:
+        """Whether polishing was requested and failed on this result."""
+        polishing = bool(self.config.osqp_options.get("polishing", True))
+        return polishing and int(getattr(res.info, "status_polish", 1)) < 0
+
+    def _classify(self, res, lo, hi) -> tuple[str, float]:
+        st = res.info.status_val
+        if st in (
+            osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE,
+            osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE,
+        ):
+            return "infeasible", math.inf
+        if res.x is None or not np.all(np.isfinite(res.x)):
+            return "failed", math.inf
+        az = self._A @ res.x
+        viol = float(max(np.max(lo - az), np.max(az - hi), 0.0))
+        if st == osqp.SolverStatus.OSQP_NON_CVX:
+            return "failed", viol
+        if viol <= self.config.max_violation and st != osqp.SolverStatus.OSQP_DUAL_INFEASIBLE:
+            # Solved, inaccurate, or stopped by a limit: a point that meets every
+            # constraint is safe to apply even if not quite optimal.
+            return "solved", viol
+        if st == osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED:
+            return "failed", viol  # no time left for a retry
+        return "retry", viol
+
+    def _recover_warm_start(self) -> None:
+        # An infeasibility certificate is a terrible warm start: go back to the last solution.
+        if self._last_good is not None:
+            self._solver.warm_start(x=self._last_good[0], y=self._last_good[1])
+        else:
+            self._solver.warm_start(x=np.zeros(self._layout.nz), y=np.zeros(self._layout.m))
+
+    def _unpack(self, z: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        cfg = self.config
+        nxs, e0 = (cfg.N + 1) * cfg.nx, self._layout.e0
+        return z[:nxs].reshape(cfg.N + 1, cfg.nx).copy(), z[nxs:e0].reshape(cfg.N, cfg.nu).copy()

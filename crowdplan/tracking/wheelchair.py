@@ -1,0 +1,873 @@
+"""The wheelchair tracker: linear MPC on point P, as in the case study.
+
+``sources/control-of-mobile-robots-case-studies.txt`` ("Autonomous navigation
+of a personal mobility device"): the unicycle is feedback-linearised at a
+point P ``epsilon`` ahead of the axle, which turns it into two integrators
+``xi(k+1) = xi(k) + tau u(k)``; a linear MPC steers P with speed, comfort and
+obstacle constraints; the inverse joystick model turns ``(v, w)`` into the
+joystick deflection; a proportional controller sets the final heading.
+
+How each part is done here
+--------------------------
+References.  Path positions are those of the axle centre (what a planner
+returns for the robot).  The reference of P for waypoint ``i`` is
+``w_i + epsilon t_i``, with ``t_i`` the unit direction of the path leaving
+``w_i`` (arriving, for the last waypoint; for a one-point path, the direction
+from the axle to the goal at the first step).  When P reaches the last one
+with the heading of the path, the axle is on the goal.
+
+Intermediate goals (paths without times).  The MPC regulates P to one
+waypoint reference ``r_k`` (the source's regulation problem).  With
+``approach_speed`` set (the default, ``v_max``) the stage references walk from
+P to ``r_k`` along the straight line at that speed and then stay on it, instead
+of all being ``r_k``: the optimum is the same once the goal is within reach,
+but fewer constraints are active on the way, which cut the median OSQP
+iterations about sixfold in our runs (``approach_speed=None`` gives the
+source's constant reference).  Switching rule:
+``k`` starts at 0 and, at every step, advances (never retreats, never past the
+last waypoint) while P is within ``switch_radius`` of ``r_k`` *or* P has
+passed ``r_k`` -- ``(P - r_k) . t_k >= 0``, the half-plane beyond the line
+through ``r_k`` perpendicular to the path.  So the goal stays about
+``switch_radius`` ahead whatever the waypoint spacing, and a detour around an
+obstacle does not send the chair back for a waypoint it bypassed.
+
+Timed paths.  With ``times``, stage ``i`` of the horizon tracks the P
+reference interpolated at ``t + i tau`` (clamped to the path's time span).
+
+Speed limit.  ``|u| <= v_max`` is not linear.  The source linearises it
+around the previous solution's prediction: for stage ``i`` the tangent
+``(u_bar / |u_bar|) . u <= v_max`` with ``u_bar`` the previous plan's input
+for that stage (shifted by one step).  A single tangent leaves the other
+directions unbounded, so here it is the front face of a polygon inscribed in
+the disc ``|u| <= v_max``: two vertices at ``+-speed_face_halfwidth`` about
+``u_bar`` (so the front face is the tangent pulled in by a factor
+``cos(halfwidth)``, 0.14 % at 3 degrees) and the rest of the circle split
+evenly into ``speed_polygon_sides - 1`` faces.  Every vertex lies on the
+circle, so ``|u| <= v_max`` holds in every direction, and it is nearly exact
+in the predicted direction of motion.  Without a usable ``u_bar`` (standing
+still) the direction towards the reference is used, then the heading.
+
+Comfort limit.  ``|u_x(k) - u_x(k-1)| <= a_max tau`` and the same in ``y``,
+where ``u(-1)`` is the velocity of P now: from the measured ``(v, w)`` when
+the state has 5 entries, otherwise the last command.
+
+Obstacles.  One half-plane per polygon by
+:func:`crowdplan.tracking.obstacles.half_planes` at the current P with margin
+``robot_radius``, imposed on every predicted P ``xi(1) .. xi(N)``.  At most
+``max_obstacles`` are used: the nearest to P.
+
+Footprint (a deviation from the source, which protects P only).  The chair's
+body is a disc of ``body_radius`` about the axle centre (the simulator's
+footprint).  With ``body_radius`` set the MPC state is ``(P, axle)``: the axle
+moves along the heading ``e_k`` predicted from the previous solution (the
+point-P law applied to the previous plan's inputs), ``axle(k+1) = axle(k) +
+tau e_k e_k' u(k)``, one input matrix per stage.  Each obstacle gives the axle
+two half-planes through the same normal (linearised at the current axle):
+
+* hard, at ``body_radius + body_hard_margin``; if the axle is already closer,
+  the plane passes through it (it may move parallel or away, never closer);
+* soft, at ``body_radius + body_margin`` (the desired clearance, which also
+  covers the heading linearisation and the zero-order hold of ``(v, w)``):
+  one slack per stage, shared by the stage's soft planes, costs
+  ``soft_quadratic e^2 + soft_linear e`` (see :class:`LinearMPC`).
+
+A single hard margin that large stalled the chair once the axle was inside it
+(forward motion along a heading slightly into the wall is forbidden, and the
+linearised problem cannot see the turn-then-drive move); the band between the
+two margins lets it drive on while being pushed back out.
+
+Body references (``axle_weight > 0``; a deviation).  P tracking the path alone
+lets the axle cut every corner, like a trailer behind P, by up to ~0.2 m at a
+right angle -- into the clearance the planner left.  So the axle's stage
+references walk along the path's own waypoints from the axle, at
+``approach_speed``, up to the intermediate goal, and P's are each of them plus
+``epsilon`` times the direction of its path segment; the axle is weighted by
+``axle_weight`` (stage and terminal), P by ``Q`` and ``P`` as in the source.
+At a corner this turns the chair on the spot rather than cutting it.  The
+waypoints given should keep the plan's corners
+(:func:`crowdplan.navigation.corner_waypoints`).
+
+Stall recovery (a deviation).  When the chair and its command have been at
+rest (``|u|_inf <= a_max tau``) for ``stall_steps`` steps short of the goal,
+it turns in place (``"recovering"``, the final-heading law and limits) to the
+heading towards its first axle reference more than ``goal_tolerance`` away
+with the component into every hard body plane it touches removed (in a
+corner: away from them), if that is more than ``align_tolerance`` off; then
+tracking resumes.  The disc footprint does not move in a turn in place, so the
+body never gets closer to anything; P, which does move, is not checked during
+the turn (it is a virtual point, and its margin is re-imposed when tracking
+resumes).
+
+Solver limits.  ``solver_max_iter`` (2000: the ``(P, axle)`` problem needed
+about 1000-2400 iterations to certify an infeasible QP) is the only stopping
+rule by default; ``solver_time_limit`` is for real robots only (a wall-clock
+limit makes closed-loop results depend on the machine's load).
+
+Final heading.  The final goal counts as reached when P is within
+``goal_tolerance`` of its last reference, P has (almost) stopped --
+``|u(-1)|_inf <= a_max tau``, so stopping dead is within the comfort limit --
+and, for timed paths, ``t >= times[-1]``.  Then ``v = 0``,
+``w = K_theta (theta_d - theta)`` clipped to ``w_max_heading`` and changed by at
+most ``a_max tau / epsilon`` per step (the comfort limit of P) until the error
+is below ``yaw_tolerance``.  Without a path yaw there is no heading phase.
+
+Safe behaviour.  When the QP is infeasible (``"braking_infeasible"``) or the
+solver fails (``"braking_solver_failed"``), the command is P's current
+velocity scaled down along its own direction so that no axis changes by
+more than ``a_max tau``: ``u = u(-1) max(0, 1 - a_max tau / |u(-1)|_inf)``.
+Repeated, it stops P in a straight line at the comfort deceleration, the
+fastest stop the comfort limit allows.  The step never raises for solver
+trouble; caller errors (NaN state, bad shapes) raise
+:class:`crowdplan.core.InvalidArgument`.  Before :meth:`WheelchairMPC.set_path`
+the command is zero with status ``"idle"``.
+
+The QP is solved in coordinates centred on P (the model is translation
+invariant, and OSQP's relative tolerance grows with ``|z|``, so absolute map
+coordinates would loosen every constraint far from the origin).
+
+Limitations
+-----------
+* One convex region per step: an obstacle squarely across the straight line
+  from P to its goal stops the chair in front of it instead of leading it
+  round.  Routing round static obstacles is the planner's job; a person in
+  the way is waited for.
+* Without ``body_radius`` the margin is a disc of ``robot_radius`` around P
+  (the footboard) only.  With it, the axle's half-planes are linearised about
+  the predicted heading: a plan that turns sharply within the horizon is
+  approximated, which the soft band absorbs (not guaranteed).
+* The recovery turn is a heuristic: in a corner it may face away from the
+  goal and rely on the MPC (and a replan) to get out.
+* An obstacle that appears inside the comfort stopping distance (0.76 m at
+  0.55 m/s) cannot be avoided at the comfort deceleration; the tracker brakes
+  (``"braking_infeasible"``).  If P ends up inside a polygon, its half-plane
+  lets P leave only across the nearest edge.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from crowdplan.core import InvalidArgument
+from crowdplan.tracking._goals import (
+    advance_goal,
+    approach,
+    approach_along,
+    brake_plan,
+    next_waypoint,
+    tangents,
+    timed_reference,
+)
+from crowdplan.tracking._unicycle import (
+    MU_X,
+    MU_Y_BACKWARD,
+    MU_Y_FORWARD,
+    joystick_to_velocity,
+    p_velocity_to_unicycle,
+    point_p,
+    unicycle_to_p_velocity,
+    velocity_to_joystick,
+)
+from crowdplan.tracking.base import (
+    Command,
+    PathArrays,
+    as_obstacles,
+    as_path,
+    as_state,
+    as_time,
+    wrap_angle,
+)
+from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig, MPCSolution
+from crowdplan.tracking.obstacles import planes_unchecked
+
+__all__ = [
+    "MU_X",
+    "MU_Y_BACKWARD",
+    "MU_Y_FORWARD",
+    "WheelchairMPC",
+    "WheelchairParams",
+    "joystick_to_velocity",
+    "p_velocity_to_unicycle",
+    "point_p",
+    "speed_polygon",
+    "unicycle_to_p_velocity",
+    "velocity_to_joystick",
+]
+
+_EYE2 = ((1.0, 0.0), (0.0, 1.0))
+
+
+@dataclass(frozen=True)
+class WheelchairParams:
+    """Settings of :class:`WheelchairMPC`; defaults are the case study's values.
+
+    Attributes
+    ----------
+    epsilon : float
+        Distance of P ahead of the axle, m (0.5: the footboard).
+    tau : float
+        Sampling time, s.
+    N : int
+        Horizon (15 steps = 3 s, longer than stopping from v_max).
+    v_max : float
+        Speed limit of P, m/s.
+    a_max : float
+        Per-axis acceleration limit of P, m/s^2 (``a_max tau`` per step).
+    Q, R, P : 2x2 nested tuples
+        Stage weights on the position error and on the velocity, terminal weight.
+    K_theta : float
+        Gain of the final-heading controller, 1/s.
+    w_max_heading : float
+        Yaw-rate limit of the final-heading phase, rad/s.
+    goal_tolerance : float
+        Distance of P to its final reference that counts as arrived, m.
+    yaw_tolerance : float
+        Final heading tolerance, rad.
+    switch_radius : float
+        Waypoint switching radius, m (see the module notes).
+    robot_radius : float
+        Obstacle margin around P, m (the source's half-planes on P; at least
+        the Douglas-Peucker tolerance of the obstacle extraction, 0.05).
+    body_radius : float or None
+        Radius of the chair's disc footprint about the axle centre, m (the
+        simulator's :class:`crowdplan.sim.robot.WheelchairModel` ``radius``);
+        the axle is kept ``body_radius + body_hard_margin`` from every obstacle
+        by hard half-planes, and ``body_radius + body_margin`` by soft ones,
+        all linearised through the predicted heading (module notes).
+        ``None``: P only, the source's formulation.
+    body_margin : float
+        Desired extra clearance of the axle, m (soft: the slack of the band
+        between it and the hard margin is penalised by ``soft_quadratic`` and
+        ``soft_linear``); it covers the error of the predicted heading and of
+        the zero-order hold of ``(v, w)``.
+    axle_weight : float
+        Weight of the axle's distance to its own stage reference on the path
+        (per m^2, stage and terminal; ``body_radius`` set only).  P alone
+        tracking the path lets the axle cut every corner (it trails P like a
+        towed trailer); this keeps the body on the path the planner cleared.
+        0: P only, as the source.
+    body_hard_margin : float
+        Extra clearance of the axle that is never given up, m
+        (``<= body_margin``).  Inside it the hard plane lets the axle move
+        parallel to the obstacle or away, never closer.
+    soft_quadratic, soft_linear : float
+        Penalty of the stage slack of the soft body planes (per m^2, per m).
+    max_obstacles : int
+        Half-plane slots in the QP per protected point (P, and the axle when
+        ``body_radius`` is set).
+    speed_polygon_sides : int
+        Faces of the speed-limit polygon.
+    speed_face_halfwidth : float
+        Half-angle of its front face, rad.
+    approach_speed : float or None
+        Speed of the stage references towards the intermediate goal, m/s;
+        ``None`` for the source's constant reference.
+    align_angle : float or None
+        At the start of a path, with the chair at rest, a heading more than
+        this far (rad) from the direction to the first intermediate goal is
+        first turned in place (status ``"aligning"``); ``None`` never.
+    align_tolerance : float
+        The turn in place ends when the heading error is below this, rad.
+    solver_max_iter : int
+        OSQP iteration cap per attempt (the only stopping limit by default).
+    solver_time_limit : float
+        OSQP wall-clock limit per attempt, s; 0 = none (default).  Only for a
+        real robot, where a bounded step matters more than reproducibility;
+        with a limit a slow step is ``"braking_solver_failed"``, so results
+        depend on the machine's load -- never set it in simulation or tests.
+    stall_steps : int or None
+        Stall recovery (module notes): after this many consecutive steps with
+        the chair and its command at rest (``|u|_inf <= a_max tau``) short of
+        the goal, the chair turns in place towards the admissible direction
+        nearest its reference (status ``"recovering"``); ``None`` never.
+    """
+
+    epsilon: float = 0.5
+    tau: float = 0.2
+    N: int = 15
+    v_max: float = 0.55
+    a_max: float = 0.2
+    Q: tuple[tuple[float, float], tuple[float, float]] = _EYE2
+    R: tuple[tuple[float, float], tuple[float, float]] = ((0.1, 0.0), (0.0, 0.1))
+    P: tuple[tuple[float, float], tuple[float, float]] = ((10.0, 0.0), (0.0, 10.0))
+    K_theta: float = 1.0
+    w_max_heading: float = 0.5
+    goal_tolerance: float = 0.1
+    yaw_tolerance: float = 0.05
+    switch_radius: float = 1.2
+    robot_radius: float = 0.4
+    body_radius: float | None = 0.4
+    body_margin: float = 0.05
+    body_hard_margin: float = 0.02
+    axle_weight: float = 0.5
+    soft_quadratic: float = 1e3
+    soft_linear: float = 10.0
+    max_obstacles: int = 20
+    speed_polygon_sides: int = 8
+    speed_face_halfwidth: float = math.radians(3.0)
+    approach_speed: float | None = 0.55
+    align_angle: float | None = math.radians(60.0)
+    align_tolerance: float = math.radians(10.0)
+    solver_max_iter: int = 2000
+    solver_time_limit: float = 0.0
+    stall_steps: int | None = 5
+
+    def __post_init__(self) -> None:
+        positive = (
+            "epsilon",
+            "tau",
+            "v_max",
+            "a_max",
+            "K_theta",
+            "w_max_heading",
+            "goal_tolerance",
+            "yaw_tolerance",
+            "switch_radius",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise InvalidArgument(f"WheelchairParams.{name} must be > 0, got {value}")
+        if not (self.robot_radius >= 0 and self.N >= 1 and self.max_obstacles >= 0):
+            raise InvalidArgument("need robot_radius >= 0, N >= 1, max_obstacles >= 0")
+        if self.approach_speed is not None and not self.approach_speed > 0:
+            raise InvalidArgument("WheelchairParams.approach_speed must be > 0 or None")
+        if self.body_radius is not None and not (
+            math.isfinite(self.body_radius) and self.body_radius > 0
+        ):
+            raise InvalidArgument(
+                f"WheelchairParams.body_radius must be > 0 or None, got {self.body_radius}"
+            )
+        if not (math.isfinite(self.body_margin) and self.body_margin >= 0):
+            raise InvalidArgument(
+                f"WheelchairParams.body_margin must be >= 0, got {self.body_margin}"
+            )
+        if not (math.isfinite(self.body_hard_margin) and 0 <= self.body_hard_margin):
+            raise InvalidArgument(
+                f"WheelchairParams.body_hard_margin must be >= 0, got {self.body_hard_margin}"
+            )
+        if not (math.isfinite(self.axle_weight) and self.axle_weight >= 0):
+            raise InvalidArgument(
+                f"WheelchairParams.axle_weight must be >= 0, got {self.axle_weight}"
+            )
+        if self.body_hard_margin > self.body_margin:
+            raise InvalidArgument("WheelchairParams.body_hard_margin must be <= body_margin")
+        if not (math.isfinite(self.align_tolerance) and self.align_tolerance > 0):
+            raise InvalidArgument("WheelchairParams.align_tolerance must be > 0")
+        if self.align_angle is not None and not self.align_tolerance < self.align_angle <= math.pi:
+            raise InvalidArgument(
+                "WheelchairParams.align_angle must be in (align_tolerance, pi] or None"
+            )
+        if not (self.solver_max_iter >= 1 and self.solver_time_limit >= 0):
+            raise InvalidArgument("need solver_max_iter >= 1 and solver_time_limit >= 0")
+        if self.stall_steps is not None and not self.stall_steps >= 1:
+            raise InvalidArgument(
+                f"WheelchairParams.stall_steps must be >= 1 or None, got {self.stall_steps}"
+            )
+        if self.speed_polygon_sides < 4:
+            raise InvalidArgument("speed_polygon_sides must be >= 4")
+        gap = 2 * math.pi / self.speed_polygon_sides
+        if not 0 < self.speed_face_halfwidth <= gap / 2:
+            raise InvalidArgument(f"speed_face_halfwidth must be in (0, {gap / 2:.4f}]")
+
+    @property
+    def du_max(self) -> float:
+        """Largest per-axis change of P's velocity in one step, m/s."""
+        return self.a_max * self.tau
+
+
+def speed_polygon(
+    directions: ArrayLike, v_max: float, sides: int, halfwidth: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Speed-limit polygons inscribed in ``|u| <= v_max``, one per direction.
+
+    Face 0 has its normal along the direction (angle, rad) and vertices at
+    ``+-halfwidth``; the other ``sides - 1`` faces split the rest of the circle
+    evenly.  Returns ``G (n, sides, 2)`` and ``g (n, sides)``: ``G u <= g``.
+
+    Examples
+    --------
+    >>> G, g = speed_polygon([0.0], 0.55, 16, np.radians(3))
+    >>> G[0, 0].tolist(), round(float(g[0, 0]), 4)
+    ([1.0, 0.0], 0.5492)
+    """
+    phi = np.asarray(directions, dtype=float).reshape(-1)
+    gap = (2 * math.pi - 2 * halfwidth) / (sides - 1)
+    rel = np.concatenate(([0.0], halfwidth + (np.arange(1, sides) - 0.5) * gap))
+    off = np.concatenate(([math.cos(halfwidth)], np.full(sides - 1, math.cos(gap / 2))))
+    ang = phi[:, None] + rel[None, :]
+    G = np.stack((np.cos(ang), np.sin(ang)), axis=-1)
+    return G, np.broadcast_to(v_max * off, (len(phi), sides)).copy()
+
+
+class WheelchairMPC:
+    """Point-P linear MPC for the wheelchair (a :class:`Tracker`).
+
+    Parameters
+    ----------
+    params : WheelchairParams, optional
+
+    Examples
+    --------
+    >>> mpc = WheelchairMPC()
+    >>> mpc.set_path([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    >>> cmd = mpc.step((0.0, 0.0, 0.0), t=0.0)
+    >>> cmd.status, round(cmd.v, 3), cmd.info["prediction"].shape
+    ('tracking', 0.04, (16, 2))
+    """
+
+    def __init__(self, params: WheelchairParams | None = None) -> None:
+        self.params = params if params is not None else WheelchairParams()
+        p = self.params
+        eye = np.eye(2)
+        if p.body_radius is None:  # the source's model: P only
+            A, B, Q, P = eye, p.tau * eye, np.array(p.Q), np.array(p.P)
+        else:  # state (P, axle); the axle rows of B_k are set every step
+            zero = np.zeros((2, 2))
+            A, B = np.eye(4), p.tau * np.vstack((eye, eye))
+            wa = p.axle_weight * eye
+            Q = np.block([[np.array(p.Q), zero], [zero, wa]])
+            P = np.block([[np.array(p.P), zero], [zero, wa]])
+        self.mpc = LinearMPC(
+            LinearMPCConfig(
+                A=A, B=B, N=p.N, Q=Q, R=np.array(p.R), P=P,
+                n_input_planes=p.speed_polygon_sides, du_max=np.full(2, p.du_max),
+                n_state_planes=p.max_obstacles * (1 if p.body_radius is None else 2),
+                n_soft_state_planes=0 if p.body_radius is None else p.max_obstacles,
+                soft_quadratic=p.soft_quadratic, soft_linear=p.soft_linear,
+                max_iter=p.solver_max_iter, time_limit=p.solver_time_limit,
+                time_varying_B=p.body_radius is not None,
+            )
+        )  # fmt: skip
+        self.reset()
+
+    # -- Tracker protocol -------------------------------------------------
+    def set_path(
+        self,
+        positions: ArrayLike,
+        yaw: ArrayLike | None = None,
+        times: ArrayLike | None = None,
+        *,
+        bounds: tuple[float, float, float, float] | None = None,
+    ) -> None:
+        """Set a new path; the chair's velocity and warm start carry over.
+
+        See :func:`crowdplan.tracking.base.as_path` for validation and
+        ``bounds``.
+        """
+        self._path: PathArrays | None = as_path(positions, yaw, times, bounds=bounds)
+        self._refs: NDArray[np.float64] | None = None
+        self._tangents = tangents(self._path.positions)
+        self._goal = 0
+        self._next = 0
+        self._next_axle = 0
+        self._phase = "tracking"
+        self._align_checked = False
+        self._stalled = 0
+        self._recover_heading: float | None = None
+
+    def step(self, state: ArrayLike, t: float, obstacles: Sequence[ArrayLike] = ()) -> Command:
+        """One control cycle: returns the command to apply for ``tau`` seconds."""
+        s, t, obs = as_state(state), as_time(t), as_obstacles(obstacles)
+        u_now = self._p_velocity_now(s)
+        if self._path is None:
+            return self._emit_zero("idle")
+        if self._refs is None:
+            self._refs = self._make_refs(s)
+        p = point_p(s, self.params.epsilon)
+        if self._phase == "tracking" and not self._align_checked:
+            self._align_checked = True
+            if self._needs_alignment(s, p, t, u_now):
+                self._phase = "aligning"
+        if self._phase == "aligning":
+            cmd = self._align(s, p, t)
+            if cmd is not None:
+                return cmd
+        if self._phase == "recovering":
+            cmd = self._recover(s)
+            if cmd is not None:
+                return cmd
+        if self._phase == "tracking" and self._arrived(p, u_now, t):
+            self._phase = "final_heading" if self._path.yaw is not None else "done"
+        if self._phase == "final_heading":
+            return self._final_heading(s)
+        if self._phase == "done":
+            return self._emit_zero("done")
+        cmd = self._track(s, p, t, u_now, obs)
+        self._watch_stall(s, p, u_now, cmd)
+        return cmd
+
+    @property
+    def done(self) -> bool:
+        """Whether the final position and heading are reached."""
+        return self._phase == "done"
+
+    def reset(self) -> None:
+        """Forget path, progress, velocity memory and warm start."""
+        self._path = None
+        self._refs = None
+        self._tangents = np.zeros((0, 2))
+        self._goal = 0
+        self._next = 0
+        self._next_axle = 0
+        self._phase = "tracking"
+        self._align_checked = False
+        self._stalled = 0
+        self._recover_heading = None
+        self._u_cmd = np.zeros(2)  # last commanded velocity of P, world frame
+        self._w_cmd = 0.0
+        self._u_plan: NDArray[np.float64] | None = None
+        self.mpc.reset()
+
+    # -- references and switching -----------------------------------------
+    def _make_refs(self, s: NDArray[np.float64]) -> NDArray[np.float64]:
+        assert self._path is not None
+        pos = self._path.positions
+        if len(pos) == 1:  # go-to-goal: arrive along the straight line from here
+            d = pos[0] - s[:2]
+            n = float(np.hypot(*d))
+            self._tangents = (d / n if n > 1e-9 else np.array([math.cos(s[2]), math.sin(s[2])]))[
+                None, :
+            ]
+        return pos + self.params.epsilon * self._tangents
+
+    def _reference(self, p: NDArray[np.float64], t: float) -> NDArray[np.float64]:
+        assert self._refs is not None and self._path is not None
+        prm = self.params
+        if self._path.times is not None:
+            return timed_reference(t, self._path.times, self._refs, prm.tau, prm.N)
+        self._goal = advance_goal(p, self._refs, self._tangents, self._goal, prm.switch_radius)
+        if prm.approach_speed is None:
+            return approach(p, self._refs[self._goal], None, prm.tau, prm.N)
+        # The stage references walk from P through the path's own waypoints up to the
+        # intermediate goal (not straight at it, which cuts the corners in between).
+        pos = self._path.positions
+        self._next = next_waypoint(p, pos, self._tangents, self._next, self._goal)
+        corners = np.vstack((pos[self._next : self._goal], self._refs[self._goal]))
+        return approach_along(p, corners, prm.approach_speed, prm.tau, prm.N)
+
+    def _body_references(self, axle, t: float, p_ref):
+        """Stage references of the axle on the path, and of P ``epsilon`` ahead of them.
+
+        The axle's references walk from the axle along the path's own waypoints
+        up to the intermediate goal at ``approach_speed``; P's are each of them
+        plus ``epsilon`` times the direction of the path segment it lies on, so
+        when the chair tracks them its body stays on the path (it turns at the
+        corners instead of cutting them).  Timed paths and ``approach_speed=None``
+        keep P's references ``p_ref`` and give the axle ``p_ref - epsilon t``.
+        """
+        assert self._path is not None
+        prm = self.params
+        pos, tans = self._path.positions, self._tangents
+        if self._path.times is not None:
+            return timed_reference(t, self._path.times, pos, prm.tau, prm.N), p_ref
+        if prm.approach_speed is None:
+            return pos[self._goal], p_ref
+        na = next_waypoint(axle, pos, tans, self._next_axle, self._goal)
+        self._next_axle = na
+        pts = np.vstack((axle, pos[na : self._goal + 1]))
+        seg = np.hypot(*np.diff(pts, axis=0).T)
+        arc = np.concatenate(([0.0], np.cumsum(seg)))
+        at = np.minimum(prm.approach_speed * prm.tau * np.arange(prm.N + 1), arc[-1])
+        axle_ref = np.column_stack((np.interp(at, arc, pts[:, 0]), np.interp(at, arc, pts[:, 1])))
+        # Segment i of pts runs along path segment na - 1 + i (the first: the axle's own).
+        i = np.clip(np.searchsorted(arc, at, side="right") - 1, 0, len(seg) - 1)
+        t_seg = tans[np.clip(na - 1 + i, 0, len(tans) - 1)]
+        t_seg[at >= arc[-1] - 1e-12] = tans[self._goal]  # stopped on the goal: its direction
+        return axle_ref, axle_ref + prm.epsilon * t_seg
+
+    def _arrived(self, p: NDArray[np.float64], u_now: NDArray[np.float64], t: float) -> bool:
+        assert self._refs is not None and self._path is not None
+        prm = self.params
+        close = float(np.hypot(*(p - self._refs[-1]))) <= prm.goal_tolerance
+        stopped = float(np.max(np.abs(u_now))) <= prm.du_max + 1e-12
+        on_time = self._path.times is None or t >= self._path.times[-1]
+        return close and stopped and on_time
+
+    # -- the MPC step -------------------------------------------------------
+    def _track(self, s, p, t: float, u_now, obs) -> Command:
+        prm = self.params
+        ref = self._reference(p, t)
+        normals, offsets = self._obstacle_planes(obs, p, prm.robot_radius)
+        info: dict = {"half_planes": (normals, offsets)}
+        G, g = speed_polygon(self._directions(p, ref, s[2], u_now), prm.v_max,
+                             prm.speed_polygon_sides, prm.speed_face_halfwidth)  # fmt: skip
+        # Solve in coordinates centred on P (and on the axle): the model is
+        # translation invariant, and OSQP's relative tolerance scales with |z|,
+        # so far from the world origin absolute positions would loosen every
+        # constraint.
+        if prm.body_radius is None:
+            sol = self.mpc.solve(
+                np.zeros(2), ref - p, u_prev=u_now, input_planes=(G, g),
+                state_planes=(normals, offsets - normals @ p),
+            )  # fmt: skip
+            centre = p
+        else:
+            sol, centre = self._solve_with_body(
+                s, p, t, ref, u_now, obs, (G, g), normals, offsets, info
+            )
+        if sol.ok:
+            assert sol.x is not None
+            sol = dataclasses.replace(sol, x=sol.x + centre)
+        info.setdefault("reference", np.broadcast_to(ref, (prm.N + 1, 2)).copy())
+        info.update(goal_index=self._goal, mpc=sol)
+        if not sol.ok:
+            return self._brake(s, p, u_now, sol, info)
+        assert sol.u is not None and sol.x is not None
+        self._u_plan = sol.u
+        extra = {"prediction": sol.x[:, :2]}
+        if prm.body_radius is not None:
+            extra["body_prediction"] = sol.x[:, 2:]
+        return self._emit(s, sol.u[0], "tracking", sol.solve_time_s, dict(info, **extra))
+
+    def _solve_with_body(self, s, p, t, ref, u_now, obs, input_planes, normals, offsets, info):
+        """The QP with the axle as extra state (module notes, "Footprint")."""
+        prm = self.params
+        axle = s[:2].copy()
+        bn, b0 = self._obstacle_planes(obs, axle, 0.0)  # b0 = bn . (closest point)
+        dist = b0 - bn @ axle  # distance to each obstacle (0 if touching or inside)
+        bl = b0 - np.minimum(prm.body_radius + prm.body_hard_margin, dist)  # hard
+        soft_l = b0 - (prm.body_radius + prm.body_margin)  # desired, soft
+        # Headings at the start of each stage: now, then the previous plan's prediction.
+        headings = np.concatenate(([s[2]], self._predicted_headings(s[2], u_now)[:-1]))
+        e = np.column_stack((np.cos(headings), np.sin(headings)))
+        B = np.zeros((prm.N, 4, 2))
+        B[:, 0, 0] = B[:, 1, 1] = prm.tau
+        B[:, 2:, :] = prm.tau * e[:, :, None] * e[:, None, :]  # axle moves along e_k
+        m_p, m_b = len(offsets), len(bl)
+        H = np.zeros((m_p + m_b, 4))
+        H[:m_p, :2], H[m_p:, 2:] = normals, bn
+        h = np.concatenate((offsets - normals @ p, bl - bn @ axle))
+        ref4 = np.zeros((prm.N + 1, 4))
+        if prm.axle_weight > 0:
+            axle_ref, ref = self._body_references(axle, t, ref)
+            ref4[:, 2:] = np.broadcast_to(axle_ref - axle, (prm.N + 1, 2))
+            info["axle_reference"] = np.broadcast_to(axle_ref, (prm.N + 1, 2)).copy()
+            info["reference"] = np.broadcast_to(ref, (prm.N + 1, 2)).copy()
+        ref4[:, :2] = np.broadcast_to(ref - p, (prm.N + 1, 2))
+        S = np.zeros((m_b, 4))
+        S[:, 2:] = bn
+        soft_l = np.where(dist > 0, soft_l, b0)  # inside or touching: as the hard plane
+        sol = self.mpc.solve(
+            np.zeros(4), ref4, u_prev=u_now, input_planes=input_planes,
+            state_planes=(H, h), soft_state_planes=(S, soft_l - bn @ axle), B=B,
+        )  # fmt: skip
+        info["body_half_planes"] = (bn, bl)
+        info["body_soft_half_planes"] = (bn, soft_l)
+        info["predicted_headings"] = headings
+        return sol, np.concatenate((p, axle))
+
+    def _obstacle_planes(self, obs, point, margin: float):
+        """Half-planes between ``point`` and each obstacle, the nearest ``max_obstacles``."""
+        normals, offsets = planes_unchecked(obs, point, margin)
+        k = self.params.max_obstacles
+        if len(offsets) > k:
+            # Keep the nearest obstacles: slack n.p - offset is -distance-to-grown-obstacle.
+            keep = np.argsort(offsets - normals @ point)[:k]
+            normals, offsets = normals[keep], offsets[keep]
+        return normals, offsets
+
+    def _ubar(self, u_now) -> NDArray[np.float64]:
+        """Per stage, the input predicted by the previous plan (shifted by one step)."""
+        if self._u_plan is not None:
+            return np.vstack((self._u_plan[1:], self._u_plan[-1:]))
+        return np.broadcast_to(u_now, (self.params.N, 2))
+
+    def _predicted_headings(self, theta: float, u_now) -> NDArray[np.float64]:
+        """Headings ``th_1 .. th_N`` of the previous plan's inputs applied from ``theta``.
+
+        Each stage holds the ``(v, w)`` of the point-P law for its input at the
+        heading the stage starts with, which is what the chair executes:
+        ``th_{k+1} = th_k + tau (u_y cos th_k - u_x sin th_k) / eps``.
+        """
+        prm = self.params
+        ubar = self._ubar(u_now)
+        out = np.empty(prm.N)
+        th = float(theta)
+        gain = prm.tau / prm.epsilon
+        for k in range(prm.N):
+            th += gain * (ubar[k, 1] * math.cos(th) - ubar[k, 0] * math.sin(th))
+            out[k] = th
+        return out
+
+    def _directions(self, p, ref, theta: float, u_now) -> NDArray[np.float64]:
+        """Per stage, the direction about which the speed limit is linearised."""
+        n = self.params.N
+        ubar = self._ubar(u_now)
+        r = np.broadcast_to(ref, (n + 1, 2))[:n]
+        fallback = r - p
+        small = np.hypot(ubar[:, 0], ubar[:, 1]) < 1e-3
+        d = np.where(small[:, None], fallback, ubar)
+        tiny = np.hypot(d[:, 0], d[:, 1]) < 1e-9
+        ang = np.arctan2(d[:, 1], d[:, 0])
+        return np.where(tiny, theta, ang)
+
+    # -- other phases -------------------------------------------------------
+    def _brake(self, s, p, u_now, sol: MPCSolution, info: dict) -> Command:
+        prm = self.params
+        status = "braking_infeasible" if sol.status == "infeasible" else "braking_solver_failed"
+        plan = brake_plan(u_now, np.full(2, prm.du_max), prm.N)
+        pred = np.vstack((p, p + prm.tau * np.cumsum(plan, axis=0)))
+        self._u_plan = None  # re-linearise the speed limit about the braking velocity
+        return self._emit(s, plan[0], status, sol.solve_time_s, dict(info, prediction=pred))
+
+    def _needs_alignment(self, s, p, t: float, u_now) -> bool:
+        prm = self.params
+        if prm.align_angle is None or float(np.max(np.abs(u_now))) > prm.du_max + 1e-12:
+            return False
+        return abs(self._align_error(s, p, t)) > prm.align_angle
+
+    def _align_error(self, s, p, t: float) -> float:
+        """Heading error to the direction from the axle to the current P reference."""
+        ref = self._reference(p, t)
+        target = np.asarray(ref)[-1] if np.ndim(ref) == 2 else ref
+        d = target - s[:2]
+        if float(np.hypot(*d)) < 1e-9:
+            return 0.0
+        return float(wrap_angle(math.atan2(d[1], d[0]) - s[2]))
+
+    def _align(self, s, p, t: float) -> Command | None:
+        """Turn in place towards the path; None once aligned (tracking resumes)."""
+        err = self._align_error(s, p, t)
+        if abs(err) <= self.params.align_tolerance:
+            self._phase = "tracking"
+            return None
+        return self._turn_in_place(s, err, "aligning")
+
+    def _turn_in_place(self, s, err: float, status: str) -> Command:
+        """``v = 0``, ``w = K_theta err`` within ``w_max_heading`` and P's comfort limit."""
+        prm = self.params
+        w_prev = self._w_now(s)
+        dw = prm.du_max / prm.epsilon
+        w = float(np.clip(prm.K_theta * err, -prm.w_max_heading, prm.w_max_heading))
+        w = float(np.clip(w, w_prev - dw, w_prev + dw))
+        w = self._comfort_clip_turn(s, w)
+        u = unicycle_to_p_velocity(0.0, w, s[2], prm.epsilon)
+        self._u_plan = None  # the speed limit re-linearises about the turning velocity
+        return self._emit(s, u, status, 0.0, {"heading_error": err}, vw=(0.0, w))
+
+    def _comfort_clip_turn(self, s, w: float) -> float:
+        """``w`` clipped so that P's velocity of the turn is within ``a_max tau`` per
+        axis of P's velocity now (the turn also drops ``v`` to 0, so the yaw-rate
+        limit alone does not bound the change of P's velocity).
+
+        P turning at ``w`` moves at ``eps w g``, ``g = (-sin th, cos th)``; each axis
+        gives an interval of ``w``; if they do not meet, 0.
+        """
+        prm = self.params
+        u_now = self._p_velocity_now(s)
+        g = np.array([-math.sin(s[2]), math.cos(s[2])]) * prm.epsilon
+        lo, hi = -math.inf, math.inf
+        for gi, ui in zip(g, u_now, strict=True):
+            if abs(gi) > 1e-12:
+                a, b = (ui - prm.du_max) / gi, (ui + prm.du_max) / gi
+                lo, hi = max(lo, min(a, b)), min(hi, max(a, b))
+        if lo > hi:  # no turn is within the limit of the current velocity: stop turning
+            return 0.0
+        return float(np.clip(w, lo, hi))
+
+    def _watch_stall(self, s, p, u_now, cmd: Command) -> None:
+        """Count steps at rest short of the goal; arm the recovery turn when stalled."""
+        prm = self.params
+        assert self._refs is not None
+        rest = prm.du_max + 1e-12
+        at_rest = (
+            float(np.max(np.abs(u_now))) <= rest
+            and float(np.max(np.abs(cmd.info["u_p"]))) <= rest
+            and float(np.hypot(*(p - self._refs[-1]))) > prm.goal_tolerance
+        )
+        self._stalled = self._stalled + 1 if at_rest else 0
+        if prm.stall_steps is None or self._stalled < prm.stall_steps:
+            return
+        self._stalled = 0
+        heading = self._free_heading(s, cmd)
+        if heading is not None and abs(wrap_angle(heading - s[2])) > prm.align_tolerance:
+            self._recover_heading = heading
+            self._phase = "recovering"
+
+    def _free_heading(self, s, cmd: Command) -> float | None:
+        """The heading nearest the direction to the reference that the axle may drive.
+
+        The direction from the axle to its first stage reference more than
+        ``goal_tolerance`` away (to P's last one without axle references), with its
+        component into every hard body half-plane the axle touches (within
+        1 cm) removed -- the axle moves along the heading, so that is the
+        nearest heading along which it may move at all.  In a corner (nothing towards
+        the reference is free), the direction away from the touched planes.
+        ``None`` if no direction is defined.
+        """
+        axle_ref = cmd.info.get("axle_reference")
+        if axle_ref is not None:  # where the body should go next: its own references
+            ahead = np.hypot(*(axle_ref - s[:2]).T) > self.params.goal_tolerance
+            if not np.any(ahead):
+                return None
+            d = axle_ref[int(np.argmax(ahead))] - s[:2]
+        else:
+            ref = cmd.info.get("reference")
+            if ref is None:
+                return None
+            d = np.asarray(ref)[-1] - s[:2]
+        planes = cmd.info.get("body_half_planes")
+        if planes is not None:
+            normals, offsets = planes
+            touching = offsets - normals @ s[:2] <= 0.01
+            for n in normals[touching]:
+                into = float(d @ n)
+                if into > 0:
+                    d = d - into * n
+            if np.any(touching) and np.any(normals[touching] @ d > 1e-9):
+                # A corner: no direction towards the reference is free; face away.
+                d = -normals[touching].sum(axis=0)
+        if float(np.hypot(*d)) < 1e-6:
+            return None
+        return math.atan2(d[1], d[0])
+
+    def _recover(self, s) -> Command | None:
+        """Turn in place to the recovery heading; None once there (tracking resumes).
+
+        The footprint is a disc about the axle, which does not move while the
+        chair turns in place, so the turn cannot bring the body closer to
+        anything.
+        """
+        assert self._recover_heading is not None
+        err = float(wrap_angle(self._recover_heading - s[2]))
+        if abs(err) <= self.params.align_tolerance:
+            self._phase = "tracking"
+            self._recover_heading = None
+            return None
+        return self._turn_in_place(s, err, "recovering")
+
+    def _final_heading(self, s: NDArray[np.float64]) -> Command:
+        assert self._path is not None and self._path.yaw is not None
+        prm = self.params
+        err = float(wrap_angle(self._path.yaw[-1] - s[2]))
+        if abs(err) <= prm.yaw_tolerance:
+            self._phase = "done"
+            return self._emit_zero("done")
+        return self._turn_in_place(s, err, "final_heading")
+
+    # -- velocities and commands ------------------------------------------
+    def _p_velocity_now(self, s: NDArray[np.float64]) -> NDArray[np.float64]:
+        if len(s) == 5:
+            return unicycle_to_p_velocity(s[3], s[4], s[2], self.params.epsilon)
+        return self._u_cmd.copy()
+
+    def _w_now(self, s: NDArray[np.float64]) -> float:
+        return float(s[4]) if len(s) == 5 else self._w_cmd
+
+    def _emit(self, s, u_p, status: str, solve_time: float, info: dict, vw=None) -> Command:
+        u_p = np.asarray(u_p, dtype=float)
+        # vw: the exact (v, w) when known (turning in place: v = 0, not 1e-17).
+        v, w = p_velocity_to_unicycle(u_p, s[2], self.params.epsilon) if vw is None else vw
+        self._u_cmd, self._w_cmd = u_p.copy(), w
+        info["u_p"] = u_p.copy()
+        return Command(v, w, velocity_to_joystick(v, w), status, solve_time, info)
+
+    def _emit_zero(self, status: str) -> Command:
+        self._u_cmd, self._w_cmd = np.zeros(2), 0.0
+        return Command.zero(status, joystick=True, u_p=np.zeros(2))

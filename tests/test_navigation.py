@@ -1,0 +1,225 @@
+"""Navigator: planning on start, replanning policy, perception, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from crowdplan.core import InvalidArgument, InvalidPlanner, NoValidPathFound, StartOccupied
+from crowdplan.costmaps.density import Camera, CameraLayout
+from crowdplan.humans.state import Pedestrians
+from crowdplan.maps.grid import OccupancyGrid
+from crowdplan.navigation import Navigator, NavigatorConfig, scan_segments
+from crowdplan.tracking.base import Command
+from crowdplan.tracking.obstacles import extract_obstacles
+
+
+class RecordingTracker:
+    """Test double: remembers the paths and obstacles it was given, commands nothing."""
+
+    def __init__(self) -> None:
+        self.paths: list[np.ndarray] = []
+        self.obstacles: list = []
+        self.resets = 0
+
+    def set_path(self, positions, yaw=None, times=None) -> None:
+        self.paths.append(np.asarray(positions))
+        self.yaw = yaw
+
+    def step(self, state, t, obstacles=()):
+        self.obstacles.append(list(obstacles))
+        return Command(0.0, 0.0, (0.0, 0.0), "tracking")
+
+    @property
+    def done(self) -> bool:
+        return False
+
+    def reset(self) -> None:
+        self.resets += 1
+
+
+def _room() -> OccupancyGrid:
+    data = np.zeros((60, 120), np.int8)  # 12 m x 6 m, walls on the border
+    data[[0, -1], :] = 100
+    data[:, [0, -1]] = 100
+    return OccupancyGrid(data, 0.1, name="room")
+
+
+def _nav(**cfg) -> tuple[Navigator, RecordingTracker]:
+    tracker = RecordingTracker()
+    nav = Navigator(
+        _room(),
+        tracker,
+        "astar",
+        NavigatorConfig(robot_radius=0.5, **cfg),
+        planner_options={"shortcut": True},
+    )
+    nav.set_goal((10.0, 3.0, 0.0))
+    return nav, tracker
+
+
+def _scan_of(points: np.ndarray):
+    """A scan from a sensor at the origin whose returns are exactly ``points``."""
+    ranges = np.hypot(points[:, 0], points[:, 1])
+    angles = np.arctan2(points[:, 1], points[:, 0])
+    return (ranges, angles, np.zeros(3))
+
+
+def test_plans_on_start_with_waypoints_about_one_metre_apart():
+    nav, tracker = _nav()
+    out = nav.step((1.0, 3.0, 0.0), 0.0)
+    assert out.replanned and out.replan_reason == "start" and out.replan_error is None
+    wp = out.waypoints
+    assert wp[0].tolist() == [1.0, 3.0] and wp[-1].tolist() == [10.0, 3.0]
+    steps = np.linalg.norm(np.diff(wp, axis=0), axis=1)
+    assert np.allclose(steps, 1.0)
+    assert np.array_equal(tracker.paths[-1], wp)
+    assert tracker.yaw[-1] == 0.0  # the goal's heading ends the tracker's path
+    again = nav.step((1.1, 3.0, 0.0), 0.2)
+    assert not again.replanned and again.replan_reason is None
+
+
+def test_replans_every_period():
+    nav, tracker = _nav(replan_period=1.0)
+    reasons = [nav.step((1.0 + 0.1 * k, 3.0, 0.0), 0.2 * k).replan_reason for k in range(12)]
+    assert reasons[0] == "start"
+    assert [k for k, r in enumerate(reasons) if r == "period"] == [5, 10]
+    assert nav.replans == 3 and len(tracker.paths) == 3
+
+
+def test_blocked_path_replans_around_the_unmapped_obstacle():
+    nav, _ = _nav()
+    first = nav.step((1.0, 3.0, 0.0), 0.0)
+    assert np.allclose(first.path[:, 1], 3.0)  # straight along y = 3
+    box = np.array([[5.0, y] for y in np.linspace(2.6, 3.4, 9)])  # a wall piece across it
+    out = nav.step((1.2, 3.0, 0.0), 1.2, scans=[_scan_of(box)])
+    assert out.replan_reason == "blocked" and out.replanned
+    # The new path keeps the planning radius (less a cell) from every point of the box.
+    pts = np.linspace(0, 1, 200)
+    dense = np.vstack([a + pts[:, None] * (b - a) for a, b in zip(out.path[:-1], out.path[1:])])
+    gap = np.linalg.norm(dense[:, None, :] - box[None], axis=2).min()
+    assert gap >= 0.5 - 0.1
+    assert len(out.obstacles) >= 1  # the box reached the tracker too
+
+
+def test_mapped_walls_and_people_do_not_block():
+    nav, _ = _nav()
+    nav.step((1.0, 3.0, 0.0), 0.0)
+    wall = np.array([[x, 0.05] for x in np.linspace(2, 8, 30)])  # on the mapped border wall
+    person = Pedestrians([0], [[5.0, 3.0]], [[0.0, 0.0]], 0.3)
+    ring = (
+        5.0 + 0.3 * np.cos(np.linspace(0, np.pi, 10)),
+        3.0 + 0.3 * np.sin(np.linspace(0, np.pi, 10)),
+    )
+    body = np.column_stack(ring)
+    out = nav.step((1.2, 3.0, 0.0), 1.5, scans=[_scan_of(np.vstack([wall, body]))], people=person)
+    assert out.replan_reason is None
+    # Without the track the same returns are an unknown obstacle on the path.
+    out = nav.step((1.2, 3.0, 0.0), 1.7, scans=[_scan_of(body)])
+    assert out.replan_reason == "blocked"
+
+
+def test_failed_replan_keeps_the_path():
+    nav, _ = _nav()
+    first = nav.step((1.0, 3.0, 0.0), 0.0)
+    wall = np.array([[6.0, y] for y in np.linspace(0.1, 5.9, 80)])  # closes the room
+    out = nav.step((1.0, 3.0, 0.0), 2.0, scans=[_scan_of(wall)])
+    assert out.replan_reason == "blocked" and not out.replanned
+    assert out.replan_error.startswith("NoValidPathFound")
+    assert np.array_equal(out.path, first.path)
+    # No retry before min_replan_interval.
+    assert nav.step((1.0, 3.0, 0.0), 2.2, scans=[_scan_of(wall)]).replan_reason is None
+
+
+def test_start_inside_the_inflation_is_moved_out():
+    nav, _ = _nav()
+    out = nav.step((1.0, 0.45, 0.0), 0.0)  # 0.4 m from the wall, radius 0.5
+    assert out.path[0].tolist() == [1.0, 0.45]  # the path still begins at the robot
+    assert out.path[1, 1] >= 0.5
+
+
+def test_people_cost_trigger_and_density():
+    layout = CameraLayout(_room(), [Camera.rectangle("all", 0.0, 0.0, 12.0, 6.0)])
+    tracker = RecordingTracker()
+    cfg = NavigatorConfig(
+        robot_radius=0.5,
+        replan_people_cost=True,
+        people_weight=2.0,
+        people_cost_change=0.05,
+        density_weight=1.0,
+    )
+    nav = Navigator(_room(), tracker, "astar", cfg, cameras=layout)
+    nav.set_goal((10.0, 3.0))
+    nav.step((1.0, 3.0, 0.0), 0.0, camera_counts=[0])
+    crowd = Pedestrians([0, 1], [[5.0, 3.0], [6.0, 3.2]], [[-1.0, 0.0], [-1.0, 0.0]], 0.3)
+    out = nav.step((1.0, 3.0, 0.0), 1.5, people=crowd, camera_counts=[2])
+    assert out.replan_reason == "people_cost" and out.replanned
+    # The new path goes round the people's personal space.
+    assert np.abs(out.path[:, 1] - 3.0).max() > 0.5
+
+
+def test_scan_segments_split_corners_where_hulls_cover_the_room():
+    corner = np.vstack(
+        [
+            np.column_stack([np.linspace(0, 3, 31), np.zeros(31)]),
+            np.column_stack([np.full(30, 3.0), np.linspace(0.1, 3, 30)]),
+        ]
+    )
+    inside = np.array([2.0, 1.0])  # free space in the corner's room
+    segs = scan_segments(corner)
+    assert len(segs) == 2
+    hull = extract_obstacles(corner, shape="hull")[0]
+    from shapely.geometry import Point, Polygon
+
+    assert Polygon(hull).contains(Point(inside))  # why segments are the default
+    assert all(len(s) == 2 for s in segs)
+    gaps = scan_segments(np.array([[0, 0], [0.1, 0], [5, 0], [5.1, 0], [9, 9]]))
+    assert [s.tolist() for s in gaps] == [[[0, 0], [0.1, 0]], [[5, 0], [5.1, 0]]]
+
+
+def test_errors():
+    tracker = RecordingTracker()
+    nav = Navigator(_room(), tracker)
+    with pytest.raises(InvalidArgument, match="no goal"):
+        nav.step((1.0, 3.0, 0.0), 0.0)
+    nav.set_goal((10.0, 3.0))
+    with pytest.raises(InvalidArgument):
+        nav.step((1.0, np.nan, 0.0), 0.0)
+    with pytest.raises(InvalidArgument, match="no cameras"):
+        nav.step((1.0, 3.0, 0.0), 0.0, camera_counts=[1])
+    with pytest.raises(InvalidArgument, match="triple"):
+        nav.step((1.0, 3.0, 0.0), 0.0, scans=[(np.ones(3), np.zeros(3))])
+    strict = Navigator(_room(), tracker, config=NavigatorConfig(start_snap=0.0))
+    strict.set_goal((10.0, 3.0))
+    with pytest.raises(StartOccupied):
+        strict.step((0.05, 3.0, 0.0), 0.0)
+    with pytest.raises(InvalidPlanner):
+        Navigator(_room(), tracker, "no_such_planner")
+    with pytest.raises(InvalidArgument):
+        Navigator(_room(), object())
+    with pytest.raises(InvalidArgument):
+        NavigatorConfig(replan_people_cost=True)
+    with pytest.raises(InvalidArgument):
+        NavigatorConfig(obstacle_model="hulls")
+
+
+def test_first_plan_failure_raises():
+    data = np.zeros((60, 120), np.int8)
+    data[:, 60] = 100
+    tracker = RecordingTracker()
+    nav = Navigator(OccupancyGrid(data, 0.1), tracker, config=NavigatorConfig(robot_radius=0.3))
+    nav.set_goal((10.0, 3.0))
+    with pytest.raises(NoValidPathFound):
+        nav.step((1.0, 3.0, 0.0), 0.0)
+
+
+def test_waypoints_keep_every_corner_of_the_plan():
+    from crowdplan.navigation import corner_waypoints
+
+    path = np.array([[0.0, 0.0], [2.3, 0.0], [2.3, 0.4], [0.0, 3.0], [0.0, 3.0]])
+    wp = corner_waypoints(path, 1.0)
+    for v in path:
+        assert np.min(np.hypot(*(wp - v).T)) <= 1e-12  # no corner replaced by a chord
+    steps = np.hypot(*np.diff(wp, axis=0).T)
+    assert np.all(steps <= 1.0 + 1e-12) and np.all(steps > 0)
+    np.testing.assert_array_equal(wp[[0, -1]], path[[0, -1]])

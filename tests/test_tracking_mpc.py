@@ -1,0 +1,237 @@
+"""The generic LinearMPC: optimality against scipy, constraint accuracy, failure modes."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import minimize
+
+from crowdplan.core import InvalidArgument
+from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig
+
+
+def _integrator_config(**kw) -> LinearMPCConfig:
+    tau = 0.2
+    base = dict(
+        A=np.eye(2), B=tau * np.eye(2), N=8, Q=np.eye(2), R=0.1 * np.eye(2), P=10 * np.eye(2),
+        u_min=np.array([-0.5, -0.5]), u_max=np.array([0.5, 0.5]),
+        n_input_planes=1, du_max=np.array([0.1, 0.1]), n_state_planes=2,
+    )  # fmt: skip
+    base.update(kw)
+    return LinearMPCConfig(**base)
+
+
+def _scipy_reference(cfg, x0, ref, u_prev, G, g, H, h):
+    """The same QP condensed to the inputs and solved by SLSQP (an independent path).
+
+    States are eliminated, ``X = X0 + S U``, so cost and constraints are
+    explicit in ``U`` with exact gradients.
+    """
+    n, nu, nx = cfg.N, cfg.nu, cfg.nx
+    S = np.zeros(((n + 1) * nx, n * nu))
+    X0 = np.zeros((n + 1) * nx)
+    for k in range(n + 1):
+        X0[k * nx : (k + 1) * nx] = np.linalg.matrix_power(cfg.A, k) @ x0
+        for j in range(k):
+            blk = np.linalg.matrix_power(cfg.A, k - 1 - j) @ cfg.B
+            S[k * nx : (k + 1) * nx, j * nu : (j + 1) * nu] = blk
+    W = np.zeros(((n + 1) * nx, (n + 1) * nx))
+    for k in range(n + 1):
+        W[k * nx : (k + 1) * nx, k * nx : (k + 1) * nx] = cfg.P if k == n else cfg.Q
+    Rb = np.kron(np.eye(n), cfg.R)
+    r = np.tile(ref, n + 1) if np.ndim(ref) == 1 else np.ravel(ref)
+    Hq = S.T @ W @ S + Rb
+    f = S.T @ W @ (X0 - r)
+    c0 = (X0 - r) @ W @ (X0 - r)
+    # Inequalities C U <= d.
+    D = np.eye(n * nu) - np.eye(n * nu, k=-nu)  # U_k - U_{k-1}
+    e0 = np.concatenate((u_prev, np.zeros((n - 1) * nu)))
+    dmax = np.tile(cfg.du_max, n)
+    sel = S[nx:]  # states 1..N
+    C = np.vstack((D, -D, np.kron(np.eye(n), G), np.kron(np.eye(n), H) @ sel))
+    d = np.concatenate((dmax + e0, dmax - e0, np.tile(g, n),
+                        np.tile(h, n) - np.kron(np.eye(n), H) @ X0[nx:]))  # fmt: skip
+    bounds = [(cfg.u_min[i % nu], cfg.u_max[i % nu]) for i in range(n * nu)]
+    # A feasible start: brake from u_prev at the rate limit.
+    start = np.array([np.sign(u_prev) * np.maximum(np.abs(u_prev) - (k + 1) * cfg.du_max, 0)
+                      for k in range(n)]).ravel()  # fmt: skip
+    res = minimize(
+        lambda z: z @ Hq @ z + 2 * f @ z + c0, start,
+        jac=lambda z: 2 * Hq @ z + 2 * f, method="SLSQP", bounds=bounds,
+        constraints=[{"type": "ineq", "fun": lambda z: d - C @ z, "jac": lambda z: -C}],
+        options={"ftol": 1e-10, "maxiter": 500},
+    )  # fmt: skip
+    assert res.success, res.message
+    return res.x.reshape(n, nu), res.fun, float(np.linalg.eigvalsh(Hq).min())
+
+
+@given(
+    gx=st.floats(-2, 2), gy=st.floats(-2, 2),
+    ux=st.floats(-0.4, 0.4), uy=st.floats(-0.4, 0.4),
+    wall=st.floats(0.3, 1.5),
+)  # fmt: skip
+@settings(max_examples=25, deadline=None, derandomize=True, database=None)
+def test_solution_matches_an_independent_solver(gx, gy, ux, uy, wall):
+    # No back-off: the QP solved is then exactly the one given to scipy.
+    cfg = _integrator_config(backoff=0.0)
+    mpc = LinearMPC(cfg)
+    x0, ref, u_prev = np.zeros(2), np.array([gx, gy]), np.array([ux, uy])
+    G, g = np.array([[1.0, 1.0]]), np.array([0.6])  # a polygon face on the inputs
+    H, h = np.array([[1.0, 0.0], [0.0, -1.0]]), np.array([wall, 1.0])
+    sol = mpc.solve(x0, ref, u_prev=u_prev, input_planes=(G, g), state_planes=(H, h))
+    assert sol.status == "solved"
+    u_ref, j_ref, lam = _scipy_reference(cfg, x0, ref, u_prev, G, g, H, h)
+    assert sol.cost == pytest.approx(j_ref, rel=1e-3, abs=1e-4)
+    # Strong convexity, J(u) - J* >= lam |u - u*|^2, bounds the distance to the optimum
+    # by the cost gap (plus a little for the 1e-4 constraint tolerance).
+    gap = abs(sol.cost - j_ref) + 1e-5
+    assert np.sum((sol.u - u_ref) ** 2) <= gap / lam
+    assert sol.max_violation <= cfg.max_violation
+
+
+def test_backoff_trades_a_little_optimality_for_feasibility():
+    x0, ref, u_prev = np.zeros(2), np.zeros(2), np.array([0.0, 0.375])
+    free = LinearMPC(_integrator_config(backoff=0.0)).solve(x0, ref, u_prev=u_prev)
+    tight = LinearMPC(_integrator_config()).solve(x0, ref, u_prev=u_prev)
+    assert free.ok and tight.ok
+    assert free.cost <= tight.cost + 1e-9
+    assert tight.cost == pytest.approx(free.cost, rel=0.02)  # 3e-4 of a 0.1 limit
+
+
+def test_constraints_hold_to_1e4_over_a_closed_loop():
+    cfg = _integrator_config(N=15, n_state_planes=3)
+    mpc = LinearMPC(cfg)
+    rng = np.random.default_rng(0)
+    x, u_prev = np.zeros(2), np.zeros(2)
+    for _ in range(60):
+        ref = rng.uniform(-3, 3, 2)
+        H = rng.normal(size=(3, 2))
+        h = H @ x + rng.uniform(0.2, 1.0, 3)  # x strictly admissible
+        sol = mpc.solve(x, ref, u_prev=u_prev, input_planes=([[1.0, -1.0]], [0.7]),
+                        state_planes=(H, h))  # fmt: skip
+        if not sol.ok:
+            assert sol.status in ("infeasible", "failed")
+            continue
+        u = sol.u
+        assert np.all(np.abs(np.diff(np.vstack((u_prev, u)), axis=0)) <= 0.1 + 1e-4)
+        assert np.all(np.abs(u) <= 0.5 + 1e-4)
+        assert np.all(u @ [1.0, -1.0] <= 0.7 + 1e-4)
+        assert np.all(sol.x[1:] @ H.T <= h + 1e-4)
+        np.testing.assert_allclose(sol.x[1:], sol.x[:-1] + 0.2 * u, atol=1e-6)  # dynamics
+        x, u_prev = sol.x[1], u[0]
+
+
+def test_setup_happens_once_and_the_pattern_never_changes():
+    mpc = LinearMPC(_integrator_config())
+    solver, nnz = mpc._solver, mpc._A.nnz
+    for k in range(5):
+        mpc.solve([0.1 * k, 0.0], [1.0, 1.0], state_planes=([[k + 1.0, -1.0]], [3.0]))
+    assert mpc._solver is solver and mpc._A.nnz == nnz
+
+
+def test_infeasible_problem_is_reported_not_raised():
+    mpc = LinearMPC(_integrator_config())
+    # Moving at +0.5 m/s towards a plane 0.01 m ahead with a 0.1 m/s-per-step limit.
+    sol = mpc.solve([0.0, 0.0], [5.0, 0.0], u_prev=[0.5, 0.0],
+                    state_planes=([[1.0, 0.0]], [0.01]))  # fmt: skip
+    assert sol.status == "infeasible" and not sol.ok
+    assert sol.u is None and sol.x is None
+    # The next, feasible problem is solved again (warm start recovered).
+    sol = mpc.solve([0.0, 0.0], [1.0, 0.0], u_prev=[0.0, 0.0])
+    assert sol.ok
+
+
+def test_solver_failure_is_reported_not_raised():
+    cfg = _integrator_config(max_iter=1, eps_retry=1e-12, osqp_options={"polishing": False})
+    sol = LinearMPC(cfg).solve([0.0, 0.0], [3.0, -2.0], u_prev=[0.3, 0.3])
+    assert sol.status == "failed" and sol.u is None
+
+
+def test_unused_plane_slots_are_inactive():
+    mpc = LinearMPC(_integrator_config())
+    free = mpc.solve([0.0, 0.0], [1.0, 0.0])
+    none = mpc.solve([0.0, 0.0], [1.0, 0.0], state_planes=(np.zeros((0, 2)), np.zeros(0)))
+    np.testing.assert_allclose(free.u, none.u, atol=1e-4)
+
+
+def test_per_stage_reference_and_planes():
+    cfg = _integrator_config(N=4, u_min=None, u_max=None, du_max=None)
+    ref = np.column_stack((np.arange(5) * 0.1, np.zeros(5)))
+    H = np.zeros((4, 1, 2))
+    H[:, 0, 0] = 1.0
+    h = np.array([[0.05], [0.15], [0.25], [0.35]])  # per-stage walls
+    sol = LinearMPC(cfg).solve([0.0, 0.0], ref, state_planes=(H, h))
+    assert sol.ok
+    assert np.all(sol.x[1:, 0] <= h[:, 0] + 1e-4)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(x0=[np.nan, 0.0]), "x0"),
+        (dict(x0=[0.0]), "x0"),
+        (dict(x_ref=[[0.0, 0.0]]), "x_ref"),
+        (dict(state_planes=(np.ones((3, 2)), np.ones(3))), "only 2 slots"),
+        (dict(state_planes=(np.ones((1, 3)), np.ones(1))), "state planes must be"),
+        (dict(input_planes=([[np.nan, 0.0]], [1.0])), "non-finite"),
+        (dict(u_prev=[0.0, np.inf]), "u_prev"),
+    ],
+)
+def test_bad_arguments_raise(kwargs, match):
+    args = dict(x0=[0.0, 0.0], x_ref=[1.0, 0.0]) | kwargs
+    x0, x_ref = args.pop("x0"), args.pop("x_ref")
+    with pytest.raises(InvalidArgument, match=match):
+        LinearMPC(_integrator_config()).solve(x0, x_ref, **args)
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        dict(Q=-np.eye(2)),
+        dict(R=np.array([[1.0, 2.0], [0.0, 1.0]])),
+        dict(B=np.ones((3, 2))),
+        dict(N=0),
+        dict(u_min=np.array([1.0, 1.0])),
+        dict(u_max=None),
+    ],
+)
+def test_bad_config_raises(change):
+    with pytest.raises(InvalidArgument):
+        dataclasses.replace(_integrator_config(), **change)
+
+
+def test_soft_planes_give_way_at_their_price_and_hard_ones_do_not():
+    # Goal at x = 1 behind a cheap soft wall at x = 0.5 and a hard one at x = 0.7.
+    cfg = _integrator_config(N=10, n_state_planes=1, n_soft_state_planes=1,
+                             soft_quadratic=10.0, soft_linear=0.1)  # fmt: skip
+    sol = LinearMPC(cfg).solve([0.0, 0.0], [1.0, 0.0], u_prev=[0.0, 0.0],
+                               state_planes=([[1.0, 0.0]], [0.7]),
+                               soft_state_planes=([[1.0, 0.0]], [0.5]))  # fmt: skip
+    assert sol.ok and sol.slack is not None and sol.slack.shape == (10,)
+    assert np.all(sol.x[1:, 0] <= 0.7 + 1e-4)  # hard
+    assert sol.x[-1, 0] > 0.5 + 1e-2  # the soft wall gave way ...
+    # ... and each stage's slack is (to the tolerance) its intrusion, never less.
+    intrusion = np.maximum(sol.x[1:, 0] - 0.5, 0.0)
+    assert np.all(sol.slack >= intrusion - 1e-4)
+    np.testing.assert_allclose(sol.slack, intrusion, atol=1e-3)
+    e = sol.x - [1.0, 0.0]
+    j = np.einsum("ki,ki->", e[:-1], e[:-1]) + 0.1 * np.sum(sol.u**2) + 10 * e[-1] @ e[-1]
+    j += cfg.soft_quadratic * sol.slack @ sol.slack + cfg.soft_linear * sol.slack.sum()
+    assert sol.cost == pytest.approx(j, rel=1e-9)
+
+
+def test_a_very_expensive_soft_plane_acts_as_a_hard_one():
+    kw = dict(N=10, n_state_planes=1)
+    hard = LinearMPC(_integrator_config(**kw)).solve(
+        [0.0, 0.0], [1.0, 0.0], u_prev=[0.0, 0.0], state_planes=([[1.0, 0.0]], [0.5])
+    )
+    cfg = _integrator_config(**kw, n_soft_state_planes=1, soft_quadratic=0.0, soft_linear=1e3)
+    soft = LinearMPC(cfg).solve([0.0, 0.0], [1.0, 0.0], u_prev=[0.0, 0.0],
+                                soft_state_planes=([[1.0, 0.0]], [0.5]))  # fmt: skip
+    assert hard.ok and soft.ok
+    np.testing.assert_allclose(soft.x, hard.x, atol=2e-3)  # exact penalty: same optimum
+    assert soft.slack.max() <= 1e-3

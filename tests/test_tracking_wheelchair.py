@@ -1,0 +1,316 @@
+"""The wheelchair MPC in closed loop with an exactly integrated unicycle."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from shapely.geometry import Point, Polygon
+
+from crowdplan.core import InvalidArgument
+from crowdplan.tracking import (
+    LinearMPC,
+    WheelchairMPC,
+    WheelchairParams,
+    velocity_to_joystick,
+)
+from crowdplan.tracking.wheelchair import speed_polygon
+
+EPS, TAU, V_MAX, DU = 0.5, 0.2, 0.55, 0.2 * 0.2
+
+
+def unicycle(s: np.ndarray, v: float, w: float, dt: float) -> np.ndarray:
+    """Exact motion for (v, w) held over dt (arc of a circle)."""
+    x, y, th = s
+    if abs(w) < 1e-12:
+        return np.array([x + v * dt * math.cos(th), y + v * dt * math.sin(th), th])
+    th2 = th + w * dt
+    return np.array([x + v / w * (math.sin(th2) - math.sin(th)),
+                     y - v / w * (math.cos(th2) - math.cos(th)), th2])  # fmt: skip
+
+
+def p_of(s: np.ndarray) -> np.ndarray:
+    return np.array([s[0] + EPS * math.cos(s[2]), s[1] + EPS * math.sin(s[2])])
+
+
+def run(tracker, start, steps, obstacles=(), measured=False):
+    s, log = np.array(start, dtype=float), []
+    v = w = 0.0
+    for k in range(steps):
+        state = (*s, v, w) if measured else s
+        cmd = tracker.step(state, k * TAU, obstacles)
+        log.append((s.copy(), cmd))
+        v, w = cmd.v, cmd.w
+        s = unicycle(s, v, w, TAU)
+        if tracker.done:
+            break
+    return s, log
+
+
+BOXES = [
+    np.array([[3.0, 0.5], [3.6, 0.5], [3.6, 1.1], [3.0, 1.1]]),
+    np.array([[5.5, -1.2], [6.1, -1.2], [5.8, -0.55]]),
+    np.array([[8.0, 0.45]]),  # a point obstacle (a detected leg)
+]
+
+
+@pytest.fixture(scope="module")
+def corridor_run():
+    tracker = WheelchairMPC()
+    path = np.column_stack((np.linspace(0, 11, 12), np.zeros(12)))
+    tracker.set_path(path, yaw=np.r_[np.zeros(11), math.pi / 2])
+    final, log = run(tracker, (0.0, -0.1, 0.1), 400, BOXES)
+    return tracker, path, final, log
+
+
+def test_reaches_the_goal_and_the_final_heading(corridor_run):
+    tracker, path, final, log = corridor_run
+    assert tracker.done and log[-1][1].status == "done"
+    prm = tracker.params
+    assert abs(math.remainder(final[2] - math.pi / 2, 2 * math.pi)) <= prm.yaw_tolerance
+    statuses = [c.status for _, c in log]
+    first_heading = statuses.index("final_heading")
+    # On arrival P is within the tolerance of its reference w_last + eps t (t = +x here),
+    # so the axle is within tolerance + eps |t - heading| of the last waypoint.
+    s_arr = log[first_heading][0]
+    h = np.array([math.cos(s_arr[2]), math.sin(s_arr[2])])
+    assert np.hypot(*(p_of(s_arr) - (path[-1] + np.array([EPS, 0.0])))) <= prm.goal_tolerance
+    bound = prm.goal_tolerance + EPS * np.hypot(*(h - [1.0, 0.0]))
+    assert np.hypot(*(final[:2] - path[-1])) <= bound
+    assert set(statuses[:first_heading]) == {"tracking"}
+    assert set(statuses[first_heading:-1]) == {"final_heading"}
+    # During the heading phase the chair turns in place: v = 0 and the axle stays put.
+    heading = [(s, c) for s, c in log if c.status == "final_heading"]
+    assert all(c.v == 0.0 for _, c in heading)
+    assert np.ptp([s[:2] for s, _ in heading], axis=0).max() < 1e-12
+
+
+def test_speed_and_comfort_limits_hold_at_every_step(corridor_run):
+    _, _, _, log = corridor_run
+    u = np.array([c.info["u_p"] for _, c in log])
+    # Commanded P velocity: |u| <= v_max and per-axis change <= a_max tau.
+    assert np.hypot(u[:, 0], u[:, 1]).max() <= V_MAX + 1e-3
+    assert np.abs(np.diff(np.vstack((np.zeros(2), u)), axis=0)).max() <= DU + 1e-3
+    # The (v, w) actually sent reproduce u at the heading of the step (point-P law).
+    for s, c in log:
+        up = np.array([c.v * math.cos(s[2]) - EPS * c.w * math.sin(s[2]),
+                       c.v * math.sin(s[2]) + EPS * c.w * math.cos(s[2])])  # fmt: skip
+        np.testing.assert_allclose(up, c.info["u_p"], atol=1e-12)
+        assert abs(c.v) <= V_MAX + 1e-3
+    # It does move at (nearly) full speed somewhere: the limit is not just trivially met.
+    assert np.hypot(u[:, 0], u[:, 1]).max() > 0.95 * V_MAX
+
+
+def test_point_p_keeps_its_clearance_from_every_obstacle(corridor_run):
+    tracker, _, _, log = corridor_run
+    shapes = [Polygon(b) if len(b) > 2 else Point(b[0]) for b in BOXES]
+    clearance = min(min(g.distance(Point(p_of(s))) for g in shapes) for s, _ in log)
+    # The QP keeps the predicted P outside every obstacle grown by the margin; the
+    # executed P differs from the prediction only by the zero-order hold of (v, w).
+    assert clearance >= tracker.params.robot_radius - 0.02
+
+
+def test_predictions_respect_the_half_planes(corridor_run):
+    _, _, _, log = corridor_run
+    for _, c in log:
+        if c.status != "tracking":
+            continue
+        normals, offsets = c.info["half_planes"]
+        pred = c.info["prediction"]
+        assert pred.shape == (16, 2)
+        assert np.all(pred[1:] @ normals.T <= offsets + 1e-4)
+
+
+def test_joystick_is_the_inverse_model_of_the_command(corridor_run):
+    _, _, _, log = corridor_run
+    for _, c in log:
+        assert c.joystick == pytest.approx(velocity_to_joystick(c.v, c.w), rel=1e-15)
+
+
+def test_limits_hold_with_measured_velocities():
+    tracker = WheelchairMPC()
+    tracker.set_path([[0.0, 0.0], [2.0, 1.0], [4.0, 0.0]])
+    s, v, w = np.zeros(3), 0.0, 0.0
+    for k in range(150):
+        u_meas = np.array([v * math.cos(s[2]) - EPS * w * math.sin(s[2]),
+                           v * math.sin(s[2]) + EPS * w * math.cos(s[2])])  # fmt: skip
+        cmd = tracker.step((*s, v, w), k * TAU)
+        assert np.abs(cmd.info["u_p"] - u_meas).max() <= DU + 1e-3
+        assert np.hypot(*cmd.info["u_p"]) <= V_MAX + 1e-3
+        v, w = cmd.v, cmd.w
+        s = unicycle(s, v, w, TAU)
+        if tracker.done:
+            break
+    assert tracker.done
+
+
+def test_infeasible_qp_brakes_within_the_comfort_limit():
+    tracker = WheelchairMPC()
+    tracker.set_path([[0.0, 0.0], [20.0, 0.0]])
+    s, log = run(tracker, (0.0, 0.0, 0.0), 30)
+    u_before = log[-1][1].info["u_p"]
+    assert np.hypot(*u_before) > 0.5  # cruising
+    # A wall appears 0.15 m beyond the margin: closer than the comfort stopping distance.
+    px = p_of(s)[0] + tracker.params.robot_radius + 0.15
+    wall = np.array([[px, -3.0], [px + 0.2, -3.0], [px + 0.2, 3.0], [px, 3.0]])
+    cmds = []
+    for k in range(5):
+        cmd = tracker.step(s, (30 + k) * TAU, [wall])
+        cmds.append(cmd)
+        s = unicycle(s, cmd.v, cmd.w, TAU)
+    assert all(c.status == "braking_infeasible" and c.is_braking for c in cmds)
+    u = np.array([u_before] + [c.info["u_p"] for c in cmds])
+    steps = np.abs(np.diff(u, axis=0))
+    np.testing.assert_allclose(steps.max(axis=1), DU, atol=1e-9)  # full comfort braking
+    speeds = np.hypot(u[:, 0], u[:, 1])
+    assert np.all(np.diff(speeds) < 0)
+    # The direction is kept: a straight-line stop.
+    cross = u[1:, 0] * u_before[1] - u[1:, 1] * u_before[0]
+    np.testing.assert_allclose(cross, 0.0, atol=1e-12)
+    assert cmds[0].info["mpc"].status == "infeasible"
+
+
+def test_solver_failure_brakes_and_is_visible():
+    tracker = WheelchairMPC()
+    cfg = dataclasses.replace(tracker.mpc.config, max_iter=1, eps_retry=1e-12,
+                              osqp_options={"polishing": False})  # fmt: skip
+    tracker.mpc = LinearMPC(cfg)  # a solver that cannot converge
+    tracker.set_path([[0.0, 0.0], [5.0, 0.0]])
+    cmd = tracker.step((0.0, 0.0, 0.0, 0.3, 0.0), 0.0)
+    assert cmd.status == "braking_solver_failed"
+    np.testing.assert_allclose(cmd.info["u_p"], [0.3 - DU, 0.0], atol=1e-12)
+
+
+def test_stopped_chair_brakes_to_zero():
+    tracker = WheelchairMPC()
+    tracker.set_path([[0.0, 0.0], [5.0, 0.0]])
+    around = [np.array([[0.9, -2], [1.2, -2], [1.2, 2], [0.9, 2]]),
+              np.array([[-0.5, -0.2], [-0.2, -0.2], [-0.2, 0.2], [-0.5, 0.2]])]  # fmt: skip
+    cmd = tracker.step((0.0, 0.0, 0.0), 0.0, around)
+    assert cmd.status in ("tracking", "braking_infeasible")
+    if cmd.is_braking:
+        assert cmd.v == 0.0 and cmd.w == 0.0
+
+
+def test_single_point_path_is_a_go_to_goal():
+    tracker = WheelchairMPC()
+    tracker.set_path([[2.0, 1.0]])
+    final, _ = run(tracker, (0.0, 0.0, 0.0), 200)
+    assert tracker.done
+    # Arriving along the straight line, P stops eps beyond the goal: the axle is on it.
+    assert np.hypot(*(final[:2] - [2.0, 1.0])) <= 0.15
+
+
+def test_timed_path_is_followed_in_time():
+    tracker = WheelchairMPC()
+    t = np.linspace(0.0, 20.0, 21)
+    path = np.column_stack((0.4 * t, np.zeros_like(t)))  # 0.4 m/s
+    tracker.set_path(path, times=t)
+    s, log = run(tracker, (0.0, 0.0, 0.0), 140)
+    errors = [abs(p_of(si)[0] - (0.4 * k * TAU + EPS)) for k, (si, _) in enumerate(log)]
+    assert max(errors[30:85]) <= 0.005  # after the start-up transient: on schedule
+    assert max(errors[:10]) > 0.2  # (it did have to catch up: the rate limit binds)
+    assert tracker.done
+    assert np.hypot(*(s[:2] - path[-1])) <= 0.15
+
+
+def test_waypoint_switching_skips_dense_waypoints_and_never_goes_back():
+    tracker = WheelchairMPC()
+    path = np.column_stack((np.linspace(0, 6, 61), np.zeros(61)))  # every 0.1 m
+    tracker.set_path(path)
+    _, log = run(tracker, (0.0, 0.0, 0.0), 300)
+    goals = [c.info["goal_index"] for _, c in log if "goal_index" in c.info]
+    assert goals == sorted(goals) and goals[-1] == 60
+    # The goal stays about switch_radius ahead of P while travelling.
+    refs = path + np.array([EPS, 0.0])
+    gaps = [
+        refs[c.info["goal_index"], 0] - p_of(s)[0] for s, c in log[:80] if "goal_index" in c.info
+    ]
+    assert max(gaps[5:]) <= tracker.params.switch_radius + 0.1 + 1e-9
+
+
+def test_passed_waypoint_is_dropped_even_outside_the_radius():
+    tracker = WheelchairMPC(WheelchairParams(switch_radius=0.3))
+    tracker.set_path([[0.0, 0.0], [2.0, 0.0], [2.0, 5.0]])
+    # Start already beyond the first two waypoints' perpendicular lines.
+    cmd = tracker.step((2.6, 1.5, math.pi / 2), 0.0)
+    assert cmd.info["goal_index"] == 2
+
+
+def test_more_obstacles_than_slots_keeps_the_nearest():
+    tracker = WheelchairMPC(WheelchairParams(max_obstacles=3))
+    tracker.set_path([[0.0, 0.0], [5.0, 0.0]])
+    obs = [np.array([[float(d), 2.0]]) for d in range(1, 8)]
+    cmd = tracker.step((0.0, 0.0, 0.0), 0.0, obs)
+    normals, offsets = cmd.info["half_planes"]
+    assert len(offsets) == 3
+    p = np.array([EPS, 0.0])
+    dist = offsets - normals @ p + tracker.params.robot_radius
+    expected = sorted(np.hypot(np.arange(1, 8) - EPS, 2.0))[:3]
+    np.testing.assert_allclose(np.sort(dist), expected)
+
+
+def test_speed_polygon_is_inscribed_and_tight_in_the_direction():
+    G, g = speed_polygon([0.3, -2.0], V_MAX, 8, math.radians(3))
+    for Gi, gi in zip(G, g):
+        # vertices of {G u <= g}: intersections of consecutive faces
+        for j in range(8):
+            A = np.vstack((Gi[j], Gi[(j + 1) % 8]))
+            vert = np.linalg.solve(A, [gi[j], gi[(j + 1) % 8]])
+            assert np.hypot(*vert) == pytest.approx(V_MAX, abs=1e-12)  # on the circle
+    assert g[0, 0] == pytest.approx(V_MAX * math.cos(math.radians(3)))
+
+
+def test_params_validation():
+    with pytest.raises(InvalidArgument):
+        WheelchairParams(v_max=0.0)
+    with pytest.raises(InvalidArgument):
+        WheelchairParams(speed_face_halfwidth=1.0)
+    with pytest.raises(InvalidArgument):
+        WheelchairParams(approach_speed=-1.0)
+    assert WheelchairParams().du_max == pytest.approx(0.04)
+
+
+def test_stall_recovery_turns_in_place_parallel_to_the_touched_wall(monkeypatch):
+    # A QP that keeps returning "stay" (what the linearised MPC does when only a
+    # turn-then-drive move would help) with the axle within 1 cm of its hard margin
+    # and the path heading 40 deg into it: after stall_steps the chair turns in
+    # place (the axle, the centre of the disc footprint, stays put) to the heading
+    # along the wall nearest the path, then tracking resumes.
+    prm = WheelchairParams(align_angle=None)
+    tracker = WheelchairMPC(prm)
+    track = tracker._track
+
+    def stuck(s, p, t, u_now, obs):
+        cmd = track(s, p, t, u_now, obs)
+        return tracker._emit(s, np.zeros(2), "tracking", 0.0, dict(cmd.info))
+
+    monkeypatch.setattr(tracker, "_track", stuck)
+    tracker.set_path([[0.0, 0.0], [4.0, -math.tan(math.radians(40)) * 4.0]])
+    wall = np.array([[-5.0, -0.425], [10.0, -0.425], [10.0, -1.0], [-5.0, -1.0]])
+    _, log = run(tracker, (0.0, 0.0, -math.radians(40)), 40, [wall])
+    statuses = [c.status for _, c in log]
+    assert statuses[: prm.stall_steps] == ["tracking"] * prm.stall_steps
+    assert statuses[prm.stall_steps] == "recovering"
+    turning = [st for st, c in log if c.status == "recovering"]
+    assert np.ptp(np.array(turning)[:, :2], axis=0).max() <= 1e-9  # in place
+    after = statuses.index("tracking", prm.stall_steps)
+    assert abs(log[after][0][2]) <= prm.align_tolerance  # parallel to the wall (+x)
+    # Comfort into and through the turn (after it the stub's "stay" stops dead).
+    u = np.array([np.zeros(2)] + [c.info["u_p"] for _, c in log[:after]])
+    assert np.all(np.hypot(u[:, 0], u[:, 1]) <= V_MAX + 1e-9)
+    assert np.all(np.abs(np.diff(u, axis=0)) <= DU + 1e-9)
+
+
+def test_soft_band_is_kept_when_there_is_room():
+    # A wall 0.6 m from the path: the axle keeps body_radius + body_margin from it.
+    prm = WheelchairParams()
+    tracker = WheelchairMPC(prm)
+    tracker.set_path([[0.0, 0.0], [2.0, 0.0], [2.0, 3.0]])
+    wall = np.array([[2.6, -2.0], [3.0, -2.0], [3.0, 5.0], [2.6, 5.0]])
+    s, log = run(tracker, (0.0, 0.0, 0.0), 150, [wall])
+    assert tracker.done or np.hypot(*(s[:2] - [2.0, 3.0])) < 0.2
+    clearance = min(Polygon(wall).distance(Point(*st[:2])) for st, _ in log)
+    assert clearance >= prm.body_radius + prm.body_margin - 2e-3
