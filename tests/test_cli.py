@@ -371,3 +371,15 @@ def test_bench_rejects_a_bad_experiment_before_running(capsys, tmp_path):
     code, summary, err = run(capsys, "bench", str(bad), "--out", str(tmp_path / "out"))
     assert code == 17 and "astra" in err and "bad.toml" in err and summary["exit_code"] == 17
     assert not (tmp_path / "out").exists()
+
+
+def test_simulate_runs_the_closed_loop_and_writes_outputs(capsys, tmp_path):
+    stem = tmp_path / "run"
+    code, summary, _ = run(
+        capsys, "-q", "simulate", "--scenario", "none", "--time-limit", "4", "--out", str(stem)
+    )
+    assert code == 0 and summary["outcome"] in ("success", "timeout", "collision")
+    assert summary["metrics"]["speed_violations"] == 0
+    assert (tmp_path / "run.json").exists() and (tmp_path / "run.csv").exists()
+    code, _, err = run(capsys, "simulate", "--scenario", "stampede", "--time-limit", "1")
+    assert code == 14 and "stampede" in err
