@@ -70,11 +70,14 @@ def _json_default(value: object) -> object:
 
 def to_json(obj: Any) -> str:
     """JSON text of ``obj`` (numpy arrays and scalars allowed); inf/nan become null."""
-    return json.dumps(_finite(obj), default=_json_default, indent=2) + "\n"
+    # allow_nan=False: anything non-finite that _finite missed is an error, not "Infinity"
+    return json.dumps(_finite(obj), default=_json_default, indent=2, allow_nan=False) + "\n"
 
 
 def _finite(obj: Any) -> Any:
     # Strict JSON has no Infinity or NaN; other tools reject them.
+    if isinstance(obj, np.ndarray):
+        obj = obj.tolist()
     if isinstance(obj, float | np.floating):
         return float(obj) if np.isfinite(obj) else None
     if isinstance(obj, dict):
