@@ -378,8 +378,10 @@ def test_simulate_runs_the_closed_loop_and_writes_outputs(capsys, tmp_path):
     code, summary, _ = run(
         capsys, "-q", "simulate", "--scenario", "none", "--time-limit", "4", "--out", str(stem)
     )
-    assert code == 0 and summary["outcome"] in ("success", "timeout", "collision")
-    assert summary["metrics"]["speed_violations"] == 0
-    assert (tmp_path / "run.json").exists() and (tmp_path / "run.csv").exists()
+    assert code == 0 and summary["metrics"]["speed_violations"] == 0
+    written = json.loads((tmp_path / "run.json").read_text())
+    assert written["metrics"]["peak_speed"] == summary["metrics"]["peak_speed"] <= 0.55 + 1e-3
+    rows = (tmp_path / "run.csv").read_text().splitlines()
+    assert len(rows) > 10 and (tmp_path / "run.png").read_bytes()[:4] == b"\x89PNG"
     code, _, err = run(capsys, "simulate", "--scenario", "stampede", "--time-limit", "1")
     assert code == 14 and "stampede" in err
