@@ -1,10 +1,18 @@
-"""OMPL sampling planners through crowdplan: throughput side by side, and a quality campaign.
+"""Sampling planners through crowdplan: throughput side by side, and a resumable quality campaign.
 
 Usage::
 
-    python benchmarks/sampling_planners.py            # full (long)
-    python benchmarks/sampling_planners.py --quick    # minutes
-    python benchmarks/sampling_planners.py --json out.json
+    python benchmarks/sampling_planners.py --out benchmarks/results/sampling   # full campaign
+    python benchmarks/sampling_planners.py --quick --out /tmp/sp               # minutes
+    python benchmarks/sampling_planners.py --out DIR --report                  # tables only
+    python benchmarks/sampling_planners.py --out DIR --skip-speed --crowd-planners rrtstar
+
+Every finished run is appended as one JSON line to ``DIR/rows.jsonl`` (flushed
+and fsynced); a restart with the same ``--out`` and settings skips the rows it
+finds, so an interrupted campaign resumes where it stopped. The summary
+(``DIR/results.json``, written atomically) and the markdown tables are
+rebuilt from all rows at the end, or alone with ``--report``. One process,
+one planner at a time (the machine's cores are shared).
 
 **Speed.** OMPL RRT* on ``forest_512`` (150 random discs on 512 x 512 cells
 at 0.05 m, start and goal in opposite corners; the map of
@@ -15,16 +23,48 @@ objective (a band of crowd cost), both through :mod:`crowdplan.planners.rrtstar`
 neighbour modes (radius, the default, and k-nearest, OMPL's default).
 Reported: vertices per second and the ratio crowd / length per round.
 
-**Quality.** Three ROS maps of ``tests/data/rosmaps`` and three MovingAI maps
-of ``tests/data/movingai``, ``--queries`` queries each (MovingAI: evenly spaced
-lines of the ``.scen`` file; ROS: seeded random pairs of free cells in the
-start's free region). For every planner: success rate, every path checked by
-``tests/oracles.py::path_is_collision_free``, the length ratio to A* with
-line-of-sight shortcutting, and the best cost at 0.1 / 0.5 / 1 / 5 s (from
-``stats.extra["cost_over_time"]``, as a ratio to the A*+shortcut length).
-Then, with a crowd field (Gaussian blobs on the map's free space), RRT* with
-the crowd objective against RRT* with the length objective: crowd cost
-avoided and length paid. Prints markdown tables.
+**Quality (length objective).** Three real ROS maps (building_31 and
+avz5floor_open at 0.05 m, willow at 0.1 m; robot radius 0.3 m) and three
+MovingAI maps (den312d, arena, Berlin_1_256; 1 m cells, radius 0),
+``--queries`` queries each. ROS queries: seeded random pairs of free lattice
+points (cells whose indices are multiples of the 0.3 m lattice step, so that
+the lattice planners need no snapping), at least 2 m apart, that A* connects;
+MovingAI queries: evenly spaced lines of the upper three quarters of the
+``.scen`` file. The reference is A* with line-of-sight shortcutting
+(``AStarConfig(shortcut=True)``); for MovingAI its ratio to the ``.scen``
+optimal (octile) length is printed as a check (any-angle is never longer).
+Every planner gets one ``--budget`` second run per query (seed = query
+index + 1), and its best cost at 0.1 / 0.5 / 1 / 5 s is read from
+``stats.extra["cost_over_time"]`` of that run: for the OMPL planners as a
+ratio to the reference length, for RRT*-MP as a ratio to lattice A*'s optimum
+on the same primitive graph (its costs are seconds plus effort, not metres),
+and for lattice A* (one-shot) 1.0 once its planning time has passed.
+RRT*-MP and lattice A* run only where the primitive library fits the map's
+resolution: the shipped 0.05 m library on building_31 and avz5floor_open, a
+0.1 m library (same model and 0.3 m lattice, built once into crowdplan's
+cache) on willow; the MovingAI maps have 1 m cells, which no 0.3 m lattice
+can be an integer multiple of, so they are left out there (and a 1 m
+lattice would make a 0.55 m/s wheelchair model meaningless). The start
+heading is 0 (ignored by the geometric planners), the goal heading free.
+
+**Independent collision check.** Every returned path is checked with shapely
+(exact segment / closed-square intersection against the cells within the
+robot radius of an obstacle by scipy's Euclidean distance transform), which
+shares no code with crowdplan's checkers, as ``tests/oracles.py`` does; the
+table counts the paths that fail.
+
+**Crowd cost on against off.** Per map a crowd-density layer is built as
+``crowdplan plan --crowd random_destinations`` builds it (60 people walking
+between random destinations for 40 s, counted by 5 m ceiling cameras,
+converted to expected people met per metre, weight 5 m per person). The
+crowd-on planners rerun every query with that layer as ``Problem.cost``
+(lattice planners with ``crowd_weight = 1 / v_max``, so one metre of crowd
+cost weighs as much as one metre driven at top speed); their paths are
+compared with the same planner's length-only path of the quality stage (same
+query, seed and budget). Both paths are scored by the same exact traversal
+of the layer: people met (crowd integral / weight) and length. Reported per
+map: total people met by the length-only and the crowd-on paths, the share
+avoided, and the extra length paid, over the queries both solved.
 """
 
 from __future__ import annotations
@@ -32,15 +72,21 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import shapely
+from scipy import ndimage
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from crowdplan.core import PlanningError  # noqa: E402
+from crowdplan.fileio import write_json  # noqa: E402
 from crowdplan.maps.grid import OccupancyGrid  # noqa: E402
 from crowdplan.maps.movingai import load_movingai_map, load_movingai_scenarios  # noqa: E402
 from crowdplan.maps.ros import load_ros_map  # noqa: E402
@@ -48,12 +94,21 @@ from crowdplan.planners import rrtstar  # noqa: E402, F401 - registers the plann
 from crowdplan.planners.astar import AStar, AStarConfig  # noqa: E402
 from crowdplan.planners.base import Problem, make_planner  # noqa: E402
 from crowdplan.planners.rrtstar import path_cost  # noqa: E402
-from tests.oracles import path_is_collision_free  # noqa: E402
 
-PLANNERS = ["rrtstar", "informed-rrtstar", "bitstar", "prmstar", "fmt"]
-ROS_MAPS = [("depot.yaml", 0.3), ("building_31.yaml", 0.3), ("willow-2010-02-18-0.10.yaml", 0.3)]
+OMPL_PLANNERS = ["rrtstar", "informed-rrtstar", "bitstar", "prmstar", "fmt"]
+LATTICE_PLANNERS = ["rrtstar-mp", "lattice-astar"]
+PLANNERS = OMPL_PLANNERS + LATTICE_PLANNERS
+CROWD_PLANNERS = ["rrtstar", "rrtstar-mp", "lattice-astar"]  # prmstar refuses a cost layer
+ROS_MAPS = [
+    ("building_31.yaml", 0.3),
+    ("avz5floor_open.yaml", 0.3),
+    ("willow-2010-02-18-0.10.yaml", 0.3),
+]
 MOVINGAI_MAPS = ["den312d.map", "arena.map", "Berlin_1_256.map"]
 TIMES = (0.1, 0.5, 1.0, 5.0)
+LATTICE_SPACING = 0.3
+CROWD_WEIGHT = 5.0  # metres per expected person met, the CLI's default
+V_MAX = 0.55
 
 
 # ------------------------------------------------------------------ speed
@@ -106,33 +161,135 @@ def speed_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-# ---------------------------------------------------------------- quality
-def queries(n: int) -> list[tuple[str, OccupancyGrid, float, list]]:
-    data = ROOT / "tests" / "data"
-    out = []
-    rng = np.random.default_rng(0)
-    for name, radius in ROS_MAPS:
-        grid = load_ros_map(data / "rosmaps" / name)
-        free = np.argwhere(~grid.inflated_mask(radius))
-        pairs = [grid.cell_to_world(free[rng.choice(len(free), 2)][:, ::-1]) for _ in range(4 * n)]
-        out.append((name, grid, radius, pairs))
-    for name in MOVINGAI_MAPS:
-        grid = load_movingai_map(data / "movingai" / name)
-        scen = load_movingai_scenarios(data / "movingai" / f"{name}.scen")
-        idx = np.linspace(len(scen) // 4, len(scen) - 1, 4 * n).astype(int)
-        out.append((name, grid, 0.0, [np.array([scen[i].start_xy, scen[i].goal_xy]) for i in idx]))
-    return out
+# -------------------------------------------------------- collision oracle
+class IndependentCheck:
+    """Exact segment/closed-cell test with shapely and scipy; no crowdplan checker code.
+
+    The same rule as ``tests/oracles.py::path_is_collision_free`` (a cell is
+    blocked when its centre is within the radius of an obstacle or unknown
+    cell centre, or of the ring outside the map), with the STRtree built once
+    per map instead of once per path.
+    """
+
+    def __init__(self, grid: OccupancyGrid, radius: float) -> None:
+        obstacle = (grid.data >= grid.lethal_threshold) | (grid.data < 0)
+        padded = np.pad(~obstacle, 1, constant_values=False)
+        dist = ndimage.distance_transform_edt(padded)[1:-1, 1:-1] * grid.resolution
+        iy, ix = np.nonzero(dist <= radius + 1e-9)
+        self.grid = grid
+        self.tree = shapely.STRtree(shapely.box(ix, iy, ix + 1, iy + 1)) if len(ix) else None
+
+    def free(self, positions: np.ndarray) -> bool:
+        uv = self.grid.world_to_grid(np.asarray(positions, float).reshape(-1, 2))
+        if not np.all((uv >= 0) & (uv <= [self.grid.width, self.grid.height])):
+            return False
+        if self.tree is None:
+            return True
+        if len(uv) == 1:
+            geoms = [shapely.Point(uv[0])]
+        else:
+            geoms = shapely.linestrings(np.stack([uv[:-1], uv[1:]], axis=1))
+        return self.tree.query(geoms, predicate="intersects").size == 0
 
 
-def reference(grid, radius, pair, cost=None):
-    problem = Problem(grid, pair[0], pair[1], radius, cost=cost)
+# ---------------------------------------------------------------- queries
+class MapCase:
+    """One map of the campaign: grid, radius, queries, reference paths and crowd layer."""
+
+    def __init__(self, name: str, kind: str, grid: OccupancyGrid, radius: float) -> None:
+        self.name, self.kind, self.grid, self.radius = name, kind, grid, radius
+        self.pairs: list[np.ndarray] = []
+        self.refs: list[float] = []
+        self.scen_optimal: list[float | None] = []
+        self.field: np.ndarray | None = None
+        self.check = IndependentCheck(grid, radius)
+        self.library: str | None = None
+        self.lattice = kind == "ros"
+
+
+def _reference(grid: OccupancyGrid, radius: float, pair: np.ndarray) -> float | None:
     try:
-        return AStar(AStarConfig(shortcut=True)).plan(problem)
+        problem = Problem(grid, pair[0], pair[1], radius)
+        return AStar(AStarConfig(shortcut=True)).plan(problem).length
     except PlanningError:
         return None
 
 
+def build_cases(n: int, cache: Path) -> list[MapCase]:
+    """The six maps with ``n`` solvable queries each (deterministic), crowd layers cached."""
+    data = ROOT / "tests" / "data"
+    cases = []
+    rng = np.random.default_rng(0)
+    for name, radius in ROS_MAPS:
+        grid = load_ros_map(data / "rosmaps" / name)
+        case = MapCase(name.split(".yaml")[0], "ros", grid, radius)
+        step = round(LATTICE_SPACING / grid.resolution)
+        free = np.argwhere(~grid.inflated_mask(radius))
+        free = free[(free[:, 0] % step == 0) & (free[:, 1] % step == 0)]
+        tries = 0
+        while len(case.pairs) < n and tries < 50 * n:
+            tries += 1
+            cells = free[rng.choice(len(free), 2, replace=False)][:, ::-1]
+            pair = grid.cell_to_world(cells)
+            if np.hypot(*(pair[1] - pair[0])) < 2.0:
+                continue
+            ref = _reference(grid, radius, pair)
+            if ref is not None:
+                case.pairs.append(pair)
+                case.refs.append(ref)
+                case.scen_optimal.append(None)
+        if abs(grid.resolution - 0.05) > 1e-9:
+            case.library = str(_library_for(grid.resolution))
+        cases.append(case)
+    for name in MOVINGAI_MAPS:
+        grid = load_movingai_map(data / "movingai" / name)
+        scen = load_movingai_scenarios(data / "movingai" / f"{name}.scen")
+        case = MapCase(name.split(".map")[0], "movingai", grid, 0.0)
+        for i in np.linspace(len(scen) // 4, len(scen) - 1, 2 * n).astype(int):
+            if len(case.pairs) == n:
+                break
+            pair = np.array([scen[i].start_xy, scen[i].goal_xy])
+            ref = _reference(grid, 0.0, pair)
+            if ref is not None:
+                case.pairs.append(pair)
+                case.refs.append(ref)
+                case.scen_optimal.append(scen[i].optimal_length)
+        cases.append(case)
+    for case in cases:
+        case.field = _crowd_field(case, cache)
+    return cases
+
+
+def _library_for(resolution: float) -> Path:
+    """The default model and lattice at another map resolution, built once into the cache."""
+    from crowdplan.planners.primitives import LibraryConfig, cache_path, cached_library
+
+    default = LibraryConfig()
+    config = replace(default, lattice=replace(default.lattice, resolution=resolution))
+    cached_library(config, progress=True)
+    return cache_path(config)
+
+
+def _crowd_field(case: MapCase, cache: Path) -> np.ndarray:
+    """The CLI's ``--crowd random_destinations`` layer (per metre, weight 5), cached as .npy."""
+    path = cache / f"crowd_{case.name}.npy"
+    if path.is_file():
+        return np.load(path)
+    from crowdplan.costmaps import PlanningCost
+    from crowdplan.costmaps.crowd_layer import CrowdLayerConfig, crowd_layer, simulated_density
+
+    density = simulated_density(case.grid, CrowdLayerConfig(people=60, seconds=40.0, seed=0))
+    layer = crowd_layer(density.probabilities(), case.grid, case.radius, CROWD_WEIGHT)
+    field = PlanningCost(case.grid, [layer]).per_metre()
+    tmp = path.with_suffix(".tmp.npy")
+    np.save(tmp, field)
+    tmp.replace(path)
+    return field
+
+
+# ------------------------------------------------------------------- runs
 def cost_at(history: list, t: float) -> float:
+    """Best cost recorded at or before ``t`` seconds (inf before the first solution)."""
     best = math.inf
     for when, c in history:
         if when <= t:
@@ -140,130 +297,268 @@ def cost_at(history: list, t: float) -> float:
     return best
 
 
-def quality(n: int, time_limit: float) -> list[dict]:
+def run_one(case: MapCase, planner: str, q: int, budget: float, crowd_on: bool) -> dict:
+    """One run: the row to store (JSON-ready; inf written as None)."""
+    pair = case.pairs[q]
+    start = (*pair[0], 0.0)
+    problem = Problem(case.grid, start, pair[1], case.radius, cost=case.field if crowd_on else None,
+                      time_limit=budget, seed=q + 1)  # fmt: skip
+    options = {}
+    if planner in LATTICE_PLANNERS:
+        options = {"library": case.library, "crowd_weight": 1.0 / V_MAX}
+    row = {"stage": "crowd" if crowd_on else "length", "map": case.name, "planner": planner,
+           "query": q, "ref": case.refs[q]}  # fmt: skip
+    t0 = time.perf_counter()
+    try:
+        res = make_planner(planner, **options).plan(problem)
+    except PlanningError as e:
+        row.update(ok=False, error=type(e).__name__, time_s=time.perf_counter() - t0)
+        return row
+    scored = Problem(case.grid, pair[0], pair[1], case.radius, cost=case.field)
+    length, crowd = path_cost(scored, res.positions)
+    if planner == "lattice-astar":
+        history = [(res.stats.time_s, res.cost.total)]
+    else:
+        history = res.stats.extra["cost_over_time"]
+    row.update(
+        ok=True,
+        time_s=res.stats.time_s,
+        free=bool(case.check.free(res.positions)),
+        length=length,
+        people_met=crowd / CROWD_WEIGHT,
+        cost=res.cost.total,
+        ratio=length / case.refs[q],
+        repaired=int(res.stats.extra.get("repaired_segments", 0)),
+        tree_size=res.stats.tree_size,
+        iterations=res.stats.iterations,
+        **{f"c{t:g}": _finite_or_none(cost_at(history, t)) for t in TIMES},
+    )
+    return row
+
+
+def _finite_or_none(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def _key(row: dict) -> tuple:
+    return row["stage"], row["map"], row["planner"], row["query"]
+
+
+def load_rows(path: Path) -> list[dict]:
+    if not path.is_file():
+        return []
     rows = []
-    for name, grid, radius, pairs in queries(n):
-        kept = [(p, ref) for p in pairs if (ref := reference(grid, radius, p)) is not None][:n]
-        for planner in PLANNERS:
-            for i, (pair, ref) in enumerate(kept):
-                problem = Problem(grid, pair[0], pair[1], radius, time_limit=time_limit, seed=i + 1)
-                row = {"map": name, "planner": planner, "query": i, "ref": ref.length}
-                try:
-                    res = make_planner(planner).plan(problem)
-                except PlanningError as e:
-                    row.update(ok=False, error=type(e).__name__)
-                    rows.append(row)
-                    continue
-                hist = res.stats.extra["cost_over_time"]
-                row.update(
-                    ok=True,
-                    free=path_is_collision_free(grid, res.positions, radius),
-                    ratio=res.length / ref.length,
-                    repaired=res.stats.extra["repaired_segments"],
-                    **{f"t{t:g}": cost_at(hist, t) / ref.length for t in TIMES},
-                )
-                rows.append(row)
+    for line in path.read_text().splitlines():
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:  # a line cut by an interruption
+            continue
     return rows
 
 
-def _median(xs: list[float]) -> str:
+def campaign(
+    cases: list[MapCase], rows_path: Path, budget: float, stages: list[tuple[str, list[str]]]
+) -> None:
+    """Run every missing (stage, map, planner, query), appending each row as it finishes.
+
+    Queries are the outer loop, so an interrupted stage has covered every map
+    about equally.
+    """
+    done = {_key(r) for r in load_rows(rows_path)}
+    todo = []
+    n = max(len(c.pairs) for c in cases)
+    for stage, planners in stages:
+        for q in range(n):
+            for case in cases:
+                for planner in planners:
+                    if q >= len(case.pairs) or (planner in LATTICE_PLANNERS and not case.lattice):
+                        continue
+                    if (stage, case.name, planner, q) not in done:
+                        todo.append((stage, case, planner, q))
+    est = sum(budget if p != "lattice-astar" else 1.0 for _, _, p, _ in todo)
+    print(f"{len(todo)} runs to do, about {est / 60:.0f} min", file=sys.stderr, flush=True)
+    with rows_path.open("a") as f:
+        for k, (stage, case, planner, q) in enumerate(todo):
+            row = run_one(case, planner, q, budget, crowd_on=stage == "crowd")
+            f.write(json.dumps(row) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+            status = f"{row['ratio']:.3f}" if row["ok"] else row["error"]
+            print(f"[{k + 1}/{len(todo)}] {stage} {case.name} {planner} q{q}: {status}",
+                  file=sys.stderr, flush=True)  # fmt: skip
+
+
+# ----------------------------------------------------------------- tables
+def _med(xs: list[float]) -> str:
     return f"{np.median(xs):.3f}" if xs else "-"
 
 
-def quality_table(rows: list[dict]) -> str:
-    head = "| map | planner | solved | collision-free | length / A*+LOS (median) | "
-    head += " | ".join(f"cost@{t:g}s / ref" for t in TIMES) + " | repaired paths |"
+def _lattice_optimum(rows: list[dict]) -> dict[tuple, float]:
+    return {
+        (r["stage"], r["map"], r["query"]): r["cost"]
+        for r in rows
+        if r["planner"] == "lattice-astar" and r["ok"]
+    }
+
+
+def quality_table(rows: list[dict], cases: list[MapCase]) -> str:
+    sel_rows = [r for r in rows if r["stage"] == "length"]
+    optimum = _lattice_optimum(sel_rows)
+    head = "| map | planner | solved | independent check fails | length / A*+LOS (median) | "
+    head += " | ".join(f"cost@{t:g}s (solved)" for t in TIMES) + " | repaired paths |"
     out = [head, "|---|---|---:|---:|---:|" + "---:|" * len(TIMES) + "---:|"]
-    keys = sorted(
-        {(r["map"], r["planner"]) for r in rows}, key=lambda k: (k[0], PLANNERS.index(k[1]))
-    )
-    for m, p in keys:
-        sel = [r for r in rows if r["map"] == m and r["planner"] == p]
+    for case in cases:
+        for p in PLANNERS:
+            sel = [r for r in sel_rows if r["map"] == case.name and r["planner"] == p]
+            if not sel:
+                if p in LATTICE_PLANNERS and not case.lattice:
+                    out.append(f"| {case.name} | {p} | n/a (1 m cells: no 0.3 m lattice) |"
+                               + " |" * (4 + len(TIMES)))  # fmt: skip
+                continue
+            ok = [r for r in sel if r["ok"]]
+            cells = []
+            for t in TIMES:
+                if p in LATTICE_PLANNERS:  # own objective, against the lattice optimum
+                    vals = [
+                        r[f"c{t:g}"] / optimum[("length", r["map"], r["query"])]
+                        for r in ok
+                        if r[f"c{t:g}"] is not None and ("length", r["map"], r["query"]) in optimum
+                    ]
+                else:
+                    vals = [r[f"c{t:g}"] / r["ref"] for r in ok if r[f"c{t:g}"] is not None]
+                cells.append(f"{_med(vals)} ({len(vals)})")
+            out.append(
+                f"| {case.name} | {p} | {len(ok)}/{len(sel)} | "
+                f"{sum(not r['free'] for r in ok)} | {_med([r['ratio'] for r in ok])} | "
+                + " | ".join(cells)
+                + f" | {sum(r['repaired'] > 0 for r in ok)} |"
+            )
+    return "\n".join(out)
+
+
+def reference_table(cases: list[MapCase]) -> str:
+    out = ["| map | queries | reference length m (median) | A*+LOS / .scen octile optimum "
+           "(median [min, max]) |", "|---|---:|---:|---:|"]  # fmt: skip
+    for c in cases:
+        scen = [r / o for r, o in zip(c.refs, c.scen_optimal) if o]
+        check = f"{_med(scen)} [{min(scen):.3f}, {max(scen):.3f}]" if scen else "-"
+        out.append(f"| {c.name} | {len(c.pairs)} | {_med(c.refs)} | {check} |")
+    return "\n".join(out)
+
+
+def crowd_pairs(rows: list[dict]) -> list[tuple[dict, dict]]:
+    """(length-only row, crowd-on row) of the same map, planner and query, both solved."""
+    by_key = {_key(r): r for r in rows}
+    out = []
+    for r in rows:
+        if r["stage"] == "crowd" and r["ok"]:
+            base = by_key.get(("length", r["map"], r["planner"], r["query"]))
+            if base is not None and base["ok"]:
+                out.append((base, r))
+    return out
+
+
+def crowd_table(rows: list[dict], cases: list[MapCase]) -> str:
+    pairs = crowd_pairs(rows)
+    out = ["| map | planner | queries (both solved / crowd-on run) | people met, length-only | "
+           "people met, crowd-on | crowd avoided (total) | length paid (total) | "
+           "avoided / paid per query (median) | crowd-on check fails |",
+           "|---|---|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for case in cases:
+        for p in PLANNERS:
+            runs = [r for r in rows if r["stage"] == "crowd" and r["map"] == case.name
+                    and r["planner"] == p]  # fmt: skip
+            if not runs:
+                continue
+            sel = [(b, c) for b, c in pairs if b["map"] == case.name and b["planner"] == p]
+            if not sel:
+                out.append(f"| {case.name} | {p} | 0/{len(runs)} |" + " - |" * 6)
+                continue
+            ml = sum(b["people_met"] for b, _ in sel)
+            mc = sum(c["people_met"] for _, c in sel)
+            ll = sum(b["length"] for b, _ in sel)
+            lc = sum(c["length"] for _, c in sel)
+            avoided = f"{100 * (1 - mc / ml):.0f} %" if ml > 0 else "-"
+            per_avoided = [1 - c["people_met"] / b["people_met"] for b, c in sel
+                           if b["people_met"] > 0]  # fmt: skip
+            per_paid = [c["length"] / b["length"] - 1 for b, c in sel]
+            per = f"{100 * np.median(per_avoided):.0f} % / " if per_avoided else "- / "
+            per += f"{100 * np.median(per_paid):+.1f} %"
+            fails = sum(not c["free"] for _, c in sel)
+            out.append(f"| {case.name} | {p} | {len(sel)}/{len(runs)} | {ml:.2f} | {mc:.2f} | "
+                       f"{avoided} | {100 * (lc / ll - 1):+.1f} % | {per} | {fails} |")  # fmt: skip
+    return "\n".join(out)
+
+
+def summary(rows: list[dict]) -> dict:
+    """Per (stage, map, planner) medians, for the results file."""
+    out: dict = {}
+    for stage, m, p in sorted({(r["stage"], r["map"], r["planner"]) for r in rows}):
+        sel = [r for r in rows if (r["stage"], r["map"], r["planner"]) == (stage, m, p)]
         ok = [r for r in sel if r["ok"]]
-        cells = [_median([r[f"t{t:g}"] for r in ok if math.isfinite(r[f"t{t:g}"])]) for t in TIMES]
-        solved_at = [sum(math.isfinite(r[f"t{t:g}"]) for r in ok) for t in TIMES]
-        cells = [f"{c} ({s})" for c, s in zip(cells, solved_at)]
-        out.append(
-            f"| {m} | {p} | {len(ok)}/{len(sel)} | {sum(r['free'] for r in ok)}/{len(ok)} | "
-            f"{_median([r['ratio'] for r in ok])} | "
-            + " | ".join(cells)
-            + f" | {sum(r['repaired'] > 0 for r in ok)} |"
-        )
-    return "\n".join(out)
-
-
-def crowd_field(grid: OccupancyGrid, rng: np.random.Generator) -> np.ndarray:
-    """Gaussian crowd blobs (occupancy probability <= 0.8) at free cells, per metre for A*."""
-    free = np.argwhere(grid.data == 0)
-    yy, xx = np.indices(grid.shape)
-    p = np.zeros(grid.shape)
-    for iy, ix in free[rng.choice(len(free), 6)]:
-        s = 0.08 * max(grid.shape)
-        p = np.maximum(p, 0.8 * np.exp(-((xx - ix) ** 2 + (yy - iy) ** 2) / (2 * s * s)))
-    return 3.0 * p / grid.resolution  # weight 3, length-weighted per metre
-
-
-def crowd(n: int, time_limit: float) -> list[dict]:
-    rows = []
-    rng = np.random.default_rng(1)
-    for name, grid, radius, pairs in queries(n):
-        field = crowd_field(grid, rng)
-        kept = [p for p in pairs if reference(grid, radius, p) is not None][:n]
-        for i, pair in enumerate(kept):
-            row = {"map": name, "query": i}
-            for label, c in (("length", None), ("crowd", field)):
-                problem = Problem(grid, pair[0], pair[1], radius, cost=c, time_limit=time_limit,
-                                  seed=i + 1)  # fmt: skip
-                try:
-                    res = make_planner("rrtstar").plan(problem)
-                except PlanningError:
-                    row[label] = None
-                    continue
-                scored = Problem(grid, pair[0], pair[1], radius, cost=field)
-                row[label] = path_cost(scored, res.positions)
-            rows.append(row)
-    return rows
-
-
-def crowd_table(rows: list[dict]) -> str:
-    out = ["| map | queries | crowd cost, length objective | crowd cost, crowd objective | "
-           "crowd avoided | length paid |", "|---|---:|---:|---:|---:|---:|"]  # fmt: skip
-    for m in dict.fromkeys(r["map"] for r in rows):
-        sel = [r for r in rows if r["map"] == m and r.get("length") and r.get("crowd")]
-        if not sel:
-            continue
-        cl = sum(r["length"][1] for r in sel)
-        cc = sum(r["crowd"][1] for r in sel)
-        ll = sum(r["length"][0] for r in sel)
-        lc = sum(r["crowd"][0] for r in sel)
-        avoided = f"{100 * (1 - cc / cl):.0f} %" if cl > 0 else "-"
-        out.append(f"| {m} | {len(sel)} | {cl:.1f} | {cc:.1f} | {avoided} | "
-                   f"{100 * (lc / ll - 1):+.1f} % |")  # fmt: skip
-    return "\n".join(out)
+        out[f"{stage}/{m}/{p}"] = {
+            "runs": len(sel),
+            "solved": len(ok),
+            "independent_check_fails": sum(not r["free"] for r in ok),
+            "median_length_ratio": float(np.median([r["ratio"] for r in ok])) if ok else None,
+            "median_people_met": float(np.median([r["people_met"] for r in ok])) if ok else None,
+        }
+    return out
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="few rounds and queries, 1 s budgets")
+    parser.add_argument("--out", type=Path, required=True, help="directory for rows and results")
+    parser.add_argument("--quick", action="store_true", help="3 queries, 1 s budgets, 2 rounds")
     parser.add_argument("--queries", type=int, default=None, help="queries per map (default 20)")
-    parser.add_argument("--json", type=Path, default=None, help="write all rows to this file")
+    parser.add_argument("--budget", type=float, default=None, help="seconds per run (default 5)")
+    parser.add_argument("--skip-speed", action="store_true", help="no throughput section")
+    parser.add_argument("--report", action="store_true", help="only print tables from the rows")
+    parser.add_argument("--no-crowd", action="store_true", help="skip the crowd-on stage")
+    parser.add_argument("--crowd-planners", nargs="+", default=CROWD_PLANNERS,
+                        choices=[p for p in PLANNERS if p != "prmstar"],
+                        help="planners of the crowd-on stage (default %(default)s)")  # fmt: skip
     args = parser.parse_args(argv)
     n = args.queries or (3 if args.quick else 20)
-    budget = 1.0 if args.quick else 5.0
-    results = {}
-    results["speed"] = speed(rounds=2 if args.quick else 5, seconds=1.0)
-    print("## RRT* throughput, crowd objective vs length objective (1 s, forest_512)\n")
-    print(speed_table(results["speed"]) + "\n", flush=True)
-    results["quality"] = quality(n, budget)
-    print(f"## Quality ({n} queries per map, {budget:g} s budget)\n")
-    print(quality_table(results["quality"]) + "\n", flush=True)
-    results["crowd"] = crowd(n, budget)
-    print(f"## Crowd cost on vs off (RRT*, {budget:g} s)\n")
-    print(crowd_table(results["crowd"]) + "\n")
-    if args.json:
-        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
-        tmp.write_text(json.dumps(results, indent=1, default=str))
-        tmp.replace(args.json)
+    budget = args.budget or (1.0 if args.quick else 5.0)
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows_path = args.out / "rows.jsonl"
+    results_path = args.out / "results.json"
+    results = json.loads(results_path.read_text()) if results_path.is_file() else {}
+    if not args.skip_speed and not args.report:
+        results["speed"] = speed(rounds=2 if args.quick else 5, seconds=1.0)
+        write_json(results_path, results)
+    if "speed" in results:
+        print("## RRT* throughput, crowd objective vs length objective (1 s, forest_512)\n")
+        print(speed_table(results["speed"]) + "\n", flush=True)
+    t0 = time.perf_counter()
+    cases = build_cases(n, args.out)
+    print(f"queries and crowd layers: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    if not args.report:
+        stages = [("length", PLANNERS)]
+        if not args.no_crowd:
+            stages.append(("crowd", list(args.crowd_planners)))
+        campaign(cases, rows_path, budget, stages)
+    rows = load_rows(rows_path)
+    results.update(
+        settings={
+            "queries_per_map": n,
+            "budget_s": budget,
+            "crowd_weight": CROWD_WEIGHT,
+            "command": " ".join(sys.argv),
+        },
+        summary=summary(rows),
+        rows=rows,
+    )
+    write_json(results_path, results)
+    print("## Queries and the any-angle reference\n")
+    print(reference_table(cases) + "\n")
+    print(f"## Quality, length objective ({n} queries per map, one {budget:g} s run each)\n")
+    print("cost@t: OMPL planners best cost / A*+LOS length; RRT*-MP and lattice A* their cost "
+          "(time + effort) / lattice A*'s optimum. (n) = queries solved by t.\n")  # fmt: skip
+    print(quality_table(rows, cases) + "\n", flush=True)
+    print(f"## Crowd cost on vs off ({budget:g} s per run, people met by the layer)\n")
+    print(crowd_table(rows, cases) + "\n")
 
 
 if __name__ == "__main__":
