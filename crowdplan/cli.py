@@ -125,8 +125,9 @@ def _plot(
     result: Any,
     waypoints: np.ndarray,
     crowd: np.ndarray | None = None,
+    tree: Any = None,
 ) -> None:
-    from crowdplan.plotting import plot_layer, plot_map, plot_path, save_figure
+    from crowdplan.plotting import plot_layer, plot_map, plot_path, plot_tree, save_figure
 
     title = (
         f"{Path(grid.name).name if grid.name else 'map'} | {result.stats.planner} | "
@@ -136,6 +137,8 @@ def _plot(
     if crowd is not None:  # keep walls visible: nobody stands in them
         shown = np.where(grid.obstacle_mask(problem.unknown), 0.0, crowd)
         plot_layer(ax, grid, shown, label="crowd occupancy probability per cell")
+    if tree is not None:  # under the path, which is drawn last
+        plot_tree(ax, tree)
     plot_path(ax, result.positions, waypoints)
     save_figure(fig, path)
 
@@ -186,6 +189,10 @@ def run_plan(args: argparse.Namespace) -> int:
     options = dict(_parse_option(t, config_type, args.planner) for t in args.set or [])
     if args.shortcut:
         options["shortcut"] = True
+    plot_tree = getattr(args, "plot_tree", False)  # `crowdplan demo` has no such flag
+    if plot_tree:
+        _check_tree_option(args, config_type)
+        options["record_tree"] = True
     planner = make_planner(args.planner, **options)
     grid = load_map(args.map)
     log.info("map %s", grid)
@@ -208,6 +215,12 @@ def run_plan(args: argparse.Namespace) -> int:
         time_limit=args.time_limit,
     )
     result = planner.plan(problem)
+    tree = result.stats.extra.get("tree")
+    if tree is not None:
+        # The tree is for the picture: keep its thousands of vertices out of
+        # the JSON summary and the --out file (its size is reported instead).
+        extra = {k: v for k, v in result.stats.extra.items() if k != "tree"}
+        result = dataclasses.replace(result, stats=dataclasses.replace(result.stats, extra=extra))
     waypoints = result.waypoints(args.spacing)
     summary = {
         "map": args.map,
@@ -224,11 +237,13 @@ def run_plan(args: argparse.Namespace) -> int:
             "weight_m_per_person": args.crowd_weight,
             "max_cell_probability": float(crowd.max()),
         }
+    if tree is not None:
+        summary["tree"] = {"vertices": tree.n_vertices, "edges": tree.n_edges}
     if args.out:
         _write_path_file(args.out, result, summary, waypoints)
         summary["out"] = args.out
     if args.plot:
-        _plot(args.plot, grid, problem, result, waypoints, crowd)
+        _plot(args.plot, grid, problem, result, waypoints, crowd, tree)
         summary["plot"] = args.plot
     _emit(summary)
     log.info(
@@ -240,6 +255,28 @@ def run_plan(args: argparse.Namespace) -> int:
         result.stats.time_s * 1e3,
     )
     return 0
+
+
+def _check_tree_option(args: argparse.Namespace, config_type: type | None) -> None:
+    """--plot-tree needs --plot and a planner that can record its tree."""
+    if not args.plot:
+        raise InvalidArgument(
+            "--plot-tree draws the tree into the --plot picture; give --plot FILE"
+        )
+    fields = {f.name for f in dataclasses.fields(config_type)} if config_type else set()
+    if "record_tree" not in fields:
+        from crowdplan.planners import available_planners, planner_config_type
+
+        able = [
+            name
+            for name in available_planners()
+            if (ct := planner_config_type(name)) is not None
+            and "record_tree" in {f.name for f in dataclasses.fields(ct)}
+        ]
+        raise InvalidArgument(
+            f"planner {args.planner!r} records no tree for --plot-tree; planners that do: "
+            f"{', '.join(able)}"
+        )
 
 
 def run_demo(args: argparse.Namespace) -> int:
@@ -581,6 +618,12 @@ def _add_plan_arguments(p: argparse.ArgumentParser) -> None:
         help="metres of path worth avoiding one expected person (default 5)",
     )
     _add_output_arguments(p)
+    p.add_argument(
+        "--plot-tree",
+        action="store_true",
+        help="with --plot: draw the planner's tree (OMPL planner data, RRT*-MP primitives) "
+        "under the path",
+    )
 
 
 def _add_output_arguments(p: argparse.ArgumentParser) -> None:

@@ -31,6 +31,7 @@ __all__ = [
     "plot_map",
     "plot_path",
     "plot_prediction",
+    "plot_tree",
     "save_figure",
 ]
 
@@ -129,6 +130,43 @@ def plot_path(
         ax.plot(wp[:, 0], wp[:, 1], ".", color="tab:orange", ms=6, label="waypoints")
     # below the axes, so it never hides the path
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4, fontsize=8, frameon=False)
+
+
+def plot_tree(
+    ax: Axes,
+    tree: object,
+    color: str = "0.45",
+    linewidth: float = 0.4,
+    alpha: float = 0.6,
+    label: str = "planner tree",
+) -> int:
+    """Draw a planner's graph (a :class:`~crowdplan.planners.base.PlanTree`) under the path.
+
+    Edges are drawn as one ``LineCollection`` (curves for motion primitives,
+    straight segments otherwise) and vertices as small dots, both below the
+    default z-order of lines, so a path drawn by :func:`plot_path` stays on
+    top. Returns the number of edges drawn.
+
+    Examples
+    --------
+    >>> from crowdplan.planners.base import PlanTree
+    >>> fig, ax = plot_map(OccupancyGrid(np.zeros((10, 10), np.int8), 0.1))
+    >>> plot_tree(ax, PlanTree([[0.1, 0.1], [0.5, 0.2], [0.4, 0.8]], [[0, 1], [0, 2]]))
+    2
+    """
+    from matplotlib.collections import LineCollection
+
+    segments = np.asarray(tree.segments(), dtype=float)  # type: ignore[attr-defined]
+    vertices = np.asarray(tree.vertices, dtype=float)  # type: ignore[attr-defined]
+    if len(segments):
+        lines = LineCollection(
+            list(segments), colors=color, linewidths=linewidth, alpha=alpha, zorder=1.5,
+            label=f"{label} ({len(vertices)} vertices)",
+        )  # fmt: skip
+        ax.add_collection(lines)
+    if len(vertices):
+        ax.plot(vertices[:, 0], vertices[:, 1], ".", color=color, ms=1.0, alpha=alpha, zorder=1.6)
+    return len(segments)
 
 
 def covariance_ellipse(

@@ -30,6 +30,7 @@ __all__ = [
     "CostBreakdown",
     "PlanResult",
     "PlanStats",
+    "PlanTree",
     "Planner",
     "Problem",
     "available_planners",
@@ -172,6 +173,74 @@ class PlanStats:
     tree_size: int = 0
     seed: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class PlanTree:
+    """The graph a planner searched (tree or roadmap), in the map frame, for plots.
+
+    Planners that record it put it in ``stats.extra["tree"]`` when asked (for
+    example ``record_tree=True`` of the OMPL and RRT*-MP configurations).
+
+    Parameters
+    ----------
+    vertices : array_like
+        Vertex positions (N, 2), metres.
+    edges : array_like
+        Vertex index pairs (M, 2) of the edges (parent, child for trees).
+    curves : array_like, optional
+        The shape of each edge as a polyline (M, K, 2), for planners whose
+        edges are not straight (motion primitives); straight segments if None.
+
+    Examples
+    --------
+    >>> tree = PlanTree([[0, 0], [1, 0], [1, 1]], [[0, 1], [1, 2]])
+    >>> tree.n_vertices, tree.n_edges
+    (3, 2)
+    >>> tree.segments().tolist()
+    [[[0.0, 0.0], [1.0, 0.0]], [[1.0, 0.0], [1.0, 1.0]]]
+    >>> PlanTree([[0, 0]], [[0, 1]])
+    Traceback (most recent call last):
+    ...
+    crowdplan.core.InvalidArgument: tree edges must index its 1 vertices
+    """
+
+    vertices: NDArray[np.float64]
+    edges: NDArray[np.int64]
+    curves: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        vertices = np.array(self.vertices, dtype=np.float64).reshape(-1, 2)
+        edges = np.array(self.edges, dtype=np.int64).reshape(-1, 2)
+        if edges.size and (edges.min() < 0 or edges.max() >= len(vertices)):
+            raise InvalidArgument(f"tree edges must index its {len(vertices)} vertices")
+        arrays = {"vertices": vertices, "edges": edges}
+        if self.curves is not None:
+            curves = np.array(self.curves, dtype=np.float64)
+            if curves.ndim != 3 or curves.shape[0] != len(edges) or curves.shape[2] != 2:
+                raise InvalidArgument(
+                    f"tree curves must be ({len(edges)}, K, 2), got {curves.shape}"
+                )
+            arrays["curves"] = curves
+        for name, arr in arrays.items():
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def n_vertices(self) -> int:
+        """Number of vertices."""
+        return len(self.vertices)
+
+    @property
+    def n_edges(self) -> int:
+        """Number of edges."""
+        return len(self.edges)
+
+    def segments(self) -> NDArray[np.float64]:
+        """Every edge as a polyline, (M, K, 2): ``curves``, or the two end vertices."""
+        if self.curves is not None:
+            return self.curves
+        return self.vertices[self.edges]
 
 
 @dataclass(frozen=True, eq=False)

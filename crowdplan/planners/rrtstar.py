@@ -149,6 +149,7 @@ from crowdplan.planners.base import (
     CostBreakdown,
     PlanResult,
     PlanStats,
+    PlanTree,
     Problem,
     register_planner,
 )
@@ -202,6 +203,12 @@ class OMPLPlannerConfig:
         ``max_iterations``.
     poll_interval : float
         Length of each ``solve`` call of PRM*, seconds.
+    record_tree : bool
+        Put the planner's graph (OMPL ``PlannerData``: the tree, or PRM*'s
+        roadmap) in ``stats.extra["tree"]`` as a
+        :class:`~crowdplan.planners.base.PlanTree` in the map frame, for
+        ``crowdplan plan --plot-tree``. Off by default: reading it costs a
+        Python call per vertex.
 
     Examples
     --------
@@ -224,6 +231,7 @@ class OMPLPlannerConfig:
     num_samples: int = 1000
     time_limit: float = 1.0
     poll_interval: float = 0.05
+    record_tree: bool = False
 
     def __post_init__(self) -> None:
         checks = [
@@ -490,6 +498,7 @@ class _OMPLPlanner:
                 raw = self._solution(setup, problem)
                 iterations = self._reported_iterations(setup.planner)
                 vertices = _vertex_count(setup)
+                tree = _planner_tree(setup, problem) if self.config.record_tree else None
                 ompl_cost = _solution_cost(setup)
                 if raw is None:
                     error = PlannerTimedOut(self._timeout_message(problem, iterations, vertices))
@@ -527,6 +536,7 @@ class _OMPLPlanner:
                     "simplified": simplified,
                     "stopped_by": stopped,
                     "deterministic": stopped != "time" and self._python_ptc,
+                    **({"tree": tree} if tree is not None else {}),
                 },
             ),
         )
@@ -695,6 +705,24 @@ def _vertex_count(setup: _Setup) -> int:
     data = ob.PlannerData(setup.si)
     setup.planner.getPlannerData(data)
     return int(data.numVertices())
+
+
+def _planner_tree(setup: _Setup, problem: Problem) -> PlanTree:
+    """The planner's graph (``PlannerData``) as a :class:`PlanTree` in the map frame."""
+    data = ob.PlannerData(setup.si)
+    setup.planner.getPlannerData(data)
+    n = int(data.numVertices())
+    local = np.empty((n, 2))
+    edges: list[tuple[int, int]] = []
+    for i in range(n):
+        state = data.getVertex(i).getState()
+        local[i] = state[0], state[1]
+        edges.extend((i, int(j)) for j in data.getEdges(i))
+    pairs = np.array(edges, dtype=np.int64).reshape(-1, 2)
+    # A roadmap (PRM*) lists each edge in both directions: keep one of each.
+    _, first = np.unique(np.sort(pairs, axis=1), axis=0, return_index=True)
+    grid = problem.grid
+    return PlanTree(grid.grid_to_world(local / grid.resolution), pairs[np.sort(first)])
 
 
 def _solution_cost(setup: _Setup) -> float:

@@ -59,7 +59,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument, PlannerTimedOut
-from crowdplan.planners.base import PlanResult, Problem, register_planner
+from crowdplan.planners.base import PlanResult, PlanTree, Problem, register_planner
 from crowdplan.planners.lattice_astar import LatticeGraph, lattice_path_result
 from crowdplan.planners.primitives import get_library
 
@@ -97,6 +97,11 @@ class RRTStarMPConfig:
         Largest distance, radians, of a goal yaw from a lattice heading.
     substeps : int
         Samples per control interval in the returned trajectory.
+    record_tree : bool
+        Put the final tree in ``stats.extra["tree"]``: a
+        :class:`~crowdplan.planners.base.PlanTree` whose vertices are the
+        tree's lattice states and whose edge curves are the primitives'
+        knot positions, in the map frame (for ``crowdplan plan --plot-tree``).
     """
 
     library: str | None = None
@@ -108,6 +113,7 @@ class RRTStarMPConfig:
     max_iterations: int = 20000
     heading_tolerance: float = 1e-3
     substeps: int = 4
+    record_tree: bool = False
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.crowd_weight) and self.crowd_weight >= 0):
@@ -225,6 +231,8 @@ class RRTStarMP:
         nodes, prims = tree.path(best)
         info["history"] = np.array(history).reshape(-1, 3)
         info["cost_over_time"] = [(float(t), float(c)) for t, _, c in info["history"]]
+        if cfg.record_tree:
+            info["tree"] = _plan_tree(graph, tree)
         return lattice_path_result(
             graph, nodes, prims, self.name, t0, iterations, 0, tree.size, info, cfg.substeps
         )
@@ -349,3 +357,21 @@ class RRTStarMP:
             # an earlier rewire of this loop may already have lowered y's cost
             if new[k] < tree.cost[y] - _IMPROVE_RTOL * new[k]:
                 tree.attach(y, z, int(prims[k]), float(new[k]))
+
+
+def _plan_tree(graph: LatticeGraph, tree: _Tree) -> PlanTree:
+    """The tree as a :class:`PlanTree`: lattice states, and each edge's primitive as a curve."""
+    grid, lib = graph.problem.grid, graph.library
+    nodes = tree.nodes
+    index = np.full(graph.n_states, -1, dtype=np.int64)
+    index[nodes] = np.arange(len(nodes))
+    i, j, _ = graph.decode(nodes)
+    local = graph.local_xy(i, j).reshape(-1, 2)
+    children = nodes[tree.parent[nodes] >= 0]
+    parents = tree.parent[children]
+    edges = np.column_stack([index[parents], index[children]])
+    # knots are relative to the primitive's start lattice point, in the grid frame (metres)
+    curves = lib.knots[tree.via[children], :, :2] + local[edges[:, 0], None, :]
+    res = grid.resolution
+    world = grid.grid_to_world(curves.reshape(-1, 2) / res).reshape(curves.shape)
+    return PlanTree(grid.grid_to_world(local / res), edges, world)
