@@ -34,7 +34,7 @@ from typing import Any
 
 from crowdplan import __version__
 from crowdplan.bench.experiment import Campaign, ExperimentSpec
-from crowdplan.bench.ompl_log import LogHeader, PlannerBlock, format_log
+from crowdplan.bench.ompl_log import OUTCOME_ENUM, LogHeader, PlannerBlock, format_log
 from crowdplan.core import OutputError
 from crowdplan.fileio import atomic_write_text
 
@@ -69,10 +69,21 @@ def _experiment_properties(campaign: Campaign, exp: ExperimentSpec) -> tuple:
         ("time_limit", "REAL", exp.budget.time_limit),
         ("ompl_version", "TEXT", _ompl_version()),
     ]
-    if exp.crowd.scenario == "random_destinations":
+    if exp.crowd.scenario == "random_destinations" or (
+        campaign.kind == "closed_loop" and exp.crowd.scenario != "none"
+    ):
         props.append(("crowd_people", "INTEGER", exp.crowd.people))
     if exp.budget.max_iterations is not None:
         props.append(("max_iterations", "INTEGER", exp.budget.max_iterations))
+    if campaign.kind == "closed_loop":
+        props.append(("kind", "TEXT", campaign.kind))
+        if exp.crowd.scenario != "none":
+            props.append(("crowd_simulator", "TEXT", exp.crowd.simulator or "orca"))
+        if exp.budget.planner_time_limit is not None:
+            props.append(("planner_time_limit", "REAL", exp.budget.planner_time_limit))
+    if exp.query.optimal_length is not None:
+        props.append(("scen_bucket", "INTEGER", exp.query.bucket))
+        props.append(("optimal_length", "REAL", exp.query.optimal_length))
     return tuple(props)
 
 
@@ -125,6 +136,7 @@ def experiment_logs(campaign: Campaign, records: Sequence[dict[str, Any]]) -> di
             run_count=campaign.repetitions,
             total_time=float(sum(r.get("wall_s") or 0.0 for r in runs)),
             properties=_experiment_properties(campaign, exp),
+            enums=(("outcome", OUTCOME_ENUM),) if campaign.kind == "closed_loop" else (),
         )
         out[exp.name] = format_log(header, _blocks(runs))
     return out

@@ -131,10 +131,16 @@ class ExperimentError(CrowdplanError, ValueError):
 # ------------------------------------------------------------------ values
 @dataclass(frozen=True)
 class Query:
-    """A start and goal ``(x, y)`` in the map frame, metres."""
+    """A start and goal ``(x, y)`` in the map frame, metres.
+
+    Queries read from a MovingAI ``.scen`` file carry the file's optimal
+    length (octile moves on 1 m cells, no corner cutting) and bucket.
+    """
 
     start: tuple[float, float]
     goal: tuple[float, float]
+    optimal_length: float | None = None
+    bucket: int | None = None
 
 
 @dataclass(frozen=True)
@@ -154,6 +160,7 @@ class PlannerSpec:
     planner: str
     options: tuple[tuple[str, Any], ...] = ()
     max_iterations: int | None = None  # None: the budget's; 0: no cap
+    tracker: str | None = None  # closed loop only: "mpc" or "pure_pursuit"
 
     @property
     def is_ompl(self) -> bool:
@@ -170,28 +177,44 @@ class PlannerSpec:
 
 @dataclass(frozen=True)
 class CrowdSpec:
-    """How the crowd-density layer is made (``scenario="none"``: no crowd)."""
+    """The crowd of an experiment (``scenario="none"``: no crowd).
+
+    Planning campaigns turn it into a crowd-density layer
+    (``random_destinations`` simulated for ``seconds``, or a ``density``
+    file). Closed-loop campaigns play ``scenario`` (any
+    :func:`crowdplan.humans.scenario_names` name that plays on a map) with
+    ``people`` people moved by ``simulator``, seeded by each run's seed.
+    """
 
     label: str
-    scenario: Literal["none", "random_destinations", "density"] = "none"
+    scenario: str = "none"
     people: int = 60
     seconds: float = 40.0
     seed: int = 0
     density: str | None = None  # absolute path of a .npy for scenario "density"
+    simulator: str | None = None  # closed loop: "orca" or "social_force"
+    people_see_robot: bool | None = None  # closed loop: None = the scenario's default
 
 
 @dataclass(frozen=True)
 class Budget:
-    """Wall-clock cap and optional iteration budget of every run."""
+    """Cap and optional iteration budget of every run.
+
+    For planning runs ``time_limit`` is wall-clock seconds of the planner;
+    for closed-loop runs it is *simulated* seconds of the episode, and
+    ``planner_time_limit`` the wall-clock budget of each planning call.
+    """
 
     time_limit: float
     max_iterations: int | None = None
+    planner_time_limit: float | None = None
 
     @property
     def label(self) -> str:
-        """Short token for experiment names, e.g. ``t1-i2000``."""
+        """Short token for experiment names, e.g. ``t1-i2000`` or ``t40-p0.5``."""
         text = f"t{self.time_limit:g}"
-        return text + (f"-i{self.max_iterations}" if self.max_iterations else "")
+        text += f"-i{self.max_iterations}" if self.max_iterations else ""
+        return text + (f"-p{self.planner_time_limit:g}" if self.planner_time_limit else "")
 
 
 @dataclass(frozen=True)
@@ -212,11 +235,14 @@ class ExperimentSpec:
 class RunSpec:
     """Everything one run needs; JSON-able, hashed into :attr:`key` for resume.
 
-    ``kind`` is ``"plan"`` (one planning query); a closed-loop ``"simulate"``
-    kind can be added with its own fields without changing the others.
+    ``kind`` is ``"plan"`` (one planning query) or ``"closed_loop"`` (one
+    closed-loop episode of :func:`crowdplan.sim.simulate`, whose navigator
+    takes the ``navigator`` fields). Optional fields that are None are left
+    out of :meth:`to_dict`, so the keys of planning runs do not depend on the
+    fields closed-loop runs added.
     """
 
-    kind: Literal["plan"]
+    kind: Literal["plan", "closed_loop"]
     campaign: str
     experiment: ExperimentSpec
     planner: PlannerSpec
@@ -224,10 +250,11 @@ class RunSpec:
     seed: int
     robot_radius: float
     unknown: Literal["occupied", "free"]
+    navigator: tuple[tuple[str, Any], ...] | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready dict (tuples become lists)."""
-        return json.loads(json.dumps(dataclasses.asdict(self)))
+        """Plain JSON-ready dict (tuples become lists; unset optional fields left out)."""
+        return _strip_unset(json.loads(json.dumps(dataclasses.asdict(self))))
 
     @property
     def key(self) -> str:
@@ -259,18 +286,22 @@ class Campaign:
     crowds: tuple[CrowdSpec, ...]
     crowd_weights: tuple[float, ...]
     budgets: tuple[Budget, ...]
+    kind: Literal["plan", "closed_loop"] = "plan"
+    navigator: tuple[tuple[str, Any], ...] = ()
     raw: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     def experiments(self) -> list[ExperimentSpec]:
         """The grid of problems, in file order."""
         out = []
+        closed = self.kind == "closed_loop"
         for m in self.maps:
             for qi, query in enumerate(m.queries):
                 for crowd in self.crowds:
-                    weights = (0.0,) if crowd.scenario == "none" else self.crowd_weights
+                    weights = (0.0,) if crowd.scenario == "none" or closed else self.crowd_weights
                     for weight in weights:
                         for budget in self.budgets:
-                            name = f"{m.label}-q{qi}-{crowd.label}-w{weight:g}-{budget.label}"
+                            w = "" if closed else f"-w{weight:g}"
+                            name = f"{m.label}-q{qi}-{crowd.label}{w}-{budget.label}"
                             out.append(
                                 ExperimentSpec(
                                     name, m.label, m.map, qi, query, crowd, weight, budget
@@ -280,9 +311,18 @@ class Campaign:
 
     def runs(self) -> list[RunSpec]:
         """Every run: experiments x planners x repetitions; run ``r`` has seed ``seed + r``."""
+        navigator = self.navigator if self.kind == "closed_loop" else None
         return [
             RunSpec(
-                "plan", self.name, exp, planner, r, self.seed + r, self.robot_radius, self.unknown
+                self.kind,
+                self.name,
+                exp,
+                planner,
+                r,
+                self.seed + r,
+                self.robot_radius,
+                self.unknown,
+                navigator,
             )
             for exp in self.experiments()
             for planner in self.planners
@@ -341,6 +381,16 @@ _TOP_KEYS = {
     "crowds",
     "budgets",
     "description",
+    "kind",
+    "navigator",
+}
+_KINDS = ("plan", "closed_loop")
+# NavigatorConfig fields a closed-loop campaign sets elsewhere
+_NAVIGATOR_OWN = {
+    "robot_radius": "the campaign's robot_radius",
+    "seed": "each run's seed (seed + repetition)",
+    "planner_time_limit": "budgets[].planner_time_limit",
+    "unknown": "the campaign's unknown",
 }
 
 
@@ -349,6 +399,7 @@ class _Parser:
 
     def __init__(self, source: str, base_dir: Path) -> None:
         self.source, self.base_dir = source, base_dir
+        self.kind = "plan"
 
     def fail(self, where: str, reason: str) -> ExperimentError:
         return ExperimentError(self.source, where, reason)
@@ -407,22 +458,39 @@ class _Parser:
         name = self.get(raw, "name", "", "str")
         if not _NAME_RE.match(name):
             raise self.fail("name", f"use letters, digits, '_', '.' or '-' only, got {name!r}")
+        kind = self.get(raw, "kind", "", "str", "plan")
+        if kind not in _KINDS:
+            raise self.fail("kind", f"must be 'plan' or 'closed_loop', got {kind!r}")
+        self.kind = kind
+        closed = kind == "closed_loop"
         seed = self.get(raw, "seed", "", "int", 0)
         reps = self.get(raw, "repetitions", "", "int", 1)
         if reps < 1:
             raise self.fail("repetitions", f"must be >= 1, got {reps}")
-        radius = self.get(raw, "robot_radius", "", "float", 0.45)
+        # closed loop: the navigator's planning radius (NavigatorConfig's default)
+        radius = self.get(raw, "robot_radius", "", "float", 0.6 if closed else 0.45)
         if radius < 0:
             raise self.fail("robot_radius", f"must be >= 0 metres, got {radius:g}")
         unknown = self.get(raw, "unknown", "", "str", "occupied")
         if unknown not in ("occupied", "free"):
             raise self.fail("unknown", f"must be 'occupied' or 'free', got {unknown!r}")
+        if closed and "crowd_weights" in raw:
+            raise self.fail(
+                "crowd_weights",
+                "closed-loop campaigns take no crowd weights: set the navigator's "
+                "people_weight / density_weight in [navigator]",
+            )
+        if not closed and "navigator" in raw:
+            raise self.fail(
+                "navigator", "only closed-loop campaigns (kind = 'closed_loop') have one"
+            )
         weights = tuple(
             self.check(w, f"crowd_weights[{i}]", "float")
             for i, w in enumerate(self.get(raw, "crowd_weights", "", "list", [5.0]))
         )
         if not weights or any(w < 0 for w in weights):
             raise self.fail("crowd_weights", f"needs one or more weights >= 0, got {list(weights)}")
+        navigator = self.navigator(self.get(raw, "navigator", "", "table", {})) if closed else ()
         planners = tuple(
             self.planner(w, t, i) for i, (w, t) in enumerate(self.tables(raw, "planners", True))
         )
@@ -436,19 +504,42 @@ class _Parser:
         maps = tuple(self.map(w, t, radius, unknown) for w, t in self.tables(raw, "maps", True))
         self.unique([m.label for m in maps], "maps", "label")
         return Campaign(
-            name,
-            self.source,
-            seed,
-            reps,
-            radius,
-            unknown,
-            maps,
-            planners,
-            crowds,
-            weights,
-            budgets,
-            raw,
+            name=name,
+            source=self.source,
+            seed=seed,
+            repetitions=reps,
+            robot_radius=radius,
+            unknown=unknown,
+            maps=maps,
+            planners=planners,
+            crowds=crowds,
+            crowd_weights=weights,
+            budgets=budgets,
+            kind=kind,
+            navigator=navigator,
+            raw=raw,
         )
+
+    def navigator(self, table: dict) -> tuple[tuple[str, Any], ...]:
+        """``[navigator]``: fields of :class:`crowdplan.navigation.NavigatorConfig`."""
+        from crowdplan.navigation import NavigatorConfig
+
+        known = {f.name for f in dataclasses.fields(NavigatorConfig)}
+        for key in sorted(table):
+            if key in _NAVIGATOR_OWN:
+                raise self.fail(f"navigator.{key}", f"is set by {_NAVIGATOR_OWN[key]}")
+            if key not in known:
+                allowed = ", ".join(sorted(known - set(_NAVIGATOR_OWN)))
+                raise self.fail(f"navigator.{key}", f"unknown field; allowed: {allowed}")
+            try:
+                _check_option_types(NavigatorConfig, {key: table[key]}, "navigator")
+            except TypeError as exc:
+                raise self.fail(f"navigator.{key}", str(exc)) from None
+        try:
+            NavigatorConfig(**table)
+        except (CrowdplanError, ValueError, TypeError) as exc:
+            raise self.fail("navigator", str(exc)) from None
+        return tuple(sorted(table.items()))
 
     def unique(self, labels: list[str], key: str, what: str) -> None:
         for i, label in enumerate(labels):
@@ -464,14 +555,32 @@ class _Parser:
         return label
 
     def planner(self, where: str, table: dict, index: int) -> PlannerSpec:
-        self.no_extra(table, {"planner", "label", "options", "max_iterations"}, where)
+        closed = self.kind == "closed_loop"
+        allowed = {"planner", "label", "options"} | ({"tracker"} if closed else {"max_iterations"})
+        self.no_extra(table, allowed, where)
         name = self.get(table, "planner", where, "str")
+        if closed and name.startswith(OMPL_PREFIX):
+            raise self.fail(
+                f"{where}planner",
+                f"{name!r}: unmodified OMPL planners run only in planning campaigns; the closed "
+                "loop needs a crowdplan planner (crowdplan's rrtstar etc. wrap OMPL's)",
+            )
         label = self.label(table, where, name.replace(OMPL_PREFIX, "ompl-"))
         options = self.get(table, "options", where, "table", {})
         max_it = self.get(table, "max_iterations", where, "int", None)
         if max_it is not None and max_it < 0:
             raise self.fail(f"{where}max_iterations", f"must be >= 0 (0 = no cap), got {max_it}")
-        spec = PlannerSpec(label, name, tuple(sorted(options.items())), max_it)
+        tracker = None
+        if closed:
+            from crowdplan.sim.runner import tracker_names
+
+            tracker = self.get(table, "tracker", where, "str", "mpc")
+            if tracker not in tracker_names():
+                raise self.fail(
+                    f"{where}tracker",
+                    f"no tracker named {tracker!r}; trackers: {', '.join(tracker_names())}",
+                )
+        spec = PlannerSpec(label, name, tuple(sorted(options.items())), max_it, tracker)
         try:
             check_planner(spec)
         except (CrowdplanError, ValueError, TypeError) as exc:
@@ -480,6 +589,8 @@ class _Parser:
         return spec
 
     def crowd(self, where: str, table: dict, index: int, seed: int) -> CrowdSpec:
+        if self.kind == "closed_loop":
+            return self.closed_loop_crowd(where, table, index)
         allowed = {"label", "scenario", "people", "seconds", "seed", "density"}
         self.no_extra(table, allowed, where)
         scenario = self.get(table, "scenario", where, "str", "random_destinations")
@@ -506,18 +617,59 @@ class _Parser:
             density = str(path)
         return CrowdSpec(label, scenario, people, seconds, crowd_seed, density)  # type: ignore[arg-type]
 
+    def closed_loop_crowd(self, where: str, table: dict, index: int) -> CrowdSpec:
+        from crowdplan.humans import scenario_names
+
+        self.no_extra(
+            table, {"label", "scenario", "people", "simulator", "people_see_robot"}, where
+        )
+        scenario = self.get(table, "scenario", where, "str", "random_destinations")
+        names = [n for n in scenario_names() if n != "corridor_flow"]
+        if scenario == "corridor_flow":
+            raise self.fail(
+                f"{where}scenario",
+                "'corridor_flow' brings its own corridor map; a campaign's experiments "
+                f"play on their [[maps]] (use one of: none, {', '.join(names)})",
+            )
+        if scenario not in ("none", *names):
+            raise self.fail(
+                f"{where}scenario", f"no crowd scenario {scenario!r}; use none, {', '.join(names)}"
+            )
+        default_label = "nocrowd" if scenario == "none" else scenario
+        label = self.label(table, where, default_label if index == 0 else f"{default_label}{index}")
+        people = self.get(table, "people", where, "int", 0 if scenario == "none" else 10)
+        if scenario != "none" and people < 1:
+            raise self.fail(f"{where}people", f"must be >= 1, got {people}")
+        simulator = self.get(table, "simulator", where, "str", "orca")
+        if simulator not in ("orca", "social_force"):
+            raise self.fail(
+                f"{where}simulator", f"must be 'orca' or 'social_force', got {simulator!r}"
+            )
+        see = self.get(table, "people_see_robot", where, "bool", None)
+        return CrowdSpec(
+            label, scenario, people, 0.0, 0, None, simulator=simulator, people_see_robot=see
+        )
+
     def budget(self, where: str, table: dict) -> Budget:
-        self.no_extra(table, {"time_limit", "max_iterations"}, where)
+        closed = self.kind == "closed_loop"
+        allowed = {"time_limit"} | ({"planner_time_limit"} if closed else {"max_iterations"})
+        self.no_extra(table, allowed, where)
         limit = self.get(table, "time_limit", where, "float")
         if limit <= 0:
-            raise self.fail(f"{where}time_limit", f"must be > 0 seconds, got {limit:g}")
+            what = "simulated seconds" if closed else "seconds"
+            raise self.fail(f"{where}time_limit", f"must be > 0 {what}, got {limit:g}")
         max_it = self.get(table, "max_iterations", where, "int", None)
         if max_it is not None and max_it < 1:
             raise self.fail(f"{where}max_iterations", f"must be >= 1, got {max_it}")
-        return Budget(limit, max_it)
+        planner_limit = self.get(table, "planner_time_limit", where, "float", None)
+        if planner_limit is not None and planner_limit <= 0:
+            raise self.fail(
+                f"{where}planner_time_limit", f"must be > 0 seconds, got {planner_limit:g}"
+            )
+        return Budget(limit, max_it, planner_limit)
 
     def map(self, where: str, table: dict, radius: float, unknown: str) -> MapSpec:
-        self.no_extra(table, {"map", "label", "queries", "random_queries"}, where)
+        self.no_extra(table, {"map", "label", "queries", "random_queries", "scen"}, where)
         spec = self.get(table, "map", where, "str")
         resolved = spec if _is_bundled(spec) else str((self.base_dir / spec).resolve())
         try:
@@ -532,8 +684,11 @@ class _Parser:
         rand = self.get(table, "random_queries", where, "table", None)
         if rand is not None:
             queries += self.random_queries(f"{where}random_queries.", rand, grid, radius, unknown)
+        scen = self.get(table, "scen", where, "table", None)
+        if scen is not None:
+            queries += self.scen_queries(f"{where}scen.", scen, grid, resolved)
         if not queries:
-            raise self.fail(f"{where}queries", "a map needs queries or random_queries")
+            raise self.fail(f"{where}queries", "a map needs queries, random_queries or scen")
         for i, q in enumerate(queries):
             self.check_endpoints(f"{where}queries[{i}]", grid, q, radius, unknown)
         return MapSpec(label, resolved, tuple(queries))
@@ -547,6 +702,64 @@ class _Parser:
                 raise self.fail(f"{where}{key}", f"must be [x, y] in metres, got {value!r}")
             ends.append(tuple(self.check(v, f"{where}{key}", "float") for v in value))
         return Query(ends[0], ends[1])
+
+    def scen_queries(
+        self, where: str, table: dict, grid: OccupancyGrid, map_path: str
+    ) -> list[Query]:
+        """``scen = {file, buckets, count}``: queries from a MovingAI scenario file."""
+        from crowdplan.maps.movingai import load_movingai_scenarios, scenarios_by_bucket
+
+        self.no_extra(table, {"file", "buckets", "count"}, where)
+        rel = self.get(table, "file", where, "str")
+        path = (self.base_dir / rel).resolve()
+        if not path.is_file():
+            raise self.fail(f"{where}file", f"file {rel!r} not found (looked at {path})")
+        try:
+            by_bucket = scenarios_by_bucket(load_movingai_scenarios(path))
+        except CrowdplanError as exc:
+            raise self.fail(f"{where}file", str(exc)) from None
+        if not by_bucket:
+            raise self.fail(f"{where}file", f"{rel!r} has no scenario lines")
+        raw_buckets = self.get(table, "buckets", where, "list")
+        buckets = [self.check(b, f"{where}buckets[{i}]", "int") for i, b in enumerate(raw_buckets)]
+        if not buckets:
+            raise self.fail(f"{where}buckets", "needs at least one bucket")
+        count = self.get(table, "count", where, "int", 1)
+        if count < 1:
+            raise self.fail(f"{where}count", f"must be >= 1, got {count}")
+        lo, hi = min(by_bucket), max(by_bucket)
+        first = by_bucket[lo][0]
+        if (first.width, first.height) != (grid.width, grid.height) or grid.resolution != 1.0:
+            raise self.fail(
+                f"{where}file",
+                f"{rel!r} is for a {first.width} x {first.height} MovingAI map "
+                f"({first.map_name}); the map is {grid.width} x {grid.height} cells of "
+                f"{grid.resolution:g} m (MovingAI maps are read at 1 m)",
+            )
+        if not _is_bundled(map_path) and Path(first.map_name).name != Path(map_path).name:
+            raise self.fail(
+                f"{where}file",
+                f"{rel!r} is for map {first.map_name!r}, not {Path(map_path).name!r}",
+            )
+        out: list[Query] = []
+        for i, bucket in enumerate(buckets):
+            if bucket not in by_bucket:
+                raise self.fail(
+                    f"{where}buckets[{i}]",
+                    f"bucket {bucket} out of range: {rel!r} has buckets {lo}..{hi}"
+                    + ("" if len(by_bucket) == hi - lo + 1 else " (with gaps)"),
+                )
+            lines = by_bucket[bucket]
+            if count > len(lines):
+                raise self.fail(
+                    f"{where}count",
+                    f"bucket {bucket} of {rel!r} has {len(lines)} scenarios, {count} asked",
+                )
+            out += [
+                Query(sc.start_xy, sc.goal_xy, optimal_length=sc.optimal_length, bucket=bucket)
+                for sc in lines[:count]
+            ]
+        return out
 
     def random_queries(
         self, where: str, table: dict, grid: OccupancyGrid, radius: float, unknown: str
@@ -576,6 +789,32 @@ class _Parser:
 
 
 # ----------------------------------------------------------------- helpers
+# Fields added after the first campaigns were run: left out of a spec's dict
+# (and so of its key) when unset, so that recorded runs keep their keys.
+_OPTIONAL_KEYS = frozenset(
+    {
+        "optimal_length",
+        "bucket",
+        "tracker",
+        "simulator",
+        "people_see_robot",
+        "planner_time_limit",
+        "navigator",
+    }
+)
+
+
+def _strip_unset(obj: Any) -> Any:
+    """``obj`` without the :data:`_OPTIONAL_KEYS` whose value is None (recursively)."""
+    if isinstance(obj, dict):
+        return {
+            k: _strip_unset(v) for k, v in obj.items() if not (k in _OPTIONAL_KEYS and v is None)
+        }
+    if isinstance(obj, list):
+        return [_strip_unset(v) for v in obj]
+    return obj
+
+
 def _is_bundled(spec: str) -> bool:
     from crowdplan.maps.bundled import bundled_maps
 

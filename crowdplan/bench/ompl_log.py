@@ -16,7 +16,9 @@ shows. Its traps, each handled here (``../shared/reference/anchors.md`` D):
   block must include ``time REAL`` (the primary key is (run, time), so
   samples at a repeated time are dropped here rather than by the parser);
 * the status enum uses OMPL's ten descriptions, so that databases mixing
-  OMPL's logs and ours agree (the first writer of an enum wins).
+  OMPL's logs and ours agree (the first writer of an enum wins); further
+  enums (closed-loop runs' ``outcome``) follow it, each ``name|desc0|desc1...``,
+  and a run property ``<name> ENUM`` stores the index.
 
 Examples
 --------
@@ -46,7 +48,15 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["STATUS", "STATUS_ENUM", "LogHeader", "PlannerBlock", "format_log", "format_value"]
+__all__ = [
+    "OUTCOME_ENUM",
+    "STATUS",
+    "STATUS_ENUM",
+    "LogHeader",
+    "PlannerBlock",
+    "format_log",
+    "format_value",
+]
 
 # ompl::base::PlannerStatus, in OMPL's own words; 8 (ABORT) and 9 (INFEASIBLE)
 # are "Unknown status" because PlannerStatus::asString has no case for them.
@@ -73,6 +83,8 @@ STATUS = {
     "abort": 8,
     "infeasible": 9,
 }
+# closed-loop runs' "outcome" enum (index = value stored in the runs table)
+OUTCOME_ENUM = ("success", "collision", "timeout", "no_path", "crash")
 _TYPES = ("REAL", "INTEGER", "BOOLEAN", "ENUM")
 _PROPERTY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_ .]* (REAL|INTEGER|BOOLEAN|ENUM)$")
 _TOKEN_RE = re.compile(r"^\S+$")
@@ -99,6 +111,7 @@ class LogHeader:
     run_count: int | None = None
     total_time: float = 0.0
     properties: tuple[tuple[str, str, Any], ...] = ()
+    enums: tuple[tuple[str, tuple[str, ...]], ...] = ()  # besides "status"
 
 
 @dataclass(frozen=True)
@@ -179,8 +192,14 @@ def _header_lines(h: LogHeader) -> list[str]:
     lines.append(f"{h.memory_limit!r} MB per run")
     if h.run_count is not None:
         lines.append(f"{h.run_count} runs per planner")
-    lines += [f"{h.total_time!r} seconds spent to collect the data", "1 enum type"]
-    lines.append("|".join(("status", *STATUS_ENUM)))
+    enums = (("status", STATUS_ENUM), *h.enums)
+    lines.append(f"{h.total_time!r} seconds spent to collect the data")
+    lines.append(f"{len(enums)} enum type" + ("s" if len(enums) > 1 else ""))
+    for name, descriptions in enums:
+        words = (name, *descriptions)
+        if not _TOKEN_RE.match(name) or any("|" in w or "\n" in w or not w for w in words):
+            raise ValueError(f"enum {name!r}: one-token name, descriptions without '|': {words}")
+        lines.append("|".join(words))
     return lines
 
 

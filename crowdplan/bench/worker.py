@@ -24,11 +24,34 @@ cost part), ``crowd cost``, ``proxemic cost``, ``prediction cost``,
 ``expected people met``, ``exact collision free`` (crowdplan's
 closed-square rule), ``min human distance`` and ``replans``. The last two
 belong to closed-loop runs and are NULL / 0 for plan-only runs.
+
+**Closed-loop runs** (``kind = "closed_loop"``) are one episode of
+:func:`crowdplan.sim.simulate` each: the planner name and options pass
+straight to the simulator's navigator (so any planner the navigator accepts
+works, e.g. ``rrtx`` once it is there), with the tracker, crowd scenario and
+simulator, seed (scenario, crowd, lasers and planner) and time limits of the
+spec. Logged as ``crowdplan_<label>``, their run properties are (see
+:data:`CLOSED_LOOP_PROPERTIES` for the metric each comes from):
+
+* OMPL's ``time`` (simulated seconds the episode lasted), ``solved``
+  (reached the goal without collision), ``status`` (6 Exact solution on
+  success, 4 Timeout, 8 for a collision, 1 / 2 / 9 when the first plan fails,
+  7 Crash for an exception) and ``solution length`` (the driven length of a
+  successful run, NULL otherwise);
+* ``outcome``, an enum of its own (``success``, ``collision``, ``timeout``,
+  ``no_path``, ``crash``: the ``enums`` table has its descriptions);
+* the metrics: ``time to goal``, ``path length``, ``collision``, ``people
+  collisions``, ``wall collision``, ``min human distance``, ``time in
+  personal space``, ``min wall clearance``, ``replans``, ``mpc solve time
+  mean / median / p95 / max``, ``mpc solves``, ``people``, ``wall time``...
+
+and as progress the chair's ``distance to goal`` once per simulated second.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import datetime
 import math
 import os
@@ -43,7 +66,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.bench.experiment import OMPL_PREFIX, CrowdSpec, RunSpec, _load_grid, ompl_setter
-from crowdplan.bench.ompl_log import STATUS
+from crowdplan.bench.ompl_log import OUTCOME_ENUM, STATUS
 from crowdplan.core import (
     GoalOccupied,
     GoalOutsideMapBounds,
@@ -55,7 +78,38 @@ from crowdplan.core import (
 )
 from crowdplan.maps.grid import OccupancyGrid
 
-__all__ = ["execute_run"]
+__all__ = ["CLOSED_LOOP_PROPERTIES", "OUTCOME_ENUM", "execute_run"]
+
+_OUTCOME_STATUS = {"success": "exact", "collision": "abort", "timeout": "timeout"}
+
+# run property <- key of crowdplan.sim.metrics.compute_metrics (None: not a metric)
+CLOSED_LOOP_PROPERTIES: tuple[tuple[str, str], ...] = (
+    ("time to goal REAL", "time_to_goal"),
+    ("path length REAL", "path_length"),
+    ("path length ratio REAL", "path_length_ratio"),
+    ("planned length REAL", "planned_length"),
+    ("people collisions INTEGER", "people_collisions"),
+    ("wall collision BOOLEAN", "wall_collision"),
+    ("first collision time REAL", "first_collision_time"),
+    ("min human distance REAL", "min_distance_to_people"),
+    ("min wall clearance REAL", "min_wall_clearance"),
+    ("time in personal space REAL", "personal_space_time"),
+    ("discomfort fraction REAL", "discomfort_fraction"),
+    ("peak acceleration REAL", "peak_acceleration"),
+    ("peak jerk REAL", "peak_jerk"),
+    ("speed violations INTEGER", "speed_violations"),
+    ("acceleration violations INTEGER", "acceleration_violations"),
+    ("replans INTEGER", "replans"),
+    ("mpc solve time mean REAL", "solve_time_mean"),
+    ("mpc solve time median REAL", "solve_time_median"),
+    ("mpc solve time p95 REAL", "solve_time_p95"),
+    ("mpc solve time max REAL", "solve_time_max"),
+    ("mpc solves INTEGER", "solve_count"),
+    ("people INTEGER", "n_people"),
+)
+# planners whose closed loop is a function of the seed: one-shot, no time budget
+_DETERMINISTIC_PLANNERS = frozenset({"astar", "lattice-astar"})
+_PROGRESS_PERIOD = 1.0  # simulated seconds between progress samples
 
 _ERROR_STATUS: tuple[tuple[type[BaseException], str], ...] = (
     (PlannerTimedOut, "timeout"),
@@ -75,15 +129,21 @@ def execute_run(spec: RunSpec) -> dict[str, Any]:
     (timeout 4, invalid start 1 / goal 2, infeasible 9); any other exception
     is status 7 (Crash) with the traceback in ``error``.
     """
-    if spec.kind != "plan":
+    if spec.kind not in ("plan", "closed_loop"):
         raise ValueError(f"run kind {spec.kind!r} is not supported by this worker")
     t0 = time.perf_counter()
     started = datetime.datetime.now().strftime("%Y-%m-%d %H:%M:%S")
-    problem = _problem(spec)
-    if spec.planner.is_ompl:
-        record = _run_ompl(spec, problem)
+    if spec.kind == "closed_loop":
+        record = _run_closed_loop(spec)
     else:
-        record = _run_crowdplan(spec, problem)
+        problem = _problem(spec)
+        if spec.planner.is_ompl:
+            record = _run_ompl(spec, problem)
+        else:
+            record = _run_crowdplan(spec, problem)
+    optimal = spec.experiment.query.optimal_length
+    if optimal is not None:  # a MovingAI query: its published optimum, for length / optimal
+        record["properties"]["optimal length REAL"] = optimal
     record.update(
         key=spec.key,
         spec=spec.to_dict(),
@@ -188,8 +248,6 @@ def _run_crowdplan(spec: RunSpec, problem: Any) -> dict[str, Any]:
     config_type = planner_config_type(spec.planner.planner)
     settings = {"planner": spec.planner.planner}
     if config_type is not None:
-        import dataclasses
-
         settings.update({k: str(v) for k, v in dataclasses.asdict(config_type(**options)).items()})
     planner = make_planner(spec.planner.planner, **options)
     _warm_up(planner, problem.cost is not None)
@@ -279,6 +337,120 @@ def _record(
         "error": error,
         "deterministic": deterministic,
     }
+
+
+# ------------------------------------------------------------- closed loop
+def sim_config(spec: RunSpec) -> Any:
+    """The :class:`crowdplan.sim.SimConfig` of a closed-loop run (a function of the spec)."""
+    from crowdplan.navigation import NavigatorConfig
+    from crowdplan.sim import SimConfig
+
+    exp = spec.experiment
+    crowd = exp.crowd
+    navigator = NavigatorConfig(
+        **dict(spec.navigator or ()),
+        robot_radius=spec.robot_radius,
+        seed=spec.seed,
+        planner_time_limit=exp.budget.planner_time_limit,
+        unknown=spec.unknown,
+    )
+    extra = {} if crowd.people_see_robot is None else {"people_see_robot": crowd.people_see_robot}
+    return SimConfig(
+        map=exp.map,
+        scenario=None if crowd.scenario == "none" else crowd.scenario,
+        n_people=crowd.people if crowd.scenario != "none" else 0,
+        seed=spec.seed,
+        crowd_simulator=crowd.simulator or "orca",
+        start=tuple(exp.query.start),
+        goal=tuple(exp.query.goal),
+        planner=spec.planner.planner,  # passed through: the navigator builds it
+        planner_options=dict(spec.planner.options),
+        tracker=spec.planner.tracker or "mpc",
+        navigator=navigator,
+        time_limit=exp.budget.time_limit,
+        record_scans=False,
+        **extra,
+    )
+
+
+def _run_closed_loop(spec: RunSpec) -> dict[str, Any]:
+    """One closed-loop episode; a failure to start is a run with its status, not an error."""
+    from crowdplan.sim import simulate
+
+    config = sim_config(spec)
+    settings = {
+        "planner": spec.planner.planner,
+        "tracker": str(config.tracker),
+        **{f"option_{k}": str(v) for k, v in spec.planner.options},
+        **{
+            f"navigator_{k}": str(v)
+            for k, v in dataclasses.asdict(config.navigator).items()
+            if k != "seed"
+        },
+    }
+    deterministic = spec.planner.planner in _DETERMINISTIC_PLANNERS
+    t0 = time.perf_counter()
+    try:
+        result = simulate(config, progress=False)
+    except Exception as exc:  # a run that cannot start is data, not an error of the campaign
+        status = _status_of(exc)
+        outcome = "no_path" if isinstance(exc, PlanningError) else "crash"
+        props = {
+            "time REAL": 0.0,
+            "solved BOOLEAN": False,
+            "status ENUM": STATUS[status],
+            "outcome ENUM": OUTCOME_ENUM.index(outcome),
+            "collision BOOLEAN": False,
+            "wall time REAL": time.perf_counter() - t0,
+            "seed INTEGER": spec.seed,
+        }
+        error = f"{type(exc).__name__}: {exc}"
+        if status == "crash":
+            error += "\n" + traceback.format_exc()
+        return _record(spec, settings, props, [], None, error, deterministic=False)
+    wall = time.perf_counter() - t0
+    m = result.metrics
+    success = bool(m["success"])
+    props: dict[str, Any] = {
+        "time REAL": float(m["duration"]),
+        "solved BOOLEAN": success,
+        "status ENUM": STATUS[_OUTCOME_STATUS.get(result.outcome, "unknown")],
+        "outcome ENUM": OUTCOME_ENUM.index(result.outcome)
+        if result.outcome in OUTCOME_ENUM
+        else OUTCOME_ENUM.index("crash"),
+        "solution length REAL": float(m["path_length"]) if success else None,
+        "collision BOOLEAN": bool(m["wall_collision"] or m["people_collisions"]),
+        "wall time REAL": wall,
+        "seed INTEGER": spec.seed,
+    }
+    for name, key in CLOSED_LOOP_PROPERTIES:
+        value = m.get(key)
+        props[name] = None if value is None else _plain_number(value, name)
+    control = result.control
+    states = control["state"]
+    step = max(1, round(_PROGRESS_PERIOD / config.control_dt))
+    goal = np.asarray(result.goal[:2])
+    progress = [
+        {
+            "time REAL": float(t),
+            "distance to goal REAL": float(np.hypot(*(states[k, :2] - goal))),
+        }
+        for k, t in list(enumerate(control["t"]))[::step]
+    ]
+    final = float(np.hypot(*(result.states[-1, :2] - goal)))
+    progress.append({"time REAL": float(result.t[-1]), "distance to goal REAL": final})
+    path = np.vstack([states[:, :2], result.states[-1:, :2]])
+    return _record(spec, settings, props, progress, path, None, deterministic)
+
+
+def _plain_number(value: Any, name: str) -> Any:
+    kind = name.rsplit(" ", 1)[-1]
+    if kind == "BOOLEAN":
+        return bool(value)
+    if kind == "INTEGER":
+        return int(value)
+    value = float(value)
+    return value if math.isfinite(value) else None
 
 
 # -------------------------------------------------------------------- OMPL

@@ -28,6 +28,7 @@ __all__ = [
     "MovingAIScenario",
     "load_movingai_map",
     "load_movingai_scenarios",
+    "scenarios_by_bucket",
 ]
 
 PASSABLE = frozenset(".GS")
@@ -186,4 +187,23 @@ def load_movingai_scenarios(path: str | Path) -> list[MovingAIScenario]:
                 line=number,
             )
         )
+    return out
+
+
+def scenarios_by_bucket(scenarios: list[MovingAIScenario]) -> dict[int, list[MovingAIScenario]]:
+    """Scenarios grouped by bucket (ascending), each group in file order.
+
+    A bucket gathers queries of similar optimal length (bucket ``b`` holds
+    lengths in ``[4 b, 4 b + 4)`` in the published benchmark sets).
+
+    Examples
+    --------
+    >>> sc = [MovingAIScenario(b, "m.map", 4, 4, (0, 0), (1, 1), 1.4, n)
+    ...       for n, b in enumerate([1, 0, 1], start=2)]
+    >>> {b: [s.line for s in group] for b, group in scenarios_by_bucket(sc).items()}
+    {0: [3], 1: [2, 4]}
+    """
+    out: dict[int, list[MovingAIScenario]] = {}
+    for sc in sorted(scenarios, key=lambda s: s.bucket):
+        out.setdefault(sc.bucket, []).append(sc)
     return out
