@@ -308,12 +308,16 @@ def run_one(case: MapCase, planner: str, q: int, budget: float, crowd_on: bool) 
         options = {"library": case.library, "crowd_weight": 1.0 / V_MAX}
     row = {"stage": "crowd" if crowd_on else "length", "map": case.name, "planner": planner,
            "query": q, "ref": case.refs[q]}  # fmt: skip
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
+    # The cores are shared: record what this run actually got (CPU seconds of the
+    # process over the run, and the machine's 1-minute load average after it).
     try:
         res = make_planner(planner, **options).plan(problem)
     except PlanningError as e:
-        row.update(ok=False, error=type(e).__name__, time_s=time.perf_counter() - t0)
+        row.update(ok=False, error=type(e).__name__, time_s=time.perf_counter() - t0,
+                   cpu_s=time.process_time() - cpu0, load=os.getloadavg()[0])  # fmt: skip
         return row
+    row.update(cpu_s=time.process_time() - cpu0, load=os.getloadavg()[0])
     scored = Problem(case.grid, pair[0], pair[1], case.radius, cost=case.field)
     length, crowd = path_cost(scored, res.positions)
     if planner == "lattice-astar":
@@ -377,6 +381,9 @@ def campaign(
                         todo.append((stage, case, planner, q))
     est = sum(budget if p != "lattice-astar" else 1.0 for _, _, p, _ in todo)
     print(f"{len(todo)} runs to do, about {est / 60:.0f} min", file=sys.stderr, flush=True)
+    if rows_path.is_file() and not rows_path.read_bytes().endswith(b"\n"):
+        with rows_path.open("a") as f:  # an interrupted write: end its line
+            f.write("\n")
     with rows_path.open("a") as f:
         for k, (stage, case, planner, q) in enumerate(todo):
             row = run_one(case, planner, q, budget, crowd_on=stage == "crowd")
