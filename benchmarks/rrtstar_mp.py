@@ -5,6 +5,8 @@ Usage::
     python benchmarks/rrtstar_mp.py                  # 10 station queries, 10 s each
     python benchmarks/rrtstar_mp.py --queries 20 --seconds 10 --json out.json
     python benchmarks/rrtstar_mp.py --no-build       # skip the library build
+    python benchmarks/rrtstar_mp.py --no-build --variant frontier:frontier_bias=0.5 \
+        --variant path:path_bias=0.3                 # sampling variants, same queries
 
 Method: random start/goal pairs on the bundled station map (0.05 m), both free
 for a 0.35 m disc, 5 to 12 m apart, start heading 0, goal heading free. Lattice
@@ -12,6 +14,9 @@ A* on the shipped library gives the optimum; RRT*-MP runs once per query for
 ``--seconds`` of wall time and records its best cost at every improvement, so
 its cost after 1, 5 and 10 s is read from one run. A query without a solution
 by a checkpoint counts as ratio ``inf`` there (the median is still reported).
+``--variant`` adds configurations of RRT*-MP run on the same queries and seeds
+(interleaved with the default); medians are reported over all queries and
+over the detour queries (optimum arc length >= 1.2 x the straight distance).
 The build section rebuilds the default library with ``--workers`` processes
 into a temporary file and reports its wall time and size.
 """
@@ -33,7 +38,7 @@ from crowdplan.maps.bundled import load_map
 from crowdplan.planners import primitives as P
 from crowdplan.planners.base import Problem
 from crowdplan.planners.lattice_astar import LatticeAStar
-from crowdplan.planners.rrtstar_mp import RRTStarMP
+from crowdplan.planners.rrtstar_mp import RRTStarMP, RRTStarMPConfig
 
 RADIUS = 0.35
 
@@ -51,7 +56,31 @@ def queries(n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def convergence(n: int, seconds: float, seed: int) -> dict:
+def parse_variant(text: str) -> tuple[str, dict]:
+    """``name:key=value,key=value`` -> (name, RRTStarMPConfig fields)."""
+    name, _, spec = text.partition(":")
+    fields: dict = {}
+    for item in filter(None, spec.split(",")):
+        key, _, value = item.partition("=")
+        fields[key] = json.loads(value)
+    RRTStarMPConfig(**fields)  # fail early on a bad field
+    return name, fields
+
+
+def _ratios(hist: np.ndarray, optimum: float, checkpoints: list[float]) -> list[float]:
+    out = []
+    for t in checkpoints:
+        i = np.searchsorted(hist[:, 0], t, side="right") - 1
+        out.append(float(hist[i, 2] / optimum) if i >= 0 else float("inf"))
+    return out
+
+
+def convergence(n: int, seconds: float, seed: int, variants: list[tuple[str, dict]]) -> dict:
+    """Every variant on every query (same seed), interleaved, against the lattice A* optimum.
+
+    A query is a *detour* when the optimum's arc length is at least 1.2 times
+    the straight distance from start to goal.
+    """
     grid = load_map("station")
     checkpoints = [t for t in (1.0, 5.0, 10.0) if t <= seconds] or [seconds]
     rows = []
@@ -60,38 +89,56 @@ def convergence(n: int, seconds: float, seed: int) -> dict:
         t0 = time.perf_counter()
         oracle = LatticeAStar().plan(problem)
         t_astar = time.perf_counter() - t0
+        detour = oracle.cost.length / float(np.hypot(*(e - s)))
         timed = Problem(grid, start=(*s, 0.0), goal=e, robot_radius=RADIUS, seed=k,
                         time_limit=seconds)  # fmt: skip
-        try:
-            result = RRTStarMP().plan(timed)
-            hist = result.stats.extra["history"]
-            rrt_cost, its, tree = result.cost.total, result.stats.iterations, result.stats.tree_size
-            rate = its / result.stats.time_s
-        except PlannerTimedOut:  # no solution within the budget: inf at every checkpoint
-            hist, rrt_cost, its, tree, rate = np.zeros((0, 3)), float("inf"), 0, 0, float("nan")
-        ratios = []
-        for t in checkpoints:
-            i = np.searchsorted(hist[:, 0], t, side="right") - 1
-            ratios.append(float(hist[i, 2] / oracle.cost.total) if i >= 0 else float("inf"))
         row = {
             "start": s.tolist(), "goal": e.tolist(), "optimum": oracle.cost.total,
             "astar_seconds": t_astar, "astar_expansions": oracle.stats.expansions,
-            "rrt_cost": rrt_cost, "first_solution_s": float(hist[0, 0]) if len(hist) else None,
-            "iterations": its, "tree_size": tree, "iterations_per_s": rate,
-            "ratios": dict(zip([f"{t:g}s" for t in checkpoints], ratios)),
+            "detour_factor": detour, "detour": detour >= 1.2, "variants": {},
         }  # fmt: skip
+        for name, fields in variants:
+            try:
+                result = RRTStarMP(RRTStarMPConfig(**fields)).plan(timed)
+                hist = result.stats.extra["history"]
+                its, tree = result.stats.iterations, result.stats.tree_size
+                rate = its / result.stats.time_s
+            except PlannerTimedOut:  # no solution within the budget: inf at every checkpoint
+                hist, its, tree, rate = np.zeros((0, 3)), 0, 0, float("nan")
+            row["variants"][name] = {
+                "first_solution_s": float(hist[0, 0]) if len(hist) else None,
+                "iterations": its, "tree_size": tree, "iterations_per_s": rate,
+                "ratios": dict(zip([f"{t:g}s" for t in checkpoints],
+                                   _ratios(hist, oracle.cost.total, checkpoints))),
+            }  # fmt: skip
         rows.append(row)
         print(
-            f"query {k:2d}: optimum {oracle.cost.total:7.2f} (A* {t_astar:5.2f} s)  "
-            + "  ".join(f"{key} {v:6.3f}" for key, v in row["ratios"].items())
-            + f"  {row['iterations_per_s']:7.0f} it/s",
+            f"query {k:2d}: optimum {oracle.cost.total:7.2f} detour {detour:4.2f}  "
+            + "  ".join(
+                f"{name} " + " ".join(f"{v:6.3f}" for v in row["variants"][name]["ratios"].values())
+                for name, _ in variants
+            ),
             file=sys.stderr,
+            flush=True,
         )
-    med = {key: float(np.median([r["ratios"][key] for r in rows])) for key in rows[0]["ratios"]}
+    summary: dict = {}
+    for name, fields in variants:
+        entry: dict = {"config": fields}
+        for label, sel in (("all", rows), ("detour", [r for r in rows if r["detour"]])):
+            if not sel:
+                continue
+            entry[f"median_ratio_{label}"] = {
+                f"{t:g}s": float(np.median([r["variants"][name]["ratios"][f"{t:g}s"] for r in sel]))
+                for t in checkpoints
+            }
+            entry[f"queries_{label}"] = len(sel)
+        entry["median_iterations_per_s"] = float(
+            np.nanmedian([r["variants"][name]["iterations_per_s"] for r in rows])
+        )
+        summary[name] = entry
     return {
         "queries": rows,
-        "median_ratio": med,
-        "median_iterations_per_s": float(np.nanmedian([r["iterations_per_s"] for r in rows])),
+        "variants": summary,
         "median_astar_seconds": float(np.median([r["astar_seconds"] for r in rows])),
     }
 
@@ -118,13 +165,22 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-build", action="store_true")
+    ap.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        metavar="NAME:KEY=VALUE,...",
+        help="an RRTStarMPConfig to compare with the default (repeatable), e.g. "
+        "frontier:frontier_bias=0.5",
+    )
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     out: dict = {}
     if not args.no_build:
         out["library"] = build(args.workers)
         print(f"library: {json.dumps(out['library'])}", file=sys.stderr)
-    out["convergence"] = convergence(args.queries, args.seconds, args.seed)
+    variants = [("default", {})] + [parse_variant(v) for v in args.variant]
+    out["convergence"] = convergence(args.queries, args.seconds, args.seed, variants)
     summary = {k: v for k, v in out["convergence"].items() if k != "queries"}
     print(json.dumps({"library": out.get("library"), **summary}, indent=2))
     if args.json:

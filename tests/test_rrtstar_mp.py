@@ -350,3 +350,38 @@ def test_cost_over_time_matches_the_history_rows():
     assert len(pairs) == len(history) >= 1
     assert [c for _, c in pairs] == sorted((c for _, c in pairs), reverse=True)
     assert pairs[-1][1] == history[-1, 2]
+
+
+# ------------------------------------------------------- sampling biases
+@pytest.mark.parametrize(
+    "options",
+    [{"frontier_bias": 0.5}, {"path_bias": 0.3}, {"frontier_bias": 0.5, "path_bias": 0.3}],
+)
+def test_sampling_biases_keep_the_trajectory_true_and_converge(options):
+    grid = _room()
+    problem = Problem(
+        grid, start=(0.5, 0.5, 0.0), goal=(3.5, 0.5, 0.0), robot_radius=0.2, max_iterations=30000
+    )
+    best = LatticeAStar().plan(problem).cost.total
+    result = RRTStarMP(RRTStarMPConfig(**options)).plan(problem)
+    _check_kinodynamic_truth(result, grid)
+    assert _independent_free(grid, 0.2, result)
+    assert result.cost.total == pytest.approx(best, rel=1e-9)
+
+
+def test_sampling_biases_change_the_samples():
+    # same seed and budget: an option that is not wired in would give the same tree
+    grid = _room()
+    problem = Problem(
+        grid, start=(0.5, 0.5, 0.0), goal=(3.5, 0.5, 0.0), robot_radius=0.2, max_iterations=3000
+    )
+    base = RRTStarMP().plan(problem).stats.extra["history"]
+    for options in ({"frontier_bias": 1.0}, {"path_bias": 0.5}):
+        other = RRTStarMP(RRTStarMPConfig(**options)).plan(problem).stats.extra["history"]
+        assert other.shape != base.shape or not np.array_equal(other, base)
+
+
+def test_sampling_bias_out_of_range_is_refused():
+    for name in ("frontier_bias", "path_bias"):
+        with pytest.raises(InvalidArgument, match=name):
+            RRTStarMPConfig(**{name: 1.5})

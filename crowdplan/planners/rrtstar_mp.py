@@ -88,6 +88,14 @@ class RRTStarMPConfig:
         An expansion sample extends the best, by cost-to-come plus
         ``distance / v_max`` to the goal, of this many random tree nodes
         (1: a uniformly random node).
+    frontier_bias : float
+        Share of expansion samples whose tree node is drawn from the tree's
+        leaves (nodes without children: the frontier) rather than from all
+        nodes, in ``[0, 1]``.
+    path_bias : float
+        Once a solution exists, share of expansion samples whose node is
+        drawn from the current best path (a primitive branching off it, so
+        the states next to the path get tried for rewiring), in ``[0, 1]``.
     informed : bool
         Reject samples that cannot improve the current solution.
     max_iterations : int
@@ -108,6 +116,8 @@ class RRTStarMPConfig:
     crowd_weight: float = 1.0
     goal_bias: float = 0.05
     expand_bias: float = 0.5
+    frontier_bias: float = 0.0
+    path_bias: float = 0.0
     informed: bool = True
     expand_tournament: int = 1
     max_iterations: int = 20000
@@ -118,7 +128,7 @@ class RRTStarMPConfig:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.crowd_weight) and self.crowd_weight >= 0):
             raise InvalidArgument(f"crowd_weight must be >= 0, got {self.crowd_weight!r}")
-        for name in ("goal_bias", "expand_bias"):
+        for name in ("goal_bias", "expand_bias", "frontier_bias", "path_bias"):
             if not 0 <= getattr(self, name) <= 1:
                 raise InvalidArgument(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
         if self.goal_bias + self.expand_bias > 1:
@@ -255,6 +265,7 @@ class RRTStarMP:
         goal_xy = graph.local_xy(gi, gj).reshape(2)
         history: list[tuple[float, int, float]] = []
         best, best_cost = -1, math.inf
+        best_path = [np.zeros(0, dtype=np.int64)]  # nodes of the best path, for path_bias
 
         def update_best(it: int) -> None:
             nonlocal best, best_cost
@@ -263,6 +274,8 @@ class RRTStarMP:
             if c < best_cost:
                 best, best_cost = int(goals[k]), c
                 history.append((time.perf_counter() - t0, it, c))
+                if cfg.path_bias > 0:
+                    best_path[0] = np.array(tree.path(best)[0], dtype=np.int64)
 
         update_best(0)  # the start may already be a goal
         it = 0
@@ -270,7 +283,7 @@ class RRTStarMP:
             it += 1
             if deadline is not None and time.perf_counter() > deadline:
                 break
-            z = self._sample(graph, tree, rng, goals, free_points, goal_xy)
+            z = self._sample(graph, tree, rng, goals, free_points, goal_xy, best_path[0])
             if z < 0:
                 continue
             if cfg.informed and best_cost < math.inf:
@@ -295,6 +308,7 @@ class RRTStarMP:
         goals: NDArray[np.int64],
         free_points: NDArray[np.int64],
         goal_xy: NDArray[np.float64],
+        best_path: NDArray[np.int64],
     ) -> int:
         """A lattice state id, or -1 for an expansion sample that leaves the lattice."""
         u = rng.random()
@@ -302,7 +316,7 @@ class RRTStarMP:
         if u < cfg.goal_bias:
             return int(goals[rng.integers(len(goals))])
         if u < cfg.goal_bias + cfg.expand_bias:
-            node = self._pick_node(graph, tree, rng, goal_xy)
+            node = self._pick_node(graph, tree, rng, goal_xy, best_path)
             i, j, s = (int(v) for v in graph.decode(node))
             t = graph.out_t[s]
             if len(t.prims) == 0:
@@ -321,9 +335,29 @@ class RRTStarMP:
         tree: _Tree,
         rng: np.random.Generator,
         goal_xy: NDArray[np.float64],
+        best_path: NDArray[np.int64],
     ) -> int:
-        """A tree node for an expansion sample: the best of a few random ones by cost + h."""
-        nodes = tree.nodes[rng.integers(tree.size, size=self.config.expand_tournament)]
+        """A tree node for an expansion sample: the best of a few random ones by cost + h.
+
+        With ``path_bias`` (once a solution exists) the node is one of the
+        best path's; with ``frontier_bias`` the candidates are leaves, found
+        by rejection among random nodes (a few tries; a non-leaf if none).
+        """
+        cfg = self.config
+        if cfg.path_bias > 0 and len(best_path) and rng.random() < cfg.path_bias:
+            return int(best_path[rng.integers(len(best_path))])
+        if cfg.frontier_bias > 0 and rng.random() < cfg.frontier_bias:
+            picks = []
+            for _ in range(cfg.expand_tournament):
+                node = -1
+                for _ in range(16):
+                    node = int(tree.nodes[rng.integers(tree.size)])
+                    if not tree.children.get(node):
+                        break
+                picks.append(node)
+            nodes = np.array(picks, dtype=np.int64)
+        else:
+            nodes = tree.nodes[rng.integers(tree.size, size=cfg.expand_tournament)]
         if len(nodes) == 1:
             return int(nodes[0])
         f = tree.cost[nodes] + graph.heuristic(nodes, goal_xy)
