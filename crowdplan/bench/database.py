@@ -87,8 +87,26 @@ def _experiment_properties(campaign: Campaign, exp: ExperimentSpec) -> tuple:
     return tuple(props)
 
 
-def _blocks(records: Sequence[dict[str, Any]]) -> list[PlannerBlock]:
-    """Planner blocks in the campaign's planner order; runs in repetition order."""
+SIMPLIFICATION = "simplification time REAL"
+
+
+def _with_simplification_time(properties: dict[str, Any]) -> dict[str, Any]:
+    """``properties`` with OMPL's ``simplification time`` (0 when the run has none).
+
+    OMPL's views rank by ``time + simplification_time`` as soon as the
+    ``runs`` table has that column (an OMPL planner run with ``simplify``),
+    and ``time + NULL`` is NULL: every run without it would drop out of the
+    ranking. crowdplan's planners shortcut inside their planning ``time``.
+    """
+    return properties if SIMPLIFICATION in properties else {**properties, SIMPLIFICATION: 0.0}
+
+
+def _blocks(records: Sequence[dict[str, Any]], simplification: bool = False) -> list[PlannerBlock]:
+    """Planner blocks in the campaign's planner order; runs in repetition order.
+
+    ``simplification``: give every run a ``simplification time`` (see
+    :func:`_with_simplification_time`).
+    """
     by_label: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for record in records:
         by_label[record["spec"]["planner"]["label"]].append(record)
@@ -101,7 +119,12 @@ def _blocks(records: Sequence[dict[str, Any]]) -> list[PlannerBlock]:
             PlannerBlock(
                 name=runs[0]["log_name"],
                 settings=settings,
-                runs=tuple(r["properties"] for r in runs),
+                runs=tuple(
+                    _with_simplification_time(r["properties"])
+                    if simplification
+                    else r["properties"]
+                    for r in runs
+                ),
                 progress=tuple(r["progress"] for r in runs),
             )
         )
@@ -113,6 +136,8 @@ def experiment_logs(campaign: Campaign, records: Sequence[dict[str, Any]]) -> di
     by_exp: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for record in records:
         by_exp[record["spec"]["experiment"]["name"]].append(record)
+    # one run with OMPL's simplification time puts the column in the whole database
+    simplification = any(SIMPLIFICATION in r["properties"] for r in records)
     out = {}
     for exp in campaign.experiments():
         runs = by_exp.get(exp.name, [])
@@ -138,7 +163,7 @@ def experiment_logs(campaign: Campaign, records: Sequence[dict[str, Any]]) -> di
             properties=_experiment_properties(campaign, exp),
             enums=(("outcome", OUTCOME_ENUM),) if campaign.kind == "closed_loop" else (),
         )
-        out[exp.name] = format_log(header, _blocks(runs))
+        out[exp.name] = format_log(header, _blocks(runs, simplification))
     return out
 
 

@@ -30,7 +30,8 @@ Schema (TOML; YAML has the same keys)::
     max_iterations = 0           # optional: override the budget's (0 = no cap)
     [[planners]]
     planner = "ompl:RRTConnect"  # ... or an unmodified OMPL geometric planner
-    options = {range = 2.0}      # OMPL setters: range -> setRange(2.0)
+    options = {range = 2.0}      # OMPL setters: range -> setRange(2.0); simplify = true
+                                 # has OMPL's Benchmark simplify the solution
 
     [[crowds]]                   # optional; default: one crowd-free scenario
     label = "rush"
@@ -941,6 +942,10 @@ def _check_ompl_planner(name: str, options: dict[str, Any]) -> None:
         exc.bad_name = True  # type: ignore[attr-defined]
         raise exc
     for key, value in options.items():
+        if key == "simplify":  # ompl.tools.Benchmark's request, not a planner setter
+            if not isinstance(value, bool):
+                raise TypeError(f"OMPL option 'simplify' must be true or false, got {value!r}")
+            continue
         if not hasattr(cls, ompl_setter(key)):
             raise ValueError(f"OMPL {name} has no setter {ompl_setter(key)}() for option {key!r}")
         if not isinstance(value, bool | int | float):
