@@ -10,12 +10,17 @@ and leaves in the output directory:
 ``runs.jsonl``
     one record per finished run (the resume store);
 ``logs/<experiment>.log``
-    one OMPL benchmark log per experiment;
+    one OMPL benchmark log per experiment (planning runs or, with
+    ``kind = "closed_loop"``, closed-loop episodes with their metrics as run
+    properties);
 ``<campaign>.db``
     the SQLite database of all logs, made by OMPL's own parser (Planner
     Arena opens it);
 ``plots/*.png``
-    success rate, cost over time, path length and crowd cost distributions;
+    success rate, cost over time, path length and crowd cost distributions
+    (closed-loop campaigns: success rate, distance to the goal over time,
+    time in personal space, time to goal, driven length, distance to people
+    and MPC solve times);
 ``summary.txt``
     the table printed by the command.
 

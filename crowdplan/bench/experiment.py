@@ -6,7 +6,7 @@ count. :func:`load_experiment` reads and checks *everything* before any run
 starts (unknown planner or option, missing map, a field of the wrong type, an
 occupied start...), raising :class:`ExperimentError` that names the file, the
 field and the reason. :meth:`Campaign.runs` expands the grid into
-:class:`RunSpec` records, one per planning run.
+:class:`RunSpec` records, one per planning run (or closed-loop episode).
 
 Schema (TOML; YAML has the same keys)::
 
@@ -22,6 +22,9 @@ Schema (TOML; YAML has the same keys)::
     label = "station"            # optional, defaults to the map's file stem / name
     queries = [{start = [20.0, 1.5], goal = [27.5, 23.8]}]
     random_queries = {count = 2, seed = 7, min_distance = 10.0}  # optional
+    # optional, MovingAI maps: the first `count` lines of each bucket of a .scen file;
+    # each run then reports the file's `optimal length` (summary: length / optimal)
+    # scen = {file = "arena.map.scen", buckets = [5, 10], count = 2}
 
     [[planners]]
     planner = "astar"            # a crowdplan planner (``crowdplan planners``) ...
@@ -46,6 +49,38 @@ Schema (TOML; YAML has the same keys)::
 One **experiment** (one OMPL log, one row of ``experiments``) is a map,
 query, crowd scenario, weight and budget; inside it every planner runs
 ``repetitions`` times. A crowd-free scenario gets a single weight, 0.
+
+Closed-loop campaigns
+---------------------
+With ``kind = "closed_loop"`` every run is one episode of
+:func:`crowdplan.sim.simulate` (the planner drives the wheelchair through
+the crowd with a tracker) instead of one planning query. The same sections,
+with these differences::
+
+    kind = "closed_loop"
+    robot_radius = 0.6           # the navigator's planning radius (default 0.6)
+                                 # no crowd_weights: see [navigator]
+    [[planners]]
+    planner = "astar"            # passed through to the navigator (no ompl: planners)
+    options = {shortcut = true}
+    tracker = "mpc"              # or "pure_pursuit"; no max_iterations
+
+    [[crowds]]
+    scenario = "circle_crossing" # none, random_destinations, circle_crossing, square_crossing
+    people = 6
+    simulator = "orca"           # or "social_force"
+    people_see_robot = true      # optional (default: the scenario's own)
+
+    [navigator]                  # optional: NavigatorConfig fields (not robot_radius,
+    replan_period = 3.0          # seed, planner_time_limit, unknown: set elsewhere)
+
+    [[budgets]]
+    time_limit = 40.0            # *simulated* seconds per episode
+    planner_time_limit = 0.5     # optional: wall-clock seconds per planning call
+
+Run ``r`` seeds the scenario, the crowd simulator, the lasers and the
+planner with ``seed + r``; experiment names have no weight token
+(``station-q0-crowd-t40-p0.5``).
 
 Examples
 --------

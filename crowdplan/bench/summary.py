@@ -80,7 +80,11 @@ def _mean_sd(values: np.ndarray, digits: int = 2) -> str:
 
 
 def is_closed_loop(records: Sequence[dict[str, Any]]) -> bool:
-    """Whether the records are closed-loop runs (``kind = "closed_loop"``)."""
+    """Whether the records are closed-loop runs (``kind = "closed_loop"``).
+
+    >>> is_closed_loop([{"spec": {"kind": "closed_loop"}}]), is_closed_loop([{"spec": {}}])
+    (True, False)
+    """
     return any(r["spec"].get("kind") == "closed_loop" for r in records)
 
 

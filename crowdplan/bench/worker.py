@@ -341,7 +341,34 @@ def _record(
 
 # ------------------------------------------------------------- closed loop
 def sim_config(spec: RunSpec) -> Any:
-    """The :class:`crowdplan.sim.SimConfig` of a closed-loop run (a function of the spec)."""
+    """The :class:`crowdplan.sim.SimConfig` of a closed-loop run (a function of the spec).
+
+    Examples
+    --------
+    >>> from crowdplan.bench.experiment import parse_experiment
+    >>> campaign = parse_experiment('''
+    ... name = "loop"
+    ... kind = "closed_loop"
+    ... seed = 5
+    ... [[maps]]
+    ... map = "station"
+    ... queries = [{start = [20.0, 1.5], goal = [20.0, 5.0]}]
+    ... [[planners]]
+    ... planner = "rrtstar"
+    ... tracker = "pure_pursuit"
+    ... [[crowds]]
+    ... scenario = "circle_crossing"
+    ... people = 4
+    ... [[budgets]]
+    ... time_limit = 20.0
+    ... planner_time_limit = 0.5
+    ... ''', "loop.toml")
+    >>> cfg = sim_config(campaign.runs()[0])
+    >>> cfg.planner, cfg.tracker, cfg.scenario, cfg.n_people, cfg.seed, cfg.time_limit
+    ('rrtstar', 'pure_pursuit', 'circle_crossing', 4, 5, 20.0)
+    >>> cfg.navigator.planner_time_limit, cfg.navigator.robot_radius
+    (0.5, 0.6)
+    """
     from crowdplan.navigation import NavigatorConfig
     from crowdplan.sim import SimConfig
 
