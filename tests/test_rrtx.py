@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 
 import numpy as np
@@ -123,6 +124,15 @@ def apply_event(tree: RRTX, event: tuple, rng: np.random.Generator) -> None:
         tree.add_obstacle(event[1:3], event[3])
     elif kind == "remove" and tree.obstacles:
         tree.remove_obstacle(sorted(tree.obstacles)[event[1] % len(tree.obstacles)])
+    elif kind == "move" and tree.obstacles:
+        # Every obstacle shifts (like walking people), some by more than their size.
+        shift = rng.normal(0.0, event[1], (len(tree.obstacles), 2))
+        tree.move_obstacles(
+            {
+                oid: (tree.obstacles[oid][0] + d, tree.obstacles[oid][1])
+                for oid, d in zip(sorted(tree.obstacles), shift)
+            }
+        )
     elif kind == "cost":
         edges = sorted(tree.base)
         pick = rng.choice(len(edges), size=min(event[1], len(edges)), replace=False)
@@ -140,6 +150,7 @@ events = st.lists(
             st.floats(0.1, 0.7),
         ),
         st.tuples(st.just("remove"), st.integers(0, 10)),
+        st.tuples(st.just("move"), st.floats(0.05, 0.8)),
         st.tuples(st.just("cost"), st.integers(1, 300)),
     ),
     min_size=1,
@@ -276,6 +287,7 @@ def crowd(t: float) -> Pedestrians:
 
 ST_CFG = RRTXConfig(
     epsilon=0.0,
+    prediction_tolerance=0.0,  # a fresh prediction at every call: the oracles below use one
     delta=1.2,
     time_horizon=25.0,
     initial_samples=500,
@@ -356,15 +368,18 @@ def test_returned_paths_are_valid_and_their_costs_check_out(replanned) -> None:
         assert np.all(dt > 0)
         assert np.all(np.linalg.norm(np.diff(path.positions, axis=0), axis=1) <= 0.55 * dt)
         occ = PredictedOccupancy(people, 0.3, model=model, t0=t, horizon=5.0)
-        pred, prox = independent_integrals(path, occ, people, ST_CFG.report_dt, t, 5.0)
+        pred, prox = independent_integrals(
+            path, occ, people, ST_CFG.report_dt, t, 5.0, ST_CFG.prediction_fade
+        )
         assert path.prediction == pytest.approx(pred, rel=1e-9, abs=1e-12)
         assert path.proxemic == pytest.approx(prox, rel=1e-9, abs=1e-12)
         total = path.duration + 10.0 * pred + 1.0 * prox
         assert path.cost == pytest.approx(total, rel=1e-9)
 
 
-def independent_integrals(path, occ, people, step, t0, horizon):
-    """Midpoint rule at ``step`` over every person, with the library's public models."""
+def independent_integrals(path, occ, people, step, t0, horizon, fade=np.inf):
+    """Midpoint rule at ``step`` over every person, with the library's public models;
+    past the horizon each sample is weighted by the linear fade (1 to 0 over ``fade`` s)."""
     pred = prox = 0.0
     for (p0, t_a), (p1, t_b) in zip(
         zip(path.positions[:-1], path.times[:-1]), zip(path.positions[1:], path.times[1:])
@@ -374,14 +389,15 @@ def independent_integrals(path, occ, people, step, t0, horizon):
         pts = p0 + frac[:, None] * (p1 - p0)
         ts = t_a + frac * (t_b - t_a)
         w = (t_b - t_a) / k
-        pred += float(np.sum(occ.at(pts, ts)) * w)
+        fw = np.ones(k) if np.isinf(fade) else np.clip(1 - (ts - t0 - horizon) / fade, 0, 1)
+        pred += float(np.sum(occ.at(pts, ts) * fw) * w)
         tau = np.clip(ts - t0, 0.0, horizon)
         best = np.zeros(k)
         for i in range(len(people)):
             mu = people.positions[i] + tau[:, None] * people.velocities[i]
             f = proxemic_cost(pts - mu, [[0.0, 0.0]], people.velocities[i : i + 1])
             best = np.maximum(best, np.where(f < ST_CFG.proxemic_cutoff, 0.0, f))
-        prox += float(np.sum(best) * w)
+        prox += float(np.sum(best * fw) * w)
     return pred, prox
 
 
@@ -501,6 +517,64 @@ def test_replanner_rejects_bad_input() -> None:
     planner = RRTXReplanner(grid, goal=(1.0, 1.0), robot_radius=0.1)
     with pytest.raises(InvalidArgument):
         planner.update([np.nan, 0.0, 0.0], None, 0.0)
+    with pytest.raises(InvalidArgument, match="finite"):
+        planner.update([0.5, 0.5, 0.0], None, np.inf)
+    with pytest.raises(InvalidArgument, match="Pedestrians"):
+        planner.update([0.5, 0.5, 0.0], np.array([[np.nan, 1.0, 0.0, 0.0]]), 0.0)
+    with pytest.raises(InvalidArgument, match="non-finite"):  # NaN people cannot even be made
+        Pedestrians([1], [[np.nan, 0.5]], [[0.0, 0.0]])
+    assert planner.update([0.5, 0.5, 0.0], None, 1.0).valid
+    with pytest.raises(InvalidArgument, match="backwards"):
+        planner.update([0.5, 0.5, 0.0], None, 0.8)
+
+
+SMALL_CFG = RRTXConfig(initial_samples=300, samples_per_update=20, time_horizon=30.0, seed=2)
+
+
+def wall_grid() -> OccupancyGrid:
+    data = np.zeros((40, 80), np.int8)
+    data[10:30, 20:22] = 100  # a wall the robot can be put into
+    return OccupancyGrid(data, 0.1, name="wall")
+
+
+def test_goal_unreachable_within_the_horizon_holds_the_robot() -> None:
+    """7 m at 0.55 m/s takes 12.7 s: with a 5 s window no path exists; documented: not valid,
+    hold still for the window, no exception."""
+    cfg = dataclasses.replace(SMALL_CFG, time_horizon=5.0)
+    planner = RRTXReplanner(wall_grid(), goal=(7.5, 2.0), robot_radius=0.3, config=cfg)
+    path = planner.update((0.5, 2.0, 0.0), None, 0.0)
+    assert not path.valid
+    assert path.positions.tolist() == [[0.5, 2.0], [0.5, 2.0]]
+    assert path.times.tolist() == [0.0, 5.0]
+    assert planner.tree.v_bot < 0  # no node with a finite cost to the goal in reach
+
+
+def test_robot_state_off_the_tree_is_not_valid_then_reconnects() -> None:
+    """In a wall, outside the map: no free motion joins the tree, so the path holds the robot
+    and is not valid; back on free ground the next call reconnects to a valid path."""
+    planner = RRTXReplanner(wall_grid(), goal=(7.5, 2.0), robot_radius=0.3, config=SMALL_CFG)
+    assert planner.update((0.5, 2.0, 0.0), None, 0.0).valid
+    for k, pose in enumerate([(2.1, 2.0), (-3.0, 2.0), (20.0, 20.0)]):
+        path = planner.update((*pose, 0.0), None, 0.2 * (k + 1))
+        assert not path.valid, pose
+        assert path.positions.tolist() == [list(pose)] * 2
+    before = planner.tree.counters.reconnections
+    path = planner.update((0.7, 2.1, 0.0), None, 0.8)
+    assert path.valid and path.positions[-1].tolist() == [7.5, 2.0]
+    assert planner.tree.counters.reconnections > before
+    assert path_is_collision_free(planner.grid, path.positions, 0.3)
+
+
+def test_people_outside_the_map_are_accepted_and_cost_nothing_far_away() -> None:
+    planner = RRTXReplanner(wall_grid(), goal=(7.5, 2.0), robot_radius=0.3, config=SMALL_CFG)
+    far = Pedestrians([1, 2], [[-60.0, 2.0], [4.0, 90.0]], [[0.5, 0.0], [0.0, -1.0]])
+    path = planner.update((0.5, 2.0, 0.0), far, 0.0)
+    assert path.valid
+    assert path.prediction == 0.0 and path.proxemic == 0.0
+    # One just outside the map's edge, walking in across the robot's way, does cost.
+    near = Pedestrians([3], [[4.0, -0.3]], [[0.0, 0.6]])
+    path = planner.update((0.5, 2.0, 0.0), near, 0.2)
+    assert path.valid and path.prediction + path.proxemic > 0
 
 
 def test_plot_frame_draws_time_coloured_path_and_ellipses(replanned) -> None:
@@ -523,3 +597,95 @@ def test_space_time_space_admissibility() -> None:
     A = np.array([[0.5, 0.5, 1.0]] * 3)
     B = np.array([[0.5, 0.5, 1.0], [0.5, 0.5, 0.5], [0.9, 0.8, 2.0]])
     assert sp.admissible(A, B).tolist() == [False, False, True]
+
+
+def crowd_turning(t: float) -> Pedestrians:
+    """Three people on slow circles (0.03 rad/s): their predictions drift apart slowly."""
+    p0 = np.array([[3.0, 0.3], [6.0, 2.0], [4.5, 3.8]])
+    v0 = np.array([[0.0, 0.9], [-0.8, 0.0], [0.3, -0.7]])
+    w = 0.03
+    th0 = np.arctan2(v0[:, 1], v0[:, 0])
+    speed = np.hypot(*v0.T)
+    th = th0 + w * t
+    pos = p0 + (speed / w)[:, None] * np.column_stack(
+        [np.sin(th) - np.sin(th0), np.cos(th0) - np.cos(th)]
+    )
+    return Pedestrians([1, 2, 3], pos, speed[:, None] * np.column_stack([np.cos(th), np.sin(th)]))
+
+
+def test_kept_prediction_stays_within_its_documented_bound() -> None:
+    """With the default tolerance the replanner keeps its people prediction while it holds.
+    At every call, checked independently with the public model: the prediction in use is
+    at most ``prediction_max_age`` old, and every person's predicted mean, on a fine time
+    grid up to the end of its horizon, lies within ``prediction_tolerance`` of the fresh
+    prediction's. Both keeping and refreshing must happen; afterwards every edge cost is
+    current for the prediction in use and g still matches Dijkstra."""
+    cfg = dataclasses.replace(ST_CFG, prediction_tolerance=0.1, prediction_max_age=0.6)
+    grid = OccupancyGrid(np.zeros((40, 80), np.int8), 0.1, name="hall")
+    planner = RRTXReplanner(grid, goal=(7.3, 2.0), robot_radius=0.3, config=cfg)
+    model = LinearHumanModel(speed="observed", noise="continuous")
+    pose, t, kept = np.array([0.5, 2.0, 0.0]), 0.0, []
+    for _ in range(12):
+        people = crowd_turning(t)
+        path = planner.update(pose, people, t)
+        used = planner.space.people_cost
+        kept.append(not path.stats["prediction_refreshed"])
+        assert path.stats["prediction_age"] == pytest.approx(t - used.t0)
+        assert t - used.t0 <= cfg.prediction_max_age + 1e-9
+        assert used.people.ids.tolist() == people.ids.tolist()
+        grid_t = np.linspace(t, used.t0 + cfg.prediction_horizon, 200)
+        old = model.predict(used.people, times=np.clip(grid_t - used.t0, 0, 5.0)).means
+        new = model.predict(people, times=np.clip(grid_t - t, 0, 5.0)).means
+        assert np.max(np.linalg.norm(old - new, axis=-1)) <= cfg.prediction_tolerance + 1e-9
+        t += 0.2
+        pose = np.array([*(np.interp(t, path.times, path.positions[:, k]) for k in (0, 1)), 0.0])
+    assert any(kept) and not all(kept[1:])
+    tree = planner.tree
+    edges = [e for e in tree.base if ROOT not in e]
+    vu = np.array(edges)
+    fresh, _ = tree.space.edge_costs(tree.X[vu[:, 0]], tree.X[vu[:, 1]])
+    assert np.allclose([tree.base[e] for e in edges], fresh, rtol=1e-12, atol=1e-12)
+    check_tree(tree)
+    check_bot(tree)
+
+
+def test_people_cost_fades_past_the_horizon() -> None:
+    """With ``fade``, past the horizon both integrands are weighted by the linear fade:
+    against ``PredictedOccupancy`` times that weight (computed here), and ``reach_boxes``
+    end where the influence does."""
+    rng = np.random.default_rng(7)
+    people = Pedestrians(np.arange(8), rng.uniform(0, 6, (8, 2)), rng.normal(0, 0.8, (8, 2)))
+    pc = PeopleCost(people, t0=1.0, robot_radius=0.3, cost_dt=0.05, probability_floor=0.0,
+                    fade=2.0)  # fmt: skip
+    A = np.column_stack([rng.uniform(0, 6, (150, 2)), rng.uniform(4.0, 9.0, 150)])
+    B = np.column_stack([A[:, :2] + rng.uniform(-1, 1, (150, 2)), A[:, 2] + 1.5])
+    pred, prox = pc.integrals(A, B)
+    seg, pts, ts, _ = pc.samples(A, B)
+    k = np.bincount(seg)
+    w = (B[seg, 2] - A[seg, 2]) / k[seg] * np.clip(1 - (ts - 1.0 - 5.0) / 2.0, 0, 1)
+    occ = PredictedOccupancy(people, 0.3, t0=1.0, horizon=5.0)
+    assert np.allclose(pred, np.bincount(seg, occ.at(pts, ts) * w), rtol=1e-9, atol=1e-12)
+    assert (pred > 0).sum() > 10 and np.all(pred[A[:, 2] >= 8.0] == 0)
+    assert np.all(prox[A[:, 2] >= 8.0] == 0)
+    frozen = dataclasses.replace(pc, fade=np.inf).integrals(A, B)[0]
+    assert np.all(pred <= frozen + 1e-15) and np.any(pred < frozen)
+    boxes = pc.reach_boxes(1.0, 60.0, pad_xy=1.0, pad_t=0.5)
+    assert max(hi[2] for _, hi in boxes) == pytest.approx(1.0 + 5.0 + 2.0 + 0.5)
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(events=events, seed=st.integers(0, 2**16))
+def test_obstacles_block_exactly_the_edges_they_touch(events, seed) -> None:
+    """After any events (moves included), an edge is blocked iff shapely finds its segment
+    closer than obstacle radius + robot radius to some obstacle centre."""
+    from shapely.geometry import LineString, Point
+
+    tree = cached_tree(0.05)
+    rng = np.random.default_rng(seed)
+    for event in events:
+        apply_event(tree, event, rng)
+    discs = [(Point(*c), r + RADIUS) for c, r, _ in tree.obstacles.values()]
+    for (v, u), cost in tree.cost.items():
+        line = LineString([tree.X[v], tree.X[u]])
+        touching = any(line.distance(p) < r for p, r in discs)
+        assert np.isinf(cost) == touching, (v, u)

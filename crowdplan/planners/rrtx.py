@@ -23,6 +23,10 @@ infinite while blocked (blocked edges are kept, so removing the obstacle
 restores them: pitfall 4 of section 2.7). Edges are created only between
 states joined by a statically valid motion.
 
+Moving disc obstacles go through :meth:`RRTX.move_obstacles`, which repairs only
+the net change of the blocked edges (removals first, then additions, as Otte's
+main loop orders them).
+
 General cost changes (section 2.8) go through :meth:`RRTX.change_edge_costs`:
 a *fall* is handled like an obstacle removal (the start node may take the
 cheaper edge, then is queued if epsilon-inconsistent); a *rise* of a parent
@@ -56,9 +60,43 @@ Space-time
 * **Pruning**: states earlier than the current time are deleted at each
   update (their parents are later, so no live node loses its parent); new
   goal nodes are added as the window ``[t, t + time_horizon]`` slides.
-* **People moving**: at each update only edges whose end lies in a box that
-  a person can affect (:meth:`PeopleCost.reach_boxes`, through the spatial
-  index of nodes) or whose cost involved people before are recomputed.
+* **People moving**: at each update that refreshes the prediction, only edges
+  whose end lies in a box that a person can affect (:meth:`PeopleCost.reach_boxes`,
+  one compiled pass over the node keys) or whose cost involved people before are
+  recomputed; an edge whose cost did not change costs no repair.
+
+People beyond the prediction horizon
+------------------------------------
+Past ``prediction_horizon`` (5 s) the model's prediction is frozen at its last
+mean with its widest spread (about 3 m laterally at 5 s): as a cost for ever, it
+made a person's last predicted spot a no-go zone for the whole time window, so
+nearly every edge of the tree depended on people and every update recomputed and
+repaired most of the tree. The people terms are therefore weighted by a linear
+fade from 1 at the horizon to 0 ``prediction_fade`` seconds later (default 1 s;
+``inf`` restores the frozen prediction): beyond ``t + horizon + fade`` an edge
+costs its travel time only, and only edges in that first slab of time can change
+when people move. What the planner gives up: avoiding where people will be more
+than 6 s ahead, which the linear model does not know anyway; the receding horizon
+brings them in as the robot gets closer (at 0.55 m/s, 6 s is 3.3 m). A static
+crowd-density layer is the right tool for the long term (not yet in this space).
+
+Keeping a prediction
+--------------------
+Each update normally replaces the prediction, which changes (slightly) every
+edge cost within the people's reach. The replanner instead keeps its previous
+prediction, and recomputes nothing for people, while all of these hold
+(:meth:`RRTXReplanner.prediction_still_holds`): the same people (ids, radii,
+walking or standing) are observed; the kept prediction is at most
+``prediction_max_age`` (0.6 s) old; and every person's predicted mean, at every
+time from now to the end of the kept horizon, is within ``prediction_tolerance``
+(0.1 m) of the mean a fresh prediction from the latest observation gives (an
+exact maximum: both means are piecewise linear in time). Error bound while a
+prediction is kept: means off by at most the tolerance over the kept horizon;
+spreads those of an observation at most ``prediction_max_age`` older (wider, by
+``(tau + age)^3 / tau^3`` in lateral variance); horizon and fade ending at most
+that much earlier. Every stored edge cost is always exactly the cost under the
+prediction in use (``stats["prediction_age"]`` says how old it is), so the tree's
+invariants hold as before. ``prediction_tolerance=0`` refreshes at every call.
 
 Replanner rates
 ---------------
@@ -103,7 +141,15 @@ from crowdplan.planners.base import (
     Problem,
     register_planner,
 )
-from crowdplan.planners.rrtx_spaces import GridIndex, PeopleCost, PlaneSpace, SpaceTimeSpace
+from crowdplan.planners.rrtx_spaces import _FWALK as _PROX_WALK_COLUMN
+from crowdplan.planners.rrtx_spaces import _WALK as _WALK_COLUMN
+from crowdplan.planners.rrtx_spaces import (
+    GridIndex,
+    PeopleCost,
+    PlaneSpace,
+    SpaceTimeSpace,
+    points_in_boxes,
+)
 
 __all__ = ["RRTX", "RRTXConfig", "RRTXPlanner", "RRTXReplanner", "TimedPath"]
 
@@ -136,6 +182,15 @@ class RRTXConfig:
         Spacing of the goal nodes in time, s.
     prediction_horizon : float
         People are predicted this far; later times use the last prediction, s.
+    prediction_fade : float
+        Past the prediction horizon the people terms fade linearly to 0 over this many
+        seconds (``0``: cut at the horizon; ``inf``: the frozen last prediction weighs
+        for ever). See "People beyond the prediction horizon" in the module notes.
+    prediction_tolerance, prediction_max_age : float
+        The replanner keeps its previous people prediction (and so recomputes no edge)
+        while every person's mean stays within ``prediction_tolerance`` m of a fresh
+        prediction's and the kept one is at most ``prediction_max_age`` s old; ``0``
+        tolerance refreshes at every call. See "Keeping a prediction" in the module notes.
     cost_dt : float
         Integration step of the people costs along an edge while planning, s.
     report_dt : float
@@ -169,6 +224,9 @@ class RRTXConfig:
     time_horizon: float = 60.0
     goal_dt: float = 1.0
     prediction_horizon: float = 5.0
+    prediction_fade: float = 1.0
+    prediction_tolerance: float = 0.1
+    prediction_max_age: float = 0.6
     cost_dt: float = 0.2
     report_dt: float = 0.01
     prediction_weight: float = 10.0
@@ -185,14 +243,20 @@ class RRTXConfig:
 
     def __post_init__(self) -> None:
         positive = ("delta", "v_max", "time_horizon", "goal_dt", "prediction_horizon", "cost_dt")
+        positive += ("prediction_max_age",)
         for name in (*positive, "report_dt", "replan_rate", "reach_tolerance", "goal_tolerance"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InvalidArgument(f"RRTXConfig.{name} must be > 0, got {value!r}")
-        for name in ("epsilon", "prediction_weight", "proxemic_weight"):
+        for name in ("epsilon", "prediction_weight", "proxemic_weight", "prediction_tolerance"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise InvalidArgument(f"RRTXConfig.{name} must be >= 0, got {value!r}")
+        if not (isinstance(self.prediction_fade, int | float) and self.prediction_fade >= 0):
+            raise InvalidArgument(
+                f"RRTXConfig.prediction_fade must be >= 0 (inf: no fade), "
+                f"got {self.prediction_fade!r}"
+            )
         if self.orphan_threshold is not None and not self.orphan_threshold >= 0:
             raise InvalidArgument(f"orphan_threshold must be >= 0, got {self.orphan_threshold!r}")
         if self.gamma is not None and not self.gamma > 0:
@@ -665,14 +729,13 @@ class RRTX:
 
     # ------------------------------------------------------------ changes
     def _nodes_in_boxes(self, boxes: list[tuple[NDArray, NDArray]]) -> set[int]:
-        found: set[int] = set()
-        for lo, hi in boxes:
-            ids = self.index.box(self.space.key(lo), self.space.key(hi))
-            if len(ids):
-                k = self.K[ids]
-                inside = np.all((k >= self.space.key(lo)) & (k <= self.space.key(hi)), axis=1)
-                found.update(ids[inside].tolist())
-        return found
+        """Live indexed nodes inside any of the boxes (state coordinates), one compiled pass."""
+        if not boxes:
+            return set()
+        lo = self.space.key(np.array([b[0] for b in boxes]))
+        hi = self.space.key(np.array([b[1] for b in boxes]))
+        # Dead nodes and the virtual root have NaN keys: never inside.
+        return set(np.flatnonzero(points_in_boxes(self.K[: self.n], lo, hi)).tolist())
 
     def edges_at(self, nodes: set[int]) -> set[Edge]:
         """Every edge with an end in ``nodes``."""
@@ -687,13 +750,15 @@ class RRTX:
 
         ``new_base`` are the new finite costs; blocked edges stay infinite.
         """
-        costs = np.asarray(new_base, dtype=float).reshape(-1)
+        costs = np.asarray(new_base, dtype=float).reshape(-1).tolist()
+        base, blockers = self.base, self.blockers
         for e, c in zip(edges, costs):
-            if e not in self.base:
+            old = base.get(e)
+            if old is None or old == c:  # gone, or unchanged: nothing to repair
                 continue
-            self.base[e] = float(c)
-            if e not in self.blockers:
-                self._set_cost(e, float(c))
+            base[e] = c
+            if e not in blockers:
+                self._set_cost(e, c)
         self._finish_batch()
 
     def _set_cost(self, e: Edge, new: float) -> None:
@@ -713,48 +778,93 @@ class RRTX:
     def refresh_people_costs(self, boxes: list[tuple[NDArray, NDArray]]) -> int:
         """Recompute the edges near people (in ``boxes``, or costed by people before)."""
         edges = self.edges_at(self._nodes_in_boxes(boxes)) | self.people_edges
-        edges = [e for e in edges if e in self.base and not (self.virtual_root and ROOT in e)]
+        if self.virtual_root:  # root edges cost 0 for ever
+            edges = [e for e in edges if e[0] != ROOT and e[1] != ROOT]
+        else:
+            edges = list(edges)
         if not edges:
             return 0
-        v = np.fromiter((e[0] for e in edges), np.int64, len(edges))
-        u = np.fromiter((e[1] for e in edges), np.int64, len(edges))
-        costs, sensitive = self.space.edge_costs(self.X[v], self.X[u])
-        for e, s in zip(edges, sensitive):
-            if s:
-                self.people_edges.add(e)
-            else:
-                self.people_edges.discard(e)
+        vu = np.array(edges, dtype=np.int64).reshape(-1, 2)
+        costs, sensitive = self.space.edge_costs(self.X[vu[:, 0]], self.X[vu[:, 1]])
+        self.people_edges = {e for e, s in zip(edges, sensitive.tolist()) if s}
         self.counters.edges_recomputed += len(edges)
         self.change_edge_costs(edges, costs)
         return len(edges)
 
-    def add_obstacle(self, centre: ArrayLike, radius: float) -> int:
-        """``addNewObstacle`` for a disc (x, y, radius); ``propagateDescendants``; reduce."""
-        c = np.asarray(centre, dtype=float)[:2]
-        reach = float(radius) + self.space.robot_radius + self.max_edge_xy
+    def _edges_hitting(self, c: NDArray, radius: float) -> set[Edge]:
+        """The stored edges whose motion overlaps the disc (found through the node index).
+
+        A segment of length ``L`` that comes within ``d`` of the centre has an end
+        within ``d + L / 2`` of it (the nearer end of the closest point), so only the
+        edges at nodes that near (in x, y) are tested.
+        """
+        reach = float(radius) + self.space.robot_radius + 0.5 * self.max_edge_xy
+        reach *= 1.0 + 1e-9
         lo = np.array([c[0] - reach, c[1] - reach] + [-1e300] * (self.dim - 2))
         hi = np.array([c[0] + reach, c[1] + reach] + [1e300] * (self.dim - 2))
+        ids = np.array(sorted(self._nodes_in_boxes([(lo, hi)])), dtype=np.int64)
+        if len(ids):
+            ids = ids[np.hypot(*(self.X[ids, :2] - c).T) <= reach]
         candidates = [
-            e
-            for e in self.edges_at(self._nodes_in_boxes([(lo, hi)]))
-            if not (self.virtual_root and ROOT in e)
+            e for e in self.edges_at(set(ids.tolist())) if not (self.virtual_root and ROOT in e)
         ]
-        hit: set[Edge] = set()
-        if candidates:
-            v = np.array([e[0] for e in candidates])
-            u = np.array([e[1] for e in candidates])
-            mask = self.space.hits_disc(self.X[v], self.X[u], c, float(radius))
-            hit = {e for e, m in zip(candidates, mask) if m}
+        if not candidates:
+            return set()
+        vu = np.array(candidates, dtype=np.int64).reshape(-1, 2)
+        mask = self.space.hits_disc(self.X[vu[:, 0]], self.X[vu[:, 1]], c, float(radius))
+        return {e for e, m in zip(candidates, mask.tolist()) if m}
+
+    def _block(self, e: Edge) -> None:
+        if e not in self.base:
+            return  # culled since it was found (a repair in between can cull)
+        self.blockers[e] = self.blockers.get(e, 0) + 1
+        self.cost[e] = INF
+        if self.parent[e[0]] == e[1]:
+            self.verify_orphan(e[0])
+
+    def add_obstacle(self, centre: ArrayLike, radius: float) -> int:
+        """``addNewObstacle`` for a disc (x, y, radius); ``propagateDescendants``; reduce."""
+        c = np.asarray(centre, dtype=float)[:2].copy()
+        hit = self._edges_hitting(c, float(radius))
         oid = self._next_obstacle
         self._next_obstacle += 1
         self.obstacles[oid] = (c, float(radius), hit)
         for e in hit:
-            self.blockers[e] = self.blockers.get(e, 0) + 1
-            self.cost[e] = INF
-            if self.parent[e[0]] == e[1]:
-                self.verify_orphan(e[0])
+            self._block(e)
         self._finish_batch()
         return oid
+
+    def move_obstacles(self, moves: dict[int, tuple[ArrayLike, float]]) -> None:
+        """Move disc obstacles (``{id: (centre, radius)}``) in one batch, by their net change.
+
+        A disc that moved a little blocks almost the same edges as before, so only
+        the difference is repaired: edges it no longer blocks are restored as in
+        ``removeObstacle`` (then ``reduceInconsistency``), edges it newly blocks are
+        blocked as in ``addNewObstacle`` (then ``propagateDescendants`` and reduce), in
+        Otte's order (removals first). The result equals removing and re-adding each
+        obstacle, without repairing the shadow of the unchanged part twice.
+        """
+        freed: list[Edge] = []
+        blocked: list[Edge] = []
+        for oid, (centre, radius) in moves.items():
+            _, _, old = self.obstacles[oid]
+            old = {e for e in old if e in self.blockers}  # culled or pruned since
+            c = np.asarray(centre, dtype=float)[:2].copy()
+            new = self._edges_hitting(c, float(radius))
+            self.obstacles[oid] = (c, float(radius), new)
+            freed.extend(old - new)
+            blocked.extend(new - old)
+        starts: set[int] = set()
+        for e in freed:
+            self.blockers[e] -= 1
+            if self.blockers[e] == 0:
+                del self.blockers[e]
+                self.cost[e] = self.base[e]
+                starts.add(e[0])
+        self._restore_starts(starts)
+        for e in blocked:
+            self._block(e)
+        self._finish_batch()
 
     def remove_obstacle(self, oid: int) -> None:
         """``removeObstacle``: restore the edges no other obstacle blocks, ``updateLMC``, reduce."""
@@ -768,8 +878,14 @@ class RRTX:
                 del self.blockers[e]
                 self.cost[e] = self.base[e]
                 starts.add(e[0])
+        self._restore_starts(starts)
+
+    def _restore_starts(self, starts: set[int]) -> None:
+        """``removeObstacle``'s end: restored edges' start nodes look again, then reduce."""
         r = self.radius()
         for v in starts:
+            if not self.alive[v]:
+                continue
             self.update_lmc(v, r)
             if self.lmc[v] != self.g[v]:
                 self.verify_queue(v)
@@ -1007,6 +1123,7 @@ class RRTXReplanner:
             )
         self.tree: RRTX | None = None
         self._last_goal_t = -INF
+        self._last_t = -INF
         self.updates = 0
 
     def _people_cost(self, people: Pedestrians | None, t: float) -> PeopleCost | None:
@@ -1017,6 +1134,7 @@ class RRTXReplanner:
             t0=t,
             robot_radius=self.robot_radius,
             horizon=self.cfg.prediction_horizon,
+            fade=self.cfg.prediction_fade,
             cost_dt=self.cfg.cost_dt,
             probability_floor=self.cfg.probability_floor,
             proxemic_cutoff=self.cfg.proxemic_cutoff,
@@ -1035,6 +1153,33 @@ class RRTXReplanner:
         """Replan from ``robot_state`` ``(x, y, theta[, v, w])`` at time ``t`` among ``people``.
 
         Returns the timed path from the robot's position at ``t`` to the goal.
+
+        Parameters
+        ----------
+        robot_state : array_like
+            ``(x, y, ...)``; only the position is used.
+        people : Pedestrians or None
+            The latest observations (None or empty: nobody). ``Pedestrians`` itself
+            refuses NaN or infinite values; people outside the map are kept (they may
+            walk in) and cost only where their prediction reaches the robot's motions.
+        t : float
+            The caller's clock, s; never earlier than at the previous call.
+
+        Returns
+        -------
+        TimedPath
+            ``valid`` False, with a path that holds the robot where it is for
+            ``time_horizon`` seconds, when no path is known: the goal cannot be reached
+            within ``t + time_horizon``, or the robot's pose is in collision, outside
+            the map, or joined to no node of the tree by a free, admissible motion. The
+            tree is kept; a later call from a usable pose reconnects
+            (``stats["reconnections"]``).
+
+        Raises
+        ------
+        InvalidArgument
+            A non-finite ``robot_state`` position or ``t``, ``t`` earlier than at the
+            previous call, or ``people`` that is not a ``Pedestrians``.
         """
         t0 = time.perf_counter()
         state = np.asarray(robot_state, dtype=float).reshape(-1)
@@ -1043,10 +1188,19 @@ class RRTXReplanner:
         pose = np.array([state[0], state[1], float(t)])
         sp = self.space
         sp.t_now, sp.t_max, sp.start_xy = float(t), float(t) + self.cfg.time_horizon, pose[:2]
+        if t < self._last_t:
+            raise InvalidArgument(
+                f"time went backwards: update at t = {t:g} s after t = {self._last_t:g} s"
+            )
+        if people is not None and not isinstance(people, Pedestrians):
+            raise InvalidArgument(
+                f"people must be a Pedestrians (or None), got {type(people).__name__}"
+            )
         before = _counts(self.tree)
-        people_cost = self._people_cost(people, t)
+        fresh = self._people_cost(people, t)
+        refreshed = True
         if self.tree is None:
-            sp.people_cost = people_cost
+            sp.people_cost = fresh
             self.tree = RRTX(sp, None, self.cfg, self.rng)
             self._add_goal_nodes(t)
             self.tree.set_robot(pose)
@@ -1055,27 +1209,67 @@ class RRTXReplanner:
             self.tree.prune_before(float(t))
             self._add_goal_nodes(t)
             old = sp.people_cost
-            sp.people_cost = people_cost
-            boxes = (
-                []
-                if people_cost is None
-                else people_cost.reach_boxes(
-                    t, sp.t_max, self.tree.max_edge_xy, self.tree.max_edge_dt
+            refreshed = not self.prediction_still_holds(old, fresh, t)
+            if refreshed:
+                sp.people_cost = fresh
+                boxes = (
+                    []
+                    if fresh is None
+                    else fresh.reach_boxes(
+                        t, sp.t_max, self.tree.max_edge_xy, self.tree.max_edge_dt
+                    )
                 )
-            )
-            if old is not None or people_cost is not None:
-                self.tree.refresh_people_costs(boxes)
+                if old is not None or fresh is not None:
+                    self.tree.refresh_people_costs(boxes)
             samples = self.cfg.samples_per_update
         tree = self.tree
         tree.set_robot(pose)
+        t_grow = time.perf_counter()
         tree.grow(samples)
         tree.set_robot(pose)
         self.updates += 1
+        self._last_t = float(t)
         stats = _diff(before, _counts(tree))
+        kept = sp.people_cost
         stats.update(
-            update_s=time.perf_counter() - t0, tree_size=tree.n_alive - 1, radius=tree.radius()
+            update_s=time.perf_counter() - t0,
+            repair_s=t_grow - t0,
+            tree_size=tree.n_alive - 1,
+            radius=tree.radius(),
+            prediction_refreshed=refreshed,
+            prediction_age=0.0 if kept is None else float(t) - kept.t0,
         )
         return self._result(pose, stats)
+
+    def prediction_still_holds(
+        self, kept: PeopleCost | None, fresh: PeopleCost | None, t: float
+    ) -> bool:
+        """Whether the kept people prediction may stand in for the fresh one at ``t``.
+
+        The rule (module notes, "Keeping a prediction"): the same people (ids, radii,
+        walking or standing), ``t - kept.t0 <= prediction_max_age``, and every person's
+        predicted mean, at every time from ``t`` to the end of the kept horizon, within
+        ``prediction_tolerance`` of the fresh prediction's (:meth:`PeopleCost.mean_deviation`,
+        exact). A tolerance of 0 refreshes at every call.
+        """
+        cfg = self.cfg
+        if kept is None or fresh is None:
+            return kept is None and fresh is None
+        if cfg.prediction_tolerance <= 0 or t - kept.t0 > cfg.prediction_max_age + 1e-9:
+            return False
+        a, b = kept.people, fresh.people
+        if len(a) != len(b) or set(a.ids.tolist()) != set(b.ids.tolist()):
+            return False
+        order = np.argsort(a.ids)
+        other = np.argsort(b.ids)
+        ka, kb = kept._kernel_people[order], fresh._kernel_people[other]
+        flags = [_WALK_COLUMN, _PROX_WALK_COLUMN]
+        if not np.array_equal(ka[:, flags], kb[:, flags]):
+            return False
+        if not np.array_equal(a.radii[order], b.radii[other]):
+            return False
+        deviation = kept.mean_deviation(fresh, t, kept.t0 + kept.horizon)
+        return bool(np.all(deviation <= cfg.prediction_tolerance))
 
     def _result(self, pose: NDArray, stats: dict) -> TimedPath:
         planning = self.space.people_cost

@@ -92,7 +92,7 @@ from crowdplan.maps.collision import DiscChecker
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 from crowdplan.maps.traversal import segment_integrals
 
-__all__ = ["GridIndex", "PeopleCost", "PlaneSpace", "SpaceTimeSpace"]
+__all__ = ["GridIndex", "PeopleCost", "PlaneSpace", "SpaceTimeSpace", "points_in_boxes"]
 
 # Below this bound a pair's overlap probability is rounding noise (Phi_c(8) ~ 6e-16).
 _NEGLIGIBLE = 1e-15
@@ -214,6 +214,39 @@ class GridIndex:
 
     def __len__(self) -> int:
         return self._count
+
+
+@nb.njit(cache=True, nogil=True)
+def _in_boxes_kernel(keys, lo, hi, out):
+    for i in range(keys.shape[0]):
+        for b in range(lo.shape[0]):
+            inside = True
+            for d in range(keys.shape[1]):
+                c = keys[i, d]
+                if not (c >= lo[b, d] and c <= hi[b, d]):  # NaN (absent) is never inside
+                    inside = False
+                    break
+            if inside:
+                out[i] = True
+                break
+
+
+def points_in_boxes(keys: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> NDArray[np.bool_]:
+    """Whether each point lies in at least one closed box ``[lo[b], hi[b]]`` (one compiled pass).
+
+    Examples
+    --------
+    >>> keys = np.array([[0.0, 0.0], [2.0, 2.0], [np.nan, 0.0]])
+    >>> points_in_boxes(keys, [[-1.0, -1.0]], [[1.0, 1.0]]).tolist()
+    [True, False, False]
+    """
+    k = np.ascontiguousarray(keys, dtype=float)
+    lo_a = np.ascontiguousarray(lo, dtype=float).reshape(-1, k.shape[1])
+    hi_a = np.ascontiguousarray(hi, dtype=float).reshape(-1, k.shape[1])
+    out = np.zeros(len(k), dtype=bool)
+    if len(k) and len(lo_a):
+        _in_boxes_kernel(k, lo_a, hi_a, out)
+    return out
 
 
 def _point_segment_distance(
@@ -352,6 +385,12 @@ class PeopleCost:
         The prediction model (continuous noise, observed speed by default).
     space : PersonalSpace
         Proxemic parameters.
+    fade : float
+        Past the horizon both integrands are weighted by ``1 - (t - t0 - horizon) / fade``
+        (clipped to ``[0, 1]``): people's influence ends ``fade`` s after the horizon
+        (``0``: at it). ``inf`` (default) keeps the frozen prediction at full weight
+        for ever, which is what :class:`~crowdplan.costmaps.predicted.PredictedOccupancy`
+        computes.
 
     Examples
     --------
@@ -376,8 +415,11 @@ class PeopleCost:
         default_factory=lambda: LinearHumanModel(speed="observed", noise="continuous")
     )
     space: PersonalSpace = field(default_factory=PersonalSpace)
+    fade: float = math.inf
 
     def __post_init__(self) -> None:
+        if not (self.fade >= 0):
+            raise InvalidArgument(f"fade must be >= 0 s (inf: no fade), got {self.fade!r}")
         if self.model.noise != "continuous":
             raise InvalidArgument("PeopleCost needs a model with noise='continuous' (any times)")
         if not (self.cost_dt > 0 and self.horizon > 0):
@@ -441,7 +483,10 @@ class PeopleCost:
 
     # -- the integrals -------------------------------------------------------
     def samples(self, A: NDArray, B: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-        """Midpoint samples: ``(edge index, points (S, 2), times (S,), weights (S,))``."""
+        """Midpoint samples: ``(edge index, points (S, 2), times (S,), weights (S,))``.
+
+        The weights include the fade past the horizon (:meth:`fade_weight`).
+        """
         dt = B[:, 2] - A[:, 2]
         k = self._pieces(dt)
         seg = np.repeat(np.arange(len(A)), k)
@@ -449,7 +494,63 @@ class PeopleCost:
         frac = (np.arange(len(seg)) - first + 0.5) / k[seg]
         pts = A[seg, :2] + frac[:, None] * (B[seg, :2] - A[seg, :2])
         ts = A[seg, 2] + frac * dt[seg]
-        return seg, pts, ts, dt[seg] / k[seg]
+        return seg, pts, ts, dt[seg] / k[seg] * self.fade_weight(ts)
+
+    def fade_weight(self, t: ArrayLike) -> NDArray[np.float64]:
+        """Weight of the people terms at absolute times ``t``: 1 up to the horizon, then a
+        linear fade to 0 over ``fade`` seconds.
+
+        Examples
+        --------
+        >>> crowd = Pedestrians([1], [[0.0, 0.0]], [[1.0, 0.0]])
+        >>> PeopleCost(crowd, 0.0, 0.3, horizon=5.0, fade=2.0).fade_weight([1, 5, 6, 8]).tolist()
+        [1.0, 1.0, 0.5, 0.0]
+        """
+        elapsed = np.asarray(t, dtype=float) - self.t0
+        if math.isinf(self.fade):
+            return np.ones_like(elapsed)
+        if self.fade == 0:
+            return np.where(elapsed <= self.horizon, 1.0, 0.0)
+        return np.clip(1.0 - (elapsed - self.horizon) / self.fade, 0.0, 1.0)
+
+    def mean_at(self, t: ArrayLike) -> NDArray[np.float64]:
+        """Predicted mean positions at absolute times ``t`` (T,): (T, N, 2) (frozen past the
+        horizon), the means :meth:`integrals` uses."""
+        P = self._kernel_people
+        tau = self._tau(np.atleast_1d(np.asarray(t, dtype=float)))
+        return P[None, :, [_PX, _PY]] + tau[:, None, None] * P[None, :, [_VX, _VY]]
+
+    def mean_deviation(
+        self, other: PeopleCost, t_from: float, t_to: float = math.inf
+    ) -> NDArray[np.float64]:
+        """Largest distance, over the times ``[t_from, t_to]``, between each person's predicted
+        mean here and in ``other`` (matched by id; ``inf`` for an id ``other`` lacks).
+
+        Both means are piecewise linear in time with breaks at the two horizons' ends and
+        constant after the later one, so the maximum is at an end or at a break: exact.
+
+        Examples
+        --------
+        >>> a = PeopleCost(Pedestrians([1], [[0.0, 0.0]], [[1.0, 0.0]]), 0.0, 0.3, horizon=5.0)
+        >>> b = PeopleCost(Pedestrians([1], [[0.2, 0.0]], [[1.0, 0.1]]), 0.2, 0.3, horizon=5.0)
+        >>> a.mean_deviation(b, 0.2, 5.0).round(3).tolist()   # the 0.1 m/s drift over 4.8 s
+        [0.48]
+        """
+        ends = [t_from, t_to, self.t0 + self.horizon, other.t0 + other.horizon]
+        times = [min(max(t_from, e), max(t_from, t_to)) for e in ends]
+        ours, theirs = self.mean_at(times), other.mean_at(times)
+        where = {i: k for k, i in enumerate(other.people.ids.tolist())}
+        out = np.full(len(self.people), np.inf)
+        for j, i in enumerate(self.people.ids.tolist()):
+            k = where.get(i)
+            if k is not None:
+                out[j] = float(np.max(np.hypot(*(ours[:, j] - theirs[:, k]).T)))
+        return out
+
+    @property
+    def influence_end(self) -> float:
+        """Absolute time after which no person adds any cost (``inf`` without a fade)."""
+        return self.t0 + self.horizon + self.fade
 
     def _pieces(self, dt: NDArray) -> NDArray[np.int64]:
         return np.maximum(1, np.ceil(dt / self.cost_dt - 1e-9)).astype(np.int64)
@@ -478,7 +579,7 @@ class PeopleCost:
         par = np.array(
             [self.t0, self.horizon, model.noise_intensity, model.sigma_speed,
              model.min_std**2, self.robot_radius, z_p, thr,
-             max(self.proxemic_cutoff, _NEGLIGIBLE)],
+             max(self.proxemic_cutoff, _NEGLIGIBLE), self.fade],
             dtype=float,
         )  # fmt: skip
         P = self._kernel_people
@@ -509,6 +610,7 @@ class PeopleCost:
         from ``probability_floor``) and by the proxemic reach, plus ``pad_xy``
         (longest edge, m) and ``pad_t`` (longest edge duration, s).
         """
+        t_to = min(t_to, self.influence_end)  # nobody weighs anything later
         if len(self.people) == 0 or t_to <= t_from:
             return []
         e, n, _ = self._frames()
@@ -680,7 +782,7 @@ _PX, _PY, _VX, _VY, _EX, _EY, _WALK, _RAD, _FX, _FY, _FWALK, _FRONT, _SIDE, _REA
     15
 )
 # Entries of the scalar parameter vector.
-_T0, _HOR, _Q, _SSPEED, _FLOOR, _RROBOT, _ZP, _THR, _CUT = range(9)
+_T0, _HOR, _Q, _SSPEED, _FLOOR, _RROBOT, _ZP, _THR, _CUT, _FADE = range(10)
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -724,6 +826,18 @@ def _quadrature(c1, c2, s1, s2, r, quad):
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
+def _fade_weight(elapsed: float, horizon: float, fade: float) -> float:
+    """Weight of the people terms ``elapsed`` s after the observation (module notes)."""
+    if elapsed <= horizon:
+        return 1.0
+    if fade == math.inf:
+        return 1.0
+    if fade <= 0.0:
+        return 0.0
+    return max(1.0 - (elapsed - horizon) / fade, 0.0)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
 def _piece_min(f0: float, f1: float) -> float:
     """Least ``|f|`` over a linear piece from ``f0`` to ``f1``."""
     return 0.0 if f0 * f1 <= 0 else min(abs(f0), abs(f1))
@@ -742,10 +856,13 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
     floor_var, robot_radius, z_p, thr_p, prox_cut = (
         par[_FLOOR], par[_RROBOT], par[_ZP], par[_THR], par[_CUT]
     )  # fmt: skip
+    fade = par[_FADE]
     near_p = np.zeros(N, dtype=np.bool_)
     near_x = np.zeros(N, dtype=np.bool_)
     ta, tb = A[j, 2], B[j, 2]
     ax, ay, bx, by = A[j, 0], A[j, 1], B[j, 0], B[j, 1]
+    # Past the fade every sample weighs 0: no person can matter (skip the bounds too).
+    beyond = ta - t0 >= horizon + fade
     # Edge level (the module's bound): least |offset| along heading and normal, the
     # offset being linear on [ta, tc] and [tc, tb], tc the horizon's end in the edge.
     tc = min(max(t0 + horizon, ta), tb)
@@ -756,7 +873,7 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
     tau_c = min(max(tc - t0, 0.0), horizon)
     tau_b = min(max(tb - t0, 0.0), horizon)
     any_near = False
-    for i in range(N):
+    for i in range(0 if beyond else N):
         px0, py0, vx, vy, e0, e1 = P[i, _PX], P[i, _PY], P[i, _VX], P[i, _VY], P[i, _EX], P[i, _EY]
         rax, ray = ax - (px0 + tau_a * vx), ay - (py0 + tau_a * vy)
         rcx, rcy = cx - (px0 + tau_c * vx), cy - (py0 + tau_c * vy)
@@ -787,12 +904,14 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
         frac = (m + 0.5) / k
         px, py = ax + frac * (bx - ax), ay + frac * (by - ay)
         seg[s] = j
-        wts[s] = dt / k
+        elapsed = ta + frac * dt - t0
+        fw = _fade_weight(elapsed, horizon, fade)
+        wts[s] = dt / k * fw
         log_free[s] = 0.0
         best[s] = 0.0
-        if not any_near:
+        if not any_near or fw == 0.0:
             continue
-        tau = min(max(ta + frac * dt - t0, 0.0), horizon)
+        tau = min(max(elapsed, 0.0), horizon)
         # The model's variances depend on tau only, not on the person: the covariance
         # eigenframe of a walking person is its heading frame, and the major axis is
         # the lateral one once the lateral noise exceeds the longitudinal one.
