@@ -46,6 +46,9 @@ cache) on willow; the MovingAI maps have 1 m cells, which no 0.3 m lattice
 can be an integer multiple of, so they are left out there (and a 1 m
 lattice would make a 0.55 m/s wheelchair model meaningless). The start
 heading is 0 (ignored by the geometric planners), the goal heading free.
+Lattice A* gets the same budget (its cost at t is "solved by t"); where it ran
+out but RRT*-MP solved, an ``oracle`` stage reruns it with
+``--oracle-seconds`` so RRT*-MP's ratio to the optimum exists there too.
 
 **Independent collision check.** Every returned path is checked with shapely
 (exact segment / closed-square intersection against the cells within the
@@ -297,8 +300,9 @@ def cost_at(history: list, t: float) -> float:
     return best
 
 
-def run_one(case: MapCase, planner: str, q: int, budget: float, crowd_on: bool) -> dict:
+def run_one(case: MapCase, planner: str, q: int, budget: float, stage: str) -> dict:
     """One run: the row to store (JSON-ready; inf written as None)."""
+    crowd_on = stage == "crowd"
     pair = case.pairs[q]
     start = (*pair[0], 0.0)
     problem = Problem(case.grid, start, pair[1], case.radius, cost=case.field if crowd_on else None,
@@ -306,7 +310,7 @@ def run_one(case: MapCase, planner: str, q: int, budget: float, crowd_on: bool) 
     options = {}
     if planner in LATTICE_PLANNERS:
         options = {"library": case.library, "crowd_weight": 1.0 / V_MAX}
-    row = {"stage": "crowd" if crowd_on else "length", "map": case.name, "planner": planner,
+    row = {"stage": stage, "map": case.name, "planner": planner,
            "query": q, "ref": case.refs[q]}  # fmt: skip
     t0, cpu0 = time.perf_counter(), time.process_time()
     # The cores are shared: record what this run actually got (CPU seconds of the
@@ -361,38 +365,51 @@ def load_rows(path: Path) -> list[dict]:
 
 
 def campaign(
-    cases: list[MapCase], rows_path: Path, budget: float, stages: list[tuple[str, list[str]]]
+    cases: list[MapCase],
+    rows_path: Path,
+    budget: float,
+    stages: list[tuple[str, list[str]]],
+    oracle_seconds: float,
 ) -> None:
     """Run every missing (stage, map, planner, query), appending each row as it finishes.
 
     Queries are the outer loop, so an interrupted stage has covered every map
-    about equally.
+    about equally. Stage ``oracle`` reruns lattice A* with ``oracle_seconds``
+    where it ran out of budget in the length stage but RRT*-MP solved, so
+    RRT*-MP's cost can be compared with the lattice optimum there too.
     """
-    done = {_key(r) for r in load_rows(rows_path)}
-    todo = []
+    if rows_path.is_file() and not rows_path.read_bytes().endswith(b"\n"):
+        with rows_path.open("a") as f:  # an interrupted write: end its line
+            f.write("\n")
     n = max(len(c.pairs) for c in cases)
     for stage, planners in stages:
+        rows = {_key(r): r for r in load_rows(rows_path)}
+        todo = []
         for q in range(n):
             for case in cases:
                 for planner in planners:
                     if q >= len(case.pairs) or (planner in LATTICE_PLANNERS and not case.lattice):
                         continue
-                    if (stage, case.name, planner, q) not in done:
-                        todo.append((stage, case, planner, q))
-    est = sum(budget if p != "lattice-astar" else 1.0 for _, _, p, _ in todo)
-    print(f"{len(todo)} runs to do, about {est / 60:.0f} min", file=sys.stderr, flush=True)
-    if rows_path.is_file() and not rows_path.read_bytes().endswith(b"\n"):
-        with rows_path.open("a") as f:  # an interrupted write: end its line
-            f.write("\n")
-    with rows_path.open("a") as f:
-        for k, (stage, case, planner, q) in enumerate(todo):
-            row = run_one(case, planner, q, budget, crowd_on=stage == "crowd")
-            f.write(json.dumps(row) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-            status = f"{row['ratio']:.3f}" if row["ok"] else row["error"]
-            print(f"[{k + 1}/{len(todo)}] {stage} {case.name} {planner} q{q}: {status}",
-                  file=sys.stderr, flush=True)  # fmt: skip
+                    if (stage, case.name, planner, q) in rows:
+                        continue
+                    if stage == "oracle":
+                        mp = rows.get(("length", case.name, "rrtstar-mp", q))
+                        la = rows.get(("length", case.name, "lattice-astar", q))
+                        if not (mp and mp["ok"] and la and not la["ok"]):
+                            continue
+                    todo.append((case, planner, q))
+        seconds = oracle_seconds if stage == "oracle" else budget
+        print(f"stage {stage}: {len(todo)} runs to do, at most {len(todo) * seconds / 60:.0f} min",
+              file=sys.stderr, flush=True)  # fmt: skip
+        with rows_path.open("a") as f:
+            for k, (case, planner, q) in enumerate(todo):
+                row = run_one(case, planner, q, seconds, stage)
+                f.write(json.dumps(row) + "\n")
+                f.flush()
+                os.fsync(f.fileno())
+                status = f"{row['ratio']:.3f}" if row["ok"] else row["error"]
+                print(f"[{k + 1}/{len(todo)}] {stage} {case.name} {planner} q{q}: {status}",
+                      file=sys.stderr, flush=True)  # fmt: skip
 
 
 # ----------------------------------------------------------------- tables
@@ -401,16 +418,18 @@ def _med(xs: list[float]) -> str:
 
 
 def _lattice_optimum(rows: list[dict]) -> dict[tuple, float]:
-    return {
-        (r["stage"], r["map"], r["query"]): r["cost"]
-        for r in rows
-        if r["planner"] == "lattice-astar" and r["ok"]
-    }
+    """Lattice A*'s optimum per (map, query): its length-stage run, else its oracle run."""
+    out = {}
+    for stage in ("oracle", "length"):  # the length stage's own run wins
+        for r in rows:
+            if r["stage"] == stage and r["planner"] == "lattice-astar" and r["ok"]:
+                out[("length", r["map"], r["query"])] = r["cost"]
+    return out
 
 
 def quality_table(rows: list[dict], cases: list[MapCase]) -> str:
     sel_rows = [r for r in rows if r["stage"] == "length"]
-    optimum = _lattice_optimum(sel_rows)
+    optimum = _lattice_optimum(rows)
     head = "| map | planner | solved | independent check fails | length / A*+LOS (median) | "
     head += " | ".join(f"cost@{t:g}s (solved)" for t in TIMES) + " | repaired paths |"
     out = [head, "|---|---|---:|---:|---:|" + "---:|" * len(TIMES) + "---:|"]
@@ -522,6 +541,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--skip-speed", action="store_true", help="no throughput section")
     parser.add_argument("--report", action="store_true", help="only print tables from the rows")
     parser.add_argument("--no-crowd", action="store_true", help="skip the crowd-on stage")
+    parser.add_argument("--oracle-seconds", type=float, default=60.0,
+                        help="lattice A* budget of the oracle stage; 0 skips it")  # fmt: skip
     parser.add_argument("--crowd-planners", nargs="+", default=CROWD_PLANNERS,
                         choices=[p for p in PLANNERS if p != "prmstar"],
                         help="planners of the crowd-on stage (default %(default)s)")  # fmt: skip
@@ -545,7 +566,9 @@ def main(argv: list[str] | None = None) -> None:
         stages = [("length", PLANNERS)]
         if not args.no_crowd:
             stages.append(("crowd", list(args.crowd_planners)))
-        campaign(cases, rows_path, budget, stages)
+        if args.oracle_seconds > 0:
+            stages.append(("oracle", ["lattice-astar"]))
+        campaign(cases, rows_path, budget, stages, args.oracle_seconds)
     rows = load_rows(rows_path)
     results.update(
         settings={
