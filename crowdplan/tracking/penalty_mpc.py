@@ -55,7 +55,9 @@ Limitations
   The half-plane tracker cannot do this: its region excludes the whole
   obstacle.  Inside a convex polygon (``K >= 3``) the distance is to its
   boundary, so the penalty does not grow with depth.
-* IPOPT takes tens of milliseconds per step (the OSQP tracker about one).
+* IPOPT takes several times as long per step as the OSQP tracker (notebook
+  ``03_mpc_tracker``: 48-95 ms against 7-28 ms median on a loaded machine, and a
+  p99 that can exceed the 200 ms sampling time).
 
 Examples
 --------
