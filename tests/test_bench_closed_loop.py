@@ -131,13 +131,13 @@ def test_closed_loop_runs_land_in_ompls_database(serial_run):
         "SELECT p.name, r.solved, r.status, r.outcome, r.time, r.time_to_goal, "
         "r.solution_length, r.path_length, r.collision, r.people_collisions, "
         "r.min_human_distance, r.time_in_personal_space, r.replans, "
-        "r.mpc_solve_time_median, r.mpc_solves, r.people "
+        "r.mpc_solve_time_median, r.mpc_solves, r.people, r.proxemic_violations "
         "FROM runs r JOIN plannerConfigs p ON p.id = r.plannerid",
     )
     assert len(rows) == N_PLANNERS * N_REPS
     outcomes = []
     for (name, solved, status, outcome, t, t_goal, length, driven, collision, hits, d_min,
-         personal, replans, solve_med, solves, people) in rows:  # fmt: skip
+         personal, replans, solve_med, solves, people, entries) in rows:  # fmt: skip
         outcomes.append(OUTCOME_ENUM[outcome])
         # OMPL's columns agree with the outcome: solved, status 6 / 4 / 8, NULL lengths
         if OUTCOME_ENUM[outcome] == "success":
@@ -152,6 +152,8 @@ def test_closed_loop_runs_land_in_ompls_database(serial_run):
             assert OUTCOME_ENUM[outcome] == "collision"
         assert driven > 0 and 0 <= personal <= t and replans >= 1 and 1 <= people <= 3
         assert d_min is not None and -1 < d_min < 10  # the crossing people do meet the chair
+        # time in personal space (a duration) and its entries (a count) agree
+        assert (personal > 0) == (entries > 0) and entries <= 10 * people
         if name == "crowdplan_astar":  # the MPC reports its solve times
             assert solve_med > 0 and solves > 0
         else:  # pure pursuit solves nothing

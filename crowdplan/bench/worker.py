@@ -42,7 +42,8 @@ spec. Logged as ``crowdplan_<label>``, their run properties are (see
   ``no_path``, ``crash``: the ``enums`` table has its descriptions);
 * the metrics: ``time to goal``, ``path length``, ``collision``, ``people
   collisions``, ``wall collision``, ``min human distance``, ``time in
-  personal space``, ``min wall clearance``, ``replans``, ``mpc solve time
+  personal space``, ``proxemic violations`` (entries into personal space,
+  :func:`proxemic_violations`), ``min wall clearance``, ``replans``, ``mpc solve time
   mean / median / p95 / max``, ``mpc solves``, ``people``, ``wall time``...
 
 and as progress the chair's ``distance to goal`` once per simulated second.
@@ -78,7 +79,13 @@ from crowdplan.core import (
 )
 from crowdplan.maps.grid import OccupancyGrid
 
-__all__ = ["CLOSED_LOOP_PROPERTIES", "OUTCOME_ENUM", "execute_run"]
+__all__ = [
+    "CLOSED_LOOP_PROPERTIES",
+    "OUTCOME_ENUM",
+    "execute_run",
+    "proxemic_violations",
+    "sim_config",
+]
 
 _OUTCOME_STATUS = {"success": "exact", "collision": "abort", "timeout": "timeout"}
 
@@ -453,6 +460,7 @@ def _run_closed_loop(spec: RunSpec) -> dict[str, Any]:
     for name, key in CLOSED_LOOP_PROPERTIES:
         value = m.get(key)
         props[name] = None if value is None else _plain_number(value, name)
+    props["proxemic violations INTEGER"] = proxemic_violations(result)
     control = result.control
     states = control["state"]
     step = max(1, round(_PROGRESS_PERIOD / config.control_dt))
@@ -468,6 +476,41 @@ def _run_closed_loop(spec: RunSpec) -> dict[str, Any]:
     progress.append({"time REAL": float(result.t[-1]), "distance to goal REAL": final})
     path = np.vstack([states[:, :2], result.states[-1:, :2]])
     return _record(spec, settings, props, progress, path, None, deterministic)
+
+
+def proxemic_violations(result: Any) -> int:
+    """Entries into personal space in a :class:`crowdplan.sim.SimResult`, counted per person.
+
+    A person is inside while their centre is closer than the metrics' personal
+    space (``config.limits.personal_space``, Hall's 1.2 m) to the chair's
+    footprint, as for ``personal_space_time``; each person's False -> True
+    transitions count, one already inside at the start counts once.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> from crowdplan.sim.metrics import MetricLimits
+    >>> from crowdplan.sim.robot import WheelchairModel
+    >>> cfg = SimpleNamespace(robot=WheelchairModel(radius=0.4), limits=MetricLimits())
+    >>> states = np.zeros((4, 5))
+    >>> people = np.array([[[3.0, 0]], [[1.0, 0]], [[3.0, 0]], [[1.5, 0]]])  # out, in, out, in
+    >>> proxemic_violations(SimpleNamespace(config=cfg, states=states, people=people,
+    ...                                     people_radii=np.array([0.3])))
+    2
+    """
+    from crowdplan.sim.metrics import people_boundary_distances
+
+    cfg = result.config
+    people = np.asarray(result.people)
+    if people.ndim != 3 or people.shape[1] == 0:
+        return 0
+    radii = np.asarray(result.people_radii, dtype=np.float64)
+    d = people_boundary_distances(
+        result.states[:, :3], people, radii, cfg.robot.radius, cfg.robot.footprint
+    )
+    inside = (d + radii[None, :]) < cfg.limits.personal_space
+    padded = np.vstack([np.zeros((1, inside.shape[1]), bool), inside])
+    return int((padded[1:] & ~padded[:-1]).sum())
 
 
 def _plain_number(value: Any, name: str) -> Any:
