@@ -122,12 +122,15 @@ def test_ompl_tree_vertices_are_valid_states_in_the_map_frame(planner):
     assert start_vertex < 1e-9
 
 
-def test_rrtstar_mp_tree_curves_join_their_vertices_and_hold_the_path():
+@pytest.mark.parametrize("planner", ["rrtstar-mp", "lattice-astar"])
+def test_primitive_tree_curves_join_their_vertices_and_hold_the_path(planner):
     grid = room_grid()
-    problem = Problem(grid, (1.325, -1.075, 0.0), (2.525, 0.125), 0.1, seed=2)
-    result = make_planner("rrtstar-mp", record_tree=True, max_iterations=400).plan(problem)
+    problem = Problem(grid, (1.325, -1.075, 0.0), (2.525, 0.125), 0.1, seed=2, max_iterations=400)
+    result = make_planner(planner, record_tree=True).plan(problem)
     tree = result.stats.extra["tree"]
-    assert tree.n_vertices == result.stats.tree_size and tree.n_edges == tree.n_vertices - 1
+    assert tree.n_edges == tree.n_vertices - 1 > 10  # one root: the start with its heading
+    if planner == "rrtstar-mp":
+        assert tree.n_vertices == result.stats.tree_size
     seg = tree.segments()
     np.testing.assert_allclose(seg[:, 0], tree.vertices[tree.edges[:, 0]], atol=1e-9)
     np.testing.assert_allclose(seg[:, -1], tree.vertices[tree.edges[:, 1]], atol=1e-9)

@@ -76,12 +76,19 @@ from crowdplan.planners.base import (
     CostBreakdown,
     PlanResult,
     PlanStats,
+    PlanTree,
     Problem,
     register_planner,
 )
 from crowdplan.planners.primitives import PrimitiveLibrary, get_library
 
-__all__ = ["LatticeAStar", "LatticeAStarConfig", "LatticeGraph", "lattice_path_result"]
+__all__ = [
+    "LatticeAStar",
+    "LatticeAStarConfig",
+    "LatticeGraph",
+    "lattice_path_result",
+    "primitive_tree",
+]
 
 
 @dataclass(frozen=True)
@@ -415,12 +422,17 @@ class LatticeAStarConfig:
         Largest distance, radians, of a goal yaw from a lattice heading.
     substeps : int
         Samples per control interval in the returned trajectory.
+    record_tree : bool
+        Put the search tree (every generated state with its best parent
+        primitive) in ``stats.extra["tree"]`` as a
+        :class:`~crowdplan.planners.base.PlanTree` (``crowdplan plan --plot-tree``).
     """
 
     library: str | None = None
     crowd_weight: float = 1.0
     heading_tolerance: float = 1e-3
     substeps: int = 4
+    record_tree: bool = False
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.crowd_weight) and self.crowd_weight >= 0):
@@ -462,8 +474,12 @@ class LatticeAStar:
         problem.check_endpoints()
         graph = LatticeGraph.from_problem(problem, library, self.config.crowd_weight)
         roots, goals, info = graph.endpoints(self.config.heading_tolerance)
-        nodes, prims, expansions, reached = self._search(graph, roots, goals, t0)
+        nodes, prims, expansions, reached, search = self._search(graph, roots, goals, t0)
         info["goal_cost"] = reached
+        if self.config.record_tree:
+            parent, via = search
+            info["tree"] = primitive_tree(graph, np.flatnonzero((parent >= 0) | (via == -2)),
+                                          parent, via)  # fmt: skip
         return lattice_path_result(
             graph, nodes, prims, self.name, t0, expansions, expansions, expansions, info,
             self.config.substeps,
@@ -472,12 +488,13 @@ class LatticeAStar:
     @staticmethod
     def _search(
         graph: LatticeGraph, roots: NDArray[np.int64], goals: NDArray[np.int64], t0: float
-    ) -> tuple[list[int], list[int], int, float]:
+    ) -> tuple[list[int], list[int], int, float, tuple[NDArray, NDArray]]:
         problem = graph.problem
         n = graph.n_states
         g = np.full(n, np.inf)
         parent = np.full(n, -1, dtype=np.int64)
         via = np.full(n, -1, dtype=np.int64)
+        via[roots] = -2  # marks the roots for the search tree (they have no parent)
         closed = np.zeros(n, dtype=np.bool_)
         is_goal = np.zeros(n, dtype=np.bool_)
         is_goal[goals] = True
@@ -495,7 +512,7 @@ class LatticeAStar:
                 continue
             closed[u] = True
             if is_goal[u]:
-                return *_trace(parent, via, u), expansions, float(g[u])
+                return *_trace(parent, via, u), expansions, float(g[u]), (parent, via)
             expansions += 1
             if budget is not None and expansions > budget:
                 raise PlannerTimedOut(
@@ -523,6 +540,30 @@ class LatticeAStar:
             f"on map {problem.grid.name or '(unnamed)'} for robot radius "
             f"{problem.robot_radius:g} m ({expansions} states expanded)"
         )
+
+
+def primitive_tree(
+    graph: LatticeGraph, nodes: NDArray[np.int64], parent: NDArray[np.int64], via: NDArray[np.int64]
+) -> PlanTree:
+    """A tree over lattice states as a :class:`PlanTree` in the map frame.
+
+    ``nodes`` are the state ids in the tree; ``parent`` and ``via`` (per
+    state id) give each node's parent state and the primitive from it
+    (``parent < 0`` for roots). Each edge's curve is its primitive's knot
+    positions, translated to the parent's lattice point.
+    """
+    grid, lib = graph.problem.grid, graph.library
+    index = np.full(graph.n_states, -1, dtype=np.int64)
+    index[nodes] = np.arange(len(nodes))
+    i, j, _ = graph.decode(nodes)
+    local = graph.local_xy(i, j).reshape(-1, 2)
+    children = nodes[parent[nodes] >= 0]
+    edges = np.column_stack([index[parent[children]], index[children]])
+    # knots are relative to the primitive's start lattice point, grid frame, metres
+    curves = lib.knots[via[children], :, :2] + local[edges[:, 0], None, :]
+    res = grid.resolution
+    world = grid.grid_to_world(curves.reshape(-1, 2) / res).reshape(curves.shape)
+    return PlanTree(grid.grid_to_world(local / res), edges, world)
 
 
 def _trace(

@@ -60,7 +60,7 @@ from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument, PlannerTimedOut
 from crowdplan.planners.base import PlanResult, PlanTree, Problem, register_planner
-from crowdplan.planners.lattice_astar import LatticeGraph, lattice_path_result
+from crowdplan.planners.lattice_astar import LatticeGraph, lattice_path_result, primitive_tree
 from crowdplan.planners.primitives import get_library
 
 __all__ = ["RRTStarMP", "RRTStarMPConfig"]
@@ -395,17 +395,4 @@ class RRTStarMP:
 
 def _plan_tree(graph: LatticeGraph, tree: _Tree) -> PlanTree:
     """The tree as a :class:`PlanTree`: lattice states, and each edge's primitive as a curve."""
-    grid, lib = graph.problem.grid, graph.library
-    nodes = tree.nodes
-    index = np.full(graph.n_states, -1, dtype=np.int64)
-    index[nodes] = np.arange(len(nodes))
-    i, j, _ = graph.decode(nodes)
-    local = graph.local_xy(i, j).reshape(-1, 2)
-    children = nodes[tree.parent[nodes] >= 0]
-    parents = tree.parent[children]
-    edges = np.column_stack([index[parents], index[children]])
-    # knots are relative to the primitive's start lattice point, in the grid frame (metres)
-    curves = lib.knots[tree.via[children], :, :2] + local[edges[:, 0], None, :]
-    res = grid.resolution
-    world = grid.grid_to_world(curves.reshape(-1, 2) / res).reshape(curves.shape)
-    return PlanTree(grid.grid_to_world(local / res), edges, world)
+    return primitive_tree(graph, tree.nodes, tree.parent, tree.via)
