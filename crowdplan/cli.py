@@ -409,8 +409,25 @@ def run_simulate(args: argparse.Namespace) -> int:
         raise InvalidArgument(
             f"--animate writes a GIF (no ffmpeg here): use .gif, got {args.animate}"
         )
+    from crowdplan.navigation import NavigatorConfig, replanner_names
+
+    nav_options: dict[str, Any] = {}
+    if args.people_as_obstacles:
+        nav_options.update(people_as_obstacles=True)
+    if args.replan_period is not None:
+        nav_options.update(replan_period=args.replan_period)
+        nav_options.update(min_replan_interval=min(args.replan_period, 1.0))
+    if args.no_replan:
+        nav_options.update(replan_when_blocked=False, replan_period=None)
+    if args.planner_iterations is not None:
+        nav_options.update(planner_max_iterations=args.planner_iterations)
+    # A* shortcuts by default; other planners and replanners take their own defaults.
+    options: dict[str, Any] = {"shortcut": True} if args.planner == "astar" else {}
+    if args.planner in replanner_names() and args.rrtx_samples is not None:
+        first, per_update = args.rrtx_samples
+        options.update(initial_samples=first, samples_per_update=per_update)
     config = SimConfig(
-        map=args.map,
+        map=None if args.map == "none" else args.map,
         scenario=None if args.scenario == "none" else args.scenario,
         n_people=args.people,
         seed=args.seed,
@@ -418,6 +435,8 @@ def run_simulate(args: argparse.Namespace) -> int:
         start=tuple(_pose_arg(args.start, "--start")) if args.start else None,
         goal=tuple(_pose_arg(args.goal, "--goal")) if args.goal else None,
         planner=args.planner,
+        planner_options=options,
+        navigator=NavigatorConfig(**nav_options),
         tracker=args.tracker,
         time_limit=args.time_limit,
         record_scans=bool(args.animate or args.out),
@@ -722,17 +741,54 @@ def _add_simulate_parser(sub: Any) -> None:
         epilog=EXIT_CODES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--map", default=DEFAULT_MAP, help=f"map name or file (default {DEFAULT_MAP})")
+    p.add_argument(
+        "--map",
+        default=DEFAULT_MAP,
+        help=f"map name or file (default {DEFAULT_MAP}); none for a scenario with its own map "
+        "(corridor_flow, corridor_head_on)",
+    )
     p.add_argument(
         "--scenario",
         default="random_destinations",
         help="crowd scenario: random_destinations, circle_crossing, square_crossing, "
-        "corridor_flow, or none",
+        "perpendicular_crossing, corridor_flow, corridor_head_on, or none",
     )
     p.add_argument("--people", type=int, default=10, help="people in the crowd (default 10)")
     p.add_argument("--crowd-simulator", default="orca", choices=("orca", "social_force"))
-    p.add_argument("--planner", default="astar", help="planner name (default astar)")
+    p.add_argument(
+        "--planner",
+        default="astar",
+        help="planner name (default astar); rrtx is the RRTX replanner in (x, y, t), "
+        "updated at 5 Hz with the people tracks",
+    )
     p.add_argument("--tracker", default="mpc", choices=("mpc", "pure_pursuit"))
+    p.add_argument(
+        "--people-as-obstacles",
+        action="store_true",
+        help="plan with each person's disc (+0.2 m) marked occupied (the A* baseline)",
+    )
+    p.add_argument(
+        "--replan-period",
+        type=float,
+        metavar="S",
+        help="replan every S seconds (0.2: 5 Hz; the A* baseline)",
+    )
+    p.add_argument(
+        "--no-replan", action="store_true", help="plan once, never replan (static baseline)"
+    )
+    p.add_argument(
+        "--planner-iterations",
+        type=int,
+        metavar="N",
+        help="iteration cap of each planning call (sampling planners)",
+    )
+    p.add_argument(
+        "--rrtx-samples",
+        type=int,
+        nargs=2,
+        metavar=("FIRST", "PER_UPDATE"),
+        help="RRTX samples of the first and of each later update",
+    )
     p.add_argument(
         "--start",
         nargs="+",

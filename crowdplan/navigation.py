@@ -40,6 +40,59 @@ inside the inflated obstacles (the chair may pass closer than the planning
 radius, which includes a margin) is moved to the nearest free cell within
 ``start_snap`` metres before planning.
 
+People as obstacles (``people_as_obstacles``)
+---------------------------------------------
+The baseline "A* among inflated people": every planning grid also marks the
+cells within each tracked person's radius plus ``people_inflation`` occupied
+(the planner then inflates by ``robot_radius``, so the path keeps ``robot_radius
++ person radius + people_inflation`` from each centre). Combine it with
+``replan_period=0.2`` and ``min_replan_interval=0.2`` to replan at 5 Hz. A person
+standing on the goal makes that replan fail (the path is kept). If the *first*
+plan fails with the people in the grid it is retried without them (the first
+plan must not fail because somebody stands near the goal at ``t = 0``).
+
+Replanners (RRTX)
+-----------------
+A planner registered with :func:`register_replanner` (``"rrtx"``:
+:class:`crowdplan.planners.rrtx.RRTXReplanner`), or an object with an
+``update(robot_state, people, t)`` method, is driven differently: there is no
+``plan`` and no replanning policy; the navigator calls ``update`` with the
+pose, the tracked people and the time on the first step after
+:meth:`Navigator.set_goal` (reason ``"start"``) and then every ``1 / rate``
+seconds (reason ``"rate"``; ``rate`` is ``NavigatorConfig.replan_rate``, else
+the replanner's own ``replan_rate`` or its config's, else 5 Hz: every control
+period of 0.2 s). The returned timed path (``positions`` (N, 2), ``times`` (N,),
+``valid``) goes to the tracker as it is, with its times, so the tracker follows
+it in time (the replanner may wait for people to pass). A name that is both a
+registered planner and a replanner (``"rrtx"``) means the replanner; give
+``make_planner("rrtx")`` for the one-shot planner. The ``"rrtx"`` factory plans
+the schedule at ``RRTX_PLAN_SPEED`` = 0.4 m/s unless ``v_max`` is given, below
+the chair's 0.55 m/s: a chair that falls behind the schedule (acceleration
+limits, the point-P offset) can then catch up. At the full 0.55 m/s the chair
+was always late, RRTX moved its target node on along the tree (``updateRobot``
+counts a node whose time has passed as reached), the robot's edge to it became
+too fast to be admissible and the target was searched again, often behind the
+chair: the chair dithered and timed out in our trials.
+
+``valid == False`` (the replanner knows no path to the goal within its horizon,
+or the robot's pose is off its tree and cannot be reconnected) is handled by
+this rule: the previous valid path is kept for ``invalid_hold`` seconds from
+the first invalid update (the tracker goes on following it; the replanner is
+still called at its rate); after that, or when there is no previous path, the
+tracker is given a one-point path at the chair's position when the hold
+began, so it brakes (P is regulated back to where it was: at most its
+stopping distance, along the way it came, which was free) and holds there
+until an update is valid again. Each invalid update is
+reported in :attr:`NavigatorOutput.replan_error`. The first update being
+invalid does not raise (a replanner may need a few updates to reach the goal).
+Within ``final_approach`` metres of the goal the navigator stops calling the
+replanner and gives the tracker the untimed straight leg to the goal once, so
+the tracker's own arrival test and final heading finish the run (a timed
+path's last time always lies ahead of the clock, so a timed path alone would
+never count as arrived); no more updates are made until the next
+:meth:`Navigator.set_goal`. The replanner sees the static map only (not the
+remembered scan points); the tracker still gets the scans' obstacles.
+
 Examples
 --------
 >>> import numpy as np
@@ -59,9 +112,9 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -75,9 +128,89 @@ from crowdplan.planners.base import Planner, PlanResult, Problem, make_planner, 
 from crowdplan.tracking.base import Command, Tracker
 from crowdplan.tracking.obstacles import extract_obstacles, polyline_segments, scan_to_points
 
-__all__ = ["Navigator", "NavigatorConfig", "NavigatorOutput", "scan_segments"]
+__all__ = [
+    "RRTX_PLAN_SPEED",
+    "Navigator",
+    "NavigatorConfig",
+    "NavigatorOutput",
+    "Replanner",
+    "ReplannerFactory",
+    "TimedPathLike",
+    "corner_waypoints",
+    "register_replanner",
+    "replanner_names",
+    "scan_segments",
+]
 
 _COST_SAMPLE = 0.25  # m between the path points where the people's cost is evaluated
+_DEFAULT_RATE = 5.0  # Hz, a replanner's update rate when nothing else says
+#: Top speed the ``"rrtx"`` replanner plans its schedule with unless ``v_max`` is given, m/s.
+RRTX_PLAN_SPEED = 0.4
+
+
+@runtime_checkable
+class TimedPathLike(Protocol):
+    """What a replanner's ``update`` returns (e.g. :class:`crowdplan.planners.rrtx.TimedPath`)."""
+
+    positions: NDArray[np.float64]
+    times: NDArray[np.float64]
+    valid: bool
+
+
+@runtime_checkable
+class Replanner(Protocol):
+    """A planner that is called at a fixed rate and repairs its own plan.
+
+    ``update(robot_state, people, t)`` takes the pose ``(x, y, theta[, v, w])``,
+    the tracked people (or None) and the time, and returns a timed path from
+    the robot to the goal (:class:`TimedPathLike`).
+    """
+
+    def update(self, robot_state: ArrayLike, people: Pedestrians | None, t: float) -> Any: ...
+
+
+#: Makes a replanner for a goal: ``factory(grid, goal_xy, robot_radius, seed=..., **options)``.
+ReplannerFactory = Callable[..., Replanner]
+
+_REPLANNERS: dict[str, ReplannerFactory] = {}
+
+
+def register_replanner(name: str, factory: ReplannerFactory) -> None:
+    """Register ``factory`` under ``name``: ``Navigator(grid, tracker, name)`` then replans with it.
+
+    The factory is called at the first step after each :meth:`Navigator.set_goal`
+    as ``factory(grid, goal_xy, robot_radius, seed=config.seed, **planner_options)``.
+
+    Examples
+    --------
+    >>> "rrtx" in replanner_names()
+    True
+    """
+    if not isinstance(name, str) or not name:
+        raise InvalidArgument(f"replanner name must be a non-empty string, got {name!r}")
+    if not callable(factory):
+        raise InvalidArgument(f"replanner factory for {name!r} is not callable: {factory!r}")
+    _REPLANNERS[name] = factory
+
+
+def replanner_names() -> list[str]:
+    """Names registered with :func:`register_replanner`."""
+    return list(_REPLANNERS)
+
+
+def _make_rrtx(
+    grid: OccupancyGrid, goal: NDArray, robot_radius: float, *, seed: int = 0, **options: Any
+) -> Replanner:
+    from crowdplan.planners.rrtx import RRTXConfig, RRTXReplanner
+
+    try:
+        config = RRTXConfig(**{"space": "xyt", "seed": seed, "v_max": RRTX_PLAN_SPEED, **options})
+    except TypeError as exc:
+        raise InvalidArgument(f"planner 'rrtx': {exc}") from None
+    return RRTXReplanner(grid, goal, robot_radius, config)
+
+
+register_replanner("rrtx", _make_rrtx)
 
 
 @dataclass(frozen=True)
@@ -130,6 +263,28 @@ class NavigatorConfig:
         hull per cluster of all scans, the source's literal reading, which
         covers free space when a cluster is concave, e.g. the two walls of a
         corner).
+    planner_max_iterations : int or None
+        Iteration (sample) cap of each planning call (``Problem.max_iterations``);
+        a cap rather than a time limit makes sampling planners' closed-loop runs
+        independent of the machine's load.
+    people_as_obstacles : bool
+        Mark each tracked person's disc, grown by ``people_inflation``, occupied in
+        the planning grid (module notes).
+    people_inflation : float
+        Margin added to each person's radius when people are obstacles, m.
+    replan_rate : float or None
+        Rate of a replanner's ``update`` calls, Hz (None: the replanner's own,
+        else 5 Hz).
+    invalid_hold : float
+        How long the previous path is kept after a replanner's path turned
+        invalid before the chair brakes to a hold point, s (module notes).
+    timed_tracking : bool
+        Hand a replanner's path to the tracker with its times (default); False
+        gives its positions only, as corner-keeping waypoints ``waypoint_spacing``
+        apart (repeated positions, i.e. waits, merged), followed geometrically.
+    final_approach : float
+        Distance to the goal within which a replanner is no longer called and
+        the tracker gets the straight leg to the goal, m (module notes).
     """
 
     robot_radius: float = 0.6
@@ -150,6 +305,13 @@ class NavigatorConfig:
     planner_time_limit: float | None = None
     seed: int = 0
     obstacle_model: Literal["segments", "clusters"] = "segments"
+    planner_max_iterations: int | None = None
+    people_as_obstacles: bool = False
+    people_inflation: float = 0.2
+    replan_rate: float | None = None
+    invalid_hold: float = 1.0
+    final_approach: float = 0.4
+    timed_tracking: bool = True
 
     def __post_init__(self) -> None:
         positive = ("robot_radius", "waypoint_spacing", "blocked_lookahead", "obstacle_memory")
@@ -165,6 +327,9 @@ class NavigatorConfig:
             "known_tolerance",
             "people_margin",
             "start_snap",
+            "people_inflation",
+            "invalid_hold",
+            "final_approach",
         )
         for name in non_negative:
             value = getattr(self, name)
@@ -174,6 +339,13 @@ class NavigatorConfig:
             raise InvalidArgument(
                 f"obstacle_model must be 'segments' or 'clusters', got {self.obstacle_model!r}"
             )
+        if self.replan_rate is not None and not (
+            np.isfinite(self.replan_rate) and self.replan_rate > 0
+        ):
+            raise InvalidArgument(f"replan_rate must be > 0 Hz or None, got {self.replan_rate!r}")
+        it = self.planner_max_iterations
+        if it is not None and (isinstance(it, bool) or not isinstance(it, int) or it < 1):
+            raise InvalidArgument(f"planner_max_iterations must be an integer >= 1, got {it!r}")
         if self.replan_period is not None and not self.replan_period > 0:
             raise InvalidArgument(f"replan_period must be > 0 s or None, got {self.replan_period}")
         if self.replan_people_cost and self.people_weight == 0 and self.density_weight == 0:
@@ -194,9 +366,11 @@ class NavigatorOutput:
     replanned : bool
         Whether this step planned a new path.
     replan_reason : str or None
-        ``"start"``, ``"period"``, ``"blocked"`` or ``"people_cost"``.
+        ``"start"``, ``"period"``, ``"blocked"`` or ``"people_cost"``; with a
+        replanner ``"start"`` or ``"rate"``.
     replan_error : str or None
-        Why a replan failed (the old path was kept).
+        Why a replan failed (the old path was kept), or why a replanner's path
+        was invalid (and what the navigator did: kept the old path or braked).
     path : ndarray (N, 2)
         The current planned path.
     waypoints : ndarray (M, 2)
@@ -206,7 +380,12 @@ class NavigatorOutput:
     scan_points : ndarray (P, 2)
         This step's scan returns in the world frame.
     plan : PlanResult or None
-        The planner's result for the current path.
+        The planner's result for the current path (None with a replanner).
+    times : ndarray (N,) or None
+        Times of ``path`` (a replanner's timed path), s; None for untimed paths.
+    timed_path : object or None
+        The replanner's last returned path (valid or not; e.g.
+        :class:`crowdplan.planners.rrtx.TimedPath`), None for a planner.
     """
 
     command: Command
@@ -218,6 +397,8 @@ class NavigatorOutput:
     obstacles: tuple[NDArray[np.float64], ...]
     scan_points: NDArray[np.float64]
     plan: PlanResult | None
+    times: NDArray[np.float64] | None = None
+    timed_path: Any = None
 
 
 @dataclass
@@ -242,8 +423,11 @@ class Navigator:
         The static map the planner plans on.
     tracker : Tracker
         The path follower (e.g. :class:`crowdplan.tracking.WheelchairMPC`).
-    planner : str or Planner
-        A registered planner name (built with ``planner_options``) or a planner.
+    planner : str, Planner or Replanner
+        A registered replanner name (:func:`replanner_names`, made for each goal
+        with ``planner_options``), a registered planner name (built with
+        ``planner_options``), a planner (``plan(problem)``) or a replanner
+        (``update(robot_state, people, t)``, for its own fixed goal).
     config : NavigatorConfig, optional
         Planning radius, spacing and replanning policy.
     planner_options : mapping, optional
@@ -258,7 +442,7 @@ class Navigator:
         self,
         grid: OccupancyGrid,
         tracker: Tracker,
-        planner: str | Planner = "astar",
+        planner: str | Planner | Replanner = "astar",
         config: NavigatorConfig | None = None,
         *,
         planner_options: Mapping[str, Any] | None = None,
@@ -273,14 +457,22 @@ class Navigator:
         self.grid = grid
         self.tracker = tracker
         self.config = config or NavigatorConfig()
-        if isinstance(planner, str):
-            self.planner = make_planner(planner, **dict(planner_options or {}))
+        self.planner: Planner | None = None
+        self.replanner: Replanner | None = None
+        self._replanner_factory: ReplannerFactory | None = None
+        self._replanner_options = dict(planner_options or {})
+        if isinstance(planner, str) and planner in _REPLANNERS:
+            self._replanner_factory = _REPLANNERS[planner]
+        elif isinstance(planner, str):
+            self.planner = make_planner(planner, **self._replanner_options)
         elif planner_options:
             raise InvalidArgument("planner_options are only for a planner given by name")
+        elif callable(getattr(planner, "update", None)):
+            self.replanner = planner  # type: ignore[assignment]
         elif not callable(getattr(planner, "plan", None)):
-            raise InvalidArgument(f"planner {planner!r} has no plan() method")
+            raise InvalidArgument(f"planner {planner!r} has neither plan() nor update()")
         else:
-            self.planner = planner
+            self.planner = planner  # type: ignore[assignment]
         self.density = CrowdDensityMap(cameras, density_window) if cameras is not None else None
         # Distance from each cell to the map's walls tells mapped from unmapped scan points.
         self._map_clearance = grid.clearance(self.config.unknown, border_is_obstacle=False)
@@ -295,9 +487,18 @@ class Navigator:
             raise InvalidArgument(
                 f"goal must be (x, y) or (x, y, yaw) finite numbers, got {goal!r}"
             )
+        if self._replanner_factory is None and self.replanner is not None:
+            own = getattr(self.replanner, "goal", None)
+            if own is not None and not np.allclose(np.asarray(own)[:2], g[:2]):
+                raise InvalidArgument(
+                    f"goal {g[:2].tolist()} differs from the given replanner's own goal "
+                    f"{np.asarray(own)[:2].tolist()}: register a factory to change goals"
+                )
         self.goal = g
         self.tracker.reset()
         self._clear_plan()
+        if self._replanner_factory is not None:
+            self.replanner = None  # made for this goal at the first step
 
     @property
     def path(self) -> NDArray[np.float64] | None:
@@ -312,7 +513,25 @@ class Navigator:
     @property
     def done(self) -> bool:
         """Whether the tracker has reached the goal."""
-        return self._path is not None and bool(self.tracker.done)
+        return self._path is not None and not self._holding and bool(self.tracker.done)
+
+    @property
+    def is_replanner(self) -> bool:
+        """Whether the navigator drives a replanner (``update`` at a rate) instead of a planner."""
+        return self._replanner_factory is not None or self.planner is None
+
+    @property
+    def rate(self) -> float:
+        """Rate of the replanner's ``update`` calls, Hz (module notes)."""
+        if self.config.replan_rate is not None:
+            return float(self.config.replan_rate)
+        for owner in (self.replanner, getattr(self.replanner, "cfg", None)):
+            rate = getattr(owner, "replan_rate", None)
+            if isinstance(rate, int | float) and rate > 0:
+                return float(rate)
+        if self._replanner_factory is not None and "replan_rate" in self._replanner_options:
+            return float(self._replanner_options["replan_rate"])
+        return _DEFAULT_RATE
 
     @property
     def replans(self) -> int:
@@ -365,15 +584,21 @@ class Navigator:
         points, obstacles = _perceive(scans, self.config.obstacle_model)
         self._memory.add(self._unmapped(points, people), t, self.config.obstacle_memory)
 
-        reason = self._replan_reason(state, t, people)
-        error = None
-        if reason is not None:
-            error = self._replan(state, t, people, reason)
+        if self.is_replanner:
+            reason = self._update_reason(state, t)
+            error = self._update(state, t, people) if reason is not None else None
+            replanned = reason is not None and self._last_valid
+        else:
+            reason = self._replan_reason(state, t, people)
+            error = None
+            if reason is not None:
+                error = self._replan(state, t, people, reason)
+            replanned = reason is not None and error is None
         command = self.tracker.step(state, t, obstacles)
         assert self._path is not None and self._waypoints is not None
         return NavigatorOutput(
             command=command,
-            replanned=reason is not None and error is None,
+            replanned=replanned,
             replan_reason=reason,
             replan_error=error,
             path=self._path,
@@ -381,11 +606,101 @@ class Navigator:
             obstacles=tuple(obstacles),
             scan_points=points,
             plan=self._plan,
+            times=self._times,
+            timed_path=self._timed,
         )
+
+    # ------------------------------------------------------- replanners
+    def _update_reason(self, state: NDArray, t: float) -> str | None:
+        assert self.goal is not None
+        if self._path is None:
+            return "start"
+        if self._final or (self.tracker.done and not self._holding):
+            return None
+        if float(np.hypot(*(state[:2] - self.goal[:2]))) <= self.config.final_approach:
+            self._set_tracker_path(np.vstack([state[:2], self.goal[:2]]), state, None)
+            self._times, self._final = None, True
+            return None
+        if t - self._plan_time >= 1.0 / self.rate - 1e-9:
+            return "rate"
+        return None
+
+    def _update(self, state: NDArray, t: float, people: Pedestrians | None) -> str | None:
+        """Call the replanner and hand its path to the tracker (module notes)."""
+        assert self.goal is not None
+        if self.replanner is None:
+            assert self._replanner_factory is not None
+            self.replanner = self._replanner_factory(
+                self.grid,
+                self.goal[:2].copy(),
+                self.config.robot_radius,
+                seed=self.config.seed,
+                **self._replanner_options,
+            )
+        result = self.replanner.update(state, people, t)
+        self._timed = result
+        self._plan_time = t
+        if bool(getattr(result, "valid", False)):
+            pos = np.asarray(result.positions, dtype=np.float64).reshape(-1, 2)
+            times = np.asarray(result.times, dtype=np.float64).reshape(-1)
+            if self.config.timed_tracking:
+                self._set_tracker_path(pos, state, times)
+            else:
+                wp = corner_waypoints(pos, self.config.waypoint_spacing)
+                self._set_tracker_path(wp, state, None)
+                self._path = pos
+            self._times = times
+            self._n_plans += 1
+            self._invalid_since = None
+            self._last_valid = True
+            return None
+        self._last_valid = False
+        if self._invalid_since is None:
+            self._invalid_since = t
+        stats = getattr(result, "stats", None) or {}
+        why = f"replanner has no valid path at t = {t:.2f} s"
+        if stats.get("tree_size") is not None:
+            why += f" (tree of {stats['tree_size']} nodes)"
+        if self._path is not None and not self._holding:
+            if t - self._invalid_since < self.config.invalid_hold - 1e-9:
+                return f"{why}: kept the previous path"
+        if not self._holding:
+            self._hold(state)
+        return f"{why}: braking to a hold point"
+
+    def _hold(self, state: NDArray) -> None:
+        """Give the tracker a one-point path at the chair's position: brake and hold there."""
+        point = state[:2].copy()
+        self.tracker.set_path(point[None, :])
+        self._path, self._waypoints, self._times = point[None, :], point[None, :], None
+        self._holding = True
+
+    def _set_tracker_path(
+        self, path: NDArray[np.float64], state: NDArray, times: NDArray[np.float64] | None
+    ) -> None:
+        """Hand ``path`` (with its times, if any) and, for a goal yaw, headings to the tracker."""
+        yaw = None
+        if len(self.goal) == 3:  # type: ignore[arg-type]
+            # Headings along the path, the goal's yaw at the end (the tracker's final heading).
+            d = np.diff(path, axis=0)
+            yaw = np.concatenate([[state[2]], np.arctan2(d[:, 1], d[:, 0])])
+            yaw[-1] = self.goal[2]  # type: ignore[index]
+        if times is None:
+            self.tracker.set_path(path, yaw)
+        else:
+            self.tracker.set_path(path, yaw, times)
+        self._path, self._waypoints = path, path
+        self._holding = False
 
     # ----------------------------------------------------------- private
     def _clear_plan(self) -> None:
         self._path: NDArray[np.float64] | None = None
+        self._times: NDArray[np.float64] | None = None
+        self._timed: Any = None
+        self._invalid_since: float | None = None
+        self._holding = False
+        self._final = False
+        self._last_valid = False
         self._waypoints: NDArray[np.float64] | None = None
         self._plan: PlanResult | None = None
         self._plan_time = -np.inf
@@ -412,7 +727,7 @@ class Navigator:
         cfg = self.config
         if self._path is None:
             return "start"
-        if t - self._plan_time < cfg.min_replan_interval:
+        if t - self._plan_time < cfg.min_replan_interval - 1e-9:
             return None
         if cfg.replan_period is not None and t - self._plan_time >= cfg.replan_period - 1e-9:
             return "period"
@@ -480,43 +795,64 @@ class Navigator:
             layer += cfg.density_weight * self.density.probabilities()
         return layer if layer.any() else None
 
-    def _planning_grid(self) -> OccupancyGrid:
-        """The static map with the remembered unmapped points marked occupied."""
+    def _planning_grid(self, people: Pedestrians | None = None) -> OccupancyGrid:
+        """The static map with the remembered unmapped points (and ``people``) marked occupied."""
         pts = self._memory.points
-        if len(pts) == 0:
+        crowd = people is not None and len(people) > 0
+        if len(pts) == 0 and not crowd:
             return self.grid
-        cells = self.grid.world_to_cell(pts)
-        cells = cells[self.grid.cells_in_bounds(cells)]
         data = self.grid.data.copy()
-        data[cells[:, 1], cells[:, 0]] = OCCUPIED
-        return self.grid.replace(data=data, name=f"{self.grid.name} + scans")
+        name = self.grid.name
+        if len(pts):
+            cells = self.grid.world_to_cell(pts)
+            cells = cells[self.grid.cells_in_bounds(cells)]
+            data[cells[:, 1], cells[:, 0]] = OCCUPIED
+            name += " + scans"
+        if crowd:
+            assert people is not None
+            data[_disc_mask(self.grid, people, self.config.people_inflation)] = OCCUPIED
+            name += " + people"
+        return self.grid.replace(data=data, name=name)
 
     def _replan(
         self, state: NDArray, t: float, people: Pedestrians | None, reason: str
     ) -> str | None:
         """Plan from the robot to the goal; None on success, the error text on a kept path."""
-        assert self.goal is not None
-        grid = self._planning_grid()
-        start = _snap_start(grid, state[:3], self.config)
+        assert self.goal is not None and self.planner is not None
+        obstacles = people if self.config.people_as_obstacles else None
+        try:
+            result = self._plan_on(self._planning_grid(obstacles), state, people)
+        except PlanningError as exc:
+            if reason == "start" and obstacles is not None and len(obstacles):
+                # The first plan must not fail because somebody stands near the goal now.
+                try:
+                    result = self._plan_on(self._planning_grid(), state, people)
+                except PlanningError:
+                    raise exc from None
+            elif reason == "start":
+                raise
+            else:
+                self._plan_time = t  # do not retry before min_replan_interval
+                return f"{type(exc).__name__}: {exc}"
+        self._install(result, state, t, people)
+        return None
+
+    def _plan_on(
+        self, grid: OccupancyGrid, state: NDArray, people: Pedestrians | None
+    ) -> PlanResult:
+        assert self.goal is not None and self.planner is not None
         problem = Problem(
             grid,
-            start,
+            _snap_start(grid, state[:3], self.config),
             self.goal,
             robot_radius=self.config.robot_radius,
             cost=self._cost_layer(people),
             unknown=self.config.unknown,
             seed=self.config.seed,
             time_limit=self.config.planner_time_limit,
+            max_iterations=self.config.planner_max_iterations,
         )
-        try:
-            result = self.planner.plan(problem)
-        except PlanningError as exc:
-            if reason == "start":
-                raise
-            self._plan_time = t  # do not retry before min_replan_interval
-            return f"{type(exc).__name__}: {exc}"
-        self._install(result, state, t, people)
-        return None
+        return self.planner.plan(problem)
 
     def _install(
         self, result: PlanResult, state: NDArray, t: float, people: Pedestrians | None
@@ -619,6 +955,30 @@ def _perceive(
     else:
         obstacles = list(extract_obstacles(points, shape="hull")) if len(points) else []
     return points, obstacles
+
+
+def _disc_mask(grid: OccupancyGrid, people: Pedestrians, margin: float) -> NDArray[np.bool_]:
+    """Cells whose centre lies within each person's radius plus ``margin`` of the person.
+
+    Examples
+    --------
+    >>> g = OccupancyGrid(np.zeros((10, 10), np.int8), 0.1)
+    >>> int(_disc_mask(g, Pedestrians([1], [[0.5, 0.5]], [[0.0, 0.0]], 0.1), 0.0).sum())
+    4
+    """
+    mask = np.zeros(grid.shape, dtype=bool)
+    for (px, py), r in zip(people.positions, people.radii, strict=True):
+        reach = float(r) + margin
+        lo, hi = grid.world_to_cell(np.array([[px - reach, py - reach], [px + reach, py + reach]]))
+        ix0, iy0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
+        ix1, iy1 = min(int(hi[0]), grid.width - 1), min(int(hi[1]), grid.height - 1)
+        if ix1 < ix0 or iy1 < iy0:
+            continue  # off the map
+        ix, iy = np.meshgrid(np.arange(ix0, ix1 + 1), np.arange(iy0, iy1 + 1))
+        centres = grid.cell_to_world(np.column_stack([ix.ravel(), iy.ravel()]))
+        inside = np.hypot(centres[:, 0] - px, centres[:, 1] - py) <= reach + 1e-9
+        mask[iy.ravel()[inside], ix.ravel()[inside]] = True
+    return mask
 
 
 def _snap_start(grid: OccupancyGrid, pose: NDArray, cfg: NavigatorConfig) -> NDArray[np.float64]:

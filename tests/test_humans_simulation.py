@@ -82,6 +82,8 @@ def test_scenario_registry_and_determinism():
         "circle_crossing",
         "square_crossing",
         "corridor_flow",
+        "corridor_head_on",
+        "perpendicular_crossing",
         "random_destinations",
     ]
     a, b = circle_crossing(12, 5.0, seed=3), circle_crossing(12, 5.0, seed=3)

@@ -15,6 +15,11 @@ name                      what it is                             on arrival
                           in the other half
 ``corridor_flow``         two opposing streams in a walled       swap
                           corridor (bidirectional flow)
+``corridor_head_on``      everybody walks west in a walled       stop
+                          corridor, against a robot heading east
+``perpendicular_crossing`` people cross the x axis along y (a    swap
+                          robot travelling along x is crossed
+                          at right angles), back and forth
 ``random_destinations``   walk between random destinations on    random
                           a map (the bundled station by default)
 ========================  =====================================  ===========
@@ -43,8 +48,9 @@ Examples
 (6, 'stop', False)
 >>> bool(np.allclose(sc.goals, -sc.positions))
 True
->>> sorted(scenario_names())
-['circle_crossing', 'corridor_flow', 'random_destinations', 'square_crossing']
+>>> sorted(scenario_names())  # doctest: +NORMALIZE_WHITESPACE
+['circle_crossing', 'corridor_flow', 'corridor_head_on', 'perpendicular_crossing',
+ 'random_destinations', 'square_crossing']
 """
 
 from __future__ import annotations
@@ -67,7 +73,9 @@ __all__ = [
     "Scenario",
     "circle_crossing",
     "corridor_flow",
+    "corridor_head_on",
     "make_scenario",
+    "perpendicular_crossing",
     "random_destinations",
     "scenario_names",
     "square_crossing",
@@ -450,6 +458,131 @@ def corridor_flow(
     )
 
 
+def corridor_head_on(
+    n: int,
+    length: float = 14.0,
+    width: float = 4.0,
+    seed: int = 0,
+    *,
+    clear_west: float = 3.0,
+    speed: float = DEFAULT_SPEED,
+    person_radius: float = _PERSON_RADIUS,
+    margin: float = DEFAULT_MARGIN,
+    robot_visible: bool = False,
+) -> Scenario:
+    """Everybody walks west in a walled corridor along x: head-on against a robot heading east.
+
+    Starts are uniform over the corridor except its west ``clear_west`` metres
+    (where a robot starting at the west end stands), at a random height; goals
+    lie in the last 2 m before a point ``0.5 m + radius`` from the west wall.
+    Starts keep ``margin`` between discs (goals may overlap), and starts and
+    goals keep ``radius + margin`` from the side walls. Policy ``"stop"``: one
+    head-on pass each. The map is :func:`corridor_grid`; the simulator's default
+    robot start and goal are 1.5 m from the west and east ends.
+
+    Examples
+    --------
+    >>> sc = corridor_head_on(8, seed=1)
+    >>> sc.grid.name, sc.destination_policy
+    ('corridor 14 x 4 m', 'stop')
+    >>> bool(np.all(sc.goals[:, 0] < sc.positions[:, 0]))  # all walk west
+    True
+    >>> bool(np.all(sc.positions[:, 0] >= -7.0 + 3.0))  # the west end is left clear
+    True
+    """
+    n = _check_count(n)
+    grid = corridor_grid(length, width)
+    margin, clear_west = _check_margin(margin), _check_margin(clear_west)
+    y_max = width / 2 - person_radius - margin
+    x_max = length / 2 - person_radius - margin
+    x_min = -length / 2 + clear_west
+    x_goal = length / 2 - person_radius - 0.5
+    if y_max < 0 or x_goal - _GOAL_DEPTH <= 0 or x_min >= x_max:
+        raise InvalidArgument(
+            f"a {length} x {width} m corridor (west {clear_west} m clear) is too small "
+            f"for people of radius {person_radius} m"
+        )
+    rng = np.random.default_rng(seed)
+
+    def sample(_i: int) -> tuple[NDArray, NDArray]:
+        start = np.array([rng.uniform(x_min, x_max), rng.uniform(-y_max, y_max)])
+        goal = np.array([-rng.uniform(x_goal - _GOAL_DEPTH, x_goal), rng.uniform(-y_max, y_max)])
+        return start, goal
+
+    starts, goals = _place(
+        sample, n, person_radius, margin, f"a {length} x {width} m corridor", separate_goals=False
+    )
+    return Scenario(
+        "corridor_head_on",
+        starts,
+        goals,
+        speed,
+        person_radius,
+        grid=grid,
+        robot_visible=robot_visible,
+        destination_policy="stop",
+    )
+
+
+def perpendicular_crossing(
+    n: int,
+    length: float = 8.0,
+    width: float = 8.0,
+    seed: int = 0,
+    *,
+    speed: float = DEFAULT_SPEED,
+    person_radius: float = _PERSON_RADIUS,
+    margin: float = DEFAULT_MARGIN,
+    robot_visible: bool = False,
+) -> Scenario:
+    """People cross the x axis at right angles, back and forth (open space, centred at 0).
+
+    Each person picks a side ``s = +-1`` at random, starts at a uniform
+    ``x in [-length/2, length/2]`` and ``y in -s [0, width/2]`` (its own half)
+    and walks to the far edge ``y = s width/2`` at about the same ``x``
+    (``+-0.5`` m). Policy ``"swap"``: it walks back to its start and crosses
+    again, so a robot travelling along the x axis meets people crossing its path
+    perpendicularly for the whole run. Starts (and goals) keep ``margin``
+    between discs.
+
+    Examples
+    --------
+    >>> sc = perpendicular_crossing(6, seed=2)
+    >>> sc.destination_policy
+    'swap'
+    >>> bool(np.all(np.sign(sc.goals[:, 1]) != np.sign(sc.positions[:, 1])))
+    True
+    >>> bool(np.all(np.abs(sc.goals[:, 1]) == 4.0))
+    True
+    """
+    n = _check_count(n)
+    length = _check_length("crossing length", length)
+    width = _check_length("crossing width", width)
+    margin = _check_margin(margin)
+    rng = np.random.default_rng(seed)
+    half_x, half_y = length / 2, width / 2
+
+    def sample(_i: int) -> tuple[NDArray, NDArray]:
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        x = rng.uniform(-half_x, half_x)
+        start = np.array([x, -sign * rng.uniform(0.1, half_y)])
+        goal = np.array([np.clip(x + rng.uniform(-0.5, 0.5), -half_x, half_x), sign * half_y])
+        return start, goal
+
+    starts, goals = _place(
+        sample, n, person_radius, margin, f"a {length} x {width} m crossing area"
+    )
+    return Scenario(
+        "perpendicular_crossing",
+        starts,
+        goals,
+        speed,
+        person_radius,
+        robot_visible=robot_visible,
+        destination_policy="swap",
+    )
+
+
 def _poi_array(points: Any) -> NDArray[np.float64]:
     """Points of interest as (K, 2): a mapping or sequence of ``.xy`` objects or pairs."""
     values = list(points.values()) if isinstance(points, Mapping) else points
@@ -605,6 +738,8 @@ _REGISTRY: dict[str, Callable[..., Scenario]] = {
     "circle_crossing": circle_crossing,
     "square_crossing": square_crossing,
     "corridor_flow": corridor_flow,
+    "corridor_head_on": corridor_head_on,
+    "perpendicular_crossing": perpendicular_crossing,
     "random_destinations": _station_destinations,
 }
 
@@ -634,7 +769,7 @@ def make_scenario(name: str, n: int, seed: int = 0, **kwargs: Any) -> Scenario:
     Traceback (most recent call last):
     ...
     crowdplan.core.InvalidArgument: no scenario named 'spiral'; scenarios: circle_crossing, \
-square_crossing, corridor_flow, random_destinations
+square_crossing, corridor_flow, corridor_head_on, perpendicular_crossing, random_destinations
     """
     if name not in _REGISTRY:
         raise InvalidArgument(f"no scenario named {name!r}; scenarios: {', '.join(_REGISTRY)}")

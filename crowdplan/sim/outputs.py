@@ -66,6 +66,9 @@ TRAJECTORY_COLUMNS = [
 ]
 _HALF_PLANE_HALF_LENGTH = 1.5  # m drawn on each side of a half-plane's foot point
 _BOX_RGB = (0.55, 0.25, 0.1)
+_TIME_AHEAD = 10.0  # s, top of the time colour scale of a replanner's timed path
+_TIME_CMAP = "viridis"
+_ELLIPSE_TIMES = (1.0, 2.0, 3.0)  # s ahead of the predicted ellipses
 
 
 def _summary(result: SimResult) -> dict[str, Any]:
@@ -201,7 +204,12 @@ def animate_run(
     """Write a GIF of the run: map, people, scans, obstacles, half-planes, MPC prediction.
 
     One frame per control step, every ``stride``-th step so that at most
-    ``max_frames`` frames are drawn; ``fps`` frames per second of GIF.
+    ``max_frames`` frames are drawn; ``fps`` frames per second of GIF. A run
+    driven by a replanner (RRTX) also shows its current timed path in (x, y),
+    coloured by the time ahead (0-10 s, the colour bar), and each person's
+    2-sigma predicted ellipses 1, 2 and 3 s ahead on the same colour scale
+    (:mod:`crowdplan.planners.rrtx_plot`'s drawing, the linear model the
+    planner uses).
 
     Raises
     ------
@@ -252,6 +260,13 @@ class _Artists:
         ax.add_collection(self.obstacles)
         ax.plot(*result.goal[:2], "*", color="tab:red", ms=12)
         self.text = ax.text(0.01, 0.99, "", transform=ax.transAxes, va="top", fontsize=8)
+        self.timed = None
+        self._ellipses: list[Any] = []
+        if any("timed_path" in f for f in result.frames):
+            self.timed = LineCollection([], cmap=_TIME_CMAP, linewidths=2.5)
+            self.timed.set_clim(0.0, _TIME_AHEAD)
+            ax.add_collection(self.timed)
+            ax.figure.colorbar(self.timed, ax=ax, shrink=0.7, label="time ahead [s]")
 
     def update(self, k: int) -> None:
         res, frame = self.result, self.result.frames[k]
@@ -279,6 +294,33 @@ class _Artists:
         )
         status = res.control["status"][k]
         self.text.set_text(f"t = {res.control['t'][k]:.1f} s  {status}")
+        if self.timed is not None:
+            self._draw_timed(frame, float(res.control["t"][k]))
+
+    def _draw_timed(self, frame: dict[str, Any], t: float) -> None:
+        """The replanner's timed path coloured by time ahead; the people's predicted ellipses."""
+        from crowdplan.planners.rrtx_plot import _draw_people
+
+        assert self.timed is not None
+        for patch in self._ellipses:
+            patch.remove()
+        self._ellipses = []
+        timed = frame.get("timed_path")
+        if timed is None:
+            self.timed.set_segments([])
+            return
+        pos, times, valid = timed
+        if len(pos) >= 2 and valid:
+            self.timed.set_segments(np.stack([pos[:-1], pos[1:]], axis=1))
+            self.timed.set_array(0.5 * (times[:-1] + times[1:]) - t)
+        else:
+            self.timed.set_segments([])
+        people = frame.get("people")
+        if people is not None and len(people):
+            before = set(self.ax.patches)
+            _draw_people(self.ax, people, _ELLIPSE_TIMES, (t, t + _TIME_AHEAD), t, _TIME_CMAP)
+            # The people's discs are drawn by the animation already; keep the ellipses.
+            self._ellipses = [p for p in self.ax.patches if p not in before]
 
 
 def write_outputs(

@@ -19,8 +19,20 @@ Every ``control_dt`` seconds (0.2 s, the MPC's ``tau``) at time ``t``:
 The run ends with ``success`` when the tracker reports ``done`` with the
 chair's centre within ``goal_tolerance`` of the goal, with ``collision``, or
 with ``timeout`` at ``time_limit`` (default ``30 s + 3 L / 0.55 m/s`` for a
-first planned path of length ``L``). The first plan failing raises its
-planning error (the start or goal is blocked, or they are not connected).
+first planned path of length ``L``, at least the straight start-goal
+distance). The first plan failing raises its planning error (the start or
+goal is blocked, or they are not connected).
+
+Replanners (``planner="rrtx"``): the navigator calls the replanner's
+``update`` at its rate (5 Hz: every control step) with the true people tracks
+(:mod:`crowdplan.navigation`); ``planner_options`` are
+:class:`crowdplan.planners.rrtx.RRTXConfig` fields. Each frame then also keeps
+the timed path and the people the replanner saw (for the animation), and the
+metrics add ``planning_time_median`` / ``_p95`` / ``_max`` (wall-clock seconds
+of the planning calls, replans or updates) and ``invalid_updates``.
+
+Scenarios that bring their own map (``corridor_flow``, ``corridor_head_on``)
+need ``map=None``.
 
 What the loop does not model: sensing or actuation delays beyond the actuator
 lag, computation time (the controller's solve time is measured and reported,
@@ -40,6 +52,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -50,6 +63,7 @@ from tqdm import tqdm
 
 from crowdplan.core import InvalidArgument
 from crowdplan.costmaps.density import CameraLayout
+from crowdplan.humans.scenarios import make_scenario
 from crowdplan.humans.simulation import RobotState
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.navigation import Navigator, NavigatorConfig
@@ -76,6 +90,8 @@ from crowdplan.tracking.wheelchair import WheelchairMPC
 __all__ = ["SimConfig", "SimResult", "make_tracker", "simulate", "tracker_names"]
 
 _TRACKERS = ("mpc", "pure_pursuit")
+#: Scenarios that bring their own map and that build_scenario does not know as such.
+_OWN_MAP_SCENARIOS = ("corridor_head_on",)
 _CORRIDOR_END_GAP = 1.5  # m from a corridor's end walls to the default start and goal
 
 
@@ -127,7 +143,8 @@ class SimConfig:
         ``(x, y, yaw)`` and ``(x, y)`` or ``(x, y, yaw)``; None takes the bundled
         map's demo start and goal (or the corridor's ends).
     planner, planner_options : str, mapping
-        Planner name and options (default A* with shortcutting).
+        Planner or replanner name and options (default A* with shortcutting;
+        ``"rrtx"``: the RRTX replanner, options are ``RRTXConfig`` fields).
     tracker : str or callable
         ``"mpc"``, ``"pure_pursuit"`` or a zero-argument factory of a tracker.
     navigator : NavigatorConfig
@@ -242,7 +259,9 @@ class SimResult:
         Each plan's time and path (N, 2).
     frames : list of dict
         Per control step, if recorded: ``scan_points``, ``obstacles``,
-        ``prediction``, ``half_planes``, ``waypoints``.
+        ``prediction``, ``half_planes``, ``waypoints``; with a replanner also
+        ``timed_path`` (positions (N, 2), times (N,), valid) and ``people``
+        (the :class:`~crowdplan.humans.state.Pedestrians` it was given).
     """
 
     config: SimConfig
@@ -337,6 +356,8 @@ class _Log:
     half_planes: list = field(default_factory=list)
     paths: list = field(default_factory=list)
     frames: list = field(default_factory=list)
+    planning_times: list = field(default_factory=list)
+    invalid_updates: int = 0
 
 
 # ------------------------------------------------------------------ the loop
@@ -367,6 +388,10 @@ def simulate(config: SimConfig, progress: bool = True) -> SimResult:
             raise InvalidArgument("no map: give a map (or a scenario that brings its own)")
         start, goal = _endpoints(cfg, base, map_name)
     elif base is not None:
+        if cfg.scenario in _OWN_MAP_SCENARIOS:
+            raise InvalidArgument(
+                f"scenario {cfg.scenario!r} plays in its own map: give no map for it (map=None)"
+            )
         start, goal = _endpoints(cfg, base, map_name)
         people_scenario, base = build_scenario(
             cfg.scenario,
@@ -379,9 +404,12 @@ def simulate(config: SimConfig, progress: bool = True) -> SimResult:
             map_name=map_name,
         )
     else:  # a scenario with its own map: the endpoints come from that map
-        people_scenario, base = build_scenario(
-            cfg.scenario, cfg.n_people, cfg.seed, None, None, None, cfg.robot.radius
-        )
+        people_scenario = make_scenario(cfg.scenario, cfg.n_people, cfg.seed)
+        if people_scenario.grid is None:
+            raise InvalidArgument(
+                f"scenario {cfg.scenario!r} brings no map of its own: give a map for it"
+            )
+        base = people_scenario.grid
         start, goal = _endpoints(cfg, base, base.name)
         people_scenario = clear_of_robot(people_scenario, start, cfg.robot.radius)
     world = add_boxes(base, cfg.boxes)
@@ -436,7 +464,8 @@ def _run(
         while True:
             out = _control_step(cfg, world, crowd, cameras, nav, chair, scanners, t, log)
             if time_limit is None:
-                time_limit = 30.0 + 3.0 * _length(nav.path) / cfg.limits.v_max
+                reach = max(_length(nav.path), float(np.hypot(*(goal[:2] - chair.state[:2]))))
+                time_limit = 30.0 + 3.0 * reach / cfg.limits.v_max
                 bar.total = time_limit
                 bar.refresh()
             if out.command.status == "done" and _at(chair, goal, cfg.goal_tolerance):
@@ -472,7 +501,13 @@ def _control_step(
     people = crowd.people
     scans = [s.scan(world, chair.state, people.positions, people.radii) for s in scanners]
     counts = cameras.count(people.positions) if cameras is not None else None
-    out = nav.step(chair.state.copy(), t, scans, people if cfg.people_tracks else None, counts)
+    seen = people if cfg.people_tracks else None
+    tic = time.perf_counter()
+    out = nav.step(chair.state.copy(), t, scans, seen, counts)
+    if out.replan_reason is not None:
+        # The call's wall time less the tracker's solve: the planning (or update) time.
+        log.planning_times.append(time.perf_counter() - tic - float(out.command.solve_time_s or 0))
+        log.invalid_updates += int(nav.is_replanner and out.replan_error is not None)
     cmd = out.command
     c = log.ctrl
     c["t"].append(t)
@@ -499,6 +534,14 @@ def _control_step(
                 "waypoints": out.waypoints,
             }
         )
+        timed = out.timed_path
+        if timed is not None:
+            log.frames[-1]["timed_path"] = (
+                np.asarray(timed.positions, dtype=np.float64),
+                np.asarray(timed.times, dtype=np.float64),
+                bool(timed.valid),
+            )
+            log.frames[-1]["people"] = seen
     return out
 
 
@@ -605,6 +648,14 @@ def _result(
         limits=cfg.limits,
     )
     metrics["n_people"] = crowd.n
+    plan_t = np.asarray(log.planning_times, dtype=np.float64)
+    for key, value in (
+        ("median", np.median),
+        ("p95", lambda a: np.percentile(a, 95)),
+        ("max", np.max),
+    ):
+        metrics[f"planning_time_{key}"] = float(value(plan_t)) if plan_t.size else None
+    metrics["invalid_updates"] = log.invalid_updates
     return SimResult(
         config=cfg,
         outcome=outcome,

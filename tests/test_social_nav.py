@@ -1,0 +1,378 @@
+"""Replanners in the navigator (RRTX), the social-navigation baselines and their bad input.
+
+* The replanner protocol with a scripted test double: rate, timed path handed
+  over with its times, the ``valid == False`` rule (keep, then hold), the final
+  approach, a registered factory per goal.
+* RRTX in closed loop on a small room with a few people: reaches the goal with
+  no collision; every valid path RRTX returned is collision-free by the
+  independent oracle (``tests/oracles.py``).
+* The baselines: A* with people as inflated obstacles at 5 Hz, static RRT*.
+* Bad input in closed loop: goal unreachable within the horizon, the robot off
+  the tree (teleported; inside a wall), NaN people, people outside the map.
+* ``crowdplan simulate --planner rrtx --animate`` end to end.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from crowdplan.cli import main
+from crowdplan.core import InvalidArgument
+from crowdplan.humans.scenarios import corridor_head_on, perpendicular_crossing
+from crowdplan.humans.state import Pedestrians
+from crowdplan.maps.grid import OccupancyGrid
+from crowdplan.navigation import Navigator, NavigatorConfig, register_replanner, replanner_names
+from crowdplan.planners.rrtx import RRTXReplanner, TimedPath
+from crowdplan.sim import SimConfig, simulate
+from crowdplan.tracking.base import Command
+from tests.oracles import path_is_collision_free
+
+SMALL_RRTX = {"initial_samples": 400, "samples_per_update": 10, "max_nodes": 1200}
+
+
+def _room(width: float = 10.0, height: float = 4.0, res: float = 0.05) -> OccupancyGrid:
+    nx, ny = round(width / res), round(height / res)
+    data = np.zeros((ny, nx), np.int8)
+    data[[0, -1], :] = 100
+    data[:, [0, -1]] = 100
+    return OccupancyGrid(data, res, (-width / 2, -height / 2, 0.0), name="room")
+
+
+class RecordingTracker:
+    """Test double: remembers every path (and times) it was given; never done."""
+
+    def __init__(self) -> None:
+        self.paths: list[tuple[np.ndarray, np.ndarray | None]] = []
+
+    def set_path(self, positions, yaw=None, times=None) -> None:
+        self.paths.append((np.asarray(positions), None if times is None else np.asarray(times)))
+
+    def step(self, state, t, obstacles=()):
+        return Command(0.0, 0.0, (0.0, 0.0), "tracking")
+
+    @property
+    def done(self) -> bool:
+        return False
+
+    def reset(self) -> None:
+        pass
+
+
+class ScriptedReplanner:
+    """Test double: returns a straight timed path to its goal, or invalid when told."""
+
+    def __init__(self, goal, valid=()) -> None:
+        self.goal = np.asarray(goal, float)[:2]
+        self.valid = list(valid)
+        self.calls: list[float] = []
+
+    def update(self, robot_state, people, t):
+        self.calls.append(t)
+        ok = self.valid.pop(0) if self.valid else True
+        xy = np.asarray(robot_state, float)[:2]
+        if not ok:
+            return TimedPath(np.array([xy, xy]), np.array([t, t + 10]), 0, 10, 0, 0, 10, False)
+        d = float(np.hypot(*(self.goal - xy)))
+        return TimedPath(np.array([xy, self.goal]), np.array([t, t + d / 0.5]), d, d, 0, 0, d)
+
+
+# ---------------------------------------------------------- the protocol
+def test_replanner_is_updated_at_its_rate_and_its_times_reach_the_tracker():
+    tracker = RecordingTracker()
+    rep = ScriptedReplanner((4.0, 0.0))
+    nav = Navigator(_room(), tracker, rep, NavigatorConfig(replan_rate=2.5))
+    nav.set_goal((4.0, 0.0))
+    assert nav.is_replanner and nav.rate == 2.5
+    reasons = [nav.step((-4.0, 0.0, 0.0), round(0.2 * k, 9)).replan_reason for k in range(5)]
+    assert reasons == ["start", None, "rate", None, "rate"]
+    assert rep.calls == [0.0, 0.4, 0.8]
+    pos, times = tracker.paths[-1]
+    assert times is not None and times[0] == 0.8 and pos[-1].tolist() == [4.0, 0.0]
+
+
+def test_default_rate_is_the_replanners_five_hertz():
+    grid = _room()
+    rep = RRTXReplanner(grid, (4.0, 0.0), 0.5)
+    nav = Navigator(grid, RecordingTracker(), rep)
+    assert nav.rate == 5.0  # RRTXConfig.replan_rate: every control period of 0.2 s
+
+
+def test_invalid_path_keeps_the_previous_one_then_holds():
+    tracker = RecordingTracker()
+    rep = ScriptedReplanner((4.0, 0.0), valid=[True, False, False, False, False])
+    nav = Navigator(_room(), tracker, rep, NavigatorConfig(invalid_hold=0.5))
+    nav.set_goal((4.0, 0.0))
+
+    def step(k: int):
+        return nav.step((-4.0 + 0.1 * k, 0.0, 0.0), round(0.2 * k, 9))
+
+    first = step(0)
+    assert first.replanned and first.replan_error is None and len(tracker.paths) == 1
+    # t = 0.2, 0.4, 0.6: less than invalid_hold after the first invalid update: kept.
+    for k in (1, 2, 3):
+        out = step(k)
+        assert not out.replanned and "kept the previous path" in out.replan_error
+        assert len(tracker.paths) == 1 and np.array_equal(out.path, first.path)
+    # t = 0.8: 0.6 s after it: brake to a one-point path at the chair's position.
+    out = step(4)
+    assert "braking to a hold point" in out.replan_error
+    hold_pos, hold_times = tracker.paths[-1]
+    assert hold_times is None and hold_pos.tolist() == [[-3.6, 0.0]]
+    # Valid again: a timed path from the robot.
+    out = step(5)
+    assert out.replanned and out.replan_error is None
+    pos, times = tracker.paths[-1]
+    assert len(tracker.paths) == 3 and times is not None and pos[0].tolist() == [-3.5, 0.0]
+
+
+def test_final_approach_hands_the_straight_leg_and_stops_updating():
+    tracker = RecordingTracker()
+    rep = ScriptedReplanner((4.0, 0.0))
+    nav = Navigator(_room(), tracker, rep, NavigatorConfig(final_approach=0.4))
+    nav.set_goal((4.0, 0.0))
+    nav.step((3.0, 0.0, 0.0), 0.0)
+    out = nav.step((3.7, 0.0, 0.0), 0.2)
+    assert out.replan_reason is None and rep.calls == [0.0]
+    pos, times = tracker.paths[-1]
+    assert times is None and pos.tolist() == [[3.7, 0.0], [4.0, 0.0]]
+    nav.step((3.8, 0.0, 0.0), 0.4)
+    assert rep.calls == [0.0] and len(tracker.paths) == 2
+
+
+def test_registered_factory_is_made_for_each_goal():
+    made = []
+
+    def factory(grid, goal, robot_radius, *, seed=0, **options):
+        made.append((goal.tolist(), robot_radius, seed, options))
+        return ScriptedReplanner(goal)
+
+    register_replanner("scripted-test", factory)
+    assert "scripted-test" in replanner_names()
+    nav = Navigator(
+        _room(), RecordingTracker(), "scripted-test", NavigatorConfig(robot_radius=0.5, seed=3),
+        planner_options={"knob": 1},
+    )  # fmt: skip
+    nav.set_goal((4.0, 0.0))
+    nav.step((-4.0, 0.0, 0.0), 0.0)
+    nav.set_goal((2.0, 1.0))
+    nav.step((-4.0, 0.0, 0.0), 0.2)
+    assert made == [([4.0, 0.0], 0.5, 3, {"knob": 1}), ([2.0, 1.0], 0.5, 3, {"knob": 1})]
+    with pytest.raises(InvalidArgument, match="not callable"):
+        register_replanner("broken", 42)  # type: ignore[arg-type]
+
+
+def test_a_given_replanner_keeps_its_own_goal():
+    nav = Navigator(_room(), RecordingTracker(), ScriptedReplanner((4.0, 0.0)))
+    with pytest.raises(InvalidArgument, match="own goal"):
+        nav.set_goal((2.0, 0.0))
+
+
+# ---------------------------------------------------------- closed loop
+def _rrtx_run(n_people: int, seed: int, half: float, samples: dict, time_limit: float):
+    cfg = SimConfig(
+        map=_room(10.0, 9.0, 0.1),  # the crossing's people walk between y = -4 and 4
+        scenario="perpendicular_crossing",
+        n_people=n_people,
+        seed=seed,
+        start=(-half, 0.0, 0.0),
+        goal=(half, 0.0),
+        planner="rrtx",
+        planner_options={**samples, "time_horizon": 30.0},
+        time_limit=time_limit,
+        record_scans=True,
+    )
+    return simulate(cfg, progress=False)
+
+
+def _check_rrtx_run(r) -> None:
+    m = r.metrics
+    assert r.outcome == "success", m["status_counts"]
+    assert m["people_collisions"] == 0 and not m["wall_collision"]
+    assert m["n_people"] >= 1 and m["min_distance_to_people"] > 0
+    assert m["replans"] > 10 and m["invalid_updates"] == 0
+    timed = [f["timed_path"] for f in r.frames if "timed_path" in f]
+    assert timed and all(np.all(np.diff(times) > 0) for _, times, _ in timed)
+    # Every 10th path RRTX returned is clear of the walls by the independent oracle
+    # (the first point is the chair's own pose, which may be inside the planning radius).
+    for pos, _, valid in timed[:: max(1, len(timed) // 10)]:
+        assert valid and path_is_collision_free(r.planner_map, pos[1:], 0.6 - 0.05)
+
+
+def test_rrtx_drives_to_the_goal_among_people_without_collision():
+    # One person pacing across the chair's path (5 m). Two pacing people (seed 1) make
+    # this small tree time out: see NOTES.md, RRTX closed loop.
+    _check_rrtx_run(_rrtx_run(1, 1, 2.5, SMALL_RRTX, 30.0))
+
+
+@pytest.mark.slow
+def test_rrtx_crosses_three_people_in_closed_loop():
+    samples = {"initial_samples": 800, "samples_per_update": 20, "max_nodes": 2000}
+    _check_rrtx_run(_rrtx_run(3, 1, 3.5, samples, 45.0))
+
+
+def test_astar_baseline_keeps_inflated_people_out_and_replans_at_5_hz():
+    grid = _room()
+    tracker = RecordingTracker()
+    cfg = NavigatorConfig(
+        robot_radius=0.4, people_as_obstacles=True, replan_period=0.2, min_replan_interval=0.2
+    )
+    nav = Navigator(grid, tracker, "astar", cfg, planner_options={"shortcut": True})
+    nav.set_goal((4.0, 0.0))
+    person = Pedestrians([1], [[0.0, 0.0]], [[0.0, 0.0]], 0.3)
+    outs = [nav.step((-4.0, 0.0, 0.0), round(0.2 * k, 9), people=person) for k in range(4)]
+    assert [o.replan_reason for o in outs] == ["start", "period", "period", "period"]
+    path = outs[-1].path
+    dense = np.vstack([np.linspace(a, b, 50) for a, b in itertools.pairwise(path)])
+    clearance = np.hypot(*(dense - [0.0, 0.0]).T).min()
+    # person radius 0.3 + inflation 0.2 + planning radius 0.4, less a cell of discretisation
+    assert clearance >= 0.3 + 0.2 + 0.4 - grid.resolution
+    # Without people as obstacles, A* goes straight through the person.
+    plain = Navigator(grid, RecordingTracker(), "astar", NavigatorConfig(robot_radius=0.4))
+    plain.set_goal((4.0, 0.0))
+    assert np.abs(plain.step((-4.0, 0.0, 0.0), 0.0, people=person).path[:, 1]).max() < 0.05
+
+
+def test_astar_baseline_first_plan_ignores_a_person_on_the_goal():
+    cfg = NavigatorConfig(
+        robot_radius=0.4, people_as_obstacles=True, replan_period=0.2, min_replan_interval=0.2
+    )
+    nav = Navigator(_room(), RecordingTracker(), "astar", cfg)
+    nav.set_goal((4.0, 0.0))
+    on_goal = Pedestrians([1], [[4.0, 0.0]], [[0.0, 0.0]])
+    first = nav.step((-4.0, 0.0, 0.0), 0.0, people=on_goal)
+    assert first.replanned and first.path[-1].tolist() == [4.0, 0.0]
+    again = nav.step((-4.0, 0.0, 0.0), 0.2, people=on_goal)
+    assert not again.replanned and again.replan_error  # the replan fails: the path is kept
+
+
+def test_people_outside_the_map_are_ignored_by_the_astar_baseline():
+    nav = Navigator(_room(), RecordingTracker(), "astar", NavigatorConfig(
+        robot_radius=0.4, people_as_obstacles=True))  # fmt: skip
+    nav.set_goal((4.0, 0.0))
+    far = Pedestrians([1, 2], [[50.0, 0.0], [-6.0, 0.0]], [[0.0, 0.0], [1.0, 0.0]])
+    out = nav.step((-4.0, 0.0, 0.0), 0.0, people=far)
+    assert out.replanned and np.abs(out.path[:, 1]).max() < 0.05
+
+
+def test_static_rrtstar_plans_once():
+    cfg = SimConfig(
+        map=_room(),
+        scenario="perpendicular_crossing",
+        n_people=2,
+        seed=0,
+        start=(-3.5, 0.0, 0.0),
+        goal=(3.5, 0.0),
+        planner="rrtstar",
+        planner_options={},
+        navigator=NavigatorConfig(replan_when_blocked=False, planner_max_iterations=500),
+        time_limit=6.0,
+        record_scans=False,
+    )
+    r = simulate(cfg, progress=False)
+    assert r.metrics["replans"] == 1 and len(r.paths) == 1
+    assert r.outcome in ("timeout", "success") and r.metrics["people_collisions"] == 0
+    assert path_is_collision_free(r.planner_map, r.paths[0][1], 0.6 - 0.05)
+
+
+# ---------------------------------------------------------- bad input
+def test_goal_unreachable_within_the_horizon_brakes_and_holds():
+    # 8 m at 0.55 m/s takes 14.5 s: a 5 s horizon has no path to the goal.
+    cfg = SimConfig(
+        map=_room(),
+        scenario=None,
+        start=(-4.0, 0.0, 0.0),
+        goal=(4.0, 0.0),
+        planner="rrtx",
+        planner_options={**SMALL_RRTX, "time_horizon": 5.0},
+        time_limit=3.0,
+        record_scans=True,
+    )
+    r = simulate(cfg, progress=False)
+    assert r.outcome == "timeout"
+    assert r.metrics["invalid_updates"] == 15  # every update, t = 0, 0.2, ..., 2.8 s
+    assert all(not f["timed_path"][2] for f in r.frames)
+    assert np.hypot(*(r.states[-1, :2] - [-4.0, 0.0])) < 0.05  # it never moved off
+
+
+def test_robot_off_the_tree_reconnects_or_holds():
+    grid = _room()
+    tracker = RecordingTracker()
+    nav = Navigator(grid, tracker, "rrtx", NavigatorConfig(robot_radius=0.4),
+                    planner_options=SMALL_RRTX)  # fmt: skip
+    nav.set_goal((4.0, 0.0))
+    assert nav.step((-4.0, 0.0, 0.0), 0.0).replan_error is None
+    # Teleported 3 m away (a localisation jump): the path starts at the new pose.
+    out = nav.step((-1.0, 1.0, 0.0), 0.2)
+    assert out.replan_error is None and out.path[0].tolist() == [-1.0, 1.0]
+    assert path_is_collision_free(grid, out.path, 0.4 - 0.05)
+    # Inside the wall: nothing can connect; the previous path is kept, then the chair holds.
+    errors = [nav.step((-4.98, 0.0, 0.0), 0.4 + 0.2 * k).replan_error for k in range(7)]
+    assert all(errors), errors
+    assert "kept" in errors[0] and "braking" in errors[-1]
+    assert tracker.paths[-1][1] is None and tracker.paths[-1][0].tolist() == [[-4.98, 0.0]]
+
+
+def test_people_with_nan_or_of_the_wrong_type_are_refused():
+    with pytest.raises(InvalidArgument, match=r"NaN|finite"):
+        Pedestrians([1], [[np.nan, 0.0]], [[0.0, 0.0]])
+    nav = Navigator(_room(), RecordingTracker(), "rrtx", planner_options=SMALL_RRTX)
+    nav.set_goal((4.0, 0.0))
+    with pytest.raises(InvalidArgument, match="people must be Pedestrians"):
+        nav.step((-4.0, 0.0, 0.0), 0.0, people=np.array([[np.nan, 0.0]]))  # type: ignore[arg-type]
+
+
+def test_rrtx_with_people_outside_the_map_still_plans():
+    grid = _room()
+    nav = Navigator(grid, RecordingTracker(), "rrtx", NavigatorConfig(robot_radius=0.4),
+                    planner_options=SMALL_RRTX)  # fmt: skip
+    nav.set_goal((4.0, 0.0))
+    outside = Pedestrians([1, 2], [[30.0, 30.0], [0.0, -5.0]], [[1.0, 0.0], [0.0, 1.0]])
+    out = nav.step((-4.0, 0.0, 0.0), 0.0, people=outside)
+    assert out.replan_error is None and out.timed_path.valid
+    assert path_is_collision_free(grid, out.path, 0.4 - 0.05)
+
+
+# ---------------------------------------------------------- scenarios
+def test_head_on_and_perpendicular_scenarios_play_against_the_robot():
+    head_on = corridor_head_on(10, seed=4)
+    assert head_on.n == 10 and np.all(head_on.goals[:, 0] < -3.0)
+    crossing = perpendicular_crossing(8, seed=2)
+    # Everybody's goal is across the x axis from its start: they cross a path along x.
+    assert np.all(np.sign(crossing.positions[:, 1]) == -np.sign(crossing.goals[:, 1]))
+    assert crossing.destination_policy == "swap"
+
+
+def test_scenario_with_its_own_map_refuses_a_map():
+    with pytest.raises(InvalidArgument, match="own map"):
+        simulate(SimConfig(map=_room(), scenario="corridor_head_on", start=(-3, 0, 0),
+                           goal=(3, 0)), progress=False)  # fmt: skip
+
+
+# ---------------------------------------------------------- CLI
+def test_cli_simulate_rrtx_writes_an_animation(capsys, tmp_path: Path):
+    gif = tmp_path / "rrtx.gif"
+    code = main(
+        ["-q", "simulate", "--map", "none", "--scenario", "corridor_head_on", "--people", "2",
+         "--planner", "rrtx", "--rrtx-samples", "300", "10", "--time-limit", "2",
+         "--animate", str(gif)]
+    )  # fmt: skip
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["outputs"]["animation"] == str(gif)
+    assert out["metrics"]["replans"] >= 5  # an update every 0.2 s
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and im.n_frames == 10
+
+
+def test_cli_simulate_astar_baseline_options(capsys):
+    code = main(
+        ["-q", "simulate", "--map", "none", "--scenario", "corridor_head_on", "--people", "1",
+         "--people-as-obstacles", "--replan-period", "0.2", "--time-limit", "2"]
+    )  # fmt: skip
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["metrics"]["replans"] == 10  # 5 Hz for 2 s
