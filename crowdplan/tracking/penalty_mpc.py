@@ -56,8 +56,8 @@ Limitations
   obstacle.  Inside a convex polygon (``K >= 3``) the distance is to its
   boundary, so the penalty does not grow with depth.
 * IPOPT takes several times as long per step as the OSQP tracker (notebook
-  ``03_mpc_tracker``: 48-95 ms against 7-28 ms median on a loaded machine, and a
-  p99 that can exceed the 200 ms sampling time).
+  ``03_mpc_tracker``: 47-141 ms against 7-74 ms median on a loaded machine, and
+  a p99 that can exceed the 200 ms sampling time).
 
 Examples
 --------
