@@ -93,6 +93,13 @@ never count as arrived); no more updates are made until the next
 :meth:`Navigator.set_goal`. The replanner sees the static map only (not the
 remembered scan points); the tracker still gets the scans' obstacles.
 
+People observations: ``people`` must be :class:`~crowdplan.humans.state.Pedestrians`
+(anything else raises :class:`~crowdplan.core.InvalidArgument`), which itself
+refuses NaN or infinite positions and velocities, naming the rows, so a NaN
+never reaches a planner. People outside the map are kept: a replanner gets them
+as they are (their predicted cost only matters where the chair can be), and
+people as obstacles mark only the cells of their discs that lie on the map.
+
 Examples
 --------
 >>> import numpy as np

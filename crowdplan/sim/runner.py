@@ -28,8 +28,10 @@ Replanners (``planner="rrtx"``): the navigator calls the replanner's
 (:mod:`crowdplan.navigation`); ``planner_options`` are
 :class:`crowdplan.planners.rrtx.RRTXConfig` fields. Each frame then also keeps
 the timed path and the people the replanner saw (for the animation), and the
-metrics add ``planning_time_median`` / ``_p95`` / ``_max`` (wall-clock seconds
-of the planning calls, replans or updates) and ``invalid_updates``.
+metrics add ``invalid_updates`` (updates whose path was not valid). Every run
+reports ``planning_time_median`` / ``_p95`` / ``_max``: wall-clock seconds of the
+navigator steps that planned (replans or updates), less the tracker's solve
+time (so perception is included; None when nothing planned).
 
 Scenarios that bring their own map (``corridor_flow``, ``corridor_head_on``)
 need ``map=None``.
