@@ -35,9 +35,10 @@ Scenarios (the robot drives along x; people see the robot, ORCA):
 
 Per run: outcome, success, people collisions, wall collision, minimum
 boundary distance to people, time in personal space (some centre within
-1.2 m of the footprint), time to goal, planning-call times. Per cell:
-successes, collisions (runs with any), median minimum distance, median
-personal-space time, median time to goal (successes). The simulated time
+1.2 m of the footprint), time to goal, distance from the goal at the end,
+planning-call times. Per cell: successes, collisions (runs with any), median
+minimum distance, median personal-space time, median time to goal
+(successes), median final distance to the goal (all runs). The simulated time
 limit is ``--time-limit`` s (default 60 s, about 3x the straight drive).
 
 Runs are written to ``--json`` (atomically, after every run) and a finished
@@ -160,6 +161,7 @@ def run_one(key: tuple[str, int, int, str], time_limit: float, iterations: int) 
     try:
         result = simulate(run_config(scenario, n, seed, method, time_limit, iterations), False)
         row.update({k: result.metrics.get(k) for k in _KEEP})
+        row["final_distance"] = float(np.hypot(*(result.states[-1, :2] - result.goal[:2])))
     except Exception as exc:  # a planning error of the first plan, or a bug: keep going
         row.update(outcome="error", success=False, error=f"{type(exc).__name__}: {exc}")
     row["wall_s"] = time.perf_counter() - tic
@@ -209,6 +211,7 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 ),
                 "personal_space_median": med("personal_space_time"),
                 "time_to_goal_median": med("time_to_goal", ok),
+                "final_distance_median": med("final_distance"),
                 "planning_time_median": med("planning_time_median"),
                 "wall_s_median": med("wall_s"),
             }
@@ -224,7 +227,7 @@ def print_table(summary: list[dict[str, Any]], file: Any = sys.stdout) -> None:
     head = (
         "| scenario | people | method | runs | success | collisions (people) | timeouts | "
         "min dist median / min [m] | personal space median [s] | time to goal median [s] | "
-        "plan call median [s] |"
+        "final distance to goal median [m] | plan call median [s] |"
     )
     print(head, file=file)
     print("|" + "---|" * (head.count("|") - 1), file=file)
@@ -235,6 +238,7 @@ def print_table(summary: list[dict[str, Any]], file: Any = sys.stdout) -> None:
             f"{_fmt(s['min_distance_median'])} / {_fmt(s['min_distance_min'])} | "
             f"{_fmt(s['personal_space_median'], '.1f')} | "
             f"{_fmt(s['time_to_goal_median'], '.1f')} | "
+            f"{_fmt(s['final_distance_median'])} | "
             f"{_fmt(s['planning_time_median'], '.3f')} |",
             file=file,
         )

@@ -542,8 +542,9 @@ def perpendicular_crossing(
     and walks to the far edge ``y = s width/2`` at about the same ``x``
     (``+-0.5`` m). Policy ``"swap"``: it walks back to its start and crosses
     again, so a robot travelling along the x axis meets people crossing its path
-    perpendicularly for the whole run. Starts (and goals) keep ``margin``
-    between discs.
+    perpendicularly for the whole run. Starts keep ``margin`` between discs;
+    goals may overlap (they lie on two lines, which hold only about
+    ``2 length / (2 radius + margin)`` separate discs, and nobody waits at one).
 
     Examples
     --------
@@ -570,7 +571,12 @@ def perpendicular_crossing(
         return start, goal
 
     starts, goals = _place(
-        sample, n, person_radius, margin, f"a {length} x {width} m crossing area"
+        sample,
+        n,
+        person_radius,
+        margin,
+        f"a {length} x {width} m crossing area",
+        separate_goals=False,
     )
     return Scenario(
         "perpendicular_crossing",
