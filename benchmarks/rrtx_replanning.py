@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import json
 import math
 import time
@@ -107,6 +108,19 @@ def _advance(path, t: float) -> np.ndarray:
     )
 
 
+def warm_up() -> None:
+    """Load (or compile) every numba kernel the timed runs use, outside the timings."""
+    cfg = RRTXConfig(initial_samples=200, samples_per_update=20, max_nodes=300)
+    planner = RRTXReplanner(HALL, goal=GOAL, robot_radius=ROBOT_RADIUS, config=cfg)
+    for k in range(6):
+        planner.update((*START, 0.0), crowd(5, 0, 0.2 * k, 0.5), 0.2 * k)
+    tree = RRTX(PlaneSpace(HALL, ROBOT_RADIUS), GOAL, cfg, np.random.default_rng(0))
+    tree.grow(200)
+    tree.set_robot(np.array(START))
+    oid = tree.add_obstacle((5.0, 4.0), 0.3)
+    tree.move_obstacles({oid: ((5.2, 4.0), 0.3)})
+
+
 # ----------------------------------------------------------------- part 1
 def planning_cost(planner: RRTXReplanner, pose: np.ndarray) -> float:
     """The tree's cost from the robot's pose: robot edge plus ``lmc`` of its target node."""
@@ -144,6 +158,7 @@ def space_time_run(
     c0 = time.process_time()
     path = planner.update(pose, crowd(n, seed, t, turn), t)
     first = time.process_time() - c0
+    gc.collect()  # the garbage of the initial growth (later updates' own GC is timed)
     rows: list[tuple] = []
     scratch: list[tuple] = []
     for _ in range(updates):
@@ -153,6 +168,7 @@ def space_time_run(
         people = crowd(n, seed, t, turn)
         c0 = time.process_time()
         path = planner.update(pose, people, t)
+        cpu_update = time.process_time() - c0
         s = path.stats
         # Against a fresh tree on the same people: only where this update refreshed them
         # (both trees then plan with the same prediction), the last `compare` such updates.
@@ -161,9 +177,10 @@ def space_time_run(
             scratch.append(
                 (len(rows), target, *scratch_time_to(cfg, people, pose, t, target, limit))
             )
+            gc.collect()  # the fresh tree's garbage: collected here, not in a timed update
         rows.append(
             (
-                time.process_time() - c0,
+                cpu_update,
                 s["prediction_refreshed"],
                 s["edges_recomputed"],
                 s["nodes_repaired"],
@@ -201,6 +218,7 @@ def space_time_run(
         "repaired_median": float(np.median([r[3] for r in rows])),
         "cost_last": float(rows[-1][5]),
         "all_valid": all(r[4] for r in rows),
+        "cpu_s": cpu.round(4).tolist(),
     }
 
 
@@ -362,6 +380,7 @@ def main() -> None:
     global HALL
     HALL = hall(walls=args.map == "walls")
     print(f"parts 1-2 on {HALL.name}")
+    warm_up()
     results: dict[str, list[dict]] = {}
     if 1 in args.parts:
         print("1. space-time replanning (CPU s per update; people cost refreshed or kept)")

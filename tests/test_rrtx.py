@@ -689,3 +689,26 @@ def test_obstacles_block_exactly_the_edges_they_touch(events, seed) -> None:
         line = LineString([tree.X[v], tree.X[u]])
         touching = any(line.distance(p) < r for p, r in discs)
         assert np.isinf(cost) == touching, (v, u)
+
+
+@pytest.mark.slow
+def test_static_quality_matches_ompl_rrtstar_at_equal_samples() -> None:
+    """Issue 6: with nothing moving, RRTX's path length is within 2 % of OMPL RRT*'s at equal
+    numbers of samples (median over seeds; 20 x 8 m hall with two offset walls, both planners
+    with a 1.5 m range). ``benchmarks/rrtx_replanning.py`` part 3 runs more seeds and sizes."""
+    from crowdplan.planners.rrtstar import OMPLPlannerConfig, RRTstarPlanner
+
+    data = np.zeros((80, 200), np.int8)
+    data[0:55, 70:72] = 100
+    data[25:80, 130:132] = 100
+    grid = OccupancyGrid(data, 0.1, name="hall walls")
+    ratios = []
+    for seed in range(3):
+        problem = Problem(
+            grid, (1.0, 4.0), (19.0, 4.0), robot_radius=0.35, max_iterations=1000, seed=seed
+        )
+        rx = RRTXPlanner(RRTXConfig(delta=1.5, max_nodes=10_000)).plan(problem)
+        rs = RRTstarPlanner(OMPLPlannerConfig(range=1.5)).plan(problem)
+        assert path_is_collision_free(grid, rx.positions, 0.35)
+        ratios.append(rx.cost.length / rs.cost.length)
+    assert np.median(ratios) <= 1.02
