@@ -1173,7 +1173,9 @@ class RRTXReplanner:
             within ``t + time_horizon``, or the robot's pose is in collision, outside
             the map, or joined to no node of the tree by a free, admissible motion. The
             tree is kept; a later call from a usable pose reconnects
-            (``stats["reconnections"]``).
+            (``stats["reconnections"]``). The cost parts are those under the people
+            prediction in use, which may be a kept one (``stats["prediction_refreshed"]``,
+            ``stats["prediction_age"]``; module notes, "Keeping a prediction").
 
         Raises
         ------
