@@ -57,15 +57,25 @@ def _config(grid: Any, start: Any, goal: Any, tracker: str, radius: float, **kw:
     )
 
 
-def run_real_maps(pairs: int, tracker: str, radius: float, seed: int) -> dict[str, Any]:
-    """The tracking-on-real-maps table: one row per map."""
+def run_real_maps(
+    pairs: int,
+    tracker: str,
+    radius: float,
+    seed: int,
+    maps: tuple[str, ...] = MAPS,
+    only: set[int] | None = None,
+) -> dict[str, Any]:
+    """The tracking-on-real-maps table: one row per map (``only``: those pair indices)."""
     rows = []
-    for name in MAPS:
+    for name in maps:
         grid = load_ros_map(ROOT / "tests" / "data" / "rosmaps" / f"{name}.yaml")
         rng = np.random.default_rng(seed)
         runs = []
         for i in range(pairs):
+            # Draw every pair, so pair i is the same with or without ``only``.
             start, goal = random_start_goal(grid, radius, rng, 4.0, 15.0)
+            if only is not None and i not in only:
+                continue
             t0 = time.perf_counter()
             m = simulate(_config(grid, start, goal, tracker, radius), progress=False).metrics
             runs.append(m)
@@ -102,7 +112,9 @@ def _mean(values: list[float]) -> float | None:
     return float(np.mean(values)) if values else None
 
 
-def run_unmapped(runs: int, tracker: str, radius: float, seed: int) -> dict[str, Any]:
+def run_unmapped(
+    runs: int, tracker: str, radius: float, seed: int, only: set[int] | None = None
+) -> dict[str, Any]:
     """The unmapped-obstacles table: boxes on the path that only the lasers see."""
     grid = load_map("station")
     planner = make_planner("astar", shortcut=True)
@@ -112,6 +124,8 @@ def run_unmapped(runs: int, tracker: str, radius: float, seed: int) -> dict[str,
         start, goal = random_start_goal(grid, radius, rng, 6.0, 15.0)
         path = planner.plan(Problem(grid, start, goal, robot_radius=radius)).positions
         boxes = _clear_boxes(boxes_on_path(path, int(rng.integers(1, 4)), rng), start, goal)
+        if only is not None and i not in only:
+            continue  # drawn anyway, so run i is the same with or without ``only``
         cfg = _config(grid, start, goal, tracker, radius, boxes=tuple(boxes))
         t0 = time.perf_counter()
         r = simulate(cfg, progress=False)
@@ -191,13 +205,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--radius", type=float, default=0.6, help="planning radius, m")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, help="write the tables here (atomically)")
+    ap.add_argument("--map", dest="maps", action="append", choices=MAPS,
+                    help="only this real map (repeatable)")  # fmt: skip
+    ap.add_argument("--only", type=int, action="append",
+                    help="only this pair / run index (repeatable; same draws)")  # fmt: skip
     args = ap.parse_args(argv)
+    only = set(args.only) if args.only else None
     out: dict[str, Any] = {}
     if args.table in ("maps", "both"):
-        out["real_maps"] = run_real_maps(args.pairs, args.tracker, args.radius, args.seed)
+        maps = tuple(args.maps) if args.maps else MAPS
+        out["real_maps"] = run_real_maps(
+            args.pairs, args.tracker, args.radius, args.seed, maps, only
+        )
         _print_maps(out["real_maps"])
     if args.table in ("boxes", "both"):
-        out["unmapped"] = run_unmapped(args.runs, args.tracker, args.radius, args.seed)
+        out["unmapped"] = run_unmapped(args.runs, args.tracker, args.radius, args.seed, only)
         _print_boxes(out["unmapped"])
     if args.json:
         write_json(args.json, out)

@@ -103,19 +103,27 @@ def unicycle(s: np.ndarray, v: float, w: float, dt: float) -> np.ndarray:
 
 # -- peers on the same problem ------------------------------------------------------------------
 class CvxpyMPC:
-    """The tracker's QP in cvxpy with DPP Parameters (built once)."""
+    """The tracker's QP in cvxpy with DPP Parameters (built once).
+
+    The same problem as :class:`crowdplan.tracking.mpc.LinearMPC` builds: the
+    per-stage input matrices ``B_k`` (the axle moves along the predicted
+    heading), speed polygon, rate limit, hard state planes, and the soft body
+    planes with one slack per stage and its penalty
+    ``soft_quadratic e^2 + soft_linear e``.
+    """
 
     def __init__(self, cfg, solver: str) -> None:
         import cvxpy as cp
 
         self.cp, self.solver = cp, solver
         n, nx, nu = cfg.N, cfg.nx, cfg.nu
-        mi, ms = cfg.n_input_planes, cfg.n_state_planes
+        mi, ms, mf = cfg.n_input_planes, cfg.n_state_planes, cfg.n_soft_state_planes
         self.x = cp.Variable((n + 1, nx))
         self.u = cp.Variable((n, nu))
         self.x0 = cp.Parameter(nx)
         self.ref = cp.Parameter((n + 1, nx))
         self.u_prev = cp.Parameter(nu)
+        self.B = [cp.Parameter((nx, nu)) for _ in range(n)]
         self.G = [cp.Parameter((mi, nu)) for _ in range(n)]
         self.g = cp.Parameter((n, mi))
         self.H = [cp.Parameter((ms, nx)) for _ in range(n)]
@@ -125,11 +133,18 @@ class CvxpyMPC:
         cost = sum(cp.sum_squares(Qh.T @ (x[k] - self.ref[k])) + cp.sum_squares(Rh.T @ u[k])
                    for k in range(n)) + cp.sum_squares(Ph.T @ (x[n] - self.ref[n]))  # fmt: skip
         cons = [x[0] == self.x0]
-        cons += [x[k + 1] == cfg.A @ x[k] + cfg.B @ u[k] for k in range(n)]
+        cons += [x[k + 1] == cfg.A @ x[k] + self.B[k] @ u[k] for k in range(n)]
         cons += [cp.abs(u[0] - self.u_prev) <= cfg.du_max]
         cons += [cp.abs(u[k] - u[k - 1]) <= cfg.du_max for k in range(1, n)]
         cons += [self.G[k] @ u[k] <= self.g[k] for k in range(n)]
         cons += [self.H[k] @ x[k + 1] <= self.h[k] for k in range(n)]
+        self.S = self.s = self.e = None
+        if mf:
+            self.e = cp.Variable(n, nonneg=True)
+            self.S = [cp.Parameter((mf, nx)) for _ in range(n)]
+            self.s = cp.Parameter((n, mf))
+            cons += [self.S[k] @ x[k + 1] <= self.s[k] + self.e[k] for k in range(n)]
+            cost += cfg.soft_quadratic * cp.sum_squares(self.e) + cfg.soft_linear * cp.sum(self.e)
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         assert self.problem.is_dpp()
 
@@ -141,10 +156,16 @@ class CvxpyMPC:
         G, g = pb.input_planes
         H, h = pb.state_planes
         for k in range(len(self.G)):
+            self.B[k].value = pb.B[k]
             self.G[k].value = G[k]
             self.H[k].value = H[k]
         self.g.value = np.minimum(g, BIG)
         self.h.value = np.minimum(h, BIG)
+        if self.S is not None:
+            S, sv = pb.soft_state_planes
+            for k in range(len(self.S)):
+                self.S[k].value = S[k]
+            self.s.value = np.minimum(sv, BIG)
         if self.solver == "OSQP":
             self.problem.solve(solver="OSQP", warm_start=True, eps_abs=1e-4, eps_rel=1e-4,
                                polish=True, max_iter=4000)  # fmt: skip
@@ -154,21 +175,27 @@ class CvxpyMPC:
 
 
 def condensed(cfg, pb: MPCProblem):
-    """Cost ``z' Hq z + 2 f' z + c`` and constraints ``C z <= d`` in the inputs ``z``."""
+    """Cost ``z' Hq z + 2 f' z + c`` and constraints ``C z <= d`` in ``z = (u, e)``.
+
+    ``u`` the inputs (N nu), ``e`` the stage slacks of the soft planes (N, or
+    none without soft planes); the states are eliminated through the per-stage
+    input matrices ``B_k`` of the problem.
+    """
     n, nx, nu = cfg.N, cfg.nx, cfg.nu
+    B = np.asarray(pb.B) if pb.B is not None else np.broadcast_to(cfg.B, (n, nx, nu))
     S = np.zeros(((n + 1) * nx, n * nu))
     X0 = np.zeros((n + 1) * nx)
     for k in range(n + 1):
         X0[k * nx : (k + 1) * nx] = np.linalg.matrix_power(cfg.A, k) @ pb.x0
         for j in range(k):
             S[k * nx : (k + 1) * nx, j * nu : (j + 1) * nu] = (
-                np.linalg.matrix_power(cfg.A, k - 1 - j) @ cfg.B
+                np.linalg.matrix_power(cfg.A, k - 1 - j) @ B[j]
             )
     W = np.kron(np.eye(n + 1), cfg.Q)
     W[-nx:, -nx:] = cfg.P
     r = np.asarray(pb.x_ref).ravel()
-    Hq = S.T @ W @ S + np.kron(np.eye(n), cfg.R)
-    f = S.T @ W @ (X0 - r)
+    Hu = S.T @ W @ S + np.kron(np.eye(n), cfg.R)
+    fu = S.T @ W @ (X0 - r)
     c0 = float((X0 - r) @ W @ (X0 - r))
     D = np.eye(n * nu) - np.eye(n * nu, k=-nu)
     e0 = np.concatenate((pb.u_prev, np.zeros((n - 1) * nu)))
@@ -182,6 +209,24 @@ def condensed(cfg, pb: MPCProblem):
         Hb[k * h.shape[1] : (k + 1) * h.shape[1], (k + 1) * nx : (k + 2) * nx] = H[k]
     C = np.vstack((D, -D, Gb, Hb @ S))
     d = np.concatenate((dmax + e0, dmax - e0, g.ravel(), h.ravel() - Hb @ X0))
+    soft = pb.soft_state_planes
+    ne = n if soft is not None and soft[1].shape[1] else 0
+    if ne:
+        Sm, sv = soft
+        mf = sv.shape[1]
+        Sb = np.zeros((sv.size, (n + 1) * nx))
+        E = np.zeros((sv.size, ne))
+        for k in range(n):
+            Sb[k * mf : (k + 1) * mf, (k + 1) * nx : (k + 2) * nx] = Sm[k]
+            E[k * mf : (k + 1) * mf, k] = -1.0  # S x - e <= s
+        C = np.vstack((np.hstack((C, np.zeros((len(C), ne)))),
+                       np.hstack((Sb @ S, E)),
+                       np.hstack((np.zeros((ne, n * nu)), -np.eye(ne)))))  # fmt: skip
+        d = np.concatenate((d, sv.ravel() - Sb @ X0, np.zeros(ne)))
+    Hq = np.zeros((n * nu + ne, n * nu + ne))
+    Hq[: n * nu, : n * nu] = Hu
+    Hq[n * nu :, n * nu :] = cfg.soft_quadratic * np.eye(ne)
+    f = np.concatenate((fu, np.full(ne, 0.5 * cfg.soft_linear)))
     keep = np.isfinite(d)
     return Hq, f, c0, C[keep], d[keep]
 
@@ -194,12 +239,17 @@ def slsqp(cfg, pb: MPCProblem) -> tuple[float, float, np.ndarray, float]:
                    constraints=[{"type": "ineq", "fun": lambda z: d - C @ z, "jac": lambda z: -C}],
                    options={"ftol": 1e-10, "maxiter": 500})  # fmt: skip
     viol = float(max(np.max(C @ res.x - d), 0.0))
-    return time.perf_counter() - t0, float(res.fun), res.x.reshape(cfg.N, cfg.nu), viol
+    u = res.x[: cfg.N * cfg.nu].reshape(cfg.N, cfg.nu)
+    return time.perf_counter() - t0, float(res.fun), u, viol
 
 
 def violation(cfg, pb: MPCProblem, u: np.ndarray) -> float:
+    """Largest violation of the hard constraints by the inputs ``u`` (the soft
+    planes always hold with the smallest slack, so they are not counted)."""
     _, _, _, C, d = condensed(cfg, pb)
-    return float(max(np.max(C @ u.ravel() - d), 0.0))
+    nz = cfg.N * cfg.nu
+    hard = ~np.any(C[:, nz:] != 0, axis=1)  # rows without a slack
+    return float(max(np.max(C[hard, :nz] @ u.ravel() - d[hard]), 0.0))
 
 
 # -- the run ------------------------------------------------------------------------------------
@@ -312,12 +362,16 @@ def main() -> None:
     runs = [run_once(args.steps, not args.no_peers, seed=r) for r in range(args.runs)]
     print(f"{args.runs} run(s), {args.steps} steps of {TAU} s; statistics over steps 1..N-1\n")
     print("| what | per-step ms: median [min, max over runs] | p99 ms | max ms | "
+          "median / LinearMPC.solve median (same run) | "
           "median / 200 ms | step 0 ms | OSQP iters med/max | statuses | "
           "max constraint violation | objective gap vs Clarabel (median, max) |")  # fmt: skip
-    print("|---|---:|---:|---:|---:|---:|---:|---|---:|---|")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---|")
+    base = [statistics.median(r[0]["LinearMPC.solve"].times) for r in runs]
     for name in runs[0][0]:
         series = [r[0][name] for r in runs]
         med = [statistics.median(x.times) for x in series if x.times]
+        # Ratios within each run (the machine's load varies between runs), then their median.
+        ratio = statistics.median(m / b for m, b in zip(med, base, strict=True))
         all_t = np.concatenate([x.times for x in series]) * 1e3
         iters = np.concatenate([x.iters for x in series]) if series[0].iters else None
         gaps = np.concatenate([x.gaps for x in series]) if series[0].gaps else None
@@ -326,7 +380,7 @@ def main() -> None:
         it = f"{np.median(iters):.0f}/{iters.max()}" if iters is not None and len(iters) else "-"
         gap = f"{np.median(gaps):.1e}, {gaps.max():.1e}" if gaps is not None else "-"
         print(f"| {name} | {1e3 * statistics.median(med):.3f} [{1e3 * min(med):.3f}, "
-              f"{1e3 * max(med):.3f}] | {pct(all_t, 99):.3f} | {all_t.max():.3f} | "
+              f"{1e3 * max(med):.3f}] | {pct(all_t, 99):.3f} | {all_t.max():.3f} | {ratio:.2f}x | "
               f"{100 * np.median(all_t) / 200:.2f}% | {1e3 * series[0].step0:.2f} | {it} | "
               f"{dict(statuses)} | {viol:.1e} | {gap} |")  # fmt: skip
     print()

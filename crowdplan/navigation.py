@@ -24,6 +24,9 @@ Replanning policy (:class:`NavigatorConfig`)
     The first call after :meth:`Navigator.set_goal` plans (always).
 ``"period"``
     Every ``replan_period`` seconds, if set.
+``"stalled"``
+    The tracker reports ``stalled`` (an optional attribute; see
+    :attr:`crowdplan.tracking.WheelchairMPC.stalled`): it cannot follow the path from here.
 ``"blocked"``
     The next ``blocked_lookahead`` metres of the path pass within the
     planning radius (less one cell) of a remembered unmapped point.
@@ -738,6 +741,8 @@ class Navigator:
             return None
         if cfg.replan_period is not None and t - self._plan_time >= cfg.replan_period - 1e-9:
             return "period"
+        if getattr(self.tracker, "stalled", False):  # the tracker cannot follow this path
+            return "stalled"
         ahead = self._path_ahead(state[:2])
         if cfg.replan_when_blocked and self._blocked(ahead):
             return "blocked"

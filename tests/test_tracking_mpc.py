@@ -235,3 +235,13 @@ def test_a_very_expensive_soft_plane_acts_as_a_hard_one():
     assert hard.ok and soft.ok
     np.testing.assert_allclose(soft.x, hard.x, atol=2e-3)  # exact penalty: same optimum
     assert soft.slack.max() <= 1e-3
+
+
+def test_slack_of_a_soft_plane_far_away_is_zero_not_the_backoff():
+    # The solver's back-off must not pull the slacks' bound e >= 0 in: every stage
+    # would pay e = 3e-4 of penalty for nothing.
+    cfg = _integrator_config(N=10, n_soft_state_planes=1)
+    sol = LinearMPC(cfg).solve([0.0, 0.0], [1.0, 0.0], u_prev=[0.0, 0.0],
+                               soft_state_planes=([[1.0, 0.0]], [5.0]))  # fmt: skip
+    assert sol.ok and sol.slack is not None
+    assert np.abs(sol.slack).max() <= 1e-6 < cfg.backoff

@@ -242,14 +242,36 @@ def test_passed_waypoint_is_dropped_even_outside_the_radius():
 def test_more_obstacles_than_slots_keeps_the_nearest():
     tracker = WheelchairMPC(WheelchairParams(max_obstacles=3))
     tracker.set_path([[0.0, 0.0], [5.0, 0.0]])
-    obs = [np.array([[float(d), 2.0]]) for d in range(1, 8)]
+    xs = EPS + 0.2 * np.arange(7)  # all within reach of the horizon
+    obs = [np.array([[x, 1.0]]) for x in xs]
     cmd = tracker.step((0.0, 0.0, 0.0), 0.0, obs)
     normals, offsets = cmd.info["half_planes"]
     assert len(offsets) == 3
     p = np.array([EPS, 0.0])
     dist = offsets - normals @ p + tracker.params.robot_radius
-    expected = sorted(np.hypot(np.arange(1, 8) - EPS, 2.0))[:3]
+    expected = sorted(np.hypot(xs - EPS, 1.0))[:3]
     np.testing.assert_allclose(np.sort(dist), expected)
+
+
+def test_planes_beyond_the_horizons_reach_are_left_out():
+    """P moves at most v_max N tau = 1.65 m in the horizon: a farther plane cannot bind."""
+    prm = WheelchairParams()
+    reach = prm.v_max * prm.N * prm.tau
+    tracker = WheelchairMPC(prm)
+    tracker.set_path([[0.0, 0.0], [5.0, 0.0]])
+    p = np.array([EPS, 0.0])
+    near = p + np.array([0.0, prm.robot_radius + reach - 0.01])  # its plane can just bind
+    far = p - np.array([0.0, prm.robot_radius + reach + 0.01])
+    cmd = tracker.step((0.0, 0.0, 0.0), 0.0, [near[None, :], far[None, :]])
+    normals, _ = cmd.info["half_planes"]
+    np.testing.assert_allclose(normals, [[0.0, 1.0]])
+    # The axle's planes by the same rule, from the soft margin (the first to bind).
+    close = tracker.params.body_radius + tracker.params.body_margin + reach
+    tracker.reset()
+    tracker.set_path([[0.0, 0.0], [5.0, 0.0]])
+    obs = [np.array([[0.0, close - 0.01]]), np.array([[0.0, -(close + 0.01)]])]
+    body_normals, _ = tracker.step((0.0, 0.0, 0.0), 0.0, obs).info["body_half_planes"]
+    np.testing.assert_allclose(body_normals, [[0.0, 1.0]])
 
 
 def test_speed_polygon_is_inscribed_and_tight_in_the_direction():
@@ -314,3 +336,112 @@ def test_soft_band_is_kept_when_there_is_room():
     assert tracker.done or np.hypot(*(s[:2] - [2.0, 3.0])) < 0.2
     clearance = min(Polygon(wall).distance(Point(*st[:2])) for st, _ in log)
     assert clearance >= prm.body_radius + prm.body_margin - 2e-3
+
+
+def _always_stay(monkeypatch, tracker):
+    """Make the QP keep answering "stay" (the linearised MPC's answer when only a
+    turn-then-drive move would help)."""
+    track = tracker._track
+
+    def stuck(s, p, t, u_now, obs):
+        cmd = track(s, p, t, u_now, obs)
+        return tracker._emit(s, np.zeros(2), "tracking", 0.0, dict(cmd.info))
+
+    monkeypatch.setattr(tracker, "_track", stuck)
+
+
+def test_stalling_again_where_the_recovery_started_asks_for_a_replan(monkeypatch):
+    prm = WheelchairParams(align_angle=None)
+    tracker = WheelchairMPC(prm)
+    _always_stay(monkeypatch, tracker)
+    tracker.set_path([[0.0, 0.0], [4.0, -math.tan(math.radians(40)) * 4.0]])
+    wall = np.array([[-5.0, -0.425], [10.0, -0.425], [10.0, -1.0], [-5.0, -1.0]])
+    s, flags, statuses = np.array([0.0, 0.0, -math.radians(40)]), [], []
+    for k in range(40):
+        cmd = tracker.step(s, k * TAU, [wall])
+        flags.append(tracker.stalled)
+        statuses.append(cmd.status)
+        s = unicycle(s, cmd.v, cmd.w, TAU)
+    first = statuses.index("recovering")
+    assert not any(flags[: first + 1])  # the first stall turns, it does not give up
+    after = statuses.index("tracking", first)
+    # Stalled again, in the same place, stall_steps at rest after the turn's end.
+    assert after < flags.index(True) <= after + prm.stall_steps + 1
+    # A replan clears it; the stall memory (the chair's own motion) carries over.
+    tracker.set_path([[s[0], s[1]], [s[0] + 4.0, s[1]]])
+    assert not tracker.stalled
+
+
+def test_dithering_in_place_counts_as_a_stall(monkeypatch):
+    # The command goes forwards, stops, backwards, stops...: never at rest for
+    # stall_steps in a row, and going nowhere.  The recovery turn starts once the
+    # window is full, at a step where P and the command are both near rest.
+    prm = WheelchairParams(align_angle=None)
+    tracker = WheelchairMPC(prm)
+    track = tracker._track
+    pattern = [0.08, 0.0, 0.0, -0.08, 0.0, 0.0]
+    calls = [0]
+
+    def dither(s, p, t, u_now, obs):
+        cmd = track(s, p, t, u_now, obs)
+        e = np.array([math.cos(s[2]), math.sin(s[2])])
+        calls[0] += 1
+        return tracker._emit(s, pattern[calls[0] % 6] * e, "tracking", 0.0, dict(cmd.info))
+
+    monkeypatch.setattr(tracker, "_track", dither)
+    tracker.set_path([[0.0, 0.0], [0.0, 4.0]])  # the goal to the left: a turn is wanted
+    _, log = run(tracker, (0.0, 0.0, 0.0), prm.stall_window + 8, measured=True)
+    statuses = [c.status for _, c in log]
+    first = statuses.index("recovering")
+    assert prm.stall_window < first <= prm.stall_window + 7
+    assert "recovering" not in statuses[:first] and statuses[first - 1] == "tracking"
+    u_before = log[first - 1][1].info["u_p"]  # what P does when the turn starts
+    assert np.all(np.abs(log[first][1].info["u_p"] - u_before) <= DU + 1e-9)
+
+
+def test_goal_short_of_a_wall_counts_as_reached():
+    # The goal 0.7 m before a wall straight ahead: P's reference (0.5 m beyond the
+    # goal) is 0.2 m from the wall, inside P's 0.4 m margin, so P can never get
+    # there; the chair stops where P keeps its margin and that is arrival.
+    prm = WheelchairParams()
+    tracker = WheelchairMPC(prm)
+    tracker.set_path([[0.0, 0.0], [1.5, 0.0]])
+    wall = np.array([[2.2, -2.0], [2.2, 2.0]])
+    s, _ = run(tracker, (0.0, 0.0, 0.0), 150, [wall], measured=True)
+    assert tracker.done
+    p = p_of(s)
+    assert 2.2 - p[0] >= prm.robot_radius - 1e-3  # the margin held
+    assert abs(p[0] - (2.2 - prm.robot_radius)) <= prm.goal_tolerance
+    assert np.hypot(*(s[:2] - [1.5, 0.0])) > prm.goal_tolerance  # P's own test alone fails
+    # Without the wall the same path ends with P on its reference.
+    free = WheelchairMPC(prm)
+    free.set_path([[0.0, 0.0], [1.5, 0.0]])
+    s2, _ = run(free, (0.0, 0.0, 0.0), 150, measured=True)
+    assert free.done and np.hypot(*(p_of(s2) - [2.0, 0.0])) <= prm.goal_tolerance
+
+
+def test_axle_on_the_goal_counts_as_reached_whatever_p():
+    # At rest on the goal, facing across the path: P is 0.7 m from its reference.
+    tracker = WheelchairMPC(WheelchairParams(align_angle=None))
+    tracker.set_path([[0.0, 0.0], [1.0, 0.0]])
+    cmd = tracker.step((1.0, 0.0, math.pi / 2, 0.0, 0.0), 0.0)
+    assert cmd.status == "done" and tracker.done
+
+
+def test_navigator_replans_when_the_tracker_is_stalled():
+    from crowdplan.maps.grid import OccupancyGrid
+    from crowdplan.navigation import Navigator, NavigatorConfig
+    from crowdplan.tracking import PurePursuit
+
+    class Stalling(PurePursuit):
+        stalled = False
+
+    tracker = Stalling()
+    grid = OccupancyGrid(np.zeros((60, 100), np.int8), 0.1)
+    nav = Navigator(grid, tracker, "astar", NavigatorConfig(robot_radius=0.4))
+    nav.set_goal((8.0, 3.0))
+    assert nav.step((1.0, 3.0, 0.0), t=0.0).replan_reason == "start"
+    assert nav.step((1.0, 3.0, 0.0), t=1.2).replan_reason is None
+    tracker.stalled = True
+    out = nav.step((1.0, 3.0, 0.0), t=1.4)
+    assert out.replanned and out.replan_reason == "stalled"

@@ -102,17 +102,56 @@ def next_waypoint(
 ) -> int:
     """First waypoint from ``j`` (never past ``last``) that ``p`` has not passed yet.
 
-    Passed means ``(p - pos[j]) . tans[j] >= 0``; the index never decreases.
+    Two rules, the index never decreasing:
+
+    * ``p`` is nearer a later segment ``pos[i-1] -> pos[i]`` (``j < i <= last``)
+      than the one that ends at ``pos[j]`` (or than ``pos[0]`` itself for
+      ``j = 0``): ``p`` is already on the later one, so ``j`` jumps to ``i``.
+      A replanned path begins with a short hook from the robot's pose to the
+      snapped start; the chair that has moved on past it is not on the far
+      side of its perpendicular line, so the half-plane rule alone would send
+      the references back to it;
+    * then, while ``p`` has passed ``pos[j]`` -- ``(p - pos[j]) . tans[j] >= 0`` --
+      ``j`` advances.
 
     Examples
     --------
     >>> pos = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
     >>> next_waypoint(np.array([1.2, 0.0]), pos, tangents(pos), 0, 2)
     2
+
+    A hook: the path starts with a step to the south-east, the chair is west
+    of it on the path's main line.
+
+    >>> pos = np.array([[0.0, 0.1], [0.1, 0.0], [-1.0, 0.0], [-2.0, 0.0]])
+    >>> next_waypoint(np.array([-0.4, 0.05]), pos, tangents(pos), 0, 3)
+    2
     """
+    if j < last:
+        d_now = _segment_distance(p, pos[max(j - 1, 0)], pos[j])
+        a, b = pos[j:last], pos[j + 1 : last + 1]
+        d_later = _segment_distances(p, a, b)
+        best = int(np.argmin(d_later))
+        if d_later[best] < d_now - 1e-9:
+            j += best + 1
     while j < last and float((p - pos[j]) @ tans[j]) >= 0.0:
         j += 1
     return j
+
+
+def _segment_distances(
+    p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Distances from ``p`` to the segments ``a[i] -> b[i]``."""
+    ab = b - a
+    ll = np.einsum("ij,ij->i", ab, ab)
+    lam = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(ll, 1e-18), 0.0, 1.0)
+    q = a + lam[:, None] * ab - p
+    return np.hypot(q[:, 0], q[:, 1])
+
+
+def _segment_distance(p, a, b) -> float:
+    return float(_segment_distances(p, a[None, :], b[None, :])[0])
 
 
 def approach_along(

@@ -601,6 +601,11 @@ class LinearMPC:
         ineq = slice(self._layout.dyn.stop, self._layout.m)
         lo_t[ineq] += b
         hi_t[ineq] -= b
+        # Not the slacks' own bound e >= 0: pulled in, it would make every stage pay
+        # e = backoff of the soft penalty (about 10 % of a typical tracking cost);
+        # a slack a hair below 0 only tightens its soft planes.
+        slack = self._layout.slack
+        lo_t[slack], hi_t[slack] = lo[slack], hi[slack]
         crossed = lo_t > hi_t  # a bound gap narrower than 2 b: use its middle
         if crossed.any():
             mid = 0.5 * (lo[crossed] + hi[crossed])

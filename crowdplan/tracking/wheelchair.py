@@ -89,24 +89,39 @@ waypoints given should keep the plan's corners
 
 Stall recovery (a deviation).  When the chair and its command have been at
 rest (``|u|_inf <= a_max tau``) for ``stall_steps`` steps short of the goal,
-it turns in place (``"recovering"``, the final-heading law and limits) to the
-heading towards its first axle reference more than ``goal_tolerance`` away
-with the component into every hard body plane it touches removed (in a
-corner: away from them), if that is more than ``align_tolerance`` off; then
-tracking resumes.  The disc footprint does not move in a turn in place, so the
-body never gets closer to anything; P, which does move, is not checked during
-the turn (it is a virtual point, and its margin is re-imposed when tracking
-resumes).
+or the chair has dithered (the axle within ``stall_move`` of where it was
+``stall_window`` steps before, with about the same heading; acted on at a
+step where P and its command are within ``a_max tau`` of rest), it turns in
+place (``"recovering"``, the final-heading law and limits) to the heading
+towards its first axle reference more than ``goal_tolerance`` away
+with the component into every *soft* body plane it touches (within 1 cm)
+removed (in a corner: away from them), if that is more than
+``align_tolerance`` off; then tracking resumes.  (The soft band, not the hard
+planes: the chair stalls at the desired clearance, and a heading that only
+spares the hard planes drives back into the band and stalls again.)  The disc
+footprint does not move in a turn in place, so the body never gets closer to
+anything; P, which does move, is not checked during the turn (it is a virtual
+point, and its margin is re-imposed when tracking resumes).  A stall within
+``stall_radius`` of the previous one, or one with nothing to turn to, sets
+:attr:`WheelchairMPC.stalled`: the turn did not help, so a navigator replans
+(a plan from a start inside the planning radius begins by leading the chair
+out to the nearest clear pose; see :class:`crowdplan.navigation.Navigator`).
 
 Solver limits.  ``solver_max_iter`` (2000: the ``(P, axle)`` problem needed
 about 1000-2400 iterations to certify an infeasible QP) is the only stopping
 rule by default; ``solver_time_limit`` is for real robots only (a wall-clock
 limit makes closed-loop results depend on the machine's load).
 
-Final heading.  The final goal counts as reached when P is within
-``goal_tolerance`` of its last reference, P has (almost) stopped --
-``|u(-1)|_inf <= a_max tau``, so stopping dead is within the comfort limit --
-and, for timed paths, ``t >= times[-1]``.  Then ``v = 0``,
+Final heading.  The final goal counts as reached when P has (almost)
+stopped -- ``|u(-1)|_inf <= a_max tau``, so stopping dead is within the
+comfort limit --, for timed paths ``t >= times[-1]``, and one of: P is within
+``goal_tolerance`` of its last reference; the axle is within
+``goal_tolerance`` of the last waypoint (the goal itself: P's reference is
+only the means to put the axle there); or P's last reference lies inside
+the ``robot_radius`` margin of an obstacle seen now and P is within
+``goal_tolerance`` of the admissible point nearest to it (a goal less than
+``epsilon + robot_radius`` before a wall along the arrival direction, which P
+can never reach: the chair stops short of it by the margin).  Then ``v = 0``,
 ``w = K_theta (theta_d - theta)`` clipped to ``w_max_heading`` and changed by at
 most ``a_max tau / epsilon`` per step (the comfort limit of P) until the error
 is below ``yaw_tolerance``.  Without a path yaw there is no heading phase.
@@ -147,6 +162,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -285,6 +301,15 @@ class WheelchairParams:
         the chair and its command at rest (``|u|_inf <= a_max tau``) short of
         the goal, the chair turns in place towards the admissible direction
         nearest its reference (status ``"recovering"``); ``None`` never.
+    stall_radius : float
+        A stall within this distance (m) of the axle's position at the last
+        one, or one with no heading to turn to, sets
+        :attr:`WheelchairMPC.stalled` (the navigator replans).
+    stall_window, stall_move : int, float
+        Also a stall: while tracking, the axle within ``stall_move`` (m) of
+        where it was ``stall_window`` steps before, the heading within
+        ``align_tolerance`` of the one then (dithering: the command moves but
+        the chair gets nowhere).
     """
 
     epsilon: float = 0.5
@@ -316,6 +341,9 @@ class WheelchairParams:
     solver_max_iter: int = 2000
     solver_time_limit: float = 0.0
     stall_steps: int | None = 5
+    stall_radius: float = 0.3
+    stall_window: int = 15
+    stall_move: float = 0.1
 
     def __post_init__(self) -> None:
         positive = (
@@ -328,6 +356,8 @@ class WheelchairParams:
             "goal_tolerance",
             "yaw_tolerance",
             "switch_radius",
+            "stall_radius",
+            "stall_move",
         )
         for name in positive:
             value = getattr(self, name)
@@ -365,6 +395,10 @@ class WheelchairParams:
             )
         if not (self.solver_max_iter >= 1 and self.solver_time_limit >= 0):
             raise InvalidArgument("need solver_max_iter >= 1 and solver_time_limit >= 0")
+        if not self.stall_window >= 1:
+            raise InvalidArgument(
+                f"WheelchairParams.stall_window must be >= 1, got {self.stall_window}"
+            )
         if self.stall_steps is not None and not self.stall_steps >= 1:
             raise InvalidArgument(
                 f"WheelchairParams.stall_steps must be >= 1 or None, got {self.stall_steps}"
@@ -379,6 +413,40 @@ class WheelchairParams:
     def du_max(self) -> float:
         """Largest per-axis change of P's velocity in one step, m/s."""
         return self.a_max * self.tau
+
+
+def _into_half_planes(point, normals, offsets):
+    """The point of ``{x: normals x <= offsets}`` (2-D) nearest ``point``; None if
+    ``point`` is already in it or the set is empty.
+
+    The exact projection: the optimum lies on one plane or on the corner of two,
+    so the nearest feasible candidate among the projections onto each plane and
+    the pairwise corners is it (few planes: only for the final-goal test).
+
+    Examples
+    --------
+    >>> n = np.array([[1.0, 0.0], [0.0, 1.0]])
+    >>> _into_half_planes(np.array([2.0, 3.0]), n, np.array([1.0, 1.0])).tolist()
+    [1.0, 1.0]
+    """
+    x = np.asarray(point, dtype=float)
+    viol = normals @ x - offsets
+    if viol.size == 0 or float(viol.max()) <= 0.0:
+        return None
+    cands = [x - viol[:, None] * normals]
+    i, j = np.triu_indices(len(offsets), 1)
+    det = normals[i, 0] * normals[j, 1] - normals[i, 1] * normals[j, 0]
+    ok = np.abs(det) > 1e-9
+    i, j, det = i[ok], j[ok], det[ok]
+    cx = (offsets[i] * normals[j, 1] - offsets[j] * normals[i, 1]) / det
+    cy = (normals[i, 0] * offsets[j] - normals[j, 0] * offsets[i]) / det
+    cands.append(np.column_stack((cx, cy)))
+    c = np.vstack(cands)
+    feasible = np.all(c @ normals.T - offsets <= 1e-9, axis=1)
+    if not feasible.any():
+        return None
+    c = c[feasible]
+    return c[int(np.argmin(np.hypot(*(c - x).T)))]
 
 
 def speed_polygon(
@@ -457,8 +525,11 @@ class WheelchairMPC:
     ) -> None:
         """Set a new path; the chair's velocity and warm start carry over.
 
-        See :func:`crowdplan.tracking.base.as_path` for validation and
-        ``bounds``.
+        So does what the stall watch knows about the chair's own motion (a
+        replan does not move the chair): the steps at rest, the recent poses,
+        where the last stall was, and a recovery turn under way, which
+        finishes; :attr:`stalled` is cleared.  See
+        :func:`crowdplan.tracking.base.as_path` for validation and ``bounds``.
         """
         self._path: PathArrays | None = as_path(positions, yaw, times, bounds=bounds)
         self._refs: NDArray[np.float64] | None = None
@@ -466,10 +537,10 @@ class WheelchairMPC:
         self._goal = 0
         self._next = 0
         self._next_axle = 0
-        self._phase = "tracking"
+        if self._phase != "recovering":
+            self._phase = "tracking"
         self._align_checked = False
-        self._stalled = 0
-        self._recover_heading: float | None = None
+        self._stuck = False
 
     def step(self, state: ArrayLike, t: float, obstacles: Sequence[ArrayLike] = ()) -> Command:
         """One control cycle: returns the command to apply for ``tau`` seconds."""
@@ -492,7 +563,7 @@ class WheelchairMPC:
             cmd = self._recover(s)
             if cmd is not None:
                 return cmd
-        if self._phase == "tracking" and self._arrived(p, u_now, t):
+        if self._phase == "tracking" and self._arrived(s, p, u_now, t, obs):
             self._phase = "final_heading" if self._path.yaw is not None else "done"
         if self._phase == "final_heading":
             return self._final_heading(s)
@@ -507,6 +578,19 @@ class WheelchairMPC:
         """Whether the final position and heading are reached."""
         return self._phase == "done"
 
+    @property
+    def stalled(self) -> bool:
+        """Whether the path cannot be followed from here: a navigator should replan.
+
+        Set when the chair stalls again within ``stall_radius`` of where the
+        last recovery turn started, or stalls with no heading to turn to (module
+        notes, "Stall recovery"); cleared by :meth:`set_path` and :meth:`reset`.
+        :class:`crowdplan.navigation.Navigator` replans on it (reason
+        ``"stalled"``): a plan from here starts at the nearest pose clear of the
+        planning radius, which leads the chair out of the place it is stuck in.
+        """
+        return self._stuck
+
     def reset(self) -> None:
         """Forget path, progress, velocity memory and warm start."""
         self._path = None
@@ -518,7 +602,10 @@ class WheelchairMPC:
         self._phase = "tracking"
         self._align_checked = False
         self._stalled = 0
-        self._recover_heading = None
+        self._recover_heading: float | None = None
+        self._last_stall: NDArray[np.float64] | None = None
+        self._stuck = False
+        self._trail: deque[NDArray[np.float64]] = deque()
         self._u_cmd = np.zeros(2)  # last commanded velocity of P, world frame
         self._w_cmd = 0.0
         self._u_plan: NDArray[np.float64] | None = None
@@ -581,13 +668,33 @@ class WheelchairMPC:
         t_seg[at >= arc[-1] - 1e-12] = tans[self._goal]  # stopped on the goal: its direction
         return axle_ref, axle_ref + prm.epsilon * t_seg
 
-    def _arrived(self, p: NDArray[np.float64], u_now: NDArray[np.float64], t: float) -> bool:
+    def _arrived(
+        self, s, p: NDArray[np.float64], u_now: NDArray[np.float64], t: float, obs
+    ) -> bool:
+        """The final-goal test of the module notes ("Final heading")."""
         assert self._refs is not None and self._path is not None
         prm = self.params
-        close = float(np.hypot(*(p - self._refs[-1]))) <= prm.goal_tolerance
         stopped = float(np.max(np.abs(u_now))) <= prm.du_max + 1e-12
         on_time = self._path.times is None or t >= self._path.times[-1]
-        return close and stopped and on_time
+        if not (stopped and on_time):
+            return False
+        ref, tol = self._refs[-1], prm.goal_tolerance
+        if float(np.hypot(*(p - ref))) <= tol:
+            return True
+        if float(np.hypot(*(s[:2] - self._path.positions[-1]))) <= tol:
+            return True  # the axle is on the goal (P's reference is only a means to it)
+        # P's reference may lie within robot_radius of an obstacle (a goal less than
+        # epsilon + robot_radius before a wall along the arrival direction): then the
+        # nearest point P may reach is what it regulates to.
+        if not obs:
+            return False
+        # Half-planes linearised at the reference itself: for one obstacle the
+        # projection is exactly the nearest point at robot_radius from it.
+        # (Margin applied here: planes_unchecked caps it at the distance, never
+        # putting the plane beyond the point it is linearised at.)
+        normals, touch = planes_unchecked(obs, ref, 0.0)
+        blocked = _into_half_planes(ref, normals, touch - prm.robot_radius)
+        return blocked is not None and float(np.hypot(*(p - blocked))) <= tol
 
     # -- the MPC step -------------------------------------------------------
     def _track(self, s, p, t: float, u_now, obs) -> Command:
@@ -629,7 +736,8 @@ class WheelchairMPC:
         """The QP with the axle as extra state (module notes, "Footprint")."""
         prm = self.params
         axle = s[:2].copy()
-        bn, b0 = self._obstacle_planes(obs, axle, 0.0)  # b0 = bn . (closest point)
+        # b0 = bn . (closest point); the soft margin is the one that binds first
+        bn, b0 = self._obstacle_planes(obs, axle, 0.0, prm.body_radius + prm.body_margin)
         dist = b0 - bn @ axle  # distance to each obstacle (0 if touching or inside)
         bl = b0 - np.minimum(prm.body_radius + prm.body_hard_margin, dist)  # hard
         soft_l = b0 - (prm.body_radius + prm.body_margin)  # desired, soft
@@ -662,10 +770,22 @@ class WheelchairMPC:
         info["predicted_headings"] = headings
         return sol, np.concatenate((p, axle))
 
-    def _obstacle_planes(self, obs, point, margin: float):
-        """Half-planes between ``point`` and each obstacle, the nearest ``max_obstacles``."""
+    def _obstacle_planes(self, obs, point, margin: float, extra: float = 0.0):
+        """Half-planes between ``point`` and each obstacle that can bind, the nearest
+        ``max_obstacles``.
+
+        A plane farther from ``point`` than ``extra`` plus the whole horizon at
+        ``v_max`` cannot bind on any stage (P and the axle both move at most at
+        ``v_max``); leaving it out shortens the QP's work, not its solution.
+        """
+        prm = self.params
         normals, offsets = planes_unchecked(obs, point, margin)
-        k = self.params.max_obstacles
+        gap = offsets - normals @ point
+        reach = prm.v_max * prm.N * prm.tau + extra + 1e-6
+        if len(gap) and float(gap.max()) > reach:
+            near = gap <= reach
+            normals, offsets = normals[near], offsets[near]
+        k = prm.max_obstacles
         if len(offsets) > k:
             # Keep the nearest obstacles: slack n.p - offset is -distance-to-grown-obstacle.
             keep = np.argsort(offsets - normals @ point)[:k]
@@ -782,13 +902,55 @@ class WheelchairMPC:
             and float(np.hypot(*(p - self._refs[-1]))) > prm.goal_tolerance
         )
         self._stalled = self._stalled + 1 if at_rest else 0
-        if prm.stall_steps is None or self._stalled < prm.stall_steps:
+        if prm.stall_steps is None:
+            return
+        if self._stalled < prm.stall_steps and not self._dithering(s, p, cmd):
             return
         self._stalled = 0
+        self._trail.clear()
         heading = self._free_heading(s, cmd)
-        if heading is not None and abs(wrap_angle(heading - s[2])) > prm.align_tolerance:
+        turn = heading is not None and abs(wrap_angle(heading - s[2])) > prm.align_tolerance
+        # Stalled again where the last recovery turn started (or nothing to turn
+        # to): the turn does not get the chair out; the path must change.
+        again = (
+            self._last_stall is not None
+            and float(np.hypot(*(s[:2] - self._last_stall))) <= prm.stall_radius
+        )
+        if again or not turn:
+            self._stuck = True
+        self._last_stall = s[:2].copy()
+        if turn:
             self._recover_heading = heading
             self._phase = "recovering"
+
+    def _dithering(self, s, p, cmd: Command) -> bool:
+        """Whether the chair has moved back and forth without getting anywhere.
+
+        The axle within ``stall_move`` of where it was ``stall_window`` steps ago,
+        heading within ``align_tolerance`` of the one then (a deliberate turn on
+        the spot at a corner changes it), short of the goal: a stall, although the
+        command never rests (the MPC can alternate between two bad moves).
+        """
+        prm = self.params
+        assert self._refs is not None
+        self._trail.append(s[:3].copy())
+        if len(self._trail) <= prm.stall_window:
+            return False
+        old = self._trail.popleft()
+        # Only when P's velocity now and the command just given are both within one
+        # step's comfort limit of rest: the recovery turn starts next step from v = 0
+        # (dithering passes through rest often).
+        rest = prm.du_max + 1e-12
+        slow = (
+            float(np.max(np.abs(self._p_velocity_now(s)))) <= rest
+            and float(np.max(np.abs(cmd.info["u_p"]))) <= rest
+        )
+        return (
+            slow
+            and float(np.hypot(*(s[:2] - old[:2]))) <= prm.stall_move
+            and abs(wrap_angle(s[2] - old[2])) <= prm.align_tolerance
+            and float(np.hypot(*(p - self._refs[-1]))) > prm.goal_tolerance
+        )
 
     def _free_heading(self, s, cmd: Command) -> float | None:
         """The heading nearest the direction to the reference that the axle may drive.
@@ -812,7 +974,10 @@ class WheelchairMPC:
             if ref is None:
                 return None
             d = np.asarray(ref)[-1] - s[:2]
-        planes = cmd.info.get("body_half_planes")
+        # The soft (desired) band, not the hard planes: the chair stalls at the
+        # soft margin already (the MPC does not enter the band without need), and
+        # a heading that only avoids the hard planes keeps driving into the band.
+        planes = cmd.info.get("body_soft_half_planes")
         if planes is not None:
             normals, offsets = planes
             touching = offsets - normals @ s[:2] <= 0.01
