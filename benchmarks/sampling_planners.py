@@ -431,15 +431,16 @@ def quality_table(rows: list[dict], cases: list[MapCase]) -> str:
     sel_rows = [r for r in rows if r["stage"] == "length"]
     optimum = _lattice_optimum(rows)
     head = "| map | planner | solved | independent check fails | length / A*+LOS (median) | "
-    head += " | ".join(f"cost@{t:g}s (solved)" for t in TIMES) + " | repaired paths |"
-    out = [head, "|---|---|---:|---:|---:|" + "---:|" * len(TIMES) + "---:|"]
+    head += " | ".join(f"cost@{t:g}s (solved)" for t in TIMES)
+    head += " | repaired paths | failures | CPU s per run (median) |"
+    out = [head, "|---|---|---:|---:|---:|" + "---:|" * len(TIMES) + "---:|---|---:|"]
     for case in cases:
         for p in PLANNERS:
             sel = [r for r in sel_rows if r["map"] == case.name and r["planner"] == p]
             if not sel:
                 if p in LATTICE_PLANNERS and not case.lattice:
                     out.append(f"| {case.name} | {p} | n/a (1 m cells: no 0.3 m lattice) |"
-                               + " |" * (4 + len(TIMES)))  # fmt: skip
+                               + " |" * (6 + len(TIMES)))  # fmt: skip
                 continue
             ok = [r for r in sel if r["ok"]]
             cells = []
@@ -457,9 +458,22 @@ def quality_table(rows: list[dict], cases: list[MapCase]) -> str:
                 f"| {case.name} | {p} | {len(ok)}/{len(sel)} | "
                 f"{sum(not r['free'] for r in ok)} | {_med([r['ratio'] for r in ok])} | "
                 + " | ".join(cells)
-                + f" | {sum(r['repaired'] > 0 for r in ok)} |"
+                + f" | {sum(r['repaired'] > 0 for r in ok)} | {_failures(sel)} | "
+                + _med([r["cpu_s"] for r in sel if "cpu_s" in r])
+                + " |"
             )
     return "\n".join(out)
+
+
+def _failures(rows: list[dict]) -> str:
+    """Failed runs by error: T timed out (budget), N no valid path, other names in full."""
+    short = {"PlannerTimedOut": "T", "NoValidPathFound": "N"}
+    counts: dict[str, int] = {}
+    for r in rows:
+        if not r["ok"]:
+            name = short.get(r["error"], r["error"])
+            counts[name] = counts.get(name, 0) + 1
+    return " ".join(f"{k}:{v}" for k, v in sorted(counts.items())) or "-"
 
 
 def reference_table(cases: list[MapCase]) -> str:
@@ -585,7 +599,10 @@ def main(argv: list[str] | None = None) -> None:
     print(reference_table(cases) + "\n")
     print(f"## Quality, length objective ({n} queries per map, one {budget:g} s run each)\n")
     print("cost@t: OMPL planners best cost / A*+LOS length; RRT*-MP and lattice A* their cost "
-          "(time + effort) / lattice A*'s optimum. (n) = queries solved by t.\n")  # fmt: skip
+          "(time + effort) / lattice A*'s optimum. (n) = queries solved by t. OMPL costs are "
+          "the planner's own, before the exact-check repair; the length column is the "
+          "returned (repaired) path. Failures: T timed out, N no valid path. CPU s: what the "
+          "process got during the run (shared cores).\n")  # fmt: skip
     print(quality_table(rows, cases) + "\n", flush=True)
     print(f"## Crowd cost on vs off ({budget:g} s per run, people met by the layer)\n")
     print(crowd_table(rows, cases) + "\n")
