@@ -712,3 +712,38 @@ def test_static_quality_matches_ompl_rrtstar_at_equal_samples() -> None:
         assert path_is_collision_free(grid, rx.positions, 0.35)
         ratios.append(rx.cost.length / rs.cost.length)
     assert np.median(ratios) <= 1.02
+
+
+def test_pose_within_the_planning_margin_of_a_wall_snaps_out() -> None:
+    """Closed-loop failure: the chair (disc 0.4 m) came within the planning radius (0.6 m) of
+    the corridor's wall without touching it, and every update was invalid for ever. Rule
+    (module notes, "A pose near a wall"): plan from the nearest free position within
+    ``start_snap``; the path starts at the pose, and the rest is free for the planning radius."""
+    from crowdplan.humans.scenarios import corridor_head_on
+    from crowdplan.navigation import RRTX_PLAN_SPEED, NavigatorConfig
+
+    grid = corridor_head_on(1, seed=0).grid
+    radius = NavigatorConfig().robot_radius
+    cfg = RRTXConfig(
+        space="xyt",
+        seed=0,
+        v_max=RRTX_PLAN_SPEED,
+        initial_samples=300,
+        samples_per_update=10,
+        max_nodes=800,
+        time_horizon=40.0,
+    )
+    pose = (-6.44, 0.37, 0.0)
+    assert not grid.is_free([pose[:2]], radius)[0]  # in the margin, not in the wall
+    path = RRTXReplanner(grid, (5.5, 0.0), radius, cfg).update(pose, None, 0.0)
+    assert path.valid
+    assert path.positions[0].tolist() == [-6.44, 0.37] and path.times[0] == 0.0
+    hop = float(np.hypot(*(path.positions[1] - path.positions[0])))
+    assert 0 < hop <= cfg.start_snap and path.stats["start_snap"] == pytest.approx(hop)
+    assert path.times[1] == pytest.approx(hop / cfg.v_max)
+    assert path.positions[-1].tolist() == [5.5, 0.0]
+    assert np.all(np.diff(path.times) > 0)
+    assert path_is_collision_free(grid, path.positions[1:], radius)
+    # Without the rule the same pose is not valid (the closed-loop failure).
+    off = dataclasses.replace(cfg, start_snap=0.0)
+    assert not RRTXReplanner(grid, (5.5, 0.0), radius, off).update(pose, None, 0.0).valid

@@ -98,6 +98,21 @@ that much earlier. Every stored edge cost is always exactly the cost under the
 prediction in use (``stats["prediction_age"]`` says how old it is), so the tree's
 invariants hold as before. ``prediction_tolerance=0`` refreshes at every call.
 
+A pose near a wall
+------------------
+The planning radius usually includes a margin over the chair's disc, so the chair
+may come closer to a wall than the planning radius without touching it; its pose
+is then "in collision" for the planner, and no motion from it is free. Rule (as
+the A* navigator's ``start_snap``): when the pose is not free for the planning
+radius, its own grid cell is free, and a free position lies within
+``RRTXConfig.start_snap`` metres (searched on the grid's cells around the pose),
+the replanner plans from the nearest such position ``s``, reached at
+``t + |s - pose| / v_max``; the returned path is ``pose, s, ...`` (the first
+leg, at most ``start_snap`` long, is the way out of the margin and is the only
+part of the path not free for the planning radius). ``stats["start_snap"]`` is
+``|s - pose|`` (0 when the pose was free). Farther in, or with ``start_snap=0``,
+the update is not valid, as before.
+
 Replanner rates
 ---------------
 :class:`RRTXReplanner.update` is meant to be called at a fixed rate (5 Hz
@@ -209,6 +224,11 @@ class RRTXConfig:
         Distance (m) at which the robot counts as having reached its target node.
     goal_tolerance : float
         Within this distance (m) of the goal the replanner returns the last leg only.
+    start_snap : float
+        A pose that is not free for the planning radius but lies within this distance (m)
+        of a free position (and whose own cell is free) is connected from the nearest such
+        position; the returned path starts at the pose (module notes, "A pose near a
+        wall"). ``0`` disables it.
     space : {"xy", "xyt"}
         State space of the one-shot :meth:`RRTXPlanner.plan`.
     seed : int
@@ -238,6 +258,7 @@ class RRTXConfig:
     replan_rate: float = 5.0
     reach_tolerance: float = 0.15
     goal_tolerance: float = 0.2
+    start_snap: float = 0.3
     space: Literal["xy", "xyt"] = "xy"
     seed: int = 0
 
@@ -248,7 +269,8 @@ class RRTXConfig:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InvalidArgument(f"RRTXConfig.{name} must be > 0, got {value!r}")
-        for name in ("epsilon", "prediction_weight", "proxemic_weight", "prediction_tolerance"):
+        names = ("epsilon", "prediction_weight", "proxemic_weight", "prediction_tolerance")
+        for name in (*names, "start_snap"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise InvalidArgument(f"RRTXConfig.{name} must be >= 0, got {value!r}")
@@ -1225,15 +1247,17 @@ class RRTXReplanner:
                     self.tree.refresh_people_costs(boxes)
             samples = self.cfg.samples_per_update
         tree = self.tree
-        tree.set_robot(pose)
+        start = self._snap(pose)
+        tree.set_robot(start)
         t_grow = time.perf_counter()
         tree.grow(samples)
-        tree.set_robot(pose)
+        tree.set_robot(start)
         self.updates += 1
         self._last_t = float(t)
         stats = _diff(before, _counts(tree))
         kept = sp.people_cost
         stats.update(
+            start_snap=float(np.hypot(*(start[:2] - pose[:2]))),
             update_s=time.perf_counter() - t0,
             repair_s=t_grow - t0,
             tree_size=tree.n_alive - 1,
@@ -1241,7 +1265,29 @@ class RRTXReplanner:
             prediction_refreshed=refreshed,
             prediction_age=0.0 if kept is None else float(t) - kept.t0,
         )
-        return self._result(pose, stats)
+        return self._result(pose, stats, start)
+
+    def _snap(self, pose: NDArray) -> NDArray[np.float64]:
+        """The state to plan from: ``pose`` if free, else the nearest free position within
+        ``start_snap`` at ``t + distance / v_max`` (module notes, "A pose near a wall")."""
+        sp, reach = self.space, self.cfg.start_snap
+        if reach <= 0 or sp.state_free(pose):
+            return pose
+        if not self.grid.is_free(pose[None, :2], 0.0, sp.unknown)[0]:
+            return pose  # in the wall itself: not valid (documented)
+        step = self.grid.resolution
+        k = math.ceil(reach / step)
+        offs = np.arange(-k, k + 1) * step
+        ox, oy = np.meshgrid(offs, offs)
+        cand = np.column_stack([ox.ravel(), oy.ravel()])
+        d = np.hypot(cand[:, 0], cand[:, 1])
+        keep = (d > 0) & (d <= reach + 1e-12)
+        cand, d = pose[:2] + cand[keep], d[keep]
+        free = sp.checker.poses_free(cand)
+        if not free.any():
+            return pose
+        j = int(np.flatnonzero(free)[np.argmin(d[free])])
+        return np.array([cand[j, 0], cand[j, 1], pose[2] + d[j] / self.cfg.v_max])
 
     def prediction_still_holds(
         self, kept: PeopleCost | None, fresh: PeopleCost | None, t: float
@@ -1273,18 +1319,18 @@ class RRTXReplanner:
         deviation = kept.mean_deviation(fresh, t, kept.t0 + kept.horizon)
         return bool(np.all(deviation <= cfg.prediction_tolerance))
 
-    def _result(self, pose: NDArray, stats: dict) -> TimedPath:
+    def _result(self, pose: NDArray, stats: dict, start: NDArray | None = None) -> TimedPath:
         planning = self.space.people_cost
         if planning is not None:  # report the parts at the fine step, without truncation
             self.space.people_cost = dataclasses.replace(
                 planning, cost_dt=self.cfg.report_dt, probability_floor=0.0
             )
         try:
-            return self._path(pose, stats)
+            return self._path(pose, stats, pose if start is None else start)
         finally:
             self.space.people_cost = planning
 
-    def _path(self, pose: NDArray, stats: dict) -> TimedPath:
+    def _path(self, pose: NDArray, stats: dict, start: NDArray) -> TimedPath:
         tree = self.tree
         assert tree is not None
         if np.hypot(*(pose[:2] - self.goal)) <= self.cfg.goal_tolerance:
@@ -1295,7 +1341,8 @@ class RRTXReplanner:
             hold = np.array([pose, [pose[0], pose[1], pose[2] + self.cfg.time_horizon]])
             return _path_from_states(self.space, hold, False, stats)
         nodes = tree.tree_path(tree.v_bot)
-        states = np.vstack([pose[None], tree.X[nodes]])
+        head = pose[None] if start is pose else np.vstack([pose, start])
+        states = np.vstack([head, tree.X[nodes]])
         stats["tree_cost"] = float(tree.lmc[tree.v_bot])
         return _path_from_states(self.space, states, True, stats)
 
