@@ -75,21 +75,28 @@ def _ratios(hist: np.ndarray, optimum: float, checkpoints: list[float]) -> list[
     return out
 
 
-def convergence(n: int, seconds: float, seed: int, variants: list[tuple[str, dict]]) -> dict:
+def convergence(
+    n: int, seconds: float, seed: int, variants: list[tuple[str, dict]], detours_only: bool = False
+) -> dict:
     """Every variant on every query (same seed), interleaved, against the lattice A* optimum.
 
     A query is a *detour* when the optimum's arc length is at least 1.2 times
-    the straight distance from start to goal.
+    the straight distance from start to goal; ``detours_only`` keeps only those
+    (drawing more random pairs until ``n`` are found).
     """
     grid = load_map("station")
     checkpoints = [t for t in (1.0, 5.0, 10.0) if t <= seconds] or [seconds]
     rows = []
-    for k, (s, e) in enumerate(queries(n, seed)):
+    for k, (s, e) in enumerate(queries(20 * n if detours_only else n, seed)):
+        if len(rows) == n:
+            break
         problem = Problem(grid, start=(*s, 0.0), goal=e, robot_radius=RADIUS, seed=k)
         t0 = time.perf_counter()
         oracle = LatticeAStar().plan(problem)
         t_astar = time.perf_counter() - t0
         detour = oracle.cost.length / float(np.hypot(*(e - s)))
+        if detours_only and detour < 1.2:
+            continue
         timed = Problem(grid, start=(*s, 0.0), goal=e, robot_radius=RADIUS, seed=k,
                         time_limit=seconds)  # fmt: skip
         row = {
@@ -165,6 +172,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-build", action="store_true")
+    ap.add_argument("--detours-only", action="store_true", help="only detour queries (>= 1.2)")
     ap.add_argument(
         "--variant",
         action="append",
@@ -180,7 +188,9 @@ def main() -> None:
         out["library"] = build(args.workers)
         print(f"library: {json.dumps(out['library'])}", file=sys.stderr)
     variants = [("default", {})] + [parse_variant(v) for v in args.variant]
-    out["convergence"] = convergence(args.queries, args.seconds, args.seed, variants)
+    out["convergence"] = convergence(
+        args.queries, args.seconds, args.seed, variants, args.detours_only
+    )
     summary = {k: v for k, v in out["convergence"].items() if k != "queries"}
     print(json.dumps({"library": out.get("library"), **summary}, indent=2))
     if args.json:
