@@ -747,3 +747,68 @@ def test_pose_within_the_planning_margin_of_a_wall_snaps_out() -> None:
     # Without the rule the same pose is not valid (the closed-loop failure).
     off = dataclasses.replace(cfg, start_snap=0.0)
     assert not RRTXReplanner(grid, (5.5, 0.0), radius, off).update(pose, None, 0.0).valid
+
+
+def test_standing_people_spread_is_capped_and_walkers_keep_the_model() -> None:
+    """``standing_max_std``: a standing person's isotropic variance is
+    ``min(q tau^3 / 3 + (sigma_speed tau)^2, cap^2) + floor`` (scipy's non-central
+    chi-square per sample, as an independent oracle); walkers' integrals are unchanged."""
+    from scipy.stats import ncx2
+
+    rng = np.random.default_rng(7)
+    n = 6
+    standing = Pedestrians(
+        np.arange(n), rng.uniform(0, 6, (n, 2)), rng.uniform(-0.1, 0.1, (n, 2)), radii=0.3
+    )
+    model = LinearHumanModel(speed="observed", noise="continuous")
+    kw = dict(t0=1.0, robot_radius=0.3, cost_dt=0.05, probability_floor=0.0, model=model)
+    capped = PeopleCost(standing, standing_max_std=0.4, **kw)
+    A = np.column_stack([rng.uniform(0, 6, (120, 2)), rng.uniform(1.0, 8.0, 120)])
+    B = np.column_stack(
+        [A[:, :2] + rng.uniform(-1, 1, (120, 2)), A[:, 2] + rng.uniform(0.5, 3.0, 120)]
+    )
+    pred, _ = capped.integrals(A, B)
+    seg, pts, ts, w = capped.samples(A, B)
+    tau = np.clip(ts - 1.0, 0.0, 5.0)
+    var = np.minimum(model.lateral_variance(tau) + (model.sigma_speed * tau) ** 2, 0.4**2)
+    var = var + model.min_std**2
+    free = np.ones(len(ts))
+    for i in range(n):
+        mean = standing.positions[i] + tau[:, None] * standing.velocities[i]
+        d2 = np.sum((pts - mean) ** 2, axis=1)
+        free *= 1.0 - ncx2.cdf(0.6**2 / var, 2.0, d2 / var)
+    expected = np.bincount(seg, (1.0 - free) * w, minlength=len(A))
+    assert np.allclose(pred, expected, rtol=1e-7, atol=1e-10)
+    assert (pred > 0).sum() > 20
+    uncapped, _ = PeopleCost(standing, **kw).integrals(A, B)
+    assert not np.allclose(uncapped, pred)
+    walkers = Pedestrians(np.arange(n), standing.positions, rng.normal(0, 0.8, (n, 2)) + 0.5)
+    assert np.array_equal(
+        PeopleCost(walkers, standing_max_std=0.4, **kw).integrals(A, B)[0],
+        PeopleCost(walkers, **kw).integrals(A, B)[0],
+    )
+    with pytest.raises(InvalidArgument, match="standing_max_std"):
+        RRTXConfig(standing_max_std=0.0)
+
+
+def test_straight_line_seed_gives_a_top_speed_path_on_a_sparse_tree() -> None:
+    """``seed_straight``: on a sparse tree the seeded chain gives the top-speed line (arrival
+    at the first goal node after it), and the tree stays consistent (Dijkstra) and
+    admissible."""
+    cfg = RRTXConfig(
+        space="xyt", initial_samples=40, samples_per_update=0, time_horizon=30.0, seed_straight=True
+    )
+    goal, pose = (7.5, 0.5), (0.5, 0.5, 0.0)
+    grid = OccupancyGrid(np.zeros((10, 80), np.int8), 0.1)
+    seeded = RRTXReplanner(grid, goal, 0.3, cfg)
+    b = seeded.update(pose, None, 0.0)
+    assert b.valid and b.stats["seeded"] > 0
+    assert b.times[-1] <= np.ceil(7.0 / cfg.v_max) + 1e-9
+    tree = seeded.tree
+    check_tree(tree)
+    hops = len(tree.tree_path(tree.v_bot))
+    d = dijkstra_cost_to_goal(tree)[tree.v_bot]
+    assert abs(tree.g[tree.v_bot] - d) <= cfg.epsilon * hops + 1e-9
+    v, u, _ = tree.graph_edges()
+    keep = u != ROOT
+    assert tree.space.admissible(tree.X[v[keep]], tree.X[u[keep]]).all()

@@ -80,6 +80,35 @@ than 6 s ahead, which the linear model does not know anyway; the receding horizo
 brings them in as the robot gets closer (at 0.55 m/s, 6 s is 3.3 m). A static
 crowd-density layer is the right tool for the long term (not yet in this space).
 
+Standing people
+---------------
+The model (:class:`~crowdplan.humans.prediction.LinearHumanModel`) gives a standing
+person the isotropic spread ``var = q tau^3 / 3`` of a walker's heading noise: 2 m of
+standard deviation at 5 s, a blob that covers a 4 m corridor. ``RRTXConfig.standing_max_std``
+caps a standing person's standard deviation (m; default ``inf``, the model's, which
+the tests check against :class:`~crowdplan.costmaps.predicted.PredictedOccupancy`).
+Measured: a 0.5 m cap did not change the closed-loop ``corridor_head_on`` run (seed
+0, 10 people: still a timeout, plans still waiting 2-5 s), so the default stays the
+model's.
+
+Seeding the lower face
+----------------------
+Good paths run near top speed, on the lower face of the robot's cone, and the face
+moves with the clock: whenever the robot falls behind a schedule, the states sampled
+earlier near the face are no longer reachable, and the few samples of one update
+(``samples_per_update``) rebuild it slowly. Each update
+(``RRTXConfig.seed_straight``) therefore inserts the straight line from the robot to
+the goal at top speed, when it is free on the static map, as a chain of states
+``0.7 r / sqrt(2)`` apart (``r`` the ball radius, so consecutive states are
+neighbours), from the goal end back, each through ``extend`` and ``rewire`` like a
+sample (so the invariants are the same) and within ``max_nodes``
+(``stats["seeded"]``). The tree still chooses: the chain is only a candidate.
+Off by default: measured, it did not change the closed-loop ``corridor_head_on`` run
+(seed 0: timeout either way; the first plan still waits 2 s and arrives at 36 s for a
+28.5 s straight line, because the straight line costs more in people terms, not
+because the tree is sparse), and it made the standing-person detour test's plan
+worse (22.2 s against a 17.4 s bound), so it is an option to study, not a fix.
+
 Keeping a prediction
 --------------------
 Each update normally replaces the prediction, which changes (slightly) every
@@ -206,6 +235,9 @@ class RRTXConfig:
         while every person's mean stays within ``prediction_tolerance`` m of a fresh
         prediction's and the kept one is at most ``prediction_max_age`` s old; ``0``
         tolerance refreshes at every call. See "Keeping a prediction" in the module notes.
+    standing_max_std : float
+        Cap on a standing person's predicted standard deviation, m (``inf``: the model's,
+        which grows without bound). See "Standing people" in the module notes.
     cost_dt : float
         Integration step of the people costs along an edge while planning, s.
     report_dt : float
@@ -229,6 +261,10 @@ class RRTXConfig:
         of a free position (and whose own cell is free) is connected from the nearest such
         position; the returned path starts at the pose (module notes, "A pose near a
         wall"). ``0`` disables it.
+    seed_straight : bool
+        Off by default. Each replanner update inserts the top-speed straight line from the
+        robot to the goal, when it is free on the map, as a chain of states (module notes,
+        "Seeding the lower face").
     space : {"xy", "xyt"}
         State space of the one-shot :meth:`RRTXPlanner.plan`.
     seed : int
@@ -247,6 +283,7 @@ class RRTXConfig:
     prediction_fade: float = 1.0
     prediction_tolerance: float = 0.1
     prediction_max_age: float = 0.6
+    standing_max_std: float = math.inf
     cost_dt: float = 0.2
     report_dt: float = 0.01
     prediction_weight: float = 10.0
@@ -259,6 +296,7 @@ class RRTXConfig:
     reach_tolerance: float = 0.15
     goal_tolerance: float = 0.2
     start_snap: float = 0.3
+    seed_straight: bool = False
     space: Literal["xy", "xyt"] = "xy"
     seed: int = 0
 
@@ -278,6 +316,11 @@ class RRTXConfig:
             raise InvalidArgument(
                 f"RRTXConfig.prediction_fade must be >= 0 (inf: no fade), "
                 f"got {self.prediction_fade!r}"
+            )
+        if not (isinstance(self.standing_max_std, int | float) and self.standing_max_std > 0):
+            raise InvalidArgument(
+                f"RRTXConfig.standing_max_std must be > 0 (inf: uncapped), "
+                f"got {self.standing_max_std!r}"
             )
         if self.orphan_threshold is not None and not self.orphan_threshold >= 0:
             raise InvalidArgument(f"orphan_threshold must be >= 0, got {self.orphan_threshold!r}")
@@ -1157,6 +1200,7 @@ class RRTXReplanner:
             robot_radius=self.robot_radius,
             horizon=self.cfg.prediction_horizon,
             fade=self.cfg.prediction_fade,
+            standing_max_std=self.cfg.standing_max_std,
             cost_dt=self.cfg.cost_dt,
             probability_floor=self.cfg.probability_floor,
             proxemic_cutoff=self.cfg.proxemic_cutoff,
@@ -1250,6 +1294,7 @@ class RRTXReplanner:
         start = self._snap(pose)
         tree.set_robot(start)
         t_grow = time.perf_counter()
+        seeded = self._seed_straight(start) if self.cfg.seed_straight else 0
         tree.grow(samples)
         tree.set_robot(start)
         self.updates += 1
@@ -1257,6 +1302,7 @@ class RRTXReplanner:
         stats = _diff(before, _counts(tree))
         kept = sp.people_cost
         stats.update(
+            seeded=seeded,
             start_snap=float(np.hypot(*(start[:2] - pose[:2]))),
             update_s=time.perf_counter() - t0,
             repair_s=t_grow - t0,
@@ -1266,6 +1312,39 @@ class RRTXReplanner:
             prediction_age=0.0 if kept is None else float(t) - kept.t0,
         )
         return self._result(pose, stats, start)
+
+    def _seed_straight(self, start: NDArray) -> int:
+        """Insert the top-speed straight line from ``start`` to the goal as a chain of states
+        (module notes, "Seeding the lower face"); returns how many were inserted."""
+        tree, sp, cfg = self.tree, self.space, self.cfg
+        assert tree is not None
+        d = float(np.hypot(*(self.goal - start[:2])))
+        if d <= cfg.goal_tolerance or start[2] + d / cfg.v_max > sp.t_max:
+            return 0
+        if tree.n_alive >= cfg.max_nodes + 1:
+            return 0
+        if not sp.checker.segments_free(start[None, :2], self.goal[None, :2])[0]:
+            return 0
+        r = tree.radius()
+        spacing = 0.7 * r / math.sqrt(2.0)  # key length of a top-speed hop of this length
+        k = max(math.ceil(d / spacing), 1)
+        room = cfg.max_nodes + 1 - tree.n_alive
+        inserted = 0
+        for j in range(k - 1, 0, -1):  # from the goal end: each state finds the next one
+            if inserted >= room:
+                break
+            f = j / k
+            # A hair slower than v_max, so every hop is admissible despite rounding.
+            x = np.array([*(start[:2] + f * (self.goal - start[:2])), 0.0])
+            x[2] = start[2] + f * d / cfg.v_max * (1.0 + 1e-9) + 1e-9
+            v = tree.extend(x, r)
+            if v >= 0:
+                tree.rewire_neighbors(v, r)
+                tree.verify_queue(v)
+                tree.reduce_inconsistency()
+                inserted += 1
+        tree.set_robot(start)
+        return inserted
 
     def _snap(self, pose: NDArray) -> NDArray[np.float64]:
         """The state to plan from: ``pose`` if free, else the nearest free position within

@@ -391,6 +391,12 @@ class PeopleCost:
         (``0``: at it). ``inf`` (default) keeps the frozen prediction at full weight
         for ever, which is what :class:`~crowdplan.costmaps.predicted.PredictedOccupancy`
         computes.
+    standing_max_std : float
+        Cap on a standing person's predicted (isotropic) standard deviation, m, before the
+        model's floor is added: the model's ``var = q tau^3 / 3 + (sigma_speed tau)^2``
+        is a walker's heading noise, which for a standing person grows without bound (2 m
+        at 5 s with the defaults) and covers a corridor. ``inf`` (default) is the model's,
+        what :class:`~crowdplan.costmaps.predicted.PredictedOccupancy` computes.
 
     Examples
     --------
@@ -416,8 +422,13 @@ class PeopleCost:
     )
     space: PersonalSpace = field(default_factory=PersonalSpace)
     fade: float = math.inf
+    standing_max_std: float = math.inf
 
     def __post_init__(self) -> None:
+        if not (self.standing_max_std > 0):
+            raise InvalidArgument(
+                f"standing_max_std must be > 0 m (inf: the model's), got {self.standing_max_std!r}"
+            )
         if not (self.fade >= 0):
             raise InvalidArgument(f"fade must be >= 0 s (inf: no fade), got {self.fade!r}")
         if self.model.noise != "continuous":
@@ -444,6 +455,11 @@ class PeopleCost:
         cov = pred.covariances
         var_e = np.einsum("ni,knij,nj->kn", e, cov, e)
         var_n = np.einsum("ni,knij,nj->kn", n, cov, n)
+        if math.isfinite(self.standing_max_std):  # standing: isotropic, capped (as the kernel)
+            _, _, moving = self._frames()
+            cap = self.standing_max_std**2 + self.model.min_std**2
+            var_e = np.where(moving[None], var_e, np.minimum(var_e, cap))
+            var_n = np.where(moving[None], var_n, np.minimum(var_n, cap))
         return np.sqrt(var_e), np.sqrt(var_n)
 
     def _proxemic_spread(self) -> NDArray[np.float64]:
@@ -579,7 +595,7 @@ class PeopleCost:
         par = np.array(
             [self.t0, self.horizon, model.noise_intensity, model.sigma_speed,
              model.min_std**2, self.robot_radius, z_p, thr,
-             max(self.proxemic_cutoff, _NEGLIGIBLE), self.fade],
+             max(self.proxemic_cutoff, _NEGLIGIBLE), self.fade, self.standing_max_std**2],
             dtype=float,
         )  # fmt: skip
         P = self._kernel_people
@@ -782,7 +798,7 @@ _PX, _PY, _VX, _VY, _EX, _EY, _WALK, _RAD, _FX, _FY, _FWALK, _FRONT, _SIDE, _REA
     15
 )
 # Entries of the scalar parameter vector.
-_T0, _HOR, _Q, _SSPEED, _FLOOR, _RROBOT, _ZP, _THR, _CUT, _FADE = range(10)
+_T0, _HOR, _Q, _SSPEED, _FLOOR, _RROBOT, _ZP, _THR, _CUT, _FADE, _SCAP = range(11)
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -857,6 +873,7 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
         par[_FLOOR], par[_RROBOT], par[_ZP], par[_THR], par[_CUT]
     )  # fmt: skip
     fade = par[_FADE]
+    stand_cap = par[_SCAP]
     near_p = np.zeros(N, dtype=np.bool_)
     near_x = np.zeros(N, dtype=np.bool_)
     ta, tb = A[j, 2], B[j, 2]
@@ -888,7 +905,7 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
         if P[i, _WALK] > 0:
             vl, vt = vl + floor_var, vt + floor_var
         else:
-            vl = vt = vl + vt + floor_var
+            vl = vt = min(vl + vt, stand_cap) + floor_var
         s_e, s_n = math.sqrt(vl), math.sqrt(vt)
         R = robot_radius + P[i, _RAD]
         g_e, g_n = d_e - R, d_n - R
@@ -922,7 +939,7 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
         major, minor = (vt, vl) if lat_major else (vl, vt)
         iso_walk = major - minor <= _ISOTROPIC_RTOL * major
         s_major, s_minor = math.sqrt(major), math.sqrt(minor)
-        var_stand = vl0 + vt0 + floor_var
+        var_stand = min(vl0 + vt0, stand_cap) + floor_var
         s_stand = math.sqrt(var_stand)
         lf, top = 0.0, 0.0
         for i in range(N):
