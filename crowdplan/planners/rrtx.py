@@ -91,6 +91,21 @@ Measured: a 0.5 m cap did not change the closed-loop ``corridor_head_on`` run (s
 0, 10 people: still a timeout, plans still waiting 2-5 s), so the default stays the
 model's.
 
+Known limitation: postponement among oncoming people
+----------------------------------------------------
+In ``corridor_head_on`` (people walk west and stop near the chair's start) every
+update plans to wait or back off 2-5 s and arrive 5-8 s later than the straight
+line; the chair never sets off. Measured (closed loop, seed 0, 10 people): the first
+plan costs 36 s, all travel time, while the straight top-speed line costs 58 s
+(28 s travel and 30 s of people terms), so waiting is the optimum of this cost, not
+a sparse tree. The cause is the fade past the prediction horizon: a meeting more than
+``prediction_horizon + prediction_fade`` (6 s) ahead costs nothing, so pushing the
+meeting beyond it (waiting, backing off) is always worth a few seconds, and one
+update later the horizon has moved and the same holds. ``prediction_fade=inf`` (no
+free future) still timed out (it plans to go at once at first, then waits 7 s).
+Not fixed here: it needs a cost for people beyond the horizon that does not vanish
+(e.g. a crowd-density layer) or a rule that commits to a plan.
+
 Seeding the lower face
 ----------------------
 Good paths run near top speed, on the lower face of the robot's cone, and the face
