@@ -206,15 +206,8 @@ def test_real_map_limits_hold_subset():
     "name",
     [
         "building_31",  # measured 20/20, no collision, limits hold
-        "willow-2010-02-18-0.10",  # measured 19/20 (1 timeout), no collision, limits hold
-        pytest.param(
-            "avz5floor_open",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="measured 18/20 success (2 timeouts: stalls), 0 collisions, "
-                "max |u| 0.5497, max du 0.0401; see NOTES",
-            ),
-        ),
+        "willow-2010-02-18-0.10",
+        "avz5floor_open",  # measured 20/20, no collision, limits hold
     ],
 )
 def test_tracking_on_real_maps(name):
@@ -228,8 +221,8 @@ def test_tracking_on_real_maps(name):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="measured 45/50 success, 1 collision (run 30: box and wall at t = 42 s, after "
-    "recovery turns), 4 timeouts; see NOTES",
+    reason="measured 48/50 success, 1 collision (run 6: a mapped wall at t = 57 s, reversing "
+    "at 0.5 m/s while turning), 1 timeout (run 17); see NOTES",
 )
 def test_unmapped_obstacles_keep_out():
     """50 runs on the station with boxes the planner lacks: no collision with anything."""
