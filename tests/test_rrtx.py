@@ -237,6 +237,18 @@ def test_grid_index_ball_equals_brute_force(pts, centre, r, drop, scan_below) ->
     assert got == np.flatnonzero(alive & (d2 <= r * r)).tolist()
 
 
+@pytest.mark.parametrize("scan_below", [0, 4096])
+def test_grid_index_ball_keeps_a_point_that_rounds_onto_the_sphere(scan_below) -> None:
+    # c - r rounds up past this point, yet its squared distance is exactly r^2 in floats:
+    # the ball must hold it (found by hypothesis at y = -2.2e-16, reconstructed here).
+    c, r, y = 3.75924287040327, 2.738266731833165, 1.0209761385701046
+    assert y < c - r and (y - c) ** 2 <= r * r
+    keys = np.array([[0.0, y]])
+    index = GridIndex(1.0, 2, scan_below=scan_below)
+    index.insert(0, keys[0])
+    assert index.ball([0.0, c], r, keys).tolist() == [0]
+
+
 # -------------------------------------------------------- registry planner
 def test_plan_plane_is_collision_free_and_reproducible() -> None:
     problem = Problem(

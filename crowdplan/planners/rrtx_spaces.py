@@ -206,7 +206,10 @@ class GridIndex:
     ) -> NDArray[np.int64]:
         """Ids within Euclidean ``radius`` of ``centre``; ``keys[i]`` is the key of id ``i``."""
         c = np.asarray(centre, dtype=float)
-        ids = self.box(c - radius, c + radius)
+        # c - radius rounds: a point on the sphere (d2 == r^2 below) can fall just outside
+        # the unpadded box. Padding only adds candidates; the distance test decides.
+        pad = radius * 1e-9 + 1e-12 * (np.abs(c) + 1.0)
+        ids = self.box(c - radius - pad, c + radius + pad)
         if len(ids) == 0:
             return ids
         d2 = np.sum((keys[ids] - c) ** 2, axis=1)
