@@ -28,6 +28,7 @@ log = logging.getLogger("crowdplan")
 
 DEFAULT_MAP = "station"
 DEFAULT_ROBOT_RADIUS = 0.45  # half the width of a powered wheelchair plus a margin, metres
+DEMO_LOOP_PEOPLE = 10  # people walking around the chair in the demo's closed loop
 
 EXIT_CODES = """\
 exit codes:
@@ -179,6 +180,12 @@ def _load_density(path: str, grid: Any) -> np.ndarray:
 
 
 def run_plan(args: argparse.Namespace) -> int:
+    _emit(_plan(args))
+    return 0
+
+
+def _plan(args: argparse.Namespace) -> dict[str, Any]:
+    """Plan as ``crowdplan plan`` does; write ``--out``/``--plot``; return the summary."""
     from crowdplan.maps.bundled import load_map
     from crowdplan.planners import Problem, make_planner, planner_config_type
 
@@ -245,7 +252,6 @@ def run_plan(args: argparse.Namespace) -> int:
     if args.plot:
         _plot(args.plot, grid, problem, result, waypoints, crowd, tree)
         summary["plot"] = args.plot
-    _emit(summary)
     log.info(
         "%s: %d poses, %.2f m, %d waypoints, %.1f ms",
         result.stats.planner,
@@ -254,7 +260,7 @@ def run_plan(args: argparse.Namespace) -> int:
         len(waypoints),
         result.stats.time_s * 1e3,
     )
-    return 0
+    return summary
 
 
 def _check_tree_option(args: argparse.Namespace, config_type: type | None) -> None:
@@ -304,7 +310,61 @@ def run_demo(args: argparse.Namespace) -> int:
         DEFAULT_MAP,
         entry.description,
     )
-    return run_plan(args)
+    summary = _plan(args)
+    if not args.no_loop:
+        summary["closed_loop"] = _demo_closed_loop(args)
+    _emit(summary)
+    return 0
+
+
+#: What the demo's closed loop reports of the run's metrics.
+_DEMO_LOOP_METRICS = (
+    "time_to_goal",
+    "path_length",
+    "people_collisions",
+    "wall_collision",
+    "min_distance_to_people",
+    "personal_space_time",
+    "peak_speed",
+    "peak_p_delta",
+    "solve_time_median",
+    "replans",
+)
+
+
+def _demo_closed_loop(args: argparse.Namespace) -> dict[str, Any]:
+    """The wheelchair driving the same trip among walking people (``crowdplan simulate``).
+
+    A* waypoints, the MPC tracker and two laser scanners, among ``DEMO_LOOP_PEOPLE``
+    people walking to random destinations (ORCA); with ``--plot FILE`` the run's
+    picture goes to ``FILE``'s stem plus ``_run`` beside it.
+    """
+    from crowdplan.plotting import save_figure
+    from crowdplan.sim import SimConfig, simulate
+    from crowdplan.sim.outputs import plot_run
+
+    config = SimConfig(
+        map=DEFAULT_MAP,
+        scenario="random_destinations",
+        n_people=DEMO_LOOP_PEOPLE,
+        seed=0,
+        planner="astar",
+        planner_options={"shortcut": True},
+        tracker="mpc",
+    )
+    log.info("demo: closed loop (A* + MPC tracker) among %d walking people", DEMO_LOOP_PEOPLE)
+    result = simulate(config, progress=not args.quiet)
+    loop: dict[str, Any] = {
+        "people": DEMO_LOOP_PEOPLE,
+        "outcome": result.outcome,
+        **{k: result.metrics[k] for k in _DEMO_LOOP_METRICS},
+    }
+    if args.plot:
+        target = Path(args.plot)
+        picture = target.with_name(f"{target.stem}_run{target.suffix}")
+        save_figure(plot_run(result), picture)
+        loop["plot"] = str(picture)
+    return loop
 
 
 def _pedestrian_root(flag: str | None) -> Path:
@@ -888,11 +948,19 @@ def build_parser() -> argparse.ArgumentParser:
         description=f"Plan across the bundled '{DEFAULT_MAP}' concourse, from its main "
         "entrance to platform 3, for a wheelchair of radius "
         f"{DEFAULT_ROBOT_RADIUS} m, with A* and the crowd-density cost of 60 simulated "
-        "people (random destinations) counted by ceiling cameras.",
+        "people (random destinations) counted by ceiling cameras; then drive the "
+        "wheelchair on the same trip in closed loop (A* waypoints, the MPC tracker, two "
+        f"laser scanners) among {DEMO_LOOP_PEOPLE} walking people. Prints a JSON summary: "
+        "the plan, and the run's outcome and metrics under 'closed_loop'.",
         epilog=EXIT_CODES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _add_output_arguments(p)
+    p.add_argument(
+        "--no-loop",
+        action="store_true",
+        help="plan only; skip the closed-loop run (about 20 s)",
+    )
     p.set_defaults(run=run_demo)
 
     _add_predict_parser(sub)

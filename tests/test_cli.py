@@ -93,6 +93,18 @@ def test_plan_on_a_movingai_map(capsys):
 def test_demo_runs_on_the_bundled_default(capsys, tmp_path):
     code, summary, _ = run(capsys, "demo", "--plot", str(tmp_path / "demo.png"))
     assert code == 0 and summary["map"] == "station" and summary["n_waypoints"] > 10
+    assert (tmp_path / "demo.png").stat().st_size > 10_000
+    # The README's main job also drives the chair on that trip among walking people.
+    loop = summary["closed_loop"]
+    assert loop["outcome"] == "success", loop
+    assert loop["people_collisions"] == 0 and loop["wall_collision"] is False
+    assert loop["peak_speed"] <= 0.55 + 1e-3 and loop["peak_p_delta"] <= 0.2 * 0.2 + 1e-3
+    assert (tmp_path / "demo_run.png").stat().st_size > 10_000
+
+
+def test_demo_without_the_closed_loop(capsys):
+    code, summary, _ = run(capsys, "demo", "--no-loop")
+    assert code == 0 and "closed_loop" not in summary and summary["n_waypoints"] > 10
 
 
 def test_maps_and_planners_listings(capsys):
