@@ -6,7 +6,7 @@ deterministic seeds; RRT*'s result also depends on its wall-clock budget).
 * ``planners.png`` -- A* and RRT* (OMPL) across MIT Building 31 with the crowd-density
   layer of 60 simulated people counted by ceiling cameras, and A* without it.
 * ``closed_loop.png`` -- one closed-loop run of the MPC tracker on the bundled station
-  among 10 simulated people (``crowdplan simulate --seed 1``; seed 0 times out at the gates).
+  among 10 simulated people (``crowdplan simulate --seed 1``).
 * ``prediction.png`` -- the source's linear human-motion model on a real ETH/UCY window
   (zara1), predicted means with 1- and 2-sigma ellipses (``crowdplan predict --plot``).
 """
