@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+import shapely
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from crowdplan.core import InvalidArgument
@@ -100,12 +101,20 @@ def brute_force(values, grid, a, b, n=20000):
     return integral, visited
 
 
+#: GRID's cells as closed shapely boxes, row-major like ``values.ravel()``.
+CELL_BOXES = shapely.box(
+    *(np.stack(np.meshgrid(np.arange(60), np.arange(40)), -1).reshape(-1, 2) * 0.5).T,
+    *(np.stack(np.meshgrid(np.arange(60), np.arange(40)), -1).reshape(-1, 2) * 0.5 + 0.5).T,
+)
 point = st.tuples(st.floats(0.01, 29.99), st.floats(0.01, 19.99))
 lattice = st.tuples(st.integers(1, 59), st.integers(1, 39)).map(lambda c: (c[0] / 2, c[1] / 2))
 
 
 @settings(max_examples=150, deadline=None)
 @given(st.one_of(point, lattice), st.one_of(point, lattice))
+@example((0.99999, 6.5), (14.5, 2.0))  # slivers 1e-6 m long near corners: sampling misses them
+@example((0.5, 2.0), (11.0, 0.5))  # starts on a corner, away from its floor cell
+@example((0.5, 0.5), (5.0, 3.5))  # exact corner crossings that rounding splits
 def test_edge_costs_agree_with_fine_sampling(a, b):
     rng = np.random.default_rng(0)
     values = rng.random(GRID.shape)
@@ -120,11 +129,19 @@ def test_edge_costs_agree_with_fine_sampling(a, b):
     # length L / n (in cells: L / n / h), times the largest value (1)
     tol = (n_cells + 1) * np.linalg.norm(b - a) / 20000 / GRID.resolution
     assert weighted == pytest.approx(integral, abs=tol)
-    # the plain sum counts every cell with positive length once; sampling can
-    # miss a cell crossed over less than one sample, so compare as sets
-    exact_sum = sum(values[c[1], c[0]] for c in visited)
-    assert summed >= exact_sum - 1e-9
-    assert summed <= exact_sum + 4 * values.max()
+    # The plain sum counts every cell crossed over a positive length once. Sampling
+    # sees a subset of those cells (it misses slivers shorter than one sample, e.g.
+    # where the segment passes 1e-5 m from a cell corner); the closed cells that
+    # shapely finds the segment crossing over a positive length are a superset
+    # (a segment along a grid line crosses both neighbours), once the cells holding
+    # the end points are added (they always count, by the floor rule of
+    # ``world_to_cell``, even when the segment leaves a corner away from them).
+    sampled_sum = sum(values[c[1], c[0]] for c in visited)
+    crossed = shapely.length(shapely.intersection(shapely.LineString([a, b]), CELL_BOXES)) > 0
+    ends = GRID.world_to_cell(np.array([a, b]))
+    crossed[ends[:, 1] * GRID.shape[1] + ends[:, 0]] = True
+    assert summed >= sampled_sum - 1e-9
+    assert summed <= values.ravel()[crossed].sum() + 1e-9
 
 
 def test_forms_on_axis_and_diagonal_edges():

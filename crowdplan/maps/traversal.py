@@ -229,6 +229,10 @@ def _line_params(p0, p1):  # pragma: no cover - compiled
     return 2.0, 0.0, 0
 
 
+#: Pieces of a segment shorter than this (cells) add no cell to the plain sum.
+_SUM_MIN_STEP = 1e-9
+
+
 @nb.njit(cache=True, nogil=True)
 def segment_integral_scalar(values, u0, v0, u1, v1, weighted):  # pragma: no cover - compiled
     """One segment's integral (``weighted``) or cell sum, for other compiled kernels.
@@ -250,7 +254,11 @@ def segment_integral_scalar(values, u0, v0, u1, v1, weighted):  # pragma: no cov
             t = min(t, tx + i * dtx)
         if j < ny:
             t = min(t, ty + j * dty)
-        if t > t_prev:  # zero-length steps are corner crossings
+        # Zero-length steps are corner crossings. Through a corner the two crossing
+        # times can also differ by a rounding error: a step of ~1e-16 into the diagonal
+        # neighbour that weighs nothing in the integral but would count a whole cell in
+        # the plain sum, so the sum skips steps under _SUM_MIN_STEP cells.
+        if t > t_prev and (weighted or (t - t_prev) * length > _SUM_MIN_STEP):
             tm = 0.5 * (t + t_prev)
             c = math.floor(u0 + tm * (u1 - u0))
             r = math.floor(v0 + tm * (v1 - v0))
@@ -292,7 +300,8 @@ def segment_cell_sums(values: ArrayLike, uv0: ArrayLike, uv1: ArrayLike) -> NDAr
     """Sum of a cell field over the cells each segment traverses (each cell counted once).
 
     A segment lying in a single cell sums that cell; corner crossings add no
-    cell; ``inf`` for a segment that leaves the grid.
+    cell, nor does a piece shorter than 1e-9 cells (a corner crossing blurred by
+    rounding); ``inf`` for a segment that leaves the grid.
 
     Examples
     --------
