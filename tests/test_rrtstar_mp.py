@@ -178,6 +178,96 @@ def test_lattice_astar_is_optimal_on_the_primitive_graph():
     assert result.cost.total == pytest.approx(_full_graph_optimum(problem), rel=1e-9)
 
 
+def _cluttered_room(seed: int) -> tuple[OccupancyGrid, np.ndarray]:
+    """The room with a few random boxes, and a random patchy crowd layer."""
+    grid = _room()
+    rng = np.random.default_rng(seed)
+    data = grid.data.copy()
+    for _ in range(4):
+        y, x = rng.integers(5, 50), rng.integers(5, 70)
+        data[y : y + rng.integers(3, 8), x : x + rng.integers(3, 8)] = 100
+    cost = np.zeros(grid.shape)
+    for _ in range(3):
+        y, x = rng.integers(0, 50), rng.integers(0, 70)
+        cost[y : y + 12, x : x + 12] = rng.uniform(0.5, 4.0)
+    return OccupancyGrid(data, resolution=0.05, name=f"clutter{seed}"), cost
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_compiled_lattice_astar_matches_scipy_on_the_explicit_graph(seed):
+    # the search runs in the numba kernel; scipy's Dijkstra on the graph built
+    # edge by edge with the numpy evaluation is the oracle
+    grid, cost = _cluttered_room(seed)
+    free = np.argwhere(~grid.inflated_mask(0.2))
+    free = free[(free % 6 == 0).all(axis=1)]  # cells of lattice points
+    rng = np.random.default_rng(seed)
+    solved = 0
+    for _ in range(3):
+        a, b = free[rng.choice(len(free), 2, replace=False)]
+        s, e = grid.cell_to_world([[a[1], a[0]], [b[1], b[0]]])
+        yaw = float(rng.choice(P.default_library().config.lattice.heading_angles))
+        for layer in (None, cost):
+            problem = Problem(grid, start=(*s, yaw), goal=e, robot_radius=0.2, cost=layer)
+            want = _full_graph_optimum(problem)
+            if not np.isfinite(want):
+                with pytest.raises(NoValidPathFound):
+                    LatticeAStar().plan(problem)
+                continue
+            result = LatticeAStar().plan(problem)
+            assert result.cost.total == pytest.approx(want, rel=1e-9)
+            assert result.stats.extra["goal_cost"] == pytest.approx(want, rel=1e-9)
+            solved += 1
+    assert solved >= 2  # the oracle was exercised on paths, not only on failures
+
+
+def _heapq_lattice_astar(graph: LatticeGraph, roots, goals) -> tuple[float, int]:
+    """The former pure-Python search (heapq over ``graph.edges``): cost and expansions."""
+    import heapq
+
+    n = graph.n_states
+    g = np.full(n, np.inf)
+    closed = np.zeros(n, bool)
+    is_goal = np.zeros(n, bool)
+    is_goal[goals] = True
+    gi, gj, _ = graph.decode(goals[:1])
+    goal_xy = graph.local_xy(gi, gj).reshape(2)
+    g[roots] = 0.0
+    heap = [(float(h), int(r)) for h, r in zip(graph.heuristic(roots, goal_xy), roots)]
+    heapq.heapify(heap)
+    expansions = 0
+    while heap:
+        _, u = heapq.heappop(heap)
+        if closed[u]:
+            continue
+        closed[u] = True
+        if is_goal[u]:
+            return float(g[u]), expansions
+        expansions += 1
+        _, others, cost = graph.edges(u)
+        ng = g[u] + cost
+        better = (ng < g[others]) & ~closed[others]
+        g[others[better]] = ng[better]
+        for fv, v in zip((ng[better] + graph.heuristic(others[better], goal_xy)).tolist(),
+                         others[better].tolist()):  # fmt: skip
+            heapq.heappush(heap, (fv, v))
+    return math.inf, expansions
+
+
+def test_compiled_lattice_astar_matches_the_heapq_search_on_station(station):
+    cost = np.zeros(station.shape)
+    cost[station.shape[0] // 3 : station.shape[0] // 2, :] = 1.5
+    for k, (s, e) in enumerate(_station_queries(station, 3, seed=11)):
+        problem = Problem(station, start=(*s, 0.0), goal=e, robot_radius=RADIUS,
+                          cost=cost if k % 2 else None)  # fmt: skip
+        graph = LatticeGraph.from_problem(problem, P.default_library())
+        roots, goals, _ = graph.endpoints(1e-3)
+        want, expansions = _heapq_lattice_astar(graph, roots, goals)
+        result = LatticeAStar().plan(problem)
+        assert result.cost.total == pytest.approx(want, rel=1e-9)
+        # same algorithm and tie order: the same states are expanded
+        assert result.stats.expansions == expansions
+
+
 def test_rrtstar_mp_converges_to_the_lattice_optimum():
     grid = _room()
     problem = Problem(

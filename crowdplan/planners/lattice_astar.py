@@ -41,7 +41,11 @@ duration ``T`` (the effort and crowd terms are ``>= 0``) and ``T >= length /
 v_max >= displacement / v_max``, so the heuristic is admissible and
 consistent, and the first goal node popped is optimal on the graph (up to
 round-off in sums). ``problem.max_iterations`` caps expansions and
-``problem.time_limit`` the wall time (:class:`PlannerTimedOut`).
+``problem.time_limit`` the wall time (:class:`PlannerTimedOut`). The loop runs
+in a numba kernel (:func:`~crowdplan.planners.lattice_kernel.astar_run`): a
+binary heap on ``(f, state id)``, edges tested cell by cell with an early exit,
+and an edge whose primitive cost alone cannot improve its end state skipped
+before any cell is read; the clock is read between chunks of expansions.
 
 Results
 -------
@@ -57,7 +61,6 @@ what was minimised, ``primitive_cost + crowd``.
 
 from __future__ import annotations
 
-import heapq
 import math
 import time
 from dataclasses import dataclass, field
@@ -72,6 +75,7 @@ from crowdplan.core import (
     PlannerTimedOut,
     StartOccupied,
 )
+from crowdplan.planners import lattice_kernel as K
 from crowdplan.planners.base import (
     CostBreakdown,
     PlanResult,
@@ -80,7 +84,11 @@ from crowdplan.planners.base import (
     Problem,
     register_planner,
 )
+from crowdplan.planners.lattice_kernel import PackedTemplates, pack
 from crowdplan.planners.primitives import PrimitiveLibrary, get_library
+
+# Expansions per kernel call: the wall clock is read between calls (a few ms each).
+_CHUNK = 2048
 
 __all__ = [
     "LatticeAStar",
@@ -128,6 +136,8 @@ class LatticeGraph:
     node_free: NDArray[np.bool_]  # (nj, ni): lattice point's cell free
     out_t: list[_Template] = field(repr=False)
     in_t: list[_Template] = field(repr=False)
+    out_packed: PackedTemplates = field(repr=False)
+    in_packed: PackedTemplates = field(repr=False)
 
     @classmethod
     def from_problem(
@@ -159,7 +169,16 @@ class LatticeGraph:
             in_t.append(_template(library, library.incoming(s), wp, m, forward=False))
         return cls(
             library, problem, float(crowd_weight), m, ni, nj, lat.n_shapes, pad, wp,
-            blocked.ravel(), fld, node_free, out_t, in_t,
+            blocked.ravel(), fld, node_free, out_t, in_t, pack(out_t), pack(in_t),
+        )  # fmt: skip
+
+    def kernel_args(self, forward: bool = True) -> tuple:
+        """The templates and map arguments of :mod:`lattice_kernel`'s kernels, in their order."""
+        packed = self.out_packed if forward else self.in_packed
+        fld = self.field if self.field is not None else np.zeros(1)
+        return (
+            *packed.arrays(), self.blocked, fld, self.field is not None, self.crowd_weight,
+            self.ni, self.nj, self.n_shapes, self.m, self.pad, self.wp,
         )  # fmt: skip
 
     # ---- ids
@@ -501,38 +520,41 @@ class LatticeAStar:
         gi, gj, _ = graph.decode(goals[:1])
         goal_xy = graph.local_xy(gi, gj).reshape(2)
         g[roots] = 0.0
-        heap = [(float(h), int(r)) for h, r in zip(graph.heuristic(roots, goal_xy), roots)]
-        heapq.heapify(heap)
-        budget = problem.max_iterations
+        # the heap starts as the roots sorted by (f, id): a valid heap
+        f0 = graph.heuristic(roots, goal_xy)
+        order = np.lexsort((roots, f0))
+        size = max(1 << 14, 4 * len(roots) + 4 * graph.out_packed.max_degree)
+        keys, heap = np.empty(size), np.empty(size, dtype=np.int64)
+        keys[: len(roots)], heap[: len(roots)] = f0[order], roots[order]
+        budget = (
+            np.iinfo(np.int64).max if problem.max_iterations is None else problem.max_iterations
+        )
         deadline = None if problem.time_limit is None else t0 + problem.time_limit
-        expansions = 0
-        while heap:
-            _, u = heapq.heappop(heap)
-            if closed[u]:
-                continue
-            closed[u] = True
-            if is_goal[u]:
+        args = (*graph.kernel_args(forward=True), graph.problem.grid.resolution,
+                float(goal_xy[0]), float(goal_xy[1]), graph.library.config.model.v_max)  # fmt: skip
+        n_heap, expansions = len(roots), 0
+        while True:
+            # chunks of expansions between looks at the clock
+            status, u, n_heap, expansions = K.astar_run(
+                g, parent, via, closed, is_goal, keys, heap, n_heap, expansions, budget,
+                expansions + _CHUNK, *args,
+            )  # fmt: skip
+            if status == K.FOUND:
                 return *_trace(parent, via, u), expansions, float(g[u]), (parent, via)
-            expansions += 1
-            if budget is not None and expansions > budget:
+            if status == K.HEAP_FULL:
+                keys = np.concatenate([keys, np.empty_like(keys)])
+                heap = np.concatenate([heap, np.empty_like(heap)])
+            elif status == K.BUDGET:
                 raise PlannerTimedOut(
                     f"lattice A* expanded {budget} states (the budget) without reaching the goal"
                 )
-            if deadline is not None and expansions % 64 == 0 and time.perf_counter() > deadline:
+            elif status == K.EXHAUSTED:
+                break
+            if deadline is not None and time.perf_counter() > deadline:
                 raise PlannerTimedOut(
                     f"lattice A* ran out of its {problem.time_limit:g} s budget after "
                     f"{expansions} expansions"
                 )
-            prims, others, cost = graph.edges(u, forward=True)
-            ng = g[u] + cost
-            better = (ng < g[others]) & ~closed[others]
-            v = others[better]
-            g[v] = ng[better]
-            parent[v] = u
-            via[v] = prims[better]
-            f = ng[better] + graph.heuristic(v, goal_xy)
-            for fv, vv in zip(f.tolist(), v.tolist()):
-                heapq.heappush(heap, (fv, vv))
         s = problem.start
         goal = problem.goal
         raise NoValidPathFound(
