@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -475,3 +476,39 @@ def test_sampling_bias_out_of_range_is_refused():
     for name in ("frontier_bias", "path_bias"):
         with pytest.raises(InvalidArgument, match=name):
             RRTStarMPConfig(**{name: 1.5})
+
+
+@pytest.mark.parametrize("options", [{}, {"path_bias": 0.3, "frontier_bias": 0.5}])
+def test_compiled_tree_costs_are_the_sums_of_its_edges(options):
+    # the kernel pushes cost changes down subtrees through linked child lists:
+    # every node's cost must equal its parent's plus the edge's, recomputed
+    # here with the numpy edge evaluation, and the child lists must match parent
+    grid, cost = _cluttered_room(5)
+    problem = Problem(grid, start=(0.325, 0.325, 0.0), goal=(3.625, 2.425), robot_radius=0.2,
+                      cost=cost, max_iterations=20000, seed=3)  # fmt: skip
+    graph = LatticeGraph.from_problem(problem, P.default_library())
+    roots, goals, _ = graph.endpoints(1e-3)
+    tree, best, history, _ = RRTStarMP(RRTStarMPConfig(**options))._grow(
+        graph, roots, goals, time.perf_counter()
+    )
+    assert best >= 0 and len(history) >= 2  # it solved and rewired towards the goal
+    nodes = tree.nodes
+    assert len(np.unique(nodes)) == len(nodes)
+    assert np.all(np.isfinite(tree.cost[nodes]))
+    outside = np.setdiff1d(np.arange(graph.n_states), nodes)
+    assert np.all(np.isinf(tree.cost[outside]))
+    for z in nodes.tolist():
+        p = int(tree.parent[z])
+        if p < 0:
+            assert z in roots and tree.cost[z] == 0.0
+            continue
+        prims, others, c = graph.edges(p)
+        k = np.flatnonzero((others == z) & (prims == tree.via[z]))
+        assert len(k) == 1  # a free edge of the graph
+        assert tree.cost[z] == pytest.approx(tree.cost[p] + c[k[0]], rel=1e-9)
+    for z in nodes.tolist():
+        children, ch = [], int(tree.first[z])
+        while ch >= 0:
+            children.append(ch)
+            ch = int(tree.next[ch])
+        assert sorted(children) == sorted(np.flatnonzero(tree.parent == z).tolist())

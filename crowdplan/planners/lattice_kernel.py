@@ -301,3 +301,162 @@ def improved_children(
             out_cost[k] = new
             k += 1
     return k
+
+
+# ------------------------------------------------------- RRT*-MP, whole loop
+# Status codes of rrt_run.
+IMPROVED = 0  # the best goal cost went down: the caller records it, then calls again
+ITERATIONS = 1  # the chunk of iterations is done
+
+
+@nb.njit(cache=True)
+def rrt_seed(seed):  # pragma: no cover - compiled
+    """Seed the kernels' random stream (numba's own generator, one per thread)."""
+    np.random.seed(seed)  # noqa: NPY002 - numba has only the legacy generator
+
+
+@nb.njit(cache=True, inline="always")
+def _rand_index(n):  # pragma: no cover - compiled
+    return np.random.randint(0, n)  # noqa: NPY002
+
+
+@nb.njit(cache=True)
+def _attach(node, par, prim, c, tree):  # pragma: no cover - compiled
+    """Make ``par`` the parent of ``node`` at cost ``c``; push the change down the subtree."""
+    cost, parent, via, first, nxt, prv, nodes, size, stack = tree
+    old_parent = parent[node]
+    old = cost[node]
+    if old_parent >= 0:  # unlink from the old parent's children
+        if prv[node] >= 0:
+            nxt[prv[node]] = nxt[node]
+        else:
+            first[old_parent] = nxt[node]
+        if nxt[node] >= 0:
+            prv[nxt[node]] = prv[node]
+    elif old == np.inf:
+        nodes[size[0]] = node
+        size[0] += 1
+    parent[node] = par
+    via[node] = prim
+    prv[node] = -1
+    nxt[node] = first[par]
+    if first[par] >= 0:
+        prv[first[par]] = node
+    first[par] = node
+    cost[node] = c
+    if old < np.inf and first[node] >= 0:
+        delta = c - old
+        top = 0
+        ch = first[node]
+        while ch >= 0:
+            stack[top] = ch
+            top += 1
+            ch = nxt[ch]
+        while top > 0:
+            top -= 1
+            y = stack[top]
+            cost[y] += delta
+            ch = first[y]
+            while ch >= 0:
+                stack[top] = ch
+                top += 1
+                ch = nxt[ch]
+
+
+@nb.njit(cache=True)
+def _pick_node(tree, opts, best_path, n_best, geo):  # pragma: no cover - compiled
+    """A tree node to expand from (path, frontier and tournament rules of RRTStarMPConfig)."""
+    cost, first, nodes, size = tree[0], tree[3], tree[6], tree[7]
+    _, _, path_bias, frontier_bias, tournament, _ = opts
+    ni, n_shapes, m, res, gx, gy, v_max = geo
+    if path_bias > 0 and n_best > 0 and np.random.random() < path_bias:  # noqa: NPY002
+        return best_path[_rand_index(n_best)]
+    leaves = frontier_bias > 0 and np.random.random() < frontier_bias  # noqa: NPY002
+    best, best_f = -1, np.inf
+    for _ in range(tournament):
+        node = nodes[_rand_index(size[0])]
+        if leaves:
+            for _ in range(15):
+                if first[node] < 0:
+                    break
+                node = nodes[_rand_index(size[0])]
+        if tournament == 1:
+            return node
+        j, i = divmod(node // n_shapes, ni)
+        f = cost[node] + math.hypot((m * i + 0.5) * res - gx, (m * j + 0.5) * res - gy) / v_max
+        if f < best_f:
+            best, best_f = node, f
+    return best
+
+
+@nb.njit(cache=True)
+def _sample(tree, opts, goals, free_points, best_path, n_best, geo, tout, nj):  # pragma: no cover
+    """A lattice state id, or -1 for an expansion sample that leaves the lattice."""
+    goal_bias, expand_bias = opts[0], opts[1]
+    ni, n_shapes = geo[0], geo[1]
+    u = np.random.random()  # noqa: NPY002
+    if u < goal_bias:
+        return goals[_rand_index(len(goals))]
+    if u < goal_bias + expand_bias:
+        node = _pick_node(tree, opts, best_path, n_best, geo)
+        p, s = divmod(node, n_shapes)
+        j, i = divmod(p, ni)
+        ptr, di, dj, other_shape = tout[0], tout[2], tout[3], tout[4]
+        cnt = ptr[s + 1] - ptr[s]
+        if cnt == 0:
+            return -1
+        e = ptr[s] + _rand_index(cnt)
+        oi, oj = i + di[e], j + dj[e]
+        if oi < 0 or oi >= ni or oj < 0 or oj >= nj:
+            return -1
+        return (oj * ni + oi) * n_shapes + other_shape[e]
+    return free_points[_rand_index(len(free_points))] * n_shapes + _rand_index(n_shapes)
+
+
+@nb.njit(cache=True)
+def rrt_run(
+    it, it_end, best_cost, opts, tree, goals, free_points, best_path, n_best, sx, sy, rtol,
+    out_nodes, out_prims, out_cost, tin, tout, mapargs, geo,
+):  # fmt: skip  # pragma: no cover - compiled
+    """RRT*-MP iterations ``it + 1 .. it_end`` (see :mod:`crowdplan.planners.rrtstar_mp`).
+
+    ``opts`` is ``(goal_bias, expand_bias, path_bias, frontier_bias,
+    tournament, informed)``; ``tree`` the arrays ``(cost, parent, via,
+    first child, next sibling, previous sibling, nodes, size, stack)``;
+    ``tin``/``tout`` the backward/forward :meth:`PackedTemplates.arrays`;
+    ``mapargs`` ``(blocked, field, has_field, crowd_weight, ni, nj, n_shapes,
+    m, pad, wp)``; ``geo`` ``(ni, n_shapes, m, res, gx, gy, v_max)``.
+    Returns ``(status, iteration)``: ``IMPROVED`` as soon as an iteration
+    lowers the best goal cost below ``best_cost``, else ``ITERATIONS``.
+    """
+    cost = tree[0]
+    ni, nj, n_shapes, m = mapargs[4], mapargs[5], mapargs[6], mapargs[7]
+    informed = opts[5]
+    res, gx, gy, v_max = geo[3], geo[4], geo[5], geo[6]
+    while it < it_end:
+        it += 1
+        z = _sample(tree, opts, goals, free_points, best_path, n_best, geo, tout, nj)
+        if z < 0:
+            continue
+        if informed and best_cost < np.inf:
+            j, i = divmod(z // n_shapes, ni)
+            x, y = (m * i + 0.5) * res, (m * j + 0.5) * res
+            lb = math.hypot(x - sx, y - sy) / v_max + math.hypot(x - gx, y - gy) / v_max
+            if lb >= best_cost:
+                continue
+        total, par, prim = best_parent(z, cost, *tin, *mapargs)
+        if par < 0 or not total < cost[z] - rtol * total:
+            continue
+        _attach(z, par, prim, total, tree)
+        k = improved_children(z, cost, rtol, out_nodes, out_prims, out_cost, *tout, *mapargs)
+        for q in range(k):
+            y = out_nodes[q]
+            # an earlier rewire of this loop may already have lowered y's cost
+            if out_cost[q] < cost[y] - rtol * out_cost[q]:
+                _attach(y, z, out_prims[q], out_cost[q], tree)
+        c = np.inf
+        for g in goals:
+            c = min(c, cost[g])
+        if c < best_cost:
+            return IMPROVED, it
+    return ITERATIONS, it

@@ -9,7 +9,7 @@ edge cost and endpoint snapping, so lattice A* is its optimality oracle).
 Algorithm
 ---------
 The tree is stored in dense arrays over all lattice states (cost-to-come,
-parent, primitive) plus a children set per node; lattice samples repeat, so a
+parent, primitive, and the children as linked lists); lattice samples repeat, so a
 sample that is already in the tree is treated as a choose-parent and rewire
 on the existing node, not as a new node. Each iteration:
 
@@ -38,10 +38,17 @@ plus the crowd integral along the centreline). The neighbourhood is the whole
 library, which is finite, so no shrinking radius is used: on a fixed lattice
 the tree converges to the lattice-optimal path, the one lattice A* returns.
 
+The iterations run in a numba kernel
+(:func:`~crowdplan.planners.lattice_kernel.rrt_run`), in chunks between looks
+at the clock; it returns at every improvement of the solution, so the history
+times are exact.
+
 Budgets: ``problem.max_iterations`` (default ``max_iterations`` of the
 config) and ``problem.time_limit``; the planner is anytime and uses the whole
 budget, then returns the best path; :class:`PlannerTimedOut` if it has none.
-Randomness: a ``numpy.random.Generator`` seeded with ``problem.seed``.
+Randomness: numba's generator (the legacy Mersenne Twister, one per thread),
+seeded with a 32-bit seed derived from ``problem.seed`` by
+``numpy.random.SeedSequence`` (fresh entropy when the seed is None).
 
 Results are as for lattice A* (see :mod:`crowdplan.planners.lattice_astar`),
 plus ``stats.extra["history"]``: rows ``(seconds, iteration, best cost)`` at
@@ -59,6 +66,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument, PlannerTimedOut
+from crowdplan.planners import lattice_kernel as K
 from crowdplan.planners.base import PlanResult, PlanTree, Problem, register_planner
 from crowdplan.planners.lattice_astar import LatticeGraph, lattice_path_result, primitive_tree
 from crowdplan.planners.primitives import get_library
@@ -68,6 +76,9 @@ __all__ = ["RRTStarMP", "RRTStarMPConfig"]
 # A rewire must improve a cost by more than this (relative) to count: rounding
 # in summed costs must not make nodes trade parents forever.
 _IMPROVE_RTOL = 1e-12
+
+# Iterations per kernel call: the wall clock is read between calls.
+_CHUNK = 256
 
 
 @dataclass(frozen=True)
@@ -144,48 +155,39 @@ class RRTStarMPConfig:
 
 
 class _Tree:
-    """Cost-to-come, parent and children of every lattice state in the tree."""
+    """Cost-to-come, parent and children (linked lists) of every lattice state in the tree.
+
+    The arrays are the ``tree`` argument of
+    :func:`~crowdplan.planners.lattice_kernel.rrt_run`, which grows the tree in place.
+    """
 
     def __init__(self, n: int, roots: NDArray[np.int64]) -> None:
         self.cost = np.full(n, np.inf)
         self.parent = np.full(n, -1, dtype=np.int64)
         self.via = np.full(n, -1, dtype=np.int64)
-        self.children: dict[int, set[int]] = {}
-        self._nodes = np.empty(max(1024, 2 * len(roots)), dtype=np.int64)
+        self.first = np.full(n, -1, dtype=np.int64)  # first child
+        self.next = np.full(n, -1, dtype=np.int64)  # next sibling
+        self.prev = np.full(n, -1, dtype=np.int64)  # previous sibling
+        self._nodes = np.empty(n, dtype=np.int64)
         self._nodes[: len(roots)] = roots
-        self.size = len(roots)
+        self._size = np.array([len(roots)], dtype=np.int64)
+        self._stack = np.empty(n, dtype=np.int64)
         self.cost[roots] = 0.0
+
+    @property
+    def size(self) -> int:
+        """Number of states in the tree."""
+        return int(self._size[0])
 
     @property
     def nodes(self) -> NDArray[np.int64]:
         """Ids of the states in the tree, in the order they joined."""
         return self._nodes[: self.size]
 
-    def _add(self, node: int) -> None:
-        if self.size == len(self._nodes):
-            self._nodes = np.concatenate([self._nodes, np.empty_like(self._nodes)])
-        self._nodes[self.size] = node
-        self.size += 1
-
-    def attach(self, node: int, parent: int, prim: int, cost: float) -> None:
-        """Make ``parent`` the parent of ``node`` at ``cost``; push the change to the subtree."""
-        old_parent = int(self.parent[node])
-        old = self.cost[node]
-        if old_parent >= 0:
-            self.children[old_parent].discard(node)
-        elif not math.isfinite(old):
-            self._add(node)
-        self.parent[node] = parent
-        self.via[node] = prim
-        self.children.setdefault(parent, set()).add(node)
-        self.cost[node] = cost
-        if math.isfinite(old) and node in self.children:
-            delta = cost - old
-            stack = list(self.children[node])
-            while stack:
-                c = stack.pop()
-                self.cost[c] += delta
-                stack.extend(self.children.get(c, ()))
+    def arrays(self) -> tuple[NDArray, ...]:
+        """The kernel's ``tree`` tuple."""
+        return (self.cost, self.parent, self.via, self.first, self.next, self.prev,
+                self._nodes, self._size, self._stack)  # fmt: skip
 
     def path(self, node: int) -> tuple[list[int], list[int]]:
         nodes, prims = [node], []
@@ -250,147 +252,73 @@ class RRTStarMP:
     def _grow(
         self, graph: LatticeGraph, roots: NDArray[np.int64], goals: NDArray[np.int64], t0: float
     ) -> tuple[_Tree, int, list[tuple[float, int, float]], int]:
-        """Run the iterations; return the tree, the best goal node (-1: none) and the history."""
+        """Run the iterations; return the tree, the best goal node (-1: none) and the history.
+
+        The iterations run in :func:`~crowdplan.planners.lattice_kernel.rrt_run`, in
+        chunks between looks at the clock; the kernel returns at every
+        improvement of the solution, so the history's times are exact.
+        """
         cfg, problem = self.config, graph.problem
-        rng = np.random.default_rng(problem.seed)
+        K.rrt_seed(_kernel_seed(problem.seed))
         tree = _Tree(graph.n_states, roots)
         max_it = problem.max_iterations
         if max_it is None:
             max_it = cfg.max_iterations if problem.time_limit is None else np.iinfo(np.int64).max
         deadline = None if problem.time_limit is None else t0 + problem.time_limit
-        free_points = np.flatnonzero(graph.node_free.ravel())
+        free_points = np.flatnonzero(graph.node_free.ravel()).astype(np.int64)
         si, sj, _ = graph.decode(roots[:1])
         gi, gj, _ = graph.decode(goals[:1])
         start_xy = graph.local_xy(si, sj).reshape(2)
         goal_xy = graph.local_xy(gi, gj).reshape(2)
         history: list[tuple[float, int, float]] = []
         best, best_cost = -1, math.inf
-        best_path = [np.zeros(0, dtype=np.int64)]  # nodes of the best path, for path_bias
+        best_path = np.zeros(1, dtype=np.int64)  # nodes of the best path, for path_bias
+        n_best = 0
+        opts = (float(cfg.goal_bias), float(cfg.expand_bias), float(cfg.path_bias),
+                float(cfg.frontier_bias), int(cfg.expand_tournament),
+                bool(cfg.informed))  # fmt: skip
+        degree = max(graph.out_packed.max_degree, 1)
+        out_nodes = np.empty(degree, dtype=np.int64)
+        out_prims = np.empty(degree, dtype=np.int64)
+        out_cost = np.empty(degree)
+        args = graph.kernel_args()
+        mapargs = args[11:]
+        tout = args[:11]
+        tin = graph.kernel_args(forward=False)[:11]
+        v_max = float(graph.library.config.model.v_max)
+        geo = (graph.ni, graph.n_shapes, graph.m, float(graph.problem.grid.resolution),
+               float(goal_xy[0]), float(goal_xy[1]), v_max)  # fmt: skip
 
         def update_best(it: int) -> None:
-            nonlocal best, best_cost
+            nonlocal best, best_cost, best_path, n_best
             k = int(np.argmin(tree.cost[goals]))
             c = float(tree.cost[goals[k]])
             if c < best_cost:
                 best, best_cost = int(goals[k]), c
                 history.append((time.perf_counter() - t0, it, c))
                 if cfg.path_bias > 0:
-                    best_path[0] = np.array(tree.path(best)[0], dtype=np.int64)
+                    best_path = np.array(tree.path(best)[0], dtype=np.int64)
+                    n_best = len(best_path)
 
         update_best(0)  # the start may already be a goal
         it = 0
         while it < max_it:
-            it += 1
             if deadline is not None and time.perf_counter() > deadline:
                 break
-            z = self._sample(graph, tree, rng, goals, free_points, goal_xy, best_path[0])
-            if z < 0:
-                continue
-            if cfg.informed and best_cost < math.inf:
-                lb = (
-                    graph.heuristic(np.array([z]), start_xy)[0]
-                    + graph.heuristic(np.array([z]), goal_xy)[0]
-                )
-                if lb >= best_cost:
-                    continue
-            if not self._choose_parent(graph, tree, z):
-                continue
-            self._rewire(graph, tree, z)
-            if best_cost == math.inf or tree.cost[goals].min() < best_cost:
+            end = min(max_it, it + _CHUNK)
+            status, it = K.rrt_run(
+                it, end, best_cost, opts, tree.arrays(), goals, free_points, best_path, n_best,
+                float(start_xy[0]), float(start_xy[1]), _IMPROVE_RTOL, out_nodes, out_prims,
+                out_cost, tin, tout, mapargs, geo,
+            )  # fmt: skip
+            if status == K.IMPROVED:
                 update_best(it)
         return tree, best, history, it
 
-    def _sample(
-        self,
-        graph: LatticeGraph,
-        tree: _Tree,
-        rng: np.random.Generator,
-        goals: NDArray[np.int64],
-        free_points: NDArray[np.int64],
-        goal_xy: NDArray[np.float64],
-        best_path: NDArray[np.int64],
-    ) -> int:
-        """A lattice state id, or -1 for an expansion sample that leaves the lattice."""
-        u = rng.random()
-        cfg = self.config
-        if u < cfg.goal_bias:
-            return int(goals[rng.integers(len(goals))])
-        if u < cfg.goal_bias + cfg.expand_bias:
-            node = self._pick_node(graph, tree, rng, goal_xy, best_path)
-            i, j, s = (int(v) for v in graph.decode(node))
-            t = graph.out_t[s]
-            if len(t.prims) == 0:
-                return -1
-            k = rng.integers(len(t.prims))
-            oi, oj = i + int(t.di[k]), j + int(t.dj[k])
-            if not (0 <= oi < graph.ni and 0 <= oj < graph.nj):
-                return -1
-            return int(graph.encode(oi, oj, int(t.other_shape[k])))
-        point = int(free_points[rng.integers(len(free_points))])
-        return point * graph.n_shapes + int(rng.integers(graph.n_shapes))
 
-    def _pick_node(
-        self,
-        graph: LatticeGraph,
-        tree: _Tree,
-        rng: np.random.Generator,
-        goal_xy: NDArray[np.float64],
-        best_path: NDArray[np.int64],
-    ) -> int:
-        """A tree node for an expansion sample: the best of a few random ones by cost + h.
-
-        With ``path_bias`` (once a solution exists) the node is one of the
-        best path's; with ``frontier_bias`` the candidates are leaves, found
-        by rejection among random nodes (a few tries; a non-leaf if none).
-        """
-        cfg = self.config
-        if cfg.path_bias > 0 and len(best_path) and rng.random() < cfg.path_bias:
-            return int(best_path[rng.integers(len(best_path))])
-        if cfg.frontier_bias > 0 and rng.random() < cfg.frontier_bias:
-            picks = []
-            for _ in range(cfg.expand_tournament):
-                node = -1
-                for _ in range(16):
-                    node = int(tree.nodes[rng.integers(tree.size)])
-                    if not tree.children.get(node):
-                        break
-                picks.append(node)
-            nodes = np.array(picks, dtype=np.int64)
-        else:
-            nodes = tree.nodes[rng.integers(tree.size, size=cfg.expand_tournament)]
-        if len(nodes) == 1:
-            return int(nodes[0])
-        f = tree.cost[nodes] + graph.heuristic(nodes, goal_xy)
-        return int(nodes[np.argmin(f)])
-
-    @staticmethod
-    def _choose_parent(graph: LatticeGraph, tree: _Tree, z: int) -> bool:
-        """Connect or improve ``z`` through its cheapest free parent in the tree."""
-        prims, parents, cost = graph.edges(z, forward=False, known=tree.cost)
-        if len(prims) == 0:
-            return False
-        total = tree.cost[parents] + cost
-        k = int(np.argmin(total))
-        c = float(total[k])
-        if not (math.isfinite(c) and c < tree.cost[z] - _IMPROVE_RTOL * c):
-            return False
-        tree.attach(z, int(parents[k]), int(prims[k]), c)
-        return True
-
-    @staticmethod
-    def _rewire(graph: LatticeGraph, tree: _Tree, z: int) -> None:
-        """Give ``z`` as parent to the tree nodes it reaches more cheaply."""
-        prims, children, cost = graph.edges(z, forward=True, known=tree.cost)
-        if len(prims) == 0:
-            return
-        new = tree.cost[z] + cost
-        old = tree.cost[children]
-        better = np.flatnonzero(np.isfinite(old) & (new < old - _IMPROVE_RTOL * new))
-        for k in better.tolist():
-            y = int(children[k])
-            # an earlier rewire of this loop may already have lowered y's cost
-            if new[k] < tree.cost[y] - _IMPROVE_RTOL * new[k]:
-                tree.attach(y, z, int(prims[k]), float(new[k]))
+def _kernel_seed(seed: int | None) -> int:
+    """A 32-bit seed for the kernels' generator (fresh entropy for None)."""
+    return int(np.random.SeedSequence(seed).generate_state(1)[0])
 
 
 def _plan_tree(graph: LatticeGraph, tree: _Tree) -> PlanTree:
