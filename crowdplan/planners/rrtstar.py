@@ -59,7 +59,13 @@ planners are comparable. ``stateCost`` returns the identity cost and
 ``c >= 0``), which InformedRRT* and BIT* use. (The bindings dispatch only
 methods defined in the instantiated class itself, so all three live in the
 leaf class.) A Python objective costs a C++ -> Python call per motion: see
-``benchmarks/sampling_planners.py`` for what that does to throughput.
+``benchmarks/sampling_planners.py`` for what that does to throughput. To keep
+that call short, ``motionCost`` reads the four coordinates and calls one
+compiled kernel through its entry point (no numba type dispatch), which skips
+the traversal where the segment's widened bounding box has no cost (an O(1)
+summed-area-table test) and otherwise returns the traversal's value bit for bit
+(:mod:`crowdplan.planners._crowd_objective`); ``combineCosts`` and
+``isCostBetterThan`` stay OMPL's C++.
 
 Goal, budgets and cost over time
 --------------------------------
@@ -133,7 +139,6 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 from ompl import base as ob
@@ -143,7 +148,8 @@ from scipy import ndimage
 
 from crowdplan.core import InvalidArgument, NoValidPathFound, PlannerTimedOut
 from crowdplan.maps.collision import DiscChecker
-from crowdplan.maps.traversal import segment_integral_scalar, segment_integrals
+from crowdplan.maps.traversal import segment_integrals
+from crowdplan.planners._crowd_objective import CrowdEdgeCost
 from crowdplan.planners.astar import astar_grid, shortcut_path
 from crowdplan.planners.base import (
     CostBreakdown,
@@ -267,15 +273,6 @@ def _count(x: Any) -> bool:
 
 
 # --------------------------------------------------------------- path cost
-@nb.njit(cache=True, nogil=True)
-def _edge_cost(values, x0, y0, x1, y1, inv_res, res):  # pragma: no cover - compiled
-    """Length plus the integral of the per-metre field along a segment (local metres)."""
-    integral = segment_integral_scalar(
-        values, x0 * inv_res, y0 * inv_res, x1 * inv_res, y1 * inv_res, True
-    )
-    return math.hypot(x1 - x0, y1 - y0) + res * integral
-
-
 def path_cost(problem: Problem, positions: NDArray[np.float64]) -> tuple[float, float]:
     """Length (m) and cost-layer part of a world polyline (N, 2), as A* defines them.
 
@@ -397,25 +394,41 @@ class _CrowdObjective(ob.OptimizationObjective):
 
     Every overridden method is defined here, in the class that is
     instantiated: the bindings look overrides up in its own ``__dict__``.
+    ``combineCosts`` and ``isCostBetterThan`` are not overridden, so they stay
+    C++ calls. The edge cost is :class:`~crowdplan.planners._crowd_objective.CrowdEdgeCost`'s
+    compiled kernel, called directly from ``motionCost`` (one Python frame per
+    call, no array made).
     """
 
     def __init__(self, si: ob.SpaceInformation, per_metre: NDArray[np.float64], res: float):
         super().__init__(si)
-        self._values = per_metre
-        self._res = res
-        self._inv = 1.0 / res
+        edge = CrowdEdgeCost(per_metre, res)
+        self._kernel = edge.kernel
+        self._values = edge.values
+        self._table = edge.table
+        self._inv = edge.inv_resolution
+        self._res = edge.resolution
         self._identity = ob.Cost(0.0)
         self.setCostThreshold(ob.Cost(0.0))  # never "satisfied": keep optimising
+        # Load (or compile) the kernel now, not inside the first timed solve.
+        edge(0.0, 0.0, 0.0, 0.0)
 
     def stateCost(self, s: ob.State) -> ob.Cost:
         return self._identity
 
     def motionCost(self, s1: ob.State, s2: ob.State) -> ob.Cost:
         # The hot path: four state reads and one compiled call.
-        return ob.Cost(_edge_cost(self._values, s1[0], s1[1], s2[0], s2[1], self._inv, self._res))
+        return _Cost(
+            self._kernel(
+                self._values, self._table, s1[0], s1[1], s2[0], s2[1], self._inv, self._res
+            )
+        )
 
     def motionCostHeuristic(self, s1: ob.State, s2: ob.State) -> ob.Cost:
-        return ob.Cost(math.hypot(s2[0] - s1[0], s2[1] - s1[1]))
+        return _Cost(math.hypot(s2[0] - s1[0], s2[1] - s1[1]))
+
+
+_Cost = ob.Cost  # a module global: one lookup fewer per motionCost call
 
 
 def _validity_fn(blocked: NDArray[np.bool_], res: float) -> Callable[[ob.State], bool]:
