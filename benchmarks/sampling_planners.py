@@ -6,6 +6,8 @@ Usage::
     python benchmarks/sampling_planners.py --quick --out /tmp/sp               # minutes
     python benchmarks/sampling_planners.py --out DIR --report                  # tables only
     python benchmarks/sampling_planners.py --out DIR --skip-speed --crowd-planners rrtstar
+    python benchmarks/sampling_planners.py --out DIR --skip-speed --planners rrtstar-mp \
+        lattice-astar --rerun                     # redo only these planners' rows
 
 Every finished run is appended as one JSON line to ``DIR/rows.jsonl`` (flushed
 and fsynced); a restart with the same ``--out`` and settings skips the rows it
@@ -39,13 +41,23 @@ index + 1), and its best cost at 0.1 / 0.5 / 1 / 5 s is read from
 ratio to the reference length, for RRT*-MP as a ratio to lattice A*'s optimum
 on the same primitive graph (its costs are seconds plus effort, not metres),
 and for lattice A* (one-shot) 1.0 once its planning time has passed.
-RRT*-MP and lattice A* run only where the primitive library fits the map's
+RRT*-MP and lattice A* need a primitive library that fits the map's
 resolution: the shipped 0.05 m library on building_31 and avz5floor_open, a
 0.1 m library (same model and 0.3 m lattice, built once into crowdplan's
-cache) on willow; the MovingAI maps have 1 m cells, which no 0.3 m lattice
-can be an integer multiple of, so they are left out there (and a 1 m
-lattice would make a 0.55 m/s wheelchair model meaningless). The start
-heading is 0 (ignored by the geometric planners), the goal heading free.
+cache) on willow. **MovingAI scaling**: MovingAI grids are unitless (the
+``.scen`` lengths are in cells). The lattice planners read a MovingAI cell as
+``MOVINGAI_CELL`` = 0.3 m, the lattice step, so every cell centre is a lattice
+point (one cell per step; a 0.3 m-resolution library, same model and lattice,
+built once into the cache): the same cells, obstacles and queries, with the
+wheelchair's metric model (0.55 m/s, 0.2 m/s^2) on a map 0.3 times the
+size in metres that a 1 m reading would give (den312d about 20 x 24 m,
+Berlin_1_256 77 x 77 m). Radius 0 as for the other planners there (the
+touched cells of a primitive must be free: a point robot that may not touch
+an obstacle cell, corners included). Their paths are mapped back to cell
+units before scoring, so the length column is cells against A*+LOS in
+cells; the crowd layer is divided by 0.3 for them so that its integral per
+cell is unchanged. The start heading is 0 (ignored by the geometric
+planners), the goal heading free.
 Lattice A* gets the same budget (its cost at t is "solved by t"); where it ran
 out but RRT*-MP solved, an ``oracle`` stage reruns it with
 ``--oracle-seconds`` so RRT*-MP's ratio to the optimum exists there too.
@@ -112,6 +124,7 @@ TIMES = (0.1, 0.5, 1.0, 5.0)
 LATTICE_SPACING = 0.3
 CROWD_WEIGHT = 5.0  # metres per expected person met, the CLI's default
 V_MAX = 0.55
+MOVINGAI_CELL = 0.3  # metres a MovingAI cell is read as by the lattice planners (see above)
 
 
 # ------------------------------------------------------------------ speed
@@ -207,7 +220,28 @@ class MapCase:
         self.field: np.ndarray | None = None
         self.check = IndependentCheck(grid, radius)
         self.library: str | None = None
-        self.lattice = kind == "ros"
+        self.lattice = True  # RRT*-MP and lattice A* run here
+        # the grid the lattice planners see (the same cells, maybe another cell size)
+        self.lattice_grid = grid
+
+    def to_lattice(self, xy: np.ndarray) -> np.ndarray:
+        """Points of the map in the lattice planners' grid."""
+        if self.lattice_grid is self.grid:
+            return np.asarray(xy, float).reshape(-1, 2)
+        uv = self.grid.world_to_grid(np.asarray(xy, float).reshape(-1, 2))
+        return self.lattice_grid.grid_to_world(uv)
+
+    def from_lattice(self, xy: np.ndarray) -> np.ndarray:
+        """Points of the lattice planners' grid in the map."""
+        if self.lattice_grid is self.grid:
+            return np.asarray(xy, float).reshape(-1, 2)
+        uv = self.lattice_grid.world_to_grid(np.asarray(xy, float).reshape(-1, 2))
+        return self.grid.grid_to_world(uv)
+
+    @property
+    def lattice_scale(self) -> float:
+        """Metres of the lattice grid per map unit."""
+        return self.lattice_grid.resolution / self.grid.resolution
 
 
 def _reference(grid: OccupancyGrid, radius: float, pair: np.ndarray) -> float | None:
@@ -248,6 +282,10 @@ def build_cases(n: int, cache: Path) -> list[MapCase]:
         grid = load_movingai_map(data / "movingai" / name)
         scen = load_movingai_scenarios(data / "movingai" / f"{name}.scen")
         case = MapCase(name.split(".map")[0], "movingai", grid, 0.0)
+        case.lattice_grid = OccupancyGrid(
+            grid.data, MOVINGAI_CELL, origin=(0.0, 0.0, 0.0), name=f"{grid.name} (0.3 m cells)"
+        )
+        case.library = str(_library_for(MOVINGAI_CELL))
         for i in np.linspace(len(scen) // 4, len(scen) - 1, 2 * n).astype(int):
             if len(case.pairs) == n:
                 break
@@ -308,8 +346,12 @@ def run_one(case: MapCase, planner: str, q: int, budget: float, stage: str) -> d
     problem = Problem(case.grid, start, pair[1], case.radius, cost=case.field if crowd_on else None,
                       time_limit=budget, seed=q + 1)  # fmt: skip
     options = {}
-    if planner in LATTICE_PLANNERS:
+    lattice = planner in LATTICE_PLANNERS
+    if lattice:
         options = {"library": case.library, "crowd_weight": 1.0 / V_MAX}
+        s, g = case.to_lattice(pair)
+        field = case.field / case.lattice_scale if crowd_on else None
+        problem = replace(problem, grid=case.lattice_grid, start=(*s, 0.0), goal=g, cost=field)
     row = {"stage": stage, "map": case.name, "planner": planner,
            "query": q, "ref": case.refs[q]}  # fmt: skip
     t0, cpu0 = time.perf_counter(), time.process_time()
@@ -323,7 +365,8 @@ def run_one(case: MapCase, planner: str, q: int, budget: float, stage: str) -> d
         return row
     row.update(cpu_s=time.process_time() - cpu0, load=os.getloadavg()[0])
     scored = Problem(case.grid, pair[0], pair[1], case.radius, cost=case.field)
-    length, crowd = path_cost(scored, res.positions)
+    positions = case.from_lattice(res.positions) if lattice else res.positions
+    length, crowd = path_cost(scored, positions)
     if planner == "lattice-astar":
         history = [(res.stats.time_s, res.cost.total)]
     else:
@@ -331,7 +374,7 @@ def run_one(case: MapCase, planner: str, q: int, budget: float, stage: str) -> d
     row.update(
         ok=True,
         time_s=res.stats.time_s,
-        free=bool(case.check.free(res.positions)),
+        free=bool(case.check.free(positions)),
         length=length,
         people_met=crowd / CROWD_WEIGHT,
         cost=res.cost.total,
@@ -362,6 +405,14 @@ def load_rows(path: Path) -> list[dict]:
         except json.JSONDecodeError:  # a line cut by an interruption
             continue
     return rows
+
+
+def drop_rows(path: Path, planners: set[str]) -> None:
+    """Rewrite ``path`` (atomically) without the rows of ``planners``."""
+    keep = [r for r in load_rows(path) if r["planner"] not in planners]
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text("".join(json.dumps(r) + "\n" for r in keep))
+    tmp.replace(path)
 
 
 def campaign(
@@ -560,6 +611,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--crowd-planners", nargs="+", default=CROWD_PLANNERS,
                         choices=[p for p in PLANNERS if p != "prmstar"],
                         help="planners of the crowd-on stage (default %(default)s)")  # fmt: skip
+    parser.add_argument("--planners", nargs="+", default=PLANNERS, choices=PLANNERS,
+                        help="run only these planners (all stages; default all)")  # fmt: skip
+    parser.add_argument("--rerun", action="store_true",
+                        help="drop the rows of --planners first (rerun them)")  # fmt: skip
     args = parser.parse_args(argv)
     n = args.queries or (3 if args.quick else 20)
     budget = args.budget or (1.0 if args.quick else 5.0)
@@ -577,10 +632,13 @@ def main(argv: list[str] | None = None) -> None:
     cases = build_cases(n, args.out)
     print(f"queries and crowd layers: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     if not args.report:
-        stages = [("length", PLANNERS)]
+        if args.rerun:
+            drop_rows(rows_path, set(args.planners))
+        chosen = [p for p in PLANNERS if p in args.planners]
+        stages = [("length", chosen)]
         if not args.no_crowd:
-            stages.append(("crowd", list(args.crowd_planners)))
-        if args.oracle_seconds > 0:
+            stages.append(("crowd", [p for p in args.crowd_planners if p in chosen]))
+        if args.oracle_seconds > 0 and "lattice-astar" in chosen:
             stages.append(("oracle", ["lattice-astar"]))
         campaign(cases, rows_path, budget, stages, args.oracle_seconds)
     rows = load_rows(rows_path)
