@@ -322,3 +322,23 @@ def test_simulator_usage_errors(backend):
     with pytest.raises(InvalidArgument, match="seed"):
         sim.reset(circle_crossing(3, 3.0), seed=-1)
     assert simulator_names() == ["orca", "social_force"]
+
+
+def test_scenarios_keep_their_people_for_a_seed():
+    """Positions and goals recorded before the placement helpers were shared (exact floats).
+
+    ``tests/data/scenarios/people_by_seed.json`` was written by the generators as they
+    were before the refactor; a deliberate change of the sampling must rewrite it.
+    """
+    import json
+    from pathlib import Path
+
+    recorded = json.loads(
+        (Path(__file__).parent / "data" / "scenarios" / "people_by_seed.json").read_text()
+    )
+    assert len(recorded) == 36
+    for case in recorded:
+        sc = make_scenario(case["name"], case["n"], case["seed"], **case["kwargs"])
+        where = f"{case['name']} {case['kwargs']} n={case['n']} seed={case['seed']}"
+        assert sc.positions.tolist() == case["positions"], where
+        assert sc.goals.tolist() == case["goals"], where

@@ -10,12 +10,13 @@ import pytest
 from PIL import Image
 
 from crowdplan.core import InvalidArgument, MapNotFound
+from crowdplan.costmaps.density import occupancy_probability
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.maps.ros import load_ros_map
 from crowdplan.navigation import NavigatorConfig
 from crowdplan.sim import SimConfig, simulate
 from crowdplan.sim.outputs import TRAJECTORY_COLUMNS, write_outputs
-from crowdplan.sim.world import random_start_goal
+from crowdplan.sim.world import random_start_goal, tile_cameras
 from crowdplan.tracking.base import Command
 from tests.conftest import ROSMAPS_DIR
 
@@ -133,12 +134,62 @@ def test_station_with_cameras_and_a_crowd():
     assert r.people.shape == (len(r.t), r.metrics["n_people"], 2)
 
 
+def _camera_run(cameras, density_weight):
+    """3 s on the station among 10 people, replanning every second."""
+    nav = NavigatorConfig(density_weight=density_weight, replan_period=1.0)
+    cfg = SimConfig(
+        n_people=10,
+        cameras=cameras,
+        navigator=nav,
+        tracker="pure_pursuit",
+        time_limit=3.0,
+        record_scans=False,
+    )
+    return simulate(cfg, progress=False)
+
+
+def test_camera_counts_reach_the_navigator_and_its_plans():
+    r = _camera_run(None, 3000.0)  # cameras=None: on, since density_weight > 0
+    assert r.config.cameras is True
+    # The navigator's layer is the window mean of the per-step counts of the true people.
+    cams = tile_cameras(r.planner_map, r.config.camera_size)
+    window = [t for t in r.control["t"]][-10:]
+    frames = [
+        occupancy_probability(
+            cams.count(r.people[np.flatnonzero(np.isclose(r.t, t))[0]]),
+            cams.areas,
+            r.planner_map.resolution**2,
+        )
+        for t in window
+    ]
+    expected = cams.probability_map(np.mean(frames, axis=0))
+    assert r.density is not None and r.density.max() > 0
+    np.testing.assert_allclose(r.density, expected, rtol=0, atol=1e-15)
+    # Every plan, the replans included, pays the density layer's share.
+    assert len(r.plans) == len(r.paths) >= 2
+    for plan in r.plans:
+        cost = plan.cost
+        assert cost.crowd > 0
+        assert cost.total == pytest.approx(cost.length + cost.crowd)
+
+
+def test_without_cameras_the_density_weight_changes_nothing():
+    weighted = _camera_run(False, 3000.0)
+    plain = _camera_run(False, 0.0)
+    assert weighted.density is None and weighted.config.cameras is False
+    assert [p.cost.crowd for p in weighted.plans] == [0.0] * len(weighted.paths)
+    np.testing.assert_array_equal(weighted.states, plain.states)
+    assert [t for t, _ in weighted.paths] == [t for t, _ in plain.paths]
+
+
 @pytest.mark.parametrize(
     ("kwargs", "error", "match"),
     [
         ({"scenario": "spiral"}, InvalidArgument, "no scenario named 'spiral'"),
         ({"map": "atlantis"}, MapNotFound, "no bundled map or map file 'atlantis'"),
-        ({"scenario": "corridor_flow"}, InvalidArgument, "own corridor map"),
+        ({"scenario": "corridor_flow"}, InvalidArgument, "plays in its own map"),
+        ({"scenario": "corridor_head_on"}, InvalidArgument, "plays in its own map"),
+        ({"map": None, "scenario": "circle_crossing"}, InvalidArgument, "brings no map"),
         ({"map": None, "scenario": None}, InvalidArgument, "no map"),
         ({"crowd_simulator": "boids"}, InvalidArgument, "no crowd simulator"),
     ],

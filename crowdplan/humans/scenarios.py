@@ -55,6 +55,7 @@ True
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
@@ -77,7 +78,9 @@ __all__ = [
     "make_scenario",
     "perpendicular_crossing",
     "random_destinations",
+    "scenario_brings_map",
     "scenario_names",
+    "scenario_takes_map",
     "square_crossing",
 ]
 
@@ -393,6 +396,72 @@ def corridor_grid(
     return OccupancyGrid(data, resolution, origin, name=f"corridor {length:g} x {width:g} m")
 
 
+@dataclass(frozen=True)
+class _Corridor:
+    """Where people may start and head for in a :func:`corridor_grid` corridor.
+
+    ``y_max`` and ``x_max`` bound starts and goals (``radius + margin`` from the
+    walls), ``x_min`` is the west edge of the starts (``clear_west`` from the west
+    end, or the whole corridor), ``x_goal`` the outer edge of the goal strip
+    (``0.5 m + radius`` before an end wall).
+    """
+
+    grid: OccupancyGrid
+    y_max: float
+    x_max: float
+    x_min: float
+    x_goal: float
+
+
+def _corridor(
+    length: float, width: float, person_radius: float, margin: float, clear_west: float | None
+) -> _Corridor:
+    """The corridor's map and sampling bounds; a clear error if people do not fit."""
+    grid = corridor_grid(length, width)
+    y_max = width / 2 - person_radius - margin
+    x_max = length / 2 - person_radius - margin
+    x_min = -x_max if clear_west is None else -length / 2 + clear_west
+    x_goal = length / 2 - person_radius - 0.5
+    if y_max < 0 or x_goal - _GOAL_DEPTH <= 0 or x_min >= x_max:
+        west = "" if clear_west is None else f" (west {clear_west} m clear)"
+        raise InvalidArgument(
+            f"a {length} x {width} m corridor{west} is too small "
+            f"for people of radius {person_radius} m"
+        )
+    return _Corridor(grid, y_max, x_max, x_min, x_goal)
+
+
+def _streams(
+    name: str,
+    sample: Callable[[int], tuple[NDArray, NDArray]],
+    n: int,
+    where: str,
+    *,
+    speed: float,
+    person_radius: float,
+    margin: float,
+    robot_visible: bool,
+    policy: DestinationPolicy,
+    grid: OccupancyGrid | None = None,
+) -> Scenario:
+    """Place people walking in streams (starts kept apart, goals may overlap) as a scenario.
+
+    Goals are not kept apart: people of a stream share its end, and nobody waits
+    at a goal ("swap" turns back; "stop" ends at one head-on pass).
+    """
+    starts, goals = _place(sample, n, person_radius, margin, where, separate_goals=False)
+    return Scenario(
+        name,
+        starts,
+        goals,
+        speed,
+        person_radius,
+        grid=grid,
+        robot_visible=robot_visible,
+        destination_policy=policy,
+    )
+
+
 def corridor_flow(
     n: int,
     length: float = 20.0,
@@ -423,38 +492,27 @@ def corridor_flow(
     True
     """
     n = _check_count(n)
-    grid = corridor_grid(length, width)
     margin = _check_margin(margin)
-    y_max = width / 2 - person_radius - margin
-    x_max = length / 2 - person_radius - margin
-    x_goal = length / 2 - person_radius - 0.5
-    if y_max < 0 or x_goal - _GOAL_DEPTH <= 0:
-        raise InvalidArgument(
-            f"a {length} x {width} m corridor is too small for people of radius {person_radius} m"
-        )
+    c = _corridor(length, width, person_radius, margin, clear_west=None)
     rng = np.random.default_rng(seed)
 
     def sample(i: int) -> tuple[NDArray, NDArray]:
         sign = 1.0 if i % 2 == 0 else -1.0  # direction of travel along x
-        start = np.array([-sign * rng.uniform(0.0, x_max), rng.uniform(-y_max, y_max)])
-        goal = np.array(
-            [sign * rng.uniform(x_goal - _GOAL_DEPTH, x_goal), rng.uniform(-y_max, y_max)]
-        )
-        return start, goal
+        start = np.array([-sign * rng.uniform(0.0, c.x_max), rng.uniform(-c.y_max, c.y_max)])
+        x = sign * rng.uniform(c.x_goal - _GOAL_DEPTH, c.x_goal)
+        return start, np.array([x, rng.uniform(-c.y_max, c.y_max)])
 
-    # Goals may overlap: on arrival a person turns back, nobody waits at a goal.
-    starts, goals = _place(
-        sample, n, person_radius, margin, f"a {length} x {width} m corridor", separate_goals=False
-    )
-    return Scenario(
+    return _streams(
         "corridor_flow",
-        starts,
-        goals,
-        speed,
-        person_radius,
-        grid=grid,
+        sample,
+        n,
+        f"a {length} x {width} m corridor",
+        speed=speed,
+        person_radius=person_radius,
+        margin=margin,
         robot_visible=robot_visible,
-        destination_policy="swap",
+        policy="swap",
+        grid=c.grid,
     )
 
 
@@ -491,36 +549,26 @@ def corridor_head_on(
     True
     """
     n = _check_count(n)
-    grid = corridor_grid(length, width)
     margin, clear_west = _check_margin(margin), _check_margin(clear_west)
-    y_max = width / 2 - person_radius - margin
-    x_max = length / 2 - person_radius - margin
-    x_min = -length / 2 + clear_west
-    x_goal = length / 2 - person_radius - 0.5
-    if y_max < 0 or x_goal - _GOAL_DEPTH <= 0 or x_min >= x_max:
-        raise InvalidArgument(
-            f"a {length} x {width} m corridor (west {clear_west} m clear) is too small "
-            f"for people of radius {person_radius} m"
-        )
+    c = _corridor(length, width, person_radius, margin, clear_west)
     rng = np.random.default_rng(seed)
 
     def sample(_i: int) -> tuple[NDArray, NDArray]:
-        start = np.array([rng.uniform(x_min, x_max), rng.uniform(-y_max, y_max)])
-        goal = np.array([-rng.uniform(x_goal - _GOAL_DEPTH, x_goal), rng.uniform(-y_max, y_max)])
-        return start, goal
+        start = np.array([rng.uniform(c.x_min, c.x_max), rng.uniform(-c.y_max, c.y_max)])
+        x = -rng.uniform(c.x_goal - _GOAL_DEPTH, c.x_goal)
+        return start, np.array([x, rng.uniform(-c.y_max, c.y_max)])
 
-    starts, goals = _place(
-        sample, n, person_radius, margin, f"a {length} x {width} m corridor", separate_goals=False
-    )
-    return Scenario(
+    return _streams(
         "corridor_head_on",
-        starts,
-        goals,
-        speed,
-        person_radius,
-        grid=grid,
+        sample,
+        n,
+        f"a {length} x {width} m corridor",
+        speed=speed,
+        person_radius=person_radius,
+        margin=margin,
         robot_visible=robot_visible,
-        destination_policy="stop",
+        policy="stop",
+        grid=c.grid,
     )
 
 
@@ -570,22 +618,16 @@ def perpendicular_crossing(
         goal = np.array([np.clip(x + rng.uniform(-0.5, 0.5), -half_x, half_x), sign * half_y])
         return start, goal
 
-    starts, goals = _place(
+    return _streams(
+        "perpendicular_crossing",
         sample,
         n,
-        person_radius,
-        margin,
         f"a {length} x {width} m crossing area",
-        separate_goals=False,
-    )
-    return Scenario(
-        "perpendicular_crossing",
-        starts,
-        goals,
-        speed,
-        person_radius,
+        speed=speed,
+        person_radius=person_radius,
+        margin=margin,
         robot_visible=robot_visible,
-        destination_policy="swap",
+        policy="swap",
     )
 
 
@@ -755,6 +797,41 @@ def scenario_names() -> list[str]:
     return list(_REGISTRY)
 
 
+def scenario_takes_map(name: str) -> bool:
+    """Whether the scenario is generated on a caller's map (its generator takes ``grid``).
+
+    Raises
+    ------
+    InvalidArgument
+        Unknown name (the message lists the names).
+
+    Examples
+    --------
+    >>> scenario_takes_map("random_destinations"), scenario_takes_map("corridor_flow")
+    (True, False)
+    """
+    return "grid" in inspect.signature(_generator(name)).parameters
+
+
+def scenario_brings_map(name: str) -> bool:
+    """Whether the scenario plays on a map of its own: it takes none and carries a ``grid``.
+
+    Decided from the scenario itself (an empty crowd of it), not from a list of names.
+
+    Examples
+    --------
+    >>> [n for n in scenario_names() if scenario_brings_map(n)]
+    ['corridor_flow', 'corridor_head_on']
+    """
+    return not scenario_takes_map(name) and make_scenario(name, 0).grid is not None
+
+
+def _generator(name: str) -> Callable[..., Scenario]:
+    if name not in _REGISTRY:
+        raise InvalidArgument(f"no scenario named {name!r}; scenarios: {', '.join(_REGISTRY)}")
+    return _REGISTRY[name]
+
+
 def make_scenario(name: str, n: int, seed: int = 0, **kwargs: Any) -> Scenario:
     """Generate a registered scenario by name (for the CLI and benchmarks).
 
@@ -777,9 +854,8 @@ def make_scenario(name: str, n: int, seed: int = 0, **kwargs: Any) -> Scenario:
     crowdplan.core.InvalidArgument: no scenario named 'spiral'; scenarios: circle_crossing, \
 square_crossing, corridor_flow, corridor_head_on, perpendicular_crossing, random_destinations
     """
-    if name not in _REGISTRY:
-        raise InvalidArgument(f"no scenario named {name!r}; scenarios: {', '.join(_REGISTRY)}")
+    generator = _generator(name)
     try:
-        return _REGISTRY[name](n=n, seed=seed, **kwargs)
+        return generator(n=n, seed=seed, **kwargs)
     except TypeError as exc:
         raise InvalidArgument(f"scenario {name!r}: {exc}") from exc

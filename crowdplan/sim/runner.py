@@ -5,10 +5,13 @@ Loop (fixed rate)
 Every ``control_dt`` seconds (0.2 s, the MPC's ``tau``) at time ``t``:
 
 1. both lasers sweep from the chair's pose against the *world* grid and the
-   people's discs; the cameras count people;
+   people's discs; the ceiling cameras (``cameras``) count people;
 2. the navigator is called exactly as navigation code calls it,
    ``navigator.step((x, y, th, v, w), t, scans, people, camera_counts)``
-   (``people`` are the true tracks when ``people_tracks`` is set, else None);
+   (``people`` are the true tracks when ``people_tracks`` is set, else None;
+   ``camera_counts`` the cameras' counts of this step, None without cameras:
+   the navigator's crowd-density layer averages them over its window and its
+   planner weighs the layer by ``NavigatorConfig.density_weight``);
 3. its command is applied for the whole period: the chair integrates in steps
    of ``robot.dt`` (0.02 s) with the joystick in the loop, the crowd in steps
    of ``crowd_dt`` (0.1 s), people moving in straight lines in between;
@@ -33,8 +36,9 @@ reports ``planning_time_median`` / ``_p95`` / ``_max``: wall-clock seconds of th
 navigator steps that planned (replans or updates), less the tracker's solve
 time (so perception is included; None when nothing planned).
 
-Scenarios that bring their own map (``corridor_flow``, ``corridor_head_on``)
-need ``map=None``.
+Scenarios that bring their own map (:attr:`Scenario.grid`: ``corridor_flow``,
+``corridor_head_on``) need ``map=None``; the chair's default start and goal
+are then that map's (1.5 m from a corridor's ends).
 
 What the loop does not model: sensing or actuation delays beyond the actuator
 lag, computation time (the controller's solve time is measured and reported,
@@ -65,7 +69,6 @@ from tqdm import tqdm
 
 from crowdplan.core import InvalidArgument
 from crowdplan.costmaps.density import CameraLayout
-from crowdplan.humans.scenarios import make_scenario
 from crowdplan.humans.simulation import RobotState
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.navigation import Navigator, NavigatorConfig
@@ -92,8 +95,6 @@ from crowdplan.tracking.wheelchair import WheelchairMPC
 __all__ = ["SimConfig", "SimResult", "make_tracker", "simulate", "tracker_names"]
 
 _TRACKERS = ("mpc", "pure_pursuit")
-#: Scenarios that bring their own map and that build_scenario does not know as such.
-_OWN_MAP_SCENARIOS = ("corridor_head_on",)
 _CORRIDOR_END_GAP = 1.5  # m from a corridor's end walls to the default start and goal
 
 
@@ -128,7 +129,8 @@ class SimConfig:
     ----------
     map : str, OccupancyGrid or None
         The planner's map: a bundled name or map file (:func:`crowdplan.maps.bundled.load_map`)
-        or a grid; None for a scenario that brings its own (``corridor_flow``).
+        or a grid; None for a scenario that brings its own (its ``Scenario.grid``:
+        ``corridor_flow``, ``corridor_head_on``).
     scenario : str or None
         Crowd scenario name (:func:`crowdplan.humans.scenario_names`); None: nobody.
     n_people : int
@@ -157,8 +159,13 @@ class SimConfig:
         Where the scanners sit on the chair; ``laser`` their beams and noise.
     boxes : tuple of (xmin, ymin, xmax, ymax)
         Obstacles in the world that the planner's map lacks.
-    cameras : bool
-        Count people with ceiling cameras tiling the map (``camera_size`` m squares).
+    cameras : bool or None
+        Count people with ceiling cameras tiling the map (``camera_size`` m squares)
+        and hand the navigator every control step's counts
+        (``Navigator.step(camera_counts=...)``), which its crowd-density layer
+        averages; None (default): cameras exactly when ``navigator.density_weight > 0``
+        (without cameras that weight has nothing to weigh). None is resolved to a
+        bool when the config is made.
     people_tracks : bool
         Give the navigator the true people tracks.
     control_dt, crowd_dt : float
@@ -192,7 +199,7 @@ class SimConfig:
     lasers: tuple[LaserMount, ...] = DEFAULT_MOUNTS
     laser: LaserConfig = field(default_factory=LaserConfig)
     boxes: tuple[Box, ...] = ()
-    cameras: bool = False
+    cameras: bool | None = None
     camera_size: float = 5.0
     people_tracks: bool = True
     control_dt: float = 0.2
@@ -228,6 +235,8 @@ class SimConfig:
         if not self.lasers:
             raise InvalidArgument("at least one laser mount is needed")
         object.__setattr__(self, "boxes", tuple(tuple(b) for b in self.boxes))
+        if self.cameras is None:
+            object.__setattr__(self, "cameras", self.navigator.density_weight > 0)
 
 
 def _divides(small: float, big: float) -> bool:
@@ -259,6 +268,15 @@ class SimResult:
         ``solve_time``, ``replanned``, ``n_obstacles``.
     paths : list of (float, ndarray)
         Each plan's time and path (N, 2).
+    plans : list of PlanResult or None
+        Each plan as its planner returned it, one per entry of ``paths``
+        (``plans[i].cost.crowd`` holds the density layer's share,
+        ``plans[i].stats`` the planner's budget use); None for a replanner's
+        update (it returns no ``PlanResult``).
+    density : ndarray or None
+        The navigator's crowd-density layer (H, W) at the end of the run
+        (occupancy probability per cell of the planner's map, from the camera
+        counts); None without cameras.
     frames : list of dict
         Per control step, if recorded: ``scan_points``, ``obstacles``,
         ``prediction``, ``half_planes``, ``waypoints``; with a replanner also
@@ -280,6 +298,8 @@ class SimResult:
     control: dict[str, NDArray]
     paths: list[tuple[float, NDArray[np.float64]]]
     frames: list[dict[str, Any]]
+    plans: list[Any] = field(default_factory=list)
+    density: NDArray[np.float64] | None = None
 
 
 # ---------------------------------------------------------------- setting up
@@ -357,6 +377,7 @@ class _Log:
     )
     half_planes: list = field(default_factory=list)
     paths: list = field(default_factory=list)
+    plans: list = field(default_factory=list)
     frames: list = field(default_factory=list)
     planning_times: list = field(default_factory=list)
     invalid_updates: int = 0
@@ -384,36 +405,7 @@ def simulate(config: SimConfig, progress: bool = True) -> SimResult:
     """
     cfg = config
     base, map_name = _load_grid(cfg.map)
-    people_scenario = None
-    if cfg.scenario is None:
-        if base is None:
-            raise InvalidArgument("no map: give a map (or a scenario that brings its own)")
-        start, goal = _endpoints(cfg, base, map_name)
-    elif base is not None:
-        if cfg.scenario in _OWN_MAP_SCENARIOS:
-            raise InvalidArgument(
-                f"scenario {cfg.scenario!r} plays in its own map: give no map for it (map=None)"
-            )
-        start, goal = _endpoints(cfg, base, map_name)
-        people_scenario, base = build_scenario(
-            cfg.scenario,
-            cfg.n_people,
-            cfg.seed,
-            base,
-            start,
-            goal,
-            cfg.robot.radius,
-            map_name=map_name,
-        )
-    else:  # a scenario with its own map: the endpoints come from that map
-        people_scenario = make_scenario(cfg.scenario, cfg.n_people, cfg.seed)
-        if people_scenario.grid is None:
-            raise InvalidArgument(
-                f"scenario {cfg.scenario!r} brings no map of its own: give a map for it"
-            )
-        base = people_scenario.grid
-        start, goal = _endpoints(cfg, base, base.name)
-        people_scenario = clear_of_robot(people_scenario, start, cfg.robot.radius)
+    people_scenario, base, start, goal = _crowd_and_endpoints(cfg, base, map_name)
     world = add_boxes(base, cfg.boxes)
     crowd = CrowdWorld(people_scenario, cfg.crowd_simulator, cfg.seed, cfg.people_see_robot)
     cameras: CameraLayout | None = tile_cameras(base, cfg.camera_size) if cfg.cameras else None
@@ -436,6 +428,42 @@ def simulate(config: SimConfig, progress: bool = True) -> SimResult:
     log.people.append(crowd.people.positions.copy())
     outcome = _run(cfg, world, crowd, cameras, nav, chair, scanners, goal, log, progress)
     return _result(cfg, outcome, world, base, start, goal, crowd, nav, log)
+
+
+def _crowd_and_endpoints(
+    cfg: SimConfig, base: OccupancyGrid | None, map_name: str
+) -> tuple[Any, OccupancyGrid, NDArray, NDArray]:
+    """The crowd, the planner's map and the chair's start and goal.
+
+    With a map, the endpoints come from it and the crowd is placed around them;
+    without one, from the map the scenario carries (:attr:`Scenario.grid`).
+    """
+    if cfg.scenario is None:
+        if base is None:
+            raise InvalidArgument("no map: give a map (or a scenario that brings its own)")
+        return None, base, *_endpoints(cfg, base, map_name)
+    if base is not None:
+        start, goal = _endpoints(cfg, base, map_name)
+        scenario, _ = build_scenario(
+            cfg.scenario,
+            cfg.n_people,
+            cfg.seed,
+            base,
+            start,
+            goal,
+            cfg.robot.radius,
+            map_name=map_name,
+        )
+        return scenario, base, start, goal
+    scenario, grid = build_scenario(
+        cfg.scenario, cfg.n_people, cfg.seed, None, None, None, cfg.robot.radius
+    )
+    if grid is None:
+        raise InvalidArgument(
+            f"scenario {cfg.scenario!r} brings no map of its own: give a map for it"
+        )
+    start, goal = _endpoints(cfg, grid, grid.name)
+    return clear_of_robot(scenario, start, cfg.robot.radius), grid, start, goal
 
 
 def _run(
@@ -526,6 +554,7 @@ def _control_step(
     log.half_planes.append(planes)
     if out.replanned:
         log.paths.append((t, out.path.copy()))
+        log.plans.append(out.plan)
     if cfg.record_scans:
         log.frames.append(
             {
@@ -673,4 +702,6 @@ def _result(
         control=control,
         paths=log.paths,
         frames=log.frames,
+        plans=log.plans,
+        density=nav.density.probabilities() if nav.density is not None else None,
     )

@@ -44,7 +44,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
 from crowdplan.costmaps.density import Camera, CameraLayout
-from crowdplan.humans.scenarios import Scenario, make_scenario, scenario_names
+from crowdplan.humans.scenarios import (
+    Scenario,
+    make_scenario,
+    scenario_names,
+    scenario_takes_map,
+)
 from crowdplan.humans.simulation import CrowdSimulator, RobotState, make_simulator
 from crowdplan.humans.state import Pedestrians
 from crowdplan.maps.grid import OCCUPIED, OccupancyGrid
@@ -169,16 +174,22 @@ def build_scenario(
     map_name: str = "",
     centre: ArrayLike | None = None,
     **kwargs: Any,
-) -> tuple[Scenario, OccupancyGrid]:
+) -> tuple[Scenario, OccupancyGrid | None]:
     """A crowd scenario placed in the world, and the world grid it plays on.
 
-    * ``random_destinations`` plays on ``grid`` (on the bundled station, between
-      its points of interest).
-    * ``circle_crossing`` and ``square_crossing`` are open-space scenarios:
-      they are generated around the origin and moved to ``centre`` (default:
-      half-way between the robot's start and goal); on a map, the people whose
-      start or goal is not free for their disc are left out.
-    * ``corridor_flow`` brings its own corridor map: ``grid`` must be None.
+    What the scenario is decides where it plays, not its name:
+
+    * a scenario generated on a caller's map
+      (:func:`~crowdplan.humans.scenarios.scenario_takes_map`, e.g.
+      ``random_destinations``) plays on ``grid`` (on the bundled station, between
+      its points of interest; without ``grid``, on the station itself);
+    * a scenario that carries its own :attr:`Scenario.grid` (``corridor_flow``,
+      ``corridor_head_on``) plays on that grid: ``grid`` must be None;
+    * an open-space scenario (no grid: ``circle_crossing``, ``square_crossing``,
+      ``perpendicular_crossing``) is generated around the origin and moved to
+      ``centre`` (default: half-way between the robot's start and goal); on a
+      map, the people whose start or goal is not free for their disc are left
+      out. Without a map the returned grid is None.
 
     Given a ``robot_start``, the people whose disc starts within 1 m of the
     robot's disc are left out (:func:`clear_of_robot`: nobody starts in contact
@@ -188,46 +199,58 @@ def build_scenario(
     Raises
     ------
     InvalidArgument
-        Unknown scenario name (the message lists the names), ``corridor_flow``
-        with a map, or no map for ``random_destinations``.
+        Unknown scenario name (the message lists the names), or a map for a
+        scenario that brings its own.
     """
     if name not in scenario_names():
         raise InvalidArgument(
             f"no scenario named {name!r}; scenarios: {', '.join(scenario_names())}"
         )
-    if name == "corridor_flow":
-        if grid is not None:
-            raise InvalidArgument(
-                "scenario 'corridor_flow' plays in its own corridor map: give no map for it"
-            )
-        scenario = make_scenario(name, n, seed, **kwargs)
-        assert scenario.grid is not None
-        grid = scenario.grid
-    elif name == "random_destinations":
-        if grid is None:
-            raise InvalidArgument("scenario 'random_destinations' needs a map")
-        pois = kwargs.pop("points_of_interest", None)
-        if pois is None and map_name == "station":
-            from crowdplan.maps.station import STATION_POIS
-
-            pois = STATION_POIS
-        scenario = make_scenario(name, n, seed, grid=grid, points_of_interest=pois, **kwargs)
+    if grid is not None and scenario_takes_map(name):
+        scenario = _on_map(name, n, seed, grid, map_name, kwargs)
     else:
         scenario = make_scenario(name, n, seed, **kwargs)
-        if centre is not None:
-            shift = np.asarray(centre, dtype=np.float64).reshape(2)
-        elif robot_start is not None and robot_goal is not None:
-            shift = (np.asarray(robot_start)[:2] + np.asarray(robot_goal)[:2]) / 2
+        if scenario.grid is not None:
+            if grid is not None:
+                raise InvalidArgument(
+                    f"scenario {name!r} plays in its own map ({scenario.grid.name}): "
+                    "give no map for it"
+                )
+            grid = scenario.grid
         else:
-            shift = np.zeros(2)
-        scenario = replace(
-            scenario, positions=scenario.positions + shift, goals=scenario.goals + shift
-        )
-        if grid is not None:
-            scenario = _keep(scenario, _free_people(scenario, grid), grid)
+            scenario = _moved(scenario, centre, robot_start, robot_goal)
+            if grid is not None:
+                scenario = _keep(scenario, _free_people(scenario, grid), grid)
     if robot_start is not None:
         scenario = clear_of_robot(scenario, robot_start, robot_radius)
     return scenario, grid
+
+
+def _on_map(
+    name: str, n: int, seed: int, grid: OccupancyGrid, map_name: str, kwargs: dict[str, Any]
+) -> Scenario:
+    """Generate a map-taking scenario on ``grid`` (the station's points of interest on it)."""
+    if map_name == "station" and kwargs.get("points_of_interest") is None:
+        from crowdplan.maps.station import STATION_POIS
+
+        kwargs = {**kwargs, "points_of_interest": STATION_POIS}
+    return make_scenario(name, n, seed, grid=grid, **kwargs)
+
+
+def _moved(
+    scenario: Scenario,
+    centre: ArrayLike | None,
+    robot_start: ArrayLike | None,
+    robot_goal: ArrayLike | None,
+) -> Scenario:
+    """An open-space scenario moved from the origin to ``centre`` (or the robot's mid-trip)."""
+    if centre is not None:
+        shift = np.asarray(centre, dtype=np.float64).reshape(2)
+    elif robot_start is not None and robot_goal is not None:
+        shift = (np.asarray(robot_start)[:2] + np.asarray(robot_goal)[:2]) / 2
+    else:
+        shift = np.zeros(2)
+    return replace(scenario, positions=scenario.positions + shift, goals=scenario.goals + shift)
 
 
 def clear_of_robot(scenario: Scenario, robot_start: ArrayLike, robot_radius: float) -> Scenario:
