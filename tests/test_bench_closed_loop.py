@@ -16,10 +16,11 @@ import pytest
 from crowdplan.bench import run_campaign
 from crowdplan.bench.experiment import ExperimentError, load_experiment
 from crowdplan.bench.ompl_log import OUTCOME_ENUM
-from crowdplan.bench.worker import sim_config
+from crowdplan.bench.worker import closed_loop_reproducible, sim_config
 
 # A 3.5 m drive on the station concourse with three people crossing it: A* + MPC
-# and RRT* + pure pursuit, two seeds each (a few seconds per run).
+# and RRT* + pure pursuit, two seeds each (a few seconds per run). RRT* plans with an
+# iteration cap and no wall-clock budget, so every run is reproducible.
 CAMPAIGN = """
 name = "tiny_loop"
 kind = "closed_loop"
@@ -40,6 +41,7 @@ tracker = "mpc"
 planner = "rrtstar"
 label = "rrt_pp"
 tracker = "pure_pursuit"
+max_iterations = 400
 
 [[crowds]]
 label = "crossing"
@@ -52,7 +54,6 @@ replan_period = 2.0
 
 [[budgets]]
 time_limit = 20.0
-planner_time_limit = 0.3
 """
 N_PLANNERS, N_REPS = 2, 2
 
@@ -85,7 +86,7 @@ def _rows(db: Path, sql: str) -> list[tuple]:
 def test_spec_passes_the_planner_through_to_the_simulator(campaign_file):
     campaign = load_experiment(campaign_file)
     assert campaign.kind == "closed_loop"
-    assert [e.name for e in campaign.experiments()] == ["station-q0-crossing-t20-p0.3"]
+    assert [e.name for e in campaign.experiments()] == ["station-q0-crossing-t20"]
     runs = campaign.runs()
     assert len(runs) == N_PLANNERS * N_REPS and {r.kind for r in runs} == {"closed_loop"}
     config = sim_config(runs[-1])
@@ -96,7 +97,10 @@ def test_spec_passes_the_planner_through_to_the_simulator(campaign_file):
     )
     assert config.seed == config.navigator.seed == 4  # seed + repetition 1
     assert config.navigator.replan_period == 2.0
-    assert config.navigator.planner_time_limit == 0.3
+    assert config.navigator.planner_time_limit is None
+    # the cap is RRT*'s (A* would count expanded cells against it)
+    caps = {r.planner.label: sim_config(r).navigator.planner_max_iterations for r in runs}
+    assert caps == {"astar": None, "rrt_pp": 400}
     assert config.navigator.robot_radius == 0.6
     assert (config.scenario, config.n_people, config.time_limit) == ("circle_crossing", 3, 20.0)
     assert config.start == (20.0, 1.5) and config.goal == (20.0, 5.0)
@@ -110,7 +114,7 @@ def test_closed_loop_runs_land_in_ompls_database(serial_run):
     assert {"experiments", "plannerConfigs", "enums", "runs", "progress"} <= tables
     assert {"bestPlannerConfigs", "bestPlannerConfigsPerExperiment"} <= tables
     assert _rows(db, "SELECT name, kind, crowd_people, timelimit FROM experiments") == [
-        ("station-q0-crossing-t20-p0.3", "closed_loop", 3, 20.0)
+        ("station-q0-crossing-t20", "closed_loop", 3, 20.0)
     ]
     assert _rows(db, "SELECT value, description FROM enums WHERE name = 'outcome'") == list(
         enumerate(OUTCOME_ENUM)
@@ -241,6 +245,54 @@ def test_closed_loop_summary_and_plots(serial_run):
     assert all(math.isfinite(r["properties"]["time REAL"]) for r in stored)
 
 
+_SAME = ("time to goal REAL", "path length REAL", "min human distance REAL", "replans INTEGER")
+
+
+def _comparable(record: dict) -> tuple:
+    props = record["properties"]
+    return record["path"], [props[k] for k in _SAME], props["outcome ENUM"]
+
+
+def test_process_pool_gives_the_serial_rows_for_capped_rrtstar(serial_run, campaign_file, tmp_path):
+    report = run_campaign(
+        load_experiment(campaign_file),
+        tmp_path,
+        executor="process",
+        workers=2,
+        progress=False,
+        plots=False,
+    )
+    serial = {r["key"]: r for r in serial_run.records}
+    assert len(report.records) == len(serial) == N_PLANNERS * N_REPS
+    for r in report.records:
+        assert r["deterministic"] is True, r["log_name"]
+        assert _comparable(r) == _comparable(serial[r["key"]]), r["log_name"]
+    # RRT* planned in the loop more than once (replan_period = 2 s) under its cap
+    rrt = [r for r in report.records if r["log_name"] == "crowdplan_rrt_pp"]
+    assert len(rrt) == N_REPS and all(r["properties"]["replans INTEGER"] >= 2 for r in rrt)
+
+
+@pytest.mark.parametrize(
+    ("budget", "planner_line", "reproducible"),
+    [
+        ("planner_time_limit = 0.3", "", False),  # a wall-clock budget reaches every call
+        ("planner_time_limit = 0.3", "max_iterations = 400", False),
+        ("", "", False),  # RRT*'s own default budget is 1 s of wall clock
+        ("", "max_iterations = 400", True),
+        ("max_iterations = 400", "", True),
+    ],
+)
+def test_reproducible_is_claimed_only_without_wall_clock_budgets(
+    tmp_path, budget, planner_line, reproducible
+):
+    text = CAMPAIGN.replace("max_iterations = 400\n", planner_line + "\n").replace(
+        "time_limit = 20.0\n", f"time_limit = 20.0\n{budget}\n"
+    )
+    runs = load_experiment(write(tmp_path, text)).runs()
+    rrt = next(r for r in runs if r.planner.label == "rrt_pp")
+    assert closed_loop_reproducible(sim_config(rrt)) is reproducible
+
+
 @pytest.mark.slow
 def test_closed_loop_on_a_local_dask_cluster_gives_the_same_results(
     serial_run, campaign_file, tmp_path
@@ -255,16 +307,10 @@ def test_closed_loop_on_a_local_dask_cluster_gives_the_same_results(
         plots=False,
     )
     first = {r["key"]: r for r in serial_run.records}
-    compared = 0
-    for r in report.records:
-        if r["deterministic"]:
-            keep = ("time to goal REAL", "path length REAL", "min human distance REAL")
-            assert r["path"] == first[r["key"]]["path"]
-            assert [r["properties"][k] for k in keep] == [
-                first[r["key"]]["properties"][k] for k in keep
-            ]
-            compared += 1
-    assert compared == N_REPS  # the A* runs; RRT* in the loop stops on its time budget
+    assert len(report.records) == N_PLANNERS * N_REPS
+    for r in report.records:  # A* and iteration-capped RRT*: all reproducible
+        assert r["deterministic"] is True, r["log_name"]
+        assert _comparable(r) == _comparable(first[r["key"]]), r["log_name"]
 
 
 @pytest.mark.parametrize(
@@ -290,16 +336,34 @@ def test_closed_loop_on_a_local_dask_cluster_gives_the_same_results(
             'scenario = "circle_crossing"',
             'scenario = "corridor_flow"',
             "crowds[0].scenario",
-            "brings its own corridor map",
+            "brings its own map",
+        ),
+        (
+            'scenario = "circle_crossing"',
+            'scenario = "corridor_head_on"',
+            "crowds[0].scenario",
+            "'corridor_head_on' brings its own map",
         ),
         ('scenario = "circle_crossing"', 'scenario = "mob"', "crowds[0].scenario", "no crowd"),
         ('simulator = "orca"', 'simulator = "rvo"', "crowds[0].simulator", "'orca' or"),
         ("people = 3", "people = 3\nseconds = 5.0", "crowds[0].seconds", "unknown field"),
         (
-            "planner_time_limit = 0.3",
-            "max_iterations = 10",
+            "time_limit = 20.0",
+            "time_limit = 20.0\nmax_iterations = 0",
             "budgets[0].max_iterations",
-            "unknown field",
+            "must be >= 1",
+        ),
+        (
+            "max_iterations = 400",
+            "max_iterations = -5",
+            "planners[1].max_iterations",
+            "must be >= 0",
+        ),
+        (
+            "replan_period = 2.0",
+            "planner_max_iterations = 100",
+            "navigator.planner_max_iterations",
+            "budgets[].max_iterations",
         ),
         ("time_limit = 20.0", "time_limit = -1.0", "budgets[0].time_limit", "simulated seconds"),
         ("goal = [20.0, 5.0]", "goal = [20.0, 0.1]", "maps[0].queries[0]", "in collision"),

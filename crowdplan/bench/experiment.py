@@ -63,7 +63,8 @@ with these differences::
     [[planners]]
     planner = "astar"            # passed through to the navigator (no ompl: planners)
     options = {shortcut = true}
-    tracker = "mpc"              # or "pure_pursuit"; no max_iterations
+    tracker = "mpc"              # or "pure_pursuit"
+    max_iterations = 1500        # optional: iteration cap of each planning call (0 = none)
 
     [[crowds]]
     scenario = "circle_crossing" # none, random_destinations, circle_crossing, square_crossing
@@ -72,11 +73,21 @@ with these differences::
     people_see_robot = true      # optional (default: the scenario's own)
 
     [navigator]                  # optional: NavigatorConfig fields (not robot_radius,
-    replan_period = 3.0          # seed, planner_time_limit, unknown: set elsewhere)
-
+    replan_period = 3.0          # seed, planner_time_limit, planner_max_iterations,
+                                 # unknown: set elsewhere)
     [[budgets]]
     time_limit = 40.0            # *simulated* seconds per episode
     planner_time_limit = 0.5     # optional: wall-clock seconds per planning call
+    max_iterations = 1500        # optional: iteration cap of each planning call
+                                 # (NavigatorConfig.planner_max_iterations)
+
+A closed-loop run is reproducible (the same rows on any executor and
+machine; ``deterministic = true`` in its record) when no planning call can
+stop on the wall clock: no ``planner_time_limit``, and either an iteration
+cap or a planner without a wall-clock default budget (A*, lattice A*,
+RRT*-MP, RRTX); see :func:`crowdplan.bench.worker.closed_loop_reproducible`.
+An iteration cap counts what the planner counts (A*: expanded cells), so set
+it on the sampling planner's ``[[planners]]`` entry when A* runs beside it.
 
 Run ``r`` seeds the scenario, the crowd simulator, the lasers and the
 planner with ``seed + r``; experiment names have no weight token
@@ -426,6 +437,7 @@ _NAVIGATOR_OWN = {
     "robot_radius": "the campaign's robot_radius",
     "seed": "each run's seed (seed + repetition)",
     "planner_time_limit": "budgets[].planner_time_limit",
+    "planner_max_iterations": "budgets[].max_iterations or planners[].max_iterations",
     "unknown": "the campaign's unknown",
 }
 
@@ -592,7 +604,9 @@ class _Parser:
 
     def planner(self, where: str, table: dict, index: int) -> PlannerSpec:
         closed = self.kind == "closed_loop"
-        allowed = {"planner", "label", "options"} | ({"tracker"} if closed else {"max_iterations"})
+        allowed = {"planner", "label", "options", "max_iterations"} | (
+            {"tracker"} if closed else set()
+        )
         self.no_extra(table, allowed, where)
         name = self.get(table, "planner", where, "str")
         if closed and name.startswith(OMPL_PREFIX):
@@ -654,17 +668,17 @@ class _Parser:
         return CrowdSpec(label, scenario, people, seconds, crowd_seed, density)  # type: ignore[arg-type]
 
     def closed_loop_crowd(self, where: str, table: dict, index: int) -> CrowdSpec:
-        from crowdplan.humans import scenario_names
+        from crowdplan.humans.scenarios import scenario_brings_map, scenario_names
 
         self.no_extra(
             table, {"label", "scenario", "people", "simulator", "people_see_robot"}, where
         )
         scenario = self.get(table, "scenario", where, "str", "random_destinations")
-        names = [n for n in scenario_names() if n != "corridor_flow"]
-        if scenario == "corridor_flow":
+        names = [n for n in scenario_names() if not scenario_brings_map(n)]
+        if scenario in scenario_names() and scenario not in names:
             raise self.fail(
                 f"{where}scenario",
-                "'corridor_flow' brings its own corridor map; a campaign's experiments "
+                f"{scenario!r} brings its own map; a campaign's experiments "
                 f"play on their [[maps]] (use one of: none, {', '.join(names)})",
             )
         if scenario not in ("none", *names):
@@ -688,7 +702,7 @@ class _Parser:
 
     def budget(self, where: str, table: dict) -> Budget:
         closed = self.kind == "closed_loop"
-        allowed = {"time_limit"} | ({"planner_time_limit"} if closed else {"max_iterations"})
+        allowed = {"time_limit", "max_iterations"} | ({"planner_time_limit"} if closed else set())
         self.no_extra(table, allowed, where)
         limit = self.get(table, "time_limit", where, "float")
         if limit <= 0:

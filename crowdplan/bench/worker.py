@@ -114,8 +114,6 @@ CLOSED_LOOP_PROPERTIES: tuple[tuple[str, str], ...] = (
     ("mpc solves INTEGER", "solve_count"),
     ("people INTEGER", "n_people"),
 )
-# planners whose closed loop is a function of the seed: one-shot, no time budget
-_DETERMINISTIC_PLANNERS = frozenset({"astar", "lattice-astar"})
 _PROGRESS_PERIOD = 1.0  # simulated seconds between progress samples
 
 _ERROR_STATUS: tuple[tuple[type[BaseException], str], ...] = (
@@ -386,6 +384,7 @@ def sim_config(spec: RunSpec) -> Any:
         robot_radius=spec.robot_radius,
         seed=spec.seed,
         planner_time_limit=exp.budget.planner_time_limit,
+        planner_max_iterations=spec.max_iterations,
         unknown=spec.unknown,
     )
     extra = {} if crowd.people_see_robot is None else {"people_see_robot": crowd.people_see_robot}
@@ -422,7 +421,7 @@ def _run_closed_loop(spec: RunSpec) -> dict[str, Any]:
             if k != "seed"
         },
     }
-    deterministic = spec.planner.planner in _DETERMINISTIC_PLANNERS
+    deterministic = closed_loop_reproducible(config)
     t0 = time.perf_counter()
     try:
         result = simulate(config, progress=False)
@@ -475,7 +474,48 @@ def _run_closed_loop(spec: RunSpec) -> dict[str, Any]:
     final = float(np.hypot(*(result.states[-1, :2] - goal)))
     progress.append({"time REAL": float(result.t[-1]), "distance to goal REAL": final})
     path = np.vstack([states[:, :2], result.states[-1:, :2]])
+    # A planner may know better than its config (PRM* checks its cap between timed solves).
+    deterministic &= all(
+        bool(p.stats.extra.get("deterministic", True)) for p in result.plans if p is not None
+    )
     return _record(spec, settings, props, progress, path, None, deterministic)
+
+
+def closed_loop_reproducible(config: Any) -> bool:
+    """Whether a closed-loop run is a function of its config (any machine, any executor).
+
+    It is when no planning call can stop on the wall clock: the navigator sets
+    no ``planner_time_limit``, and either it caps each call's iterations
+    (``planner_max_iterations``) or the planner has no wall-clock default budget
+    (its config dataclass has no ``time_limit`` field and the options set none:
+    A*, lattice A*, RRT*-MP, RRTX). The tracker and the crowd are seeded and
+    iteration-bounded. A run's planners can still say otherwise
+    (``stats.extra["deterministic"]``, checked after the run).
+
+    Examples
+    --------
+    >>> from crowdplan.navigation import NavigatorConfig
+    >>> from crowdplan.sim import SimConfig
+    >>> closed_loop_reproducible(SimConfig(planner="rrtstar", planner_options={}))
+    False
+    >>> capped = NavigatorConfig(planner_max_iterations=1000)
+    >>> closed_loop_reproducible(SimConfig(planner="rrtstar", planner_options={}, navigator=capped))
+    True
+    >>> closed_loop_reproducible(SimConfig(planner="astar"))
+    True
+    """
+    from crowdplan.planners import planner_config_type
+
+    nav = config.navigator
+    if nav.planner_time_limit is not None:
+        return False
+    if nav.planner_max_iterations is not None:
+        return True
+    if not isinstance(config.planner, str):
+        return False  # a planner object: nothing says how it stops
+    config_type = planner_config_type(config.planner)
+    fields = {f.name for f in dataclasses.fields(config_type)} if config_type else set()
+    return "time_limit" not in fields and "time_limit" not in dict(config.planner_options)
 
 
 def proxemic_violations(result: Any) -> int:
