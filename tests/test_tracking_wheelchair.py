@@ -445,3 +445,55 @@ def test_navigator_replans_when_the_tracker_is_stalled():
     tracker.stalled = True
     out = nav.step((1.0, 3.0, 0.0), t=1.4)
     assert out.replanned and out.replan_reason == "stalled"
+
+
+def test_reverse_limit_validation_names_the_field():
+    for bad in (-0.1, math.nan, math.inf):
+        with pytest.raises(InvalidArgument, match="v_reverse_max"):
+            WheelchairParams(v_reverse_max=bad)
+    WheelchairParams(v_reverse_max=None)  # allowed: the source's unlimited reverse
+
+
+def _facing_away(v_reverse_max):
+    """A chair at rest facing -x, its path along +x, no alignment turn at the start."""
+    tracker = WheelchairMPC(WheelchairParams(v_reverse_max=v_reverse_max, align_angle=None))
+    tracker.set_path([[0.0, 0.0], [3.0, 0.0], [6.0, 0.0]])
+    return run(tracker, (0.0, 0.0, math.pi), 200, measured=True)
+
+
+def test_reverse_limit_turns_the_chair_round_instead_of_backing_it():
+    # Without the limit the point-P MPC backs the chair all along the path (the
+    # run-6 wall collision of the unmapped-boxes campaign: a path behind the chair,
+    # backing at 0.5 m/s where the lasers did not see the wall).  With it the chair
+    # stops, and the stall recovery turns it round.
+    s, log = _facing_away(0.0)
+    v = np.array([cmd.v for _, cmd in log])
+    assert v.min() >= -1e-3  # never backs (within the solver's accuracy)
+    assert "recovering" in {cmd.status for _, cmd in log}
+    assert tracker_done(log) and s[0] > 5.5  # and gets to the goal, forwards
+    assert abs(math.remainder(s[2], 2 * math.pi)) < 0.3
+    _, free = _facing_away(None)
+    assert min(cmd.v for _, cmd in free) < -0.3  # the limit is what made the difference
+
+
+def tracker_done(log) -> bool:
+    return log[-1][1].status == "done"
+
+
+def test_reverse_limit_lets_a_reversing_chair_slow_down_at_the_comfort_limit():
+    tracker = WheelchairMPC()  # default: no reversing planned
+    tracker.set_path([[0.0, 0.0], [-3.0, 0.0], [-6.0, 0.0]])
+    # Backing along the path at 0.5 m/s (P moving at -0.5 in x): the QP must stay
+    # feasible, the reverse speed falling by at least 3/4 a_max tau per step (the
+    # ramp) and at most what the comfort limit allows.
+    s, v, w = np.array([0.0, 0.0, 0.0]), -0.5, 0.0
+    speeds = []
+    for k in range(20):
+        cmd = tracker.step((*s, v, w), k * TAU)
+        assert cmd.status == "tracking"
+        speeds.append(cmd.v)
+        v, w = cmd.v, cmd.w
+        s = unicycle(s, v, w, TAU)
+    speeds = np.array(speeds)
+    assert np.abs(np.diff(np.concatenate(([-0.5], speeds)))).max() <= DU * math.sqrt(2) + 1e-3
+    assert speeds[-1] >= -1e-3  # stopped reversing (in 13 steps at the comfort limit)

@@ -51,6 +51,20 @@ Comfort limit.  ``|u_x(k) - u_x(k-1)| <= a_max tau`` and the same in ``y``,
 where ``u(-1)`` is the velocity of P now: from the measured ``(v, w)`` when
 the state has 5 entries, otherwise the last command.
 
+Reverse limit (a deviation).  The point-P law drives P in any direction,
+so a chair facing away from its path backs along it at full speed (and
+a reversing P-controlled chair is unstable in heading: it swings round in a
+wide arc).  The lasers' view and the axle's linearised half-planes are worst
+behind and in turns; the closed-loop campaign's one wall collision was such
+a backing turn.  So each stage also has ``-e_k . u_k <= v_reverse_max`` (the
+axle's speed ``v = e_k . u_k`` with ``e_k`` the stage's predicted heading), by
+default 0: the chair drives forwards or turns on the spot, never back -- a
+disc footprint can always turn in place, so no manoeuvre is lost.  Backing
+faster than that already (a new path behind a moving chair), the bound is
+relaxed to a ramp down at 3/4 of the comfort limit.  A chair at rest facing
+away from its path then stalls, and the stall recovery (below) or the
+start alignment turns it round.
+
 Obstacles.  One half-plane per polygon by
 :func:`crowdplan.tracking.obstacles.half_planes` at the current P with margin
 ``robot_radius``, imposed on every predicted P ``xi(1) .. xi(N)``.  At most
@@ -310,6 +324,9 @@ class WheelchairParams:
         where it was ``stall_window`` steps before, the heading within
         ``align_tolerance`` of the one then (dithering: the command moves but
         the chair gets nowhere).
+    v_reverse_max : float or None
+        Largest reverse speed of the axle the MPC may plan, m/s (module notes,
+        "Reverse limit"); ``None``: as fast as forwards (the source).
     """
 
     epsilon: float = 0.5
@@ -344,6 +361,7 @@ class WheelchairParams:
     stall_radius: float = 0.3
     stall_window: int = 15
     stall_move: float = 0.1
+    v_reverse_max: float | None = 0.0
 
     def __post_init__(self) -> None:
         positive = (
@@ -405,6 +423,11 @@ class WheelchairParams:
             )
         if self.speed_polygon_sides < 4:
             raise InvalidArgument("speed_polygon_sides must be >= 4")
+        rev = self.v_reverse_max
+        if rev is not None and not (math.isfinite(rev) and rev >= 0):
+            raise InvalidArgument(
+                f"WheelchairParams.v_reverse_max must be >= 0 and finite or None, got {rev}"
+            )
         gap = 2 * math.pi / self.speed_polygon_sides
         if not 0 < self.speed_face_halfwidth <= gap / 2:
             raise InvalidArgument(f"speed_face_halfwidth must be in (0, {gap / 2:.4f}]")
@@ -504,7 +527,8 @@ class WheelchairMPC:
         self.mpc = LinearMPC(
             LinearMPCConfig(
                 A=A, B=B, N=p.N, Q=Q, R=np.array(p.R), P=P,
-                n_input_planes=p.speed_polygon_sides, du_max=np.full(2, p.du_max),
+                n_input_planes=p.speed_polygon_sides + (p.v_reverse_max is not None),
+                du_max=np.full(2, p.du_max),
                 n_state_planes=p.max_obstacles * (1 if p.body_radius is None else 2),
                 n_soft_state_planes=0 if p.body_radius is None else p.max_obstacles,
                 soft_quadratic=p.soft_quadratic, soft_linear=p.soft_linear,
@@ -704,6 +728,11 @@ class WheelchairMPC:
         info: dict = {"half_planes": (normals, offsets)}
         G, g = speed_polygon(self._directions(p, ref, s[2], u_now), prm.v_max,
                              prm.speed_polygon_sides, prm.speed_face_halfwidth)  # fmt: skip
+        # Headings at the start of each stage: now, then the previous plan's prediction.
+        headings = np.concatenate(([s[2]], self._predicted_headings(s[2], u_now)[:-1]))
+        if prm.v_reverse_max is not None:
+            G_r, g_r = self._reverse_rows(headings, u_now)
+            G, g = np.concatenate((G, G_r), axis=1), np.concatenate((g, g_r), axis=1)
         # Solve in coordinates centred on P (and on the axle): the model is
         # translation invariant, and OSQP's relative tolerance scales with |z|,
         # so far from the world origin absolute positions would loosen every
@@ -716,7 +745,7 @@ class WheelchairMPC:
             centre = p
         else:
             sol, centre = self._solve_with_body(
-                s, p, t, ref, u_now, obs, (G, g), normals, offsets, info
+                s, p, t, ref, u_now, obs, (G, g), normals, offsets, info, headings
             )
         if sol.ok:
             assert sol.x is not None
@@ -732,7 +761,9 @@ class WheelchairMPC:
             extra["body_prediction"] = sol.x[:, 2:]
         return self._emit(s, sol.u[0], "tracking", sol.solve_time_s, dict(info, **extra))
 
-    def _solve_with_body(self, s, p, t, ref, u_now, obs, input_planes, normals, offsets, info):
+    def _solve_with_body(
+        self, s, p, t, ref, u_now, obs, input_planes, normals, offsets, info, headings
+    ):
         """The QP with the axle as extra state (module notes, "Footprint")."""
         prm = self.params
         axle = s[:2].copy()
@@ -741,8 +772,6 @@ class WheelchairMPC:
         dist = b0 - bn @ axle  # distance to each obstacle (0 if touching or inside)
         bl = b0 - np.minimum(prm.body_radius + prm.body_hard_margin, dist)  # hard
         soft_l = b0 - (prm.body_radius + prm.body_margin)  # desired, soft
-        # Headings at the start of each stage: now, then the previous plan's prediction.
-        headings = np.concatenate(([s[2]], self._predicted_headings(s[2], u_now)[:-1]))
         e = np.column_stack((np.cos(headings), np.sin(headings)))
         B = np.zeros((prm.N, 4, 2))
         B[:, 0, 0] = B[:, 1, 1] = prm.tau
@@ -791,6 +820,26 @@ class WheelchairMPC:
             keep = np.argsort(offsets - normals @ point)[:k]
             normals, offsets = normals[keep], offsets[keep]
         return normals, offsets
+
+    def _reverse_rows(self, headings, u_now):
+        """The reverse limit as one input plane per stage (module notes, "Reverse limit").
+
+        Stage ``k``: ``-e_k . u_k <= max(v_reverse_max, r - (k + 1) 0.75 a_max tau)``
+        with ``e_k`` the stage's predicted heading and ``r`` the reverse speed
+        now: a chair already reversing faster must slow down, at 3/4 of the
+        comfort limit.  Along any fixed direction the per-axis rate limit allows
+        a change of ``a_max tau`` per step, so the ramp alone does not make the
+        QP infeasible; the quarter left is room for the solver's back-off and
+        the heading's change along the horizon (at the full limit the ramp was
+        infeasible by the back-off).
+        """
+        prm = self.params
+        assert prm.v_reverse_max is not None
+        e = np.column_stack((np.cos(headings), np.sin(headings)))
+        now = -float(e[0] @ u_now)
+        ramp = 0.75 * prm.du_max * np.arange(1, prm.N + 1)
+        bound = np.maximum(prm.v_reverse_max, now - ramp)
+        return -e[:, None, :], bound[:, None]
 
     def _ubar(self, u_now) -> NDArray[np.float64]:
         """Per stage, the input predicted by the previous plan (shifted by one step)."""
