@@ -28,7 +28,10 @@ log = logging.getLogger("crowdplan")
 
 DEFAULT_MAP = "station"
 DEFAULT_ROBOT_RADIUS = 0.45  # half the width of a powered wheelchair plus a margin, metres
-DEMO_LOOP_PEOPLE = 10  # people walking around the chair in the demo's closed loop
+DEMO_PEOPLE = 60  # the busy crowd whose camera counts make the demo plan's crowd layer
+# The demo's closed loop: a quieter crowd of the same scenario (60 people make the loop
+# minutes long and the chair timed out among them, measured), counted live by the cameras.
+DEMO_LOOP_PEOPLE = 10
 
 EXIT_CODES = """\
 exit codes:
@@ -302,13 +305,14 @@ def run_demo(args: argparse.Namespace) -> int:
     args.spacing = 1.0
     args.crowd = "random_destinations"
     args.density = None
-    args.people = 60
+    args.people = DEMO_PEOPLE
     args.crowd_seconds = 40.0
     args.crowd_weight = 5.0
     log.info(
-        "demo: crowd-aware A* across the bundled %s map (%s) with 60 simulated people",
+        "demo: crowd-aware A* across the bundled %s map (%s) with %d simulated people",
         DEFAULT_MAP,
         entry.description,
+        DEMO_PEOPLE,
     )
     summary = _plan(args)
     if not args.no_loop:
@@ -332,17 +336,45 @@ _DEMO_LOOP_METRICS = (
 )
 
 
+def demo_density_weight(crowd_weight: float, robot_radius: float, resolution: float) -> float:
+    """The navigator's ``density_weight`` that prices the camera layer as the plan's crowd layer.
+
+    The plan's layer costs ``crowd_weight`` per expected person met per metre
+    (:func:`crowdplan.costmaps.crowd_layer.crowd_layer`); the navigator adds
+    ``density_weight`` times the cell's occupancy probability per metre. One
+    probability unit meets ``people_per_metre(1)`` people per metre, so this is
+    ``crowd_weight`` times that.
+
+    Examples
+    --------
+    >>> round(demo_density_weight(5.0, 0.45, 0.05), 9)  # 5 m/person, 1.5 m band, 5 cm cells
+    3000.0
+    """
+    from crowdplan.costmaps.compose import people_per_metre
+    from crowdplan.costmaps.crowd_layer import PERSON_RADIUS
+
+    band = 2.0 * (robot_radius + PERSON_RADIUS)
+    return float(crowd_weight * people_per_metre(np.ones(1), resolution**2, band)[0])
+
+
 def _demo_closed_loop(args: argparse.Namespace) -> dict[str, Any]:
     """The wheelchair driving the same trip among walking people (``crowdplan simulate``).
 
     A* waypoints, the MPC tracker and two laser scanners, among ``DEMO_LOOP_PEOPLE``
-    people walking to random destinations (ORCA); with ``--plot FILE`` the run's
-    picture goes to ``FILE``'s stem plus ``_run`` beside it.
+    people of the plan's scenario (random destinations, ORCA, seed 0). The same
+    5 m ceiling cameras count them every control step; the navigator's A* weighs
+    their density layer as the plan weighs its layer (:func:`demo_density_weight`:
+    ``--crowd-weight`` metres per person met) whenever it plans. With
+    ``--plot FILE`` the run's picture goes to ``FILE``'s stem plus ``_run`` beside it.
     """
+    from crowdplan.maps.bundled import load_map
+    from crowdplan.navigation import NavigatorConfig
     from crowdplan.plotting import save_figure
     from crowdplan.sim import SimConfig, simulate
     from crowdplan.sim.outputs import plot_run
 
+    resolution = load_map(DEFAULT_MAP).resolution
+    weight = demo_density_weight(args.crowd_weight, args.robot_radius, resolution)
     config = SimConfig(
         map=DEFAULT_MAP,
         scenario="random_destinations",
@@ -351,11 +383,20 @@ def _demo_closed_loop(args: argparse.Namespace) -> dict[str, Any]:
         planner="astar",
         planner_options={"shortcut": True},
         tracker="mpc",
+        navigator=NavigatorConfig(density_weight=weight),
+        cameras=True,
     )
-    log.info("demo: closed loop (A* + MPC tracker) among %d walking people", DEMO_LOOP_PEOPLE)
+    log.info(
+        "demo: closed loop (A* + MPC tracker) among %d walking people, counted by cameras",
+        DEMO_LOOP_PEOPLE,
+    )
     result = simulate(config, progress=not args.quiet)
+    first = result.plans[0] if result.plans else None
     loop: dict[str, Any] = {
         "people": DEMO_LOOP_PEOPLE,
+        "cameras": True,
+        "density_weight": weight,
+        "first_plan_crowd_cost": None if first is None else first.cost.crowd,
         "outcome": result.outcome,
         **{k: result.metrics[k] for k in _DEMO_LOOP_METRICS},
     }
@@ -947,11 +988,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="run the main job on the bundled default map and crowd",
         description=f"Plan across the bundled '{DEFAULT_MAP}' concourse, from its main "
         "entrance to platform 3, for a wheelchair of radius "
-        f"{DEFAULT_ROBOT_RADIUS} m, with A* and the crowd-density cost of 60 simulated "
-        "people (random destinations) counted by ceiling cameras; then drive the "
+        f"{DEFAULT_ROBOT_RADIUS} m, with A* and the crowd-density cost of a busy hour: "
+        f"{DEMO_PEOPLE} simulated people (random destinations) counted for 40 s by 5 m "
+        "ceiling cameras, 5 m of detour worth avoiding one person met. Then drive the "
         "wheelchair on the same trip in closed loop (A* waypoints, the MPC tracker, two "
-        f"laser scanners) among {DEMO_LOOP_PEOPLE} walking people. Prints a JSON summary: "
-        "the plan, and the run's outcome and metrics under 'closed_loop'.",
+        f"laser scanners) at a quieter time: {DEMO_LOOP_PEOPLE} people of the same "
+        "scenario walk, the same cameras count them every control step, and the loop's "
+        "A* weighs their density with the same weight whenever it plans (the loop is "
+        f"not run with {DEMO_PEOPLE} people: minutes long, and the chair timed out). "
+        "Prints a JSON summary: the plan, and the run's outcome and metrics under "
+        "'closed_loop'.",
         epilog=EXIT_CODES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -959,7 +1005,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--no-loop",
         action="store_true",
-        help="plan only; skip the closed-loop run (about 20 s)",
+        help="plan only; skip the closed-loop run (about a minute)",
     )
     p.set_defaults(run=run_demo)
 

@@ -97,6 +97,9 @@ def test_demo_runs_on_the_bundled_default(capsys, tmp_path):
     # The README's main job also drives the chair on that trip among walking people.
     loop = summary["closed_loop"]
     assert loop["outcome"] == "success", loop
+    # Its cameras count those people and its A* pays for their density, as the plan does.
+    assert loop["cameras"] is True and loop["density_weight"] > 0
+    assert loop["first_plan_crowd_cost"] > 0
     assert loop["people_collisions"] == 0 and loop["wall_collision"] is False
     assert loop["peak_speed"] <= 0.55 + 1e-3 and loop["peak_p_delta"] <= 0.2 * 0.2 + 1e-3
     assert (tmp_path / "demo_run.png").stat().st_size > 10_000
