@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import textwrap
 from pathlib import Path
 
 import pytest
@@ -29,3 +30,39 @@ def shared_data_dir() -> Path:
     if not SHARED_DATA_DIR.is_dir():
         pytest.skip(f"shared data set not found at {SHARED_DATA_DIR}")
     return SHARED_DATA_DIR
+
+
+# ------------------------------------------------------- experiment files (bench tests)
+def octile_room(width: int, height: int, wall_rows: int) -> str:
+    """A MovingAI octile map: a room, a wall in column ``width // 2``, rows < ``wall_rows``."""
+    rows = (
+        "".join("@" if (x == width // 2 and y < wall_rows) else "." for x in range(width))
+        for y in range(height)
+    )
+    return f"type octile\nheight {height}\nwidth {width}\nmap\n" + "\n".join(rows)
+
+
+def write_experiment(
+    directory: Path, text: str, name: str = "c.toml", files: dict[str, str] | None = None
+) -> Path:
+    """Write the dedented experiment ``text`` as ``directory / name``, beside ``files``.
+
+    ``files`` maps names (e.g. ``"room.map"``) to the text of the files the
+    experiment refers to. Module-scoped fixtures call this with a
+    ``tmp_path_factory`` directory; tests use the :func:`experiment_file` fixture.
+    """
+    for file_name, content in (files or {}).items():
+        (directory / file_name).write_text(content)
+    path = directory / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+@pytest.fixture
+def experiment_file(tmp_path: Path):
+    """``experiment_file(text, name="c.toml", files=None)``: :func:`write_experiment`, tmp_path."""
+
+    def write(text: str, name: str = "c.toml", files: dict[str, str] | None = None) -> Path:
+        return write_experiment(tmp_path, text, name, files)
+
+    return write

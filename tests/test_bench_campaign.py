@@ -7,7 +7,6 @@ import shutil
 import sqlite3
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -17,11 +16,10 @@ from crowdplan.bench import run_campaign
 from crowdplan.bench.experiment import load_experiment
 from crowdplan.bench.runner import ResultStore, SerialExecutor, run_pending
 from crowdplan.maps.bundled import load_map
+from tests.conftest import octile_room, write_experiment
 from tests.oracles import path_is_collision_free
 
-ROOM = "type octile\nheight 24\nwidth 36\nmap\n" + "\n".join(
-    "".join("@" if (x == 18 and y < 17) else "." for x in range(36)) for y in range(24)
-)
+ROOM = octile_room(36, 24, 17)
 
 CAMPAIGN = """
 name = "room_test"
@@ -64,13 +62,10 @@ N_RUNS = N_EXPERIMENTS * N_PLANNERS * N_REPS
 @pytest.fixture(scope="module")
 def campaign_file(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("campaign")
-    (root / "room.map").write_text(ROOM)
     density = np.zeros((24, 36))
     density[:, 20:30] = 0.02  # a busy band right of the wall (rows are bottom-up)
     np.save(root / "density.npy", density)
-    path = root / "campaign.toml"
-    path.write_text(textwrap.dedent(CAMPAIGN))
-    return path
+    return write_experiment(root, CAMPAIGN, "campaign.toml", {"room.map": ROOM})
 
 
 @pytest.fixture(scope="module")

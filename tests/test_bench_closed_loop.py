@@ -8,7 +8,6 @@ import shutil
 import sqlite3
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
@@ -17,6 +16,7 @@ from crowdplan.bench import run_campaign
 from crowdplan.bench.experiment import ExperimentError, load_experiment
 from crowdplan.bench.ompl_log import OUTCOME_ENUM
 from crowdplan.bench.worker import closed_loop_reproducible, sim_config
+from tests.conftest import write_experiment
 
 # A 3.5 m drive on the station concourse with three people crossing it: A* + MPC
 # and RRT* + pure pursuit, two seeds each (a few seconds per run). RRT* plans with an
@@ -58,15 +58,9 @@ time_limit = 20.0
 N_PLANNERS, N_REPS = 2, 2
 
 
-def write(tmp_path: Path, text: str) -> Path:
-    path = tmp_path / "loop.toml"
-    path.write_text(textwrap.dedent(text))
-    return path
-
-
 @pytest.fixture(scope="module")
 def campaign_file(tmp_path_factory) -> Path:
-    return write(tmp_path_factory.mktemp("loop"), CAMPAIGN)
+    return write_experiment(tmp_path_factory.mktemp("loop"), CAMPAIGN, "loop.toml")
 
 
 @pytest.fixture(scope="module")
@@ -265,7 +259,7 @@ def test_process_pool_gives_the_serial_rows_for_capped_rrtstar(serial_run, campa
     serial = {r["key"]: r for r in serial_run.records}
     assert len(report.records) == len(serial) == N_PLANNERS * N_REPS
     for r in report.records:
-        assert r["deterministic"] is True, r["log_name"]
+        assert r["deterministic"] is True, (r["log_name"], r.get("error"))
         assert _comparable(r) == _comparable(serial[r["key"]]), r["log_name"]
     # RRT* planned in the loop more than once (replan_period = 2 s) under its cap
     rrt = [r for r in report.records if r["log_name"] == "crowdplan_rrt_pp"]
@@ -283,12 +277,12 @@ def test_process_pool_gives_the_serial_rows_for_capped_rrtstar(serial_run, campa
     ],
 )
 def test_reproducible_is_claimed_only_without_wall_clock_budgets(
-    tmp_path, budget, planner_line, reproducible
+    experiment_file, budget, planner_line, reproducible
 ):
     text = CAMPAIGN.replace("max_iterations = 400\n", planner_line + "\n").replace(
         "time_limit = 20.0\n", f"time_limit = 20.0\n{budget}\n"
     )
-    runs = load_experiment(write(tmp_path, text)).runs()
+    runs = load_experiment(experiment_file(text, name="loop.toml")).runs()
     rrt = next(r for r in runs if r.planner.label == "rrt_pp")
     assert closed_loop_reproducible(sim_config(rrt)) is reproducible
 
@@ -309,7 +303,7 @@ def test_closed_loop_on_a_local_dask_cluster_gives_the_same_results(
     first = {r["key"]: r for r in serial_run.records}
     assert len(report.records) == N_PLANNERS * N_REPS
     for r in report.records:  # A* and iteration-capped RRT*: all reproducible
-        assert r["deterministic"] is True, r["log_name"]
+        assert r["deterministic"] is True, (r["log_name"], r.get("error"))
         assert _comparable(r) == _comparable(first[r["key"]]), r["log_name"]
 
 
@@ -369,9 +363,11 @@ def test_closed_loop_on_a_local_dask_cluster_gives_the_same_results(
         ("goal = [20.0, 5.0]", "goal = [20.0, 0.1]", "maps[0].queries[0]", "in collision"),
     ],
 )
-def test_bad_closed_loop_fields_name_file_field_and_reason(tmp_path, old, new, field, reason):
+def test_bad_closed_loop_fields_name_file_field_and_reason(
+    experiment_file, old, new, field, reason
+):
     assert old in CAMPAIGN
-    path = write(tmp_path, CAMPAIGN.replace(old, new, 1))
+    path = experiment_file(CAMPAIGN.replace(old, new, 1), name="loop.toml")
     with pytest.raises(ExperimentError) as info:
         load_experiment(path)
     err = info.value
@@ -379,12 +375,12 @@ def test_bad_closed_loop_fields_name_file_field_and_reason(tmp_path, old, new, f
     assert reason in err.reason
 
 
-def test_closed_loop_fields_are_refused_in_planning_campaigns(tmp_path):
+def test_closed_loop_fields_are_refused_in_planning_campaigns(experiment_file):
     plan = CAMPAIGN.replace('kind = "closed_loop"\n', "")
     with pytest.raises(ExperimentError) as info:
-        load_experiment(write(tmp_path, plan))
+        load_experiment(experiment_file(plan, name="loop.toml"))
     assert info.value.field == "navigator" and "closed-loop" in info.value.reason
     plan = plan.replace("[navigator]\nreplan_period = 2.0\n", "")
     with pytest.raises(ExperimentError) as info:
-        load_experiment(write(tmp_path, plan))
+        load_experiment(experiment_file(plan, name="loop.toml"))
     assert info.value.field == "planners[0].tracker" and "unknown field" in info.value.reason

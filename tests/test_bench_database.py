@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import sqlite3
-import textwrap
 
 from crowdplan.bench import run_campaign
 from crowdplan.bench.experiment import load_experiment
+from tests.conftest import octile_room
 
-ROOM = "type octile\nheight 16\nwidth 24\nmap\n" + "\n".join(
-    "".join("@" if (x == 12 and y < 10) else "." for x in range(24)) for y in range(16)
-)
+ROOM = octile_room(24, 16, 10)
 
 CAMPAIGN = """
 name = "simplified"
@@ -34,10 +32,8 @@ time_limit = 1.0
 """
 
 
-def test_views_rank_crowdplan_runs_beside_ompls_simplified_ones(tmp_path):
-    (tmp_path / "room.map").write_text(ROOM)
-    path = tmp_path / "c.toml"
-    path.write_text(textwrap.dedent(CAMPAIGN))
+def test_views_rank_crowdplan_runs_beside_ompls_simplified_ones(experiment_file, tmp_path):
+    path = experiment_file(CAMPAIGN, files={"room.map": ROOM})
     report = run_campaign(
         load_experiment(path), tmp_path / "out", executor="serial", progress=False, plots=False
     )

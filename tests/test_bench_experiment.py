@@ -9,10 +9,10 @@ import pytest
 
 from crowdplan.bench import run_bench
 from crowdplan.bench.experiment import ExperimentError, load_experiment, random_queries
+from tests.conftest import octile_room
 
-ROOM = "type octile\nheight 20\nwidth 30\nmap\n" + "\n".join(
-    "".join("@" if (x == 15 and y < 14) else "." for x in range(30)) for y in range(20)
-)
+ROOM = octile_room(30, 20, 14)
+ROOM_FILES = {"room.map": ROOM}
 
 GOOD = """
 name = "room"
@@ -51,15 +51,8 @@ max_iterations = 200
 """
 
 
-def write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
-    (tmp_path / "room.map").write_text(ROOM)
-    path = tmp_path / name
-    path.write_text(textwrap.dedent(text))
-    return path
-
-
-def test_good_file_expands_into_the_grid(tmp_path):
-    c = load_experiment(write(tmp_path, GOOD))
+def test_good_file_expands_into_the_grid(experiment_file):
+    c = load_experiment(experiment_file(GOOD, files=ROOM_FILES))
     assert [p.log_name for p in c.planners] == [
         "crowdplan_astar",
         "crowdplan_rrt_fast",
@@ -75,18 +68,19 @@ def test_good_file_expands_into_the_grid(tmp_path):
     names = [e.name for e in c.experiments()]
     assert names[0] == "room-q0-nocrowd-w0-t0.5-i200" and len(set(names)) == len(names)
     # the same file gives the same keys (resume depends on it)
-    assert [r.key for r in load_experiment(write(tmp_path, GOOD)).runs()] == [r.key for r in runs]
+    again = load_experiment(experiment_file(GOOD, files=ROOM_FILES))
+    assert [r.key for r in again.runs()] == [r.key for r in runs]
 
 
-def test_yaml_file_is_the_same_campaign(tmp_path):
+def test_yaml_file_is_the_same_campaign(experiment_file):
     import tomllib
 
     import yaml
 
     data = tomllib.loads(textwrap.dedent(GOOD))
-    path = write(tmp_path, yaml.safe_dump(data), "c.yaml")
+    path = experiment_file(yaml.safe_dump(data), "c.yaml", files=ROOM_FILES)
     assert [r.key for r in load_experiment(path).runs()] == [
-        r.key for r in load_experiment(write(tmp_path, GOOD)).runs()
+        r.key for r in load_experiment(experiment_file(GOOD, files=ROOM_FILES)).runs()
     ]
 
 
@@ -114,9 +108,9 @@ def test_yaml_file_is_the_same_campaign(tmp_path):
         ('name = "room"', 'name = "my room"', "name", "letters, digits"),
     ],
 )
-def test_bad_fields_name_file_field_and_reason(tmp_path, old, new, field, reason):
+def test_bad_fields_name_file_field_and_reason(experiment_file, old, new, field, reason):
     assert old in GOOD
-    path = write(tmp_path, GOOD.replace(old, new, 1))
+    path = experiment_file(GOOD.replace(old, new, 1), files=ROOM_FILES)
     with pytest.raises(ExperimentError) as info:
         load_experiment(path)
     err = info.value
@@ -127,26 +121,26 @@ def test_bad_fields_name_file_field_and_reason(tmp_path, old, new, field, reason
     assert err.exit_code == 17
 
 
-def test_syntax_error_and_missing_file(tmp_path):
+def test_syntax_error_and_missing_file(experiment_file, tmp_path):
     with pytest.raises(ExperimentError, match=r"\(syntax\): not valid TOML"):
-        load_experiment(write(tmp_path, "name = \n"))
+        load_experiment(experiment_file("name = \n", files=ROOM_FILES))
     with pytest.raises(ExperimentError, match="no such file"):
         load_experiment(tmp_path / "absent.toml")
 
 
-def test_bad_file_is_rejected_before_any_run(tmp_path):
-    path = write(tmp_path, GOOD.replace('planner = "astar"', 'planner = "nope"'))
+def test_bad_file_is_rejected_before_any_run(experiment_file, tmp_path):
+    path = experiment_file(GOOD.replace('planner = "astar"', 'planner = "nope"'), files=ROOM_FILES)
     out = tmp_path / "out"
     with pytest.raises(ExperimentError):
         run_bench(path, out, executor="serial", progress=False)
     assert not out.exists()
 
 
-def test_random_queries_are_seeded_and_connected(tmp_path):
+def test_random_queries_are_seeded_and_connected(experiment_file):
     from crowdplan.maps.bundled import load_map
     from crowdplan.planners.base import Problem
 
-    grid = load_map(str(write(tmp_path, GOOD).parent / "room.map"))
+    grid = load_map(str(experiment_file(GOOD, files=ROOM_FILES).parent / "room.map"))
     qs = random_queries(grid, 5, seed=2, min_distance=10.0, robot_radius=0.4)
     assert qs == random_queries(grid, 5, seed=2, min_distance=10.0, robot_radius=0.4)
     assert qs != random_queries(grid, 5, seed=3, min_distance=10.0, robot_radius=0.4)

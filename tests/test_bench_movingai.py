@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sqlite3
-import textwrap
 from pathlib import Path
 
 import pytest
@@ -39,14 +38,8 @@ time_limit = 2.0
 N_QUERIES, N_PLANNERS = 4, 2
 
 
-def write(tmp_path: Path, text: str) -> Path:
-    path = tmp_path / "scen.toml"
-    path.write_text(textwrap.dedent(text))
-    return path
-
-
-def test_queries_come_from_the_chosen_buckets(tmp_path):
-    campaign = load_experiment(write(tmp_path, CAMPAIGN))
+def test_queries_come_from_the_chosen_buckets(experiment_file):
+    campaign = load_experiment(experiment_file(CAMPAIGN, name="scen.toml"))
     (spec,) = campaign.maps
     by_bucket = scenarios_by_bucket(load_movingai_scenarios(f"{ARENA}.scen"))
     expected = [sc for b in (2, 5) for sc in by_bucket[b][:2]]
@@ -56,9 +49,9 @@ def test_queries_come_from_the_chosen_buckets(tmp_path):
     assert len(campaign.experiments()) == N_QUERIES
 
 
-def test_astar_meets_the_published_optimum_in_the_database(tmp_path):
+def test_astar_meets_the_published_optimum_in_the_database(experiment_file, tmp_path):
     report = run_campaign(
-        load_experiment(write(tmp_path, CAMPAIGN)),
+        load_experiment(experiment_file(CAMPAIGN, name="scen.toml")),
         tmp_path / "out",
         executor="serial",
         progress=False,
@@ -102,30 +95,30 @@ def test_astar_meets_the_published_optimum_in_the_database(tmp_path):
         (f'map = "{ARENA}"', 'map = "station"', "maps[0].scen.file", "cells of 0.05 m"),
     ],
 )  # fmt: skip
-def test_bad_scen_fields_name_file_field_and_reason(tmp_path, old, new, field, reason):
+def test_bad_scen_fields_name_file_field_and_reason(experiment_file, old, new, field, reason):
     assert old in CAMPAIGN
-    path = write(tmp_path, CAMPAIGN.replace(old, new, 1))
+    path = experiment_file(CAMPAIGN.replace(old, new, 1), name="scen.toml")
     with pytest.raises(ExperimentError) as info:
         load_experiment(path)
     assert (info.value.file, info.value.field) == (str(path), field)
     assert reason in info.value.reason
 
 
-def test_scen_of_another_map_of_the_same_size_is_refused(tmp_path):
+def test_scen_of_another_map_of_the_same_size_is_refused(experiment_file, tmp_path):
     other = tmp_path / "other.map"
     other.write_text(ARENA.read_text())  # same cells, another name
     text = CAMPAIGN.replace(f'map = "{ARENA}"', f'map = "{other}"')
     with pytest.raises(ExperimentError) as info:
-        load_experiment(write(tmp_path, text))
+        load_experiment(experiment_file(text, name="scen.toml"))
     assert info.value.field == "maps[0].scen.file"
     assert "is for map 'arena.map', not 'other.map'" in info.value.reason
 
 
-def test_malformed_scen_file_is_named(tmp_path):
+def test_malformed_scen_file_is_named(experiment_file, tmp_path):
     bad = tmp_path / "bad.scen"
     bad.write_text("version 1\n2\tarena.map\t49\t49\t1\t1\n")
     text = CAMPAIGN.replace(f'file = "{ARENA}.scen"', f'file = "{bad}"')
     with pytest.raises(ExperimentError) as info:
-        load_experiment(write(tmp_path, text))
+        load_experiment(experiment_file(text, name="scen.toml"))
     assert info.value.field == "maps[0].scen.file"
     assert "line 2 has 6 fields, expected 9" in info.value.reason
