@@ -75,7 +75,11 @@ limits, the point-P offset) can then catch up. At the full 0.55 m/s the chair
 was always late, RRTX moved its target node on along the tree (``updateRobot``
 counts a node whose time has passed as reached), the robot's edge to it became
 too fast to be admissible and the target was searched again, often behind the
-chair: the chair dithered and timed out in our trials.
+chair: the chair dithered and timed out in our trials. The factory also sets the
+closed-loop rules of the RRTX module notes, "Closed loop among people"
+(:data:`RRTX_CLOSED_LOOP`: no fade of the people cost past the prediction horizon,
+people's spread capped at 0.5 m, commitment to the previous path unless the new one
+is 1 s cheaper, the path joined from the pose); options given override them.
 
 ``valid == False`` (the replanner knows no path to the goal within its horizon,
 or the robot's pose is off its tree and cannot be reconnected) is handled by
@@ -139,6 +143,7 @@ from crowdplan.tracking.base import Command, Tracker
 from crowdplan.tracking.obstacles import extract_obstacles, polyline_segments, scan_to_points
 
 __all__ = [
+    "RRTX_CLOSED_LOOP",
     "RRTX_PLAN_SPEED",
     "Navigator",
     "NavigatorConfig",
@@ -156,6 +161,16 @@ _COST_SAMPLE = 0.25  # m between the path points where the people's cost is eval
 _DEFAULT_RATE = 5.0  # Hz, a replanner's update rate when nothing else says
 #: Top speed the ``"rrtx"`` replanner plans its schedule with unless ``v_max`` is given, m/s.
 RRTX_PLAN_SPEED = 0.4
+#: :class:`~crowdplan.planners.rrtx.RRTXConfig` fields the ``"rrtx"`` factory sets unless
+#: given: the closed-loop rules of the RRTX module notes ("Closed loop among people").
+RRTX_CLOSED_LOOP: dict[str, Any] = {
+    "space": "xyt",
+    "v_max": RRTX_PLAN_SPEED,
+    "prediction_fade": math.inf,
+    "people_max_std": 0.5,
+    "commit_margin": 1.0,
+    "join_path": True,
+}
 
 
 @runtime_checkable
@@ -214,7 +229,7 @@ def _make_rrtx(
     from crowdplan.planners.rrtx import RRTXConfig, RRTXReplanner
 
     try:
-        config = RRTXConfig(**{"space": "xyt", "seed": seed, "v_max": RRTX_PLAN_SPEED, **options})
+        config = RRTXConfig(**{**RRTX_CLOSED_LOOP, "seed": seed, **options})
     except TypeError as exc:
         raise InvalidArgument(f"planner 'rrtx': {exc}") from None
     return RRTXReplanner(grid, goal, robot_radius, config)

@@ -824,3 +824,120 @@ def test_straight_line_seed_gives_a_top_speed_path_on_a_sparse_tree() -> None:
     v, u, _ = tree.graph_edges()
     keep = u != ROOT
     assert tree.space.admissible(tree.X[v[keep]], tree.X[u[keep]]).all()
+
+
+def test_people_max_std_caps_every_persons_spread() -> None:
+    """``max_std``: each person's variance per axis (heading, normal) is
+    ``min(model's, cap^2) + floor``, checked against the library's disc integral with
+    the capped covariance built here; a standing person's isotropic one likewise."""
+    from crowdplan.humans.occupancy import disc_overlap_probability
+
+    rng = np.random.default_rng(11)
+    n = 6
+    vel = rng.normal(0, 0.8, (n, 2))
+    vel[0] = 0.0  # one standing person
+    people = Pedestrians(np.arange(n), rng.uniform(0, 6, (n, 2)), vel, radii=0.3)
+    model = LinearHumanModel(speed="observed", noise="continuous")
+    kw = dict(t0=1.0, robot_radius=0.3, cost_dt=0.05, probability_floor=0.0, model=model)
+    capped = PeopleCost(people, max_std=0.5, **kw)
+    A = np.column_stack([rng.uniform(0, 6, (120, 2)), rng.uniform(1.0, 9.0, 120)])
+    B = np.column_stack(
+        [A[:, :2] + rng.uniform(-1, 1, (120, 2)), A[:, 2] + rng.uniform(0.5, 3.0, 120)]
+    )
+    pred, _ = capped.integrals(A, B)
+    seg, pts, ts, w = capped.samples(A, B)
+    tau = np.clip(ts - 1.0, 0.0, 5.0)
+    speeds = np.hypot(*vel.T)
+    e = np.where(speeds[:, None] > 0, vel / np.where(speeds > 0, speeds, 1)[:, None], [1, 0])
+    nrm = np.column_stack([-e[:, 1], e[:, 0]])
+    lat = model.lateral_variance(tau)
+    lon = (model.sigma_speed * tau) ** 2
+    free = np.ones(len(ts))
+    for i in range(n):
+        if speeds[i] > 0:
+            v_e, v_n = np.minimum(lon, 0.25), np.minimum(lat, 0.25)
+        else:
+            v_e = v_n = np.minimum(lat + lon, 0.25)
+        v_e, v_n = v_e + model.min_std**2, v_n + model.min_std**2
+        cov = v_e[:, None, None] * np.outer(e[i], e[i]) + v_n[:, None, None] * np.outer(
+            nrm[i], nrm[i]
+        )
+        mean = people.positions[i] + tau[:, None] * vel[i]
+        free *= 1.0 - disc_overlap_probability(mean, cov, pts, 0.6)
+    expected = np.bincount(seg, (1.0 - free) * w, minlength=len(A))
+    assert np.allclose(pred, expected, rtol=1e-7, atol=1e-10)
+    assert (pred > 0).sum() > 20
+    assert not np.allclose(PeopleCost(people, **kw).integrals(A, B)[0], pred)
+    with pytest.raises(InvalidArgument, match="max_std"):
+        PeopleCost(people, max_std=0.0, **kw)
+    with pytest.raises(InvalidArgument, match="people_max_std"):
+        RRTXConfig(people_max_std=-1.0)
+
+
+@pytest.mark.parametrize("fade", [1.0, np.inf])
+def test_waiting_past_the_horizon_pays_only_while_the_people_cost_fades(fade) -> None:
+    """The rule that ended the postponement (module notes, "People beyond the prediction
+    horizon"): with the frozen prediction at full weight and a capped spread, an edge
+    past the horizon costs the same whenever it is driven, so putting a meeting off
+    beyond the horizon (a wait) buys nothing; with the former 1 s fade it became free."""
+    people = Pedestrians([1, 2], [[4.0, 2.0], [6.0, 1.0]], [[-0.6, 0.0], [0.0, 0.0]], radii=0.3)
+    pc = PeopleCost(people, 0.0, 0.35, cost_dt=0.1, fade=fade, max_std=0.5)
+    A = np.array([[1.0, 2.0, 0.0], [3.0, 1.5, 0.0], [5.0, 1.0, 0.0]])
+    B = A + np.array([2.0, 0.0, 5.0])
+    shift = [np.array([0.0, 0.0, s]) for s in (6.0, 9.0, 20.0)]
+    late = [np.array(pc.integrals(A + d, B + d)) for d in shift]
+    if np.isinf(fade):
+        assert late[0][0][[0, 2]].min() > 0.05  # both people still matter past the horizon
+        assert all(np.array_equal(late[0], x) for x in late[1:])
+    else:
+        assert all(np.all(x == 0) for x in late)
+
+
+def _hall_replanner(**options) -> RRTXReplanner:
+    cfg = RRTXConfig(space="xyt", initial_samples=300, samples_per_update=20,
+                     time_horizon=30.0, seed=1, **options)  # fmt: skip
+    return RRTXReplanner(OccupancyGrid(np.zeros((40, 80), np.int8), 0.1), (7.3, 2.0), 0.3, cfg)
+
+
+def test_joined_path_is_a_cheaper_suffix_of_the_tree_path() -> None:
+    """``join_path``: the same tree (the option does not touch it), a path from the pose
+    to a node of the tree path and on along it, costing no more than the tree path;
+    with nobody near the start the candidates tie and the farthest is taken."""
+    people = Pedestrians([1], [[6.0, 0.5]], [[0.0, 0.5]])
+    plain, joined = _hall_replanner(), _hall_replanner(join_path=True)
+    for t in (0.0, 0.2):
+        a = plain.update((0.5, 2.0, 0.0), people, t)
+        b = joined.update((0.5, 2.0, 0.0), people, t)
+    assert np.array_equal(plain.tree.X[: plain.tree.n], joined.tree.X[: joined.tree.n], True)
+    A = np.column_stack([a.positions, a.times])
+    B = np.column_stack([b.positions, b.times])
+    assert np.array_equal(B[0], A[0]) and np.array_equal(B[1:], A[len(A) - len(B) + 1 :])
+    assert len(B) < len(A)  # this case joins past the first node
+    hops = len(A) - 1
+    assert joined.path_cost(B) <= plain.path_cost(A) + plain.cfg.epsilon * hops + 1e-9
+
+
+def test_commitment_keeps_the_retimed_previous_path_unless_much_cheaper() -> None:
+    """``commit_margin``: a chair left 1 s behind its schedule gets the previous path,
+    delayed as a whole so that its first leg is at top speed, unless the tree's path is
+    cheaper by more than the margin; the reported costs are the paths' exact costs."""
+    planner = _hall_replanner(commit_margin=1.0, join_path=True)
+    first = planner.update((0.5, 2.0, 0.0), None, 0.0)
+    prev = np.column_stack([first.positions, first.times])
+    second = planner.update((0.5, 2.0, 0.0), None, 1.0)  # the chair did not move
+    s = second.stats
+    assert s["committed"] and s["new_cost"] >= s["previous_cost"] - 1.0
+    rest = prev[prev[:, 2] > 1.0]
+    assert np.array_equal(second.positions[1:], rest[:, :2])
+    delay = second.times[1:] - rest[:, 2]
+    assert np.allclose(delay, delay[0], atol=1e-9) and delay[0] > 0
+    leg = np.hypot(*(second.positions[1] - second.positions[0]))
+    assert leg / (second.times[1] - second.times[0]) == pytest.approx(planner.cfg.v_max)
+    states = np.column_stack([second.positions, second.times])
+    assert s["previous_cost"] == pytest.approx(planner.path_cost(states), rel=1e-12)
+    # Without commitment the same tree's path is returned, and no comparison is made.
+    free = _hall_replanner(join_path=True)
+    free.update((0.5, 2.0, 0.0), None, 0.0)
+    assert "committed" not in free.update((0.5, 2.0, 0.0), None, 1.0).stats
+    with pytest.raises(InvalidArgument, match="commit_margin"):
+        RRTXConfig(commit_margin=-1.0)

@@ -77,8 +77,9 @@ fade from 1 at the horizon to 0 ``prediction_fade`` seconds later (default 1 s;
 costs its travel time only, and only edges in that first slab of time can change
 when people move. What the planner gives up: avoiding where people will be more
 than 6 s ahead, which the linear model does not know anyway; the receding horizon
-brings them in as the robot gets closer (at 0.55 m/s, 6 s is 3.3 m). A static
-crowd-density layer is the right tool for the long term (not yet in this space).
+brings them in as the robot gets closer (at 0.55 m/s, 6 s is 3.3 m). In closed loop
+the fade made waiting the cost's optimum: the navigator's ``"rrtx"`` factory uses
+``prediction_fade=inf`` (next section).
 
 Standing people
 ---------------
@@ -91,20 +92,64 @@ Measured: a 0.5 m cap did not change the closed-loop ``corridor_head_on`` run (s
 0, 10 people: still a timeout, plans still waiting 2-5 s), so the default stays the
 model's.
 
-Known limitation: postponement among oncoming people
-----------------------------------------------------
-In ``corridor_head_on`` (people walk west and stop near the chair's start) every
-update plans to wait or back off 2-5 s and arrive 5-8 s later than the straight
-line; the chair never sets off. Measured (closed loop, seed 0, 10 people): the first
-plan costs 36 s, all travel time, while the straight top-speed line costs 58 s
-(28 s travel and 30 s of people terms), so waiting is the optimum of this cost, not
-a sparse tree. The cause is the fade past the prediction horizon: a meeting more than
-``prediction_horizon + prediction_fade`` (6 s) ahead costs nothing, so pushing the
-meeting beyond it (waiting, backing off) is always worth a few seconds, and one
-update later the horizon has moved and the same holds. ``prediction_fade=inf`` (no
-free future) still timed out (it plans to go at once at first, then waits 7 s).
-Not fixed here: it needs a cost for people beyond the horizon that does not vanish
-(e.g. a crowd-density layer) or a rule that commits to a plan.
+Closed loop among people: what ended the postponement
+-----------------------------------------------------
+Before this, in the ``benchmarks/social_nav.py`` campaign (3 seeds per cell) RRTX reached
+the goal in 3 of 27 runs (A* with inflated people 21/27, static RRT* 25/27): the chair
+waited and dithered until the 60 s limit. Diagnosed causes, and what was done (the
+``"rrtx"`` factory of :mod:`crowdplan.navigation` turns all three on; the
+:class:`RRTXConfig` defaults keep the former behaviour, which the invariant tests
+check against the library's models):
+
+1. **The people cost rewarded waiting.** With the 1 s fade a meeting more than 6 s
+   ahead cost nothing, so putting it off (waiting, backing off) always paid, and one
+   update later the same held again; and the model's spread, growing as ``tau^1.5``,
+   makes the future look emptier than the present. Now (``prediction_fade=inf``,
+   ``people_max_std=0.5``): past the horizon the people terms keep full weight with
+   the prediction frozen at its last mean, so an edge there costs the same whenever it
+   is driven (``tests/test_rrtx.py::test_waiting_past_the_horizon_pays_only_while_the_
+   people_cost_fades``), and every person's standard deviation per axis is capped at
+   0.5 m (:class:`~crowdplan.planners.rrtx_spaces.PeopleCost` ``max_std``). The cost
+   stays additive per edge and time-causal, so the tree's invariants are unchanged.
+2. **No commitment.** The tree's path changed homotopy between 5 Hz updates. Now
+   (``commit_margin=1.0``, "Commitment" below) the previous path, re-timed from the
+   chair's pose, is kept unless the tree's is cheaper by more than 1 s.
+3. **The path began with a hop to a nearby, later node** (often beside or behind the
+   chair: the tree is sparse in time near the robot), which the timed MPC tracker
+   turned into a stall and a recovery turn in place. Now (``join_path``, "Joining the
+   path" below) the path goes from the pose straight to the best node of its tree path.
+
+Measured (closed loop, ``benchmarks/social_nav.py`` settings, seed 0, one run each):
+``crossing`` 5 people: the former settings time out 7.9 m short, ``join_path`` alone
+times out 7.3 m short, all three reach the goal (48.4 s, no collision); ``head_on`` 10
+people: the former settings time out 12.3 m short (the chair never set off), the cost
+change and commitment alone still time out 11.7 m short, all three time out 4.4 m
+short. The campaign's figures are in ``benchmarks/results/`` (benchmarks README).
+
+Commitment
+----------
+With ``commit_margin`` set, each update compares the tree's path with the previous
+returned path from the robot's pose (:meth:`RRTXReplanner.retimed_previous`: its
+states later than now, delayed all by the same amount when the chair is late, so that
+the first leg is at top speed). Both are costed exactly under the prediction in use
+(:meth:`RRTXReplanner.path_cost`: inf when a leg is not admissible or not free); the
+previous one is returned unless the tree's is cheaper by more than the margin
+(``stats["committed"]``, ``stats["new_cost"]``, ``stats["previous_cost"]``). Only the
+returned path is affected, not the tree. A path from a snapped start ("A pose near a
+wall") is never compared (its first leg is inside the margin by design).
+
+Joining the path
+----------------
+The tree path from ``v_bot`` starts at whatever node ``updateRobot`` chose, which in a
+sparse tree is often a node near the robot but seconds later (a wait, or a step aside
+or back). With ``join_path`` the returned path goes from the pose straight to the node
+``j`` of that tree path that minimises ``cost(pose -> j) + lmc(j)``, the last such node
+within 1e-6 s (:meth:`RRTXReplanner.join_index`). Travel time does not depend on the
+route to a node (a direct motion arrives when the path through the earlier nodes does),
+so without people near the first hops the candidates tie and the farthest one reachable
+by a free, admissible straight motion is taken: the straightest start. ``v_bot`` itself
+is a candidate, so the joined path is never costlier up to the tree's epsilon. The tree
+and ``v_bot`` are unchanged.
 
 Seeding the lower face
 ----------------------
@@ -253,6 +298,18 @@ class RRTXConfig:
     standing_max_std : float
         Cap on a standing person's predicted standard deviation, m (``inf``: the model's,
         which grows without bound). See "Standing people" in the module notes.
+    people_max_std : float
+        Cap on every person's predicted standard deviation per axis, m (``inf``: the
+        model's). See "People beyond the prediction horizon" in the module notes.
+    commit_margin : float or None
+        Commitment of the replanner (module notes, "Commitment"): the previous path,
+        re-timed from the robot's pose and costed under the current prediction, is kept
+        unless the tree's path is cheaper by more than this many seconds. ``None``
+        (default): every update returns the tree's path.
+    join_path : bool
+        The returned path goes from the robot's pose straight to the node of its tree path
+        that minimises the cost of that motion plus the node's ``lmc`` (module notes,
+        "Joining the path"); False (default): to ``v_bot``.
     cost_dt : float
         Integration step of the people costs along an edge while planning, s.
     report_dt : float
@@ -299,6 +356,9 @@ class RRTXConfig:
     prediction_tolerance: float = 0.1
     prediction_max_age: float = 0.6
     standing_max_std: float = math.inf
+    people_max_std: float = math.inf
+    commit_margin: float | None = None
+    join_path: bool = False
     cost_dt: float = 0.2
     report_dt: float = 0.01
     prediction_weight: float = 10.0
@@ -336,6 +396,20 @@ class RRTXConfig:
             raise InvalidArgument(
                 f"RRTXConfig.standing_max_std must be > 0 (inf: uncapped), "
                 f"got {self.standing_max_std!r}"
+            )
+        if not (isinstance(self.people_max_std, int | float) and self.people_max_std > 0):
+            raise InvalidArgument(
+                f"RRTXConfig.people_max_std must be > 0 (inf: uncapped), "
+                f"got {self.people_max_std!r}"
+            )
+        if self.commit_margin is not None and not (
+            isinstance(self.commit_margin, int | float)
+            and math.isfinite(self.commit_margin)
+            and self.commit_margin >= 0
+        ):
+            raise InvalidArgument(
+                f"RRTXConfig.commit_margin must be None or a finite value >= 0 s, "
+                f"got {self.commit_margin!r}"
             )
         if self.orphan_threshold is not None and not self.orphan_threshold >= 0:
             raise InvalidArgument(f"orphan_threshold must be >= 0, got {self.orphan_threshold!r}")
@@ -1140,6 +1214,11 @@ def _path_from_states(
 
 
 # -------------------------------------------------------------- replanner
+# Travel time telescopes (a direct motion to a node arrives when the path through the
+# nodes before it does), so joins tie up to rounding unless people costs differ.
+_JOIN_TIE = 1e-6
+
+
 class RRTXReplanner:
     """RRTX in (x, y, t) among predicted people, driven by the simulator.
 
@@ -1205,6 +1284,7 @@ class RRTXReplanner:
         self._last_goal_t = -INF
         self._last_t = -INF
         self.updates = 0
+        self._committed: NDArray[np.float64] | None = None  # states of the last path
 
     def _people_cost(self, people: Pedestrians | None, t: float) -> PeopleCost | None:
         if people is None or len(people) == 0:
@@ -1216,6 +1296,7 @@ class RRTXReplanner:
             horizon=self.cfg.prediction_horizon,
             fade=self.cfg.prediction_fade,
             standing_max_std=self.cfg.standing_max_std,
+            max_std=self.cfg.people_max_std,
             cost_dt=self.cfg.cost_dt,
             probability_floor=self.cfg.probability_floor,
             proxemic_cutoff=self.cfg.proxemic_cutoff,
@@ -1326,7 +1407,83 @@ class RRTXReplanner:
             prediction_refreshed=refreshed,
             prediction_age=0.0 if kept is None else float(t) - kept.t0,
         )
-        return self._result(pose, stats, start)
+        states = self._states(pose, start)
+        # A snapped start's first leg is inside the margin by design: no comparison then.
+        if states is not None and self.cfg.commit_margin is not None and start is pose:
+            states = self._commit(pose, states, stats)
+        self._committed = states
+        return self._result(pose, stats, start, states)
+
+    def _states(self, pose: NDArray, start: NDArray) -> NDArray[np.float64] | None:
+        """The tree's path from ``pose`` as states (None: no path, or the final leg)."""
+        tree = self.tree
+        assert tree is not None
+        if tree.v_bot < 0 or np.hypot(*(pose[:2] - self.goal)) <= self.cfg.goal_tolerance:
+            return None
+        nodes = np.array(tree.tree_path(tree.v_bot), dtype=np.int64)
+        if start is pose and self.cfg.join_path:
+            nodes = nodes[self.join_index(pose, nodes) :]
+        head = pose[None] if start is pose else np.vstack([pose, start])
+        return np.vstack([head, tree.X[nodes]])
+
+    def join_index(self, pose: NDArray, nodes: NDArray[np.int64]) -> int:
+        """Where the robot joins the tree path ``nodes`` (module notes, "Joining the path"):
+        the last index whose direct motion from ``pose`` plus ``lmc`` is least (within
+        ``_JOIN_TIE`` s); 0 when no direct motion is possible."""
+        tree = self.tree
+        assert tree is not None
+        total = tree._robot_edge(pose, nodes) + tree.lmc[nodes]
+        best = float(np.min(total))
+        if not math.isfinite(best):
+            return 0
+        return int(np.flatnonzero(total <= best + _JOIN_TIE)[-1])
+
+    def retimed_previous(self, pose: NDArray) -> NDArray[np.float64] | None:
+        """The previous path from ``pose`` (module notes, "Commitment"), or None.
+
+        Its states later than ``pose``'s time, after ``pose`` itself; if the first leg is
+        then faster than ``v_max`` (the robot is late), all of them are delayed by the
+        same amount, so the first leg is at top speed and the others keep their speeds.
+        None when nothing of it is left.
+        """
+        old = self._committed
+        if old is None:
+            return None
+        rest = old[old[:, 2] > pose[2]]
+        if len(rest) == 0:
+            return None
+        gap = float(np.hypot(*(rest[0, :2] - pose[:2])))
+        late = gap / self.cfg.v_max - (rest[0, 2] - pose[2])
+        if late > 0:
+            rest = rest.copy()
+            rest[:, 2] += late * (1.0 + 1e-9) + 1e-9  # a hair slower: admissible
+        return np.vstack([pose[None], rest])
+
+    def path_cost(self, states: NDArray) -> float:
+        """Cost of the motion through ``states`` under the prediction in use (inf when a
+        leg is not admissible, not free on the map or blocked)."""
+        tree = self.tree
+        assert tree is not None
+        A, B = states[:-1], states[1:]
+        if len(A) == 0:
+            return 0.0
+        if not np.all(self.space.edges_valid(A, B) & ~tree._blocked_mask(A, B)):
+            return INF
+        return float(self.space.edge_costs(A, B)[0].sum())
+
+    def _commit(self, pose: NDArray, states: NDArray, stats: dict) -> NDArray[np.float64]:
+        """The tree's path, or the re-timed previous one unless the tree's is cheaper by
+        more than ``commit_margin`` (module notes, "Commitment")."""
+        new_cost = self.path_cost(states)
+        old = self.retimed_previous(pose)
+        old_cost = INF if old is None else self.path_cost(old)
+        stats.update(committed=False, new_cost=new_cost, previous_cost=old_cost)
+        if old is not None and math.isfinite(old_cost):
+            assert self.cfg.commit_margin is not None
+            if not new_cost < old_cost - self.cfg.commit_margin:
+                stats["committed"] = True
+                return old
+        return states
 
     def _seed_straight(self, start: NDArray) -> int:
         """Insert the top-speed straight line from ``start`` to the goal as a chain of states
@@ -1413,13 +1570,23 @@ class RRTXReplanner:
         deviation = kept.mean_deviation(fresh, t, kept.t0 + kept.horizon)
         return bool(np.all(deviation <= cfg.prediction_tolerance))
 
-    def _result(self, pose: NDArray, stats: dict, start: NDArray | None = None) -> TimedPath:
+    def _result(
+        self,
+        pose: NDArray,
+        stats: dict,
+        start: NDArray | None = None,
+        states: NDArray | None = None,
+    ) -> TimedPath:
         planning = self.space.people_cost
         if planning is not None:  # report the parts at the fine step, without truncation
             self.space.people_cost = dataclasses.replace(
                 planning, cost_dt=self.cfg.report_dt, probability_floor=0.0
             )
         try:
+            if states is not None:
+                if self.tree is not None and self.tree.v_bot >= 0:
+                    stats["tree_cost"] = float(self.tree.lmc[self.tree.v_bot])
+                return _path_from_states(self.space, states, True, stats)
             return self._path(pose, stats, pose if start is None else start)
         finally:
             self.space.people_cost = planning

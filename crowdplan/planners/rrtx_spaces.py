@@ -400,6 +400,13 @@ class PeopleCost:
         is a walker's heading noise, which for a standing person grows without bound (2 m
         at 5 s with the defaults) and covers a corridor. ``inf`` (default) is the model's,
         what :class:`~crowdplan.costmaps.predicted.PredictedOccupancy` computes.
+    max_std : float
+        Cap on *every* person's predicted standard deviation along each of its axes
+        (heading and normal; a standing person's isotropic one), m, before the model's
+        floor is added. ``inf`` (default): the model's. A finite cap keeps the prediction
+        from looking emptier the farther ahead it goes (the spread grows as ``tau^1.5``
+        and thins the probability out), the "freezing robot" effect: with it, meeting a
+        person later is not cheaper than meeting them now.
 
     Examples
     --------
@@ -426,8 +433,11 @@ class PeopleCost:
     space: PersonalSpace = field(default_factory=PersonalSpace)
     fade: float = math.inf
     standing_max_std: float = math.inf
+    max_std: float = math.inf
 
     def __post_init__(self) -> None:
+        if not (self.max_std > 0):
+            raise InvalidArgument(f"max_std must be > 0 m (inf: the model's), got {self.max_std!r}")
         if not (self.standing_max_std > 0):
             raise InvalidArgument(
                 f"standing_max_std must be > 0 m (inf: the model's), got {self.standing_max_std!r}"
@@ -458,6 +468,9 @@ class PeopleCost:
         cov = pred.covariances
         var_e = np.einsum("ni,knij,nj->kn", e, cov, e)
         var_n = np.einsum("ni,knij,nj->kn", n, cov, n)
+        if math.isfinite(self.max_std):  # every person, per axis (as the kernel)
+            cap = self.max_std**2 + self.model.min_std**2
+            var_e, var_n = np.minimum(var_e, cap), np.minimum(var_n, cap)
         if math.isfinite(self.standing_max_std):  # standing: isotropic, capped (as the kernel)
             _, _, moving = self._frames()
             cap = self.standing_max_std**2 + self.model.min_std**2
@@ -598,7 +611,8 @@ class PeopleCost:
         par = np.array(
             [self.t0, self.horizon, model.noise_intensity, model.sigma_speed,
              model.min_std**2, self.robot_radius, z_p, thr,
-             max(self.proxemic_cutoff, _NEGLIGIBLE), self.fade, self.standing_max_std**2],
+             max(self.proxemic_cutoff, _NEGLIGIBLE), self.fade, self.standing_max_std**2,
+             self.max_std**2],
             dtype=float,
         )  # fmt: skip
         P = self._kernel_people
@@ -801,7 +815,7 @@ _PX, _PY, _VX, _VY, _EX, _EY, _WALK, _RAD, _FX, _FY, _FWALK, _FRONT, _SIDE, _REA
     15
 )
 # Entries of the scalar parameter vector.
-_T0, _HOR, _Q, _SSPEED, _FLOOR, _RROBOT, _ZP, _THR, _CUT, _FADE, _SCAP = range(11)
+_T0, _HOR, _Q, _SSPEED, _FLOOR, _RROBOT, _ZP, _THR, _CUT, _FADE, _SCAP, _VCAP = range(12)
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -877,6 +891,7 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
     )  # fmt: skip
     fade = par[_FADE]
     stand_cap = par[_SCAP]
+    var_cap = par[_VCAP]  # on every person's variance per axis (inf: none)
     near_p = np.zeros(N, dtype=np.bool_)
     near_x = np.zeros(N, dtype=np.bool_)
     ta, tb = A[j, 2], B[j, 2]
@@ -906,9 +921,9 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
         vt = q * tau_b**3 / 3.0
         vl = (sigma_speed * tau_b) ** 2
         if P[i, _WALK] > 0:
-            vl, vt = vl + floor_var, vt + floor_var
+            vl, vt = min(vl, var_cap) + floor_var, min(vt, var_cap) + floor_var
         else:
-            vl = vt = min(vl + vt, stand_cap) + floor_var
+            vl = vt = min(vl + vt, stand_cap, var_cap) + floor_var
         s_e, s_n = math.sqrt(vl), math.sqrt(vt)
         R = robot_radius + P[i, _RAD]
         g_e, g_n = d_e - R, d_n - R
@@ -937,12 +952,12 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
         # the lateral one once the lateral noise exceeds the longitudinal one.
         vt0 = q * tau**3 / 3.0
         vl0 = (sigma_speed * tau) ** 2
-        vl, vt = vl0 + floor_var, vt0 + floor_var
+        vl, vt = min(vl0, var_cap) + floor_var, min(vt0, var_cap) + floor_var
         lat_major = vt >= vl
         major, minor = (vt, vl) if lat_major else (vl, vt)
         iso_walk = major - minor <= _ISOTROPIC_RTOL * major
         s_major, s_minor = math.sqrt(major), math.sqrt(minor)
-        var_stand = min(vl0 + vt0, stand_cap) + floor_var
+        var_stand = min(vl0 + vt0, stand_cap, var_cap) + floor_var
         s_stand = math.sqrt(var_stand)
         lf, top = 0.0, 0.0
         for i in range(N):
