@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -66,7 +67,7 @@ from tqdm import tqdm
 
 from crowdplan.fileio import write_json
 from crowdplan.maps.grid import OccupancyGrid
-from crowdplan.navigation import NavigatorConfig
+from crowdplan.navigation import RRTX_CLOSED_LOOP, NavigatorConfig
 from crowdplan.sim import SimConfig, simulate
 
 SCENARIOS = ("crossing", "head_on", "circle")
@@ -244,6 +245,18 @@ def print_table(summary: list[dict[str, Any]], file: Any = sys.stdout) -> None:
         )
 
 
+def _git_head() -> str | None:
+    """The repository's HEAD commit (which code made the rows), None outside git."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
+            cwd=Path(__file__).parent,
+        )  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return out.stdout.strip()
+
+
 def _load(path: Path | None) -> list[dict[str, Any]]:
     if path is None or not path.exists():
         return []
@@ -280,6 +293,9 @@ def main(argv: list[str] | None = None) -> int:
     meta = {
         "command": " ".join(["python", "benchmarks/social_nav.py", *(argv or sys.argv[1:])]),
         "rrtx_options": RRTX_OPTIONS,
+        # The factory's closed-loop rules under the options (inf written as a string).
+        "rrtx_factory": {k: repr(v) for k, v in RRTX_CLOSED_LOOP.items()},
+        "commit": _git_head(),
         "time_limit": args.time_limit,
         "rrtstar_iterations": args.rrtstar_iterations,
     }
