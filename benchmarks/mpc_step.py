@@ -14,12 +14,21 @@ Measured, in the same run and on the same problems:
   ``LinearMPC.solve`` (OSQP update + warm-started solve + accuracy check),
   command and joystick.
 * ``LinearMPC.solve`` -- the bare QP part of it.
+* ``tracker.step, full-size QP`` -- a second tracker stepped on the same
+  states and obstacles whose QP always carries every plane slot
+  (``slot_step=None``, the layout before slot sizes): the same-run ratio of
+  what the slot sizes save.
 * ``cvxpy`` -- the same MPC problem (the data the tracker used, taken from
   ``tracker.mpc.last_problem``) written in cvxpy with DPP Parameters, set up
   once, parameters updated every step; solved with OSQP (eps 1e-4, polish) and
   with Clarabel.
 * ``scipy SLSQP`` -- the same QP, condensed to the inputs with exact
   gradients, every 10th step (30 solves; it is ~30x slower).
+
+Wall times (``perf_counter``) and, for the tracker steps and peers, this
+thread's CPU time (``thread_time``, read outside the wall interval): on a
+loaded machine the wall times carry the waits for a core, the CPU times
+what the step costs.
 
 Statistics are over steps 1..299 (the cold step 0 is listed apart), with the
 chair driven by the tracker's own commands.  Objective gaps are relative to
@@ -38,6 +47,7 @@ Prints a Markdown table on stdout.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import statistics
 import time
@@ -50,9 +60,10 @@ from scipy.optimize import minimize
 from shapely.geometry import Point, Polygon
 
 from crowdplan.tracking import WheelchairMPC
-from crowdplan.tracking.mpc import MPCProblem
+from crowdplan.tracking.mpc import LinearMPC, MPCProblem
 
 TAU = 0.2
+FULL = "tracker.step, full-size QP (slot_step=None)"
 BIG = 1e6  # stands for an infinite offset where a solver needs a finite number
 
 
@@ -148,7 +159,8 @@ class CvxpyMPC:
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         assert self.problem.is_dpp()
 
-    def solve(self, pb: MPCProblem) -> tuple[float, float, np.ndarray]:
+    def solve(self, pb: MPCProblem) -> tuple[tuple[float, float], float, np.ndarray]:
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         self.x0.value = pb.x0
         self.ref.value = np.asarray(pb.x_ref)
@@ -171,7 +183,8 @@ class CvxpyMPC:
                                polish=True, max_iter=4000)  # fmt: skip
         else:
             self.problem.solve(solver=self.solver)
-        return time.perf_counter() - t0, float(self.problem.value), self.u.value
+        t1 = time.perf_counter()
+        return (t1 - t0, time.thread_time() - c0), float(self.problem.value), self.u.value
 
 
 def condensed(cfg, pb: MPCProblem):
@@ -231,7 +244,8 @@ def condensed(cfg, pb: MPCProblem):
     return Hq, f, c0, C[keep], d[keep]
 
 
-def slsqp(cfg, pb: MPCProblem) -> tuple[float, float, np.ndarray, float]:
+def slsqp(cfg, pb: MPCProblem) -> tuple[tuple[float, float], float, np.ndarray, float]:
+    cpu0 = time.thread_time()
     t0 = time.perf_counter()
     Hq, f, c0, C, d = condensed(cfg, pb)
     res = minimize(lambda z: z @ Hq @ z + 2 * f @ z + c0, np.zeros(len(f)),
@@ -240,7 +254,8 @@ def slsqp(cfg, pb: MPCProblem) -> tuple[float, float, np.ndarray, float]:
                    options={"ftol": 1e-10, "maxiter": 500})  # fmt: skip
     viol = float(max(np.max(C @ res.x - d), 0.0))
     u = res.x[: cfg.N * cfg.nu].reshape(cfg.N, cfg.nu)
-    return time.perf_counter() - t0, float(res.fun), u, viol
+    t1 = time.perf_counter()
+    return (t1 - t0, time.thread_time() - cpu0), float(res.fun), u, viol
 
 
 def violation(cfg, pb: MPCProblem, u: np.ndarray) -> float:
@@ -256,6 +271,7 @@ def violation(cfg, pb: MPCProblem, u: np.ndarray) -> float:
 @dataclass
 class Series:
     times: list[float] = field(default_factory=list)
+    cpu: list[float] = field(default_factory=list)  # this thread's CPU time, s
     gaps: list[float] = field(default_factory=list)
     viol: list[float] = field(default_factory=list)
     iters: list[int] = field(default_factory=list)
@@ -270,7 +286,12 @@ def run_once(steps: int, peers: bool, seed: int) -> tuple[dict[str, Series], dic
     tracker = WheelchairMPC()
     tracker.set_path(path)
     cfg = tracker.mpc.config
-    names = ["tracker.step", "LinearMPC.solve"]
+    # The same tracker on the same states and obstacles with the full-size QP (every
+    # plane slot, used or not: the layout before slot sizes), for the same-run ratio.
+    full = WheelchairMPC()
+    full.mpc = LinearMPC(dataclasses.replace(cfg, slot_step=None))
+    full.set_path(path)
+    names = ["tracker.step", "LinearMPC.solve", FULL]
     if peers:
         cvx = {"cvxpy+OSQP (DPP)": CvxpyMPC(cfg, "OSQP"),
                "cvxpy+Clarabel (DPP)": CvxpyMPC(cfg, "CLARABEL")}  # fmt: skip
@@ -282,13 +303,14 @@ def run_once(steps: int, peers: bool, seed: int) -> tuple[dict[str, Series], dic
         t = k * TAU
         obs = nearest(boxes + pedestrians(t), s[:2])
         n_obs.append(len(obs))
-        t0 = time.perf_counter()
-        cmd = tracker.step(s, t, obs)
-        dt = time.perf_counter() - t0
+        cmd, dt = timed(tracker.step, s, t, obs)
         sol = cmd.info.get("mpc")
         record(out["tracker.step"], k, dt, cmd.status)
         if sol is not None:
-            record(out["LinearMPC.solve"], k, sol.solve_time_s, sol.status, sol.iterations)
+            record(out["LinearMPC.solve"], k, (sol.solve_time_s, math.nan), sol.status,
+                   sol.iterations)  # fmt: skip
+        cmd_full, dt = timed(full.step, s, t, obs)
+        record(out[FULL], k, dt, cmd_full.status)
         u_log.append(cmd.info["u_p"])
         p = Point(s[0] + 0.5 * math.cos(s[2]), s[1] + 0.5 * math.sin(s[2]))
         clearance = min(clearance, min(Polygon(o).distance(p) for o in obs))
@@ -309,12 +331,29 @@ def run_once(steps: int, peers: bool, seed: int) -> tuple[dict[str, Series], dic
     return out, loop
 
 
-def record(series: Series, k: int, dt: float, status: str, iters: int | None = None) -> None:
+def timed(fn, *args):
+    """``fn(*args)`` and its ``(wall s, CPU s)``.
+
+    The CPU clock (this thread's) is read outside the wall-clock interval: on
+    this machine reading it is a slow system call under load, which would
+    otherwise inflate the wall time it brackets.  The machine's load inflates
+    wall times; CPU time is what the step itself costs (single-threaded).
+    """
+    c0 = time.thread_time()
+    t0 = time.perf_counter()
+    out = fn(*args)
+    t1 = time.perf_counter()
+    return out, (t1 - t0, time.thread_time() - c0)
+
+
+def record(series: Series, k: int, dt, status: str, iters: int | None = None) -> None:
+    """Log one step: ``dt = (wall s, CPU s)``."""
     series.statuses[status] += 1
     if k == 0:
-        series.step0 = dt
+        series.step0 = dt[0]
         return
-    series.times.append(dt)
+    series.times.append(dt[0])
+    series.cpu.append(dt[1])
     if iters is not None:
         series.iters.append(iters)
 
@@ -361,11 +400,11 @@ def main() -> None:
     args = ap.parse_args()
     runs = [run_once(args.steps, not args.no_peers, seed=r) for r in range(args.runs)]
     print(f"{args.runs} run(s), {args.steps} steps of {TAU} s; statistics over steps 1..N-1\n")
-    print("| what | per-step ms: median [min, max over runs] | p99 ms | max ms | "
-          "median / LinearMPC.solve median (same run) | "
-          "median / 200 ms | step 0 ms | OSQP iters med/max | statuses | "
+    print("| what | wall ms: median [min, max over runs] | wall p99 | wall max | "
+          "CPU ms: median | CPU p99 | CPU max | wall median / LinearMPC.solve wall median "
+          "(same run) | wall median / 200 ms | step 0 wall ms | OSQP iters med/max | statuses | "
           "max constraint violation | objective gap vs Clarabel (median, max) |")  # fmt: skip
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---|")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---|")
     base = [statistics.median(r[0]["LinearMPC.solve"].times) for r in runs]
     for name in runs[0][0]:
         series = [r[0][name] for r in runs]
@@ -373,6 +412,7 @@ def main() -> None:
         # Ratios within each run (the machine's load varies between runs), then their median.
         ratio = statistics.median(m / b for m, b in zip(med, base, strict=True))
         all_t = np.concatenate([x.times for x in series]) * 1e3
+        all_c = np.concatenate([x.cpu for x in series]) * 1e3
         iters = np.concatenate([x.iters for x in series]) if series[0].iters else None
         gaps = np.concatenate([x.gaps for x in series]) if series[0].gaps else None
         viol = max((max(x.viol) for x in series if x.viol), default=math.nan)
@@ -380,7 +420,8 @@ def main() -> None:
         it = f"{np.median(iters):.0f}/{iters.max()}" if iters is not None and len(iters) else "-"
         gap = f"{np.median(gaps):.1e}, {gaps.max():.1e}" if gaps is not None else "-"
         print(f"| {name} | {1e3 * statistics.median(med):.3f} [{1e3 * min(med):.3f}, "
-              f"{1e3 * max(med):.3f}] | {pct(all_t, 99):.3f} | {all_t.max():.3f} | {ratio:.2f}x | "
+              f"{1e3 * max(med):.3f}] | {pct(all_t, 99):.3f} | {all_t.max():.3f} | "
+              f"{np.median(all_c):.3f} | {pct(all_c, 99):.3f} | {all_c.max():.3f} | {ratio:.2f}x | "
               f"{100 * np.median(all_t) / 200:.2f}% | {1e3 * series[0].step0:.2f} | {it} | "
               f"{dict(statuses)} | {viol:.1e} | {gap} |")  # fmt: skip
     print()

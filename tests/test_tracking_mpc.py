@@ -126,11 +126,47 @@ def test_constraints_hold_to_1e4_over_a_closed_loop():
 
 
 def test_setup_happens_once_and_the_pattern_never_changes():
-    mpc = LinearMPC(_integrator_config())
+    mpc = LinearMPC(_integrator_config(slot_step=None))  # one size: the full one
     solver, nnz = mpc._solver, mpc._A.nnz
     for k in range(5):
         mpc.solve([0.1 * k, 0.0], [1.0, 1.0], state_planes=([[k + 1.0, -1.0]], [3.0]))
     assert mpc._solver is solver and mpc._A.nnz == nnz
+
+
+def _wall_planes(m: int):
+    """``m`` state planes: walls at x <= 2 + 0.1 i (only the first one binds)."""
+    return np.tile([1.0, 0.0], (m, 1)), 2.0 + 0.1 * np.arange(m)
+
+
+def test_each_slot_size_is_set_up_once_and_keeps_its_pattern():
+    mpc = LinearMPC(_integrator_config(n_state_planes=12, slot_step=4))
+    seen = {}
+    for k, m in enumerate([1, 1, 6, 0, 6, 1, 12]):
+        mpc.solve([0.1 * k, 0.0], [3.0, 1.0], state_planes=_wall_planes(m))
+        size = mpc._size
+        assert size[0] == min(12, -(-m // 4) * 4)  # the count rounded up to the step
+        # The solved problem is logged at the configured size (unused slots inactive).
+        assert mpc.last_problem.state_planes[0].shape == (8, 12, 2)
+        if size in seen:
+            assert mpc._solver is seen[size][0] and mpc._A.nnz == seen[size][1]
+        seen[size] = (mpc._solver, mpc._A.nnz)
+    assert sorted(s[0] for s in seen) == [0, 4, 8, 12]
+
+
+def test_slot_sizes_solve_the_same_problem_as_the_full_size():
+    # The same sequence of problems, the plane count changing every step (which moves
+    # the warm start between sizes), with and without slot sizes.
+    sized = LinearMPC(_integrator_config(n_state_planes=12, slot_step=4))
+    full = LinearMPC(_integrator_config(n_state_planes=12, slot_step=None))
+    x, u_prev = np.zeros(2), np.zeros(2)
+    for m in [3, 3, 9, 1, 12, 5, 0, 7]:
+        kw = dict(u_prev=u_prev, state_planes=_wall_planes(m))
+        a, b = sized.solve(x, [4.0, 1.0], **kw), full.solve(x, [4.0, 1.0], **kw)
+        assert a.ok and b.ok and a.max_violation <= 1e-4
+        np.testing.assert_allclose(a.u, b.u, atol=2e-3)
+        assert a.cost == pytest.approx(b.cost, rel=1e-3, abs=1e-5)
+        x, u_prev = a.x[1], a.u[0]
+    assert x[0] <= 2.0 + 1e-4  # the wall held throughout
 
 
 def test_infeasible_problem_is_reported_not_raised():
@@ -197,6 +233,8 @@ def test_bad_arguments_raise(kwargs, match):
         dict(N=0),
         dict(u_min=np.array([1.0, 1.0])),
         dict(u_max=None),
+        dict(slot_step=0),
+        dict(slot_step=2.5),
     ],
 )
 def test_bad_config_raises(change):

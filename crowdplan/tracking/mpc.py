@@ -61,6 +61,19 @@ out of time is ``"failed"`` and the tracker brakes.  It is accepted even when OS
 iteration limit: a point that meets every constraint is safe to apply, if not
 quite optimal.  Infeasibility is OSQP's certificate (``eps_prim_inf = 1e-4``).
 
+Slot sizes
+----------
+Unused plane slots cost solver time (OSQP refactors its whole KKT matrix at
+every matrix update, zero rows included), and a tracker usually passes far
+fewer planes than its worst case.  So with ``slot_step`` (default 4) the QP
+actually solved has as many state and soft-state plane slots per stage as
+the call gives, rounded up to a multiple of ``slot_step`` and capped at the
+configured counts; every such size has its own OSQP instance, set up on its
+first use and then only updated like the full one.  Moving between sizes
+carries the warm start over (primal as it is; per-stage duals of the plane
+rows slot by slot, the rest as they are).  ``slot_step=None`` always solves
+the full-size QP.
+
 Warm start
 ----------
 Each solve starts from the previous solution shifted one step ahead (inputs
@@ -157,6 +170,10 @@ class LinearMPCConfig:
         Tightening of every inequality for the solver (see "Accuracy").
     shift_warm_start : bool
         Warm-start from the shifted previous solution (else OSQP's own).
+    slot_step : int or None
+        Granularity of the state-plane slot sizes actually solved (module
+        notes, "Slot sizes"); ``None``: always ``n_state_planes`` and
+        ``n_soft_state_planes``.
     osqp_options : mapping
         Extra OSQP settings for ``setup`` (override the ones above).
     """
@@ -185,6 +202,7 @@ class LinearMPCConfig:
     time_limit: float = 0.0
     refine_unpolished: bool = True
     shift_warm_start: bool = True
+    slot_step: int | None = 4
     osqp_options: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -223,6 +241,13 @@ class LinearMPCConfig:
             raise InvalidArgument("soft_quadratic, soft_linear must be >= 0, not both 0")
         if self.n_input_planes < 0 or self.n_state_planes < 0 or self.n_soft_state_planes < 0:
             raise InvalidArgument("plane slot counts must be >= 0")
+        if self.slot_step is not None and not (
+            int(self.slot_step) == self.slot_step and self.slot_step >= 1
+        ):
+            raise InvalidArgument(
+                "LinearMPCConfig.slot_step must be a positive integer or None, "
+                f"got {self.slot_step}"
+            )
         if (self.u_min is None) != (self.u_max is None):
             raise InvalidArgument("give both u_min and u_max, or neither")
         if self.u_min is not None and np.any(self.u_min > self.u_max):
@@ -325,8 +350,11 @@ class MPCProblem:
 class _Layout:
     """Row blocks of the constraint matrix and where the variable entries sit."""
 
-    def __init__(self, cfg: LinearMPCConfig) -> None:
+    def __init__(self, cfg: LinearMPCConfig, n_state: int, n_soft: int) -> None:
         nx, nu, n = cfg.nx, cfg.nu, cfg.N
+        self.n_state, self.n_soft = n_state, n_soft
+        # The slack columns exist whenever the config has soft slots (a size
+        # with none keeps them, fixed at 0): z has the same layout at every size.
         self.n_slack = n if cfg.n_soft_state_planes > 0 else 0
         self.nz = (n + 1) * nx + n * nu + self.n_slack
         self.e0 = (n + 1) * nx + n * nu  # first slack column
@@ -344,12 +372,12 @@ class _Layout:
         self.var_inp = slice(v0, self.n_var)
         self.rate = self._rate(cfg) if cfg.du_max is not None else None
         v0 = self.n_var
-        self.state = self._planes(cfg.n_state_planes, nx, n, self.xcol, 1)
+        self.state = self._planes(n_state, nx, n, self.xcol, 1)
         self.var_state = slice(v0, self.n_var)
         v0 = self.n_var
-        self.soft = self._planes(cfg.n_soft_state_planes, nx, n, self.xcol, 1)
+        self.soft = self._planes(n_soft, nx, n, self.xcol, 1)
         self.var_soft = slice(v0, self.n_var)
-        ms = cfg.n_soft_state_planes
+        ms = n_soft
         for k in range(self.n_slack):  # - e_k in every soft row of stage k
             self._add(self.soft.start + k * ms + np.arange(ms), np.full(ms, self.e0 + k), -1.0)
         self.slack = self._block(self.n_slack)  # e_k >= 0
@@ -444,6 +472,40 @@ class _Layout:
         return mat, var_pos
 
 
+def _padded(planes, slots: int):
+    """Plane data ``(coef (N, m, d), off (N, m))`` padded to ``slots`` unused slots."""
+    coef, off = planes
+    n, m, d = coef.shape
+    if m >= slots:
+        return coef, off
+    c = np.zeros((n, slots, d))
+    o = np.full((n, slots), _INF)
+    c[:, :m], o[:, :m] = coef, off
+    return c, o
+
+
+def _moved_duals(y: NDArray[np.float64], old: _Layout, new: _Layout) -> NDArray[np.float64]:
+    """Duals of a solution of the ``old`` layout, placed in the ``new`` one.
+
+    Blocks of the same height are copied; the plane blocks, stage by stage,
+    slot by slot (a slot the new size lacks is dropped, a new one starts at 0).
+    """
+    out = np.zeros(new.m)
+    pairs = [(old.dyn, new.dyn), (old.inp, new.inp), (old.slack, new.slack)]
+    pairs += [(a, b) for a, b in ((old.box, new.box), (old.rate, new.rate)) if a is not None]
+    for a, b in pairs:
+        out[b] = y[a]
+    n = new._n
+    for a, b, ma, mb in ((old.state, new.state, old.n_state, new.n_state),
+                         (old.soft, new.soft, old.n_soft, new.n_soft)):  # fmt: skip
+        k = min(ma, mb)
+        if k:
+            dst = out[b].reshape(n, mb)
+            dst[:, :k] = y[a].reshape(n, ma)[:, :k]
+            out[b] = dst.reshape(-1)
+    return out
+
+
 class LinearMPC:
     """Linear MPC on OSQP: one ``setup``, then updates and warm starts.
 
@@ -467,11 +529,55 @@ class LinearMPC:
 
     def __init__(self, config: LinearMPCConfig) -> None:
         self.config = config
-        self._layout = _Layout(config)
-        self._A, self._var_pos = self._layout.matrix()
-        self._l, self._u = self._initial_bounds()
-        self._P = self._cost_matrix()
-        self._solver = osqp.OSQP()
+        self._sizes: dict[tuple[int, int], SimpleNamespace] = {}
+        self._size: tuple[int, int] | None = None
+        self._last_good: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        self._use_size((config.n_state_planes, config.n_soft_state_planes))
+        self._b_stages = np.broadcast_to(config.B, (config.N, config.nx, config.nu)).copy()
+        self.last_problem: MPCProblem | None = None
+
+    # -- set-up -------------------------------------------------------------
+    def _use_size(self, size: tuple[int, int]) -> None:
+        """Make the QP with ``size`` (state, soft-state) plane slots the current one.
+
+        Set up on first use; the warm start moves over (module notes, "Slot sizes").
+        """
+        if size == self._size:
+            return
+        if size not in self._sizes:
+            self._sizes[size] = self._build(*size)
+        old = self._layout if self._size is not None else None
+        qp = self._sizes[size]
+        self._size = size
+        self._layout, self._A, self._var_pos = qp.layout, qp.A, qp.var_pos
+        self._l, self._u, self._solver = qp.l, qp.u, qp.solver
+        if old is None:
+            return
+        if self._last_good is None:
+            self._solver.warm_start(x=np.zeros(qp.layout.nz), y=np.zeros(qp.layout.m))
+            return
+        x, y = self._last_good
+        self._last_good = (x, _moved_duals(y, old, qp.layout))
+        self._solver.warm_start(x=x, y=self._last_good[1])
+
+    def _slot_size(self, planes, full: int) -> int:
+        """Slots for the planes given: their count rounded up to ``slot_step``."""
+        step = self.config.slot_step
+        if step is None or full == 0:
+            return full
+        if planes is None:
+            return 0
+        h = np.asarray(planes[1])
+        m = int(h.shape[-1]) if h.ndim else 1  # a bad shape is reported by _planes_array
+        return min(full, -(-m // step) * step)
+
+    def _build(self, n_state: int, n_soft: int) -> SimpleNamespace:
+        """Layout, matrix, bounds and a set-up OSQP instance for these slot counts."""
+        config = self.config
+        lay = _Layout(config, n_state, n_soft)
+        A, var_pos = lay.matrix()
+        lo, hi = self._initial_bounds(lay)
+        solver = osqp.OSQP()
         settings: dict[str, Any] = {
             "eps_abs": config.eps_abs,
             "eps_rel": config.eps_rel,
@@ -485,16 +591,11 @@ class LinearMPC:
             "verbose": False,
         }
         settings.update(config.osqp_options)
-        self._solver.setup(
-            self._P, np.zeros(self._layout.nz), self._A, self._l, self._u, **settings
-        )
-        self._last_good: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
-        self._b_stages = np.broadcast_to(config.B, (config.N, config.nx, config.nu)).copy()
-        self.last_problem: MPCProblem | None = None
+        solver.setup(self._cost_matrix(lay), np.zeros(lay.nz), A, lo, hi, **settings)
+        return SimpleNamespace(layout=lay, A=A, var_pos=var_pos, l=lo, u=hi, solver=solver)
 
-    # -- set-up -------------------------------------------------------------
-    def _initial_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        cfg, lay = self.config, self._layout
+    def _initial_bounds(self, lay: _Layout) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        cfg = self.config
         lo, hi = np.full(lay.m, -_INF), np.full(lay.m, _INF)
         lo[lay.dyn], hi[lay.dyn] = 0.0, 0.0
         if lay.box is not None:
@@ -508,12 +609,12 @@ class LinearMPC:
         lo[lay.slack] = 0.0  # e_k >= 0
         return lo, hi
 
-    def _cost_matrix(self) -> sp.csc_matrix:
+    def _cost_matrix(self, lay: _Layout) -> sp.csc_matrix:
         cfg = self.config
         blocks = [cfg.Q] * cfg.N + [cfg.P] + [cfg.R] * cfg.N
-        if self._layout.n_slack:
+        if lay.n_slack:
             # OSQP minimises J / 2 (as for Q and R): soft_quadratic here, soft_linear / 2 in q.
-            blocks.append(cfg.soft_quadratic * np.eye(self._layout.n_slack))
+            blocks.append(cfg.soft_quadratic * np.eye(lay.n_slack))
         return sp.triu(sp.block_diag(blocks, format="csc"), format="csc")
 
     # -- per step -----------------------------------------------------------
@@ -557,6 +658,10 @@ class LinearMPC:
         t0 = time.perf_counter()
         cfg = self.config
         x0a = self._vector(x0, cfg.nx, "x0")
+        self._use_size((
+            self._slot_size(state_planes, cfg.n_state_planes),
+            self._slot_size(soft_state_planes, cfg.n_soft_state_planes),
+        ))  # fmt: skip
         lo, hi = self._l.copy(), self._u.copy()
         lo[: cfg.nx] = hi[: cfg.nx] = -x0a
         if u_prev is not None and self._layout.rate is not None:
@@ -569,16 +674,14 @@ class LinearMPC:
         inp = self._fill_planes(
             data, hi, input_planes, "input", self._layout.inp, cfg.n_input_planes
         )
-        sta = self._fill_planes(
-            data, hi, state_planes, "state", self._layout.state, cfg.n_state_planes
-        )
-        soft = self._fill_planes(
-            data, hi, soft_state_planes, "soft state", self._layout.soft, cfg.n_soft_state_planes
-        )
+        lay = self._layout
+        sta = self._fill_planes(data, hi, state_planes, "state", lay.state, lay.n_state)
+        soft = self._fill_planes(data, hi, soft_state_planes, "soft state", lay.soft, lay.n_soft)
         q = self._linear_cost(x_ref)
         self.last_problem = MPCProblem(
             x0a, self._ref, None if u_prev is None else np.asarray(u_prev, dtype=float).copy(),
-            inp, sta, b_stages, soft,
+            inp, _padded(sta, cfg.n_state_planes), b_stages,
+            _padded(soft, cfg.n_soft_state_planes),
         )  # fmt: skip
         self._A.data[:] = data
         lo_t, hi_t = self._tightened(lo, hi)
