@@ -10,15 +10,19 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from crowdplan.core import InvalidArgument
+from crowdplan.maps.traversal import segment_integral_scalar
 from crowdplan.planners._crowd_objective import (
+    TILE,
     CrowdEdgeCost,
     edge_cost,
     edge_cost_fast,
     nonzero_table,
+    skip_tiles,
+    skipping_integral,
 )
 
 RES = 0.05
-H, W = 40, 60
+H, W = 5 * TILE + 3, 6 * TILE + 5  # partial tiles at the far edges
 
 
 def sparse_field(seed: int) -> np.ndarray:
@@ -63,29 +67,60 @@ def test_fast_cost_equals_traversal(k, x0, y0, x1, y1):
     got = cost(x0, y0, x1, y1)
     assert got == expected or (math.isinf(got) and math.isinf(expected))
     # the dispatcher and the entry point are the same compiled function
-    assert edge_cost_fast(cost.values, cost.table, x0, y0, x1, y1, 1.0 / RES, RES) == got
+    assert edge_cost_fast(cost.values, cost.skip, x0, y0, x1, y1, 1.0 / RES, RES) == got
 
 
-def test_shortcut_skips_the_traversal_only_inside_zero_boxes():
-    field = np.zeros((H, W))
-    cost = CrowdEdgeCost(field, RES)
-    # Poison the values behind the table's back: where the shortcut applies the
-    # traversal does not run (the poison is not seen); near the map's border it runs.
-    cost.values[10, 10] = 100.0
-    assert cost(0.3, 0.3, 0.8, 0.8) == math.hypot(0.5, 0.5)  # box rows/cols 5..16
-    assert cost(0.01, 0.01, 0.8, 0.8) > 5.0  # column 0: the box reaches the border
+# Grid coordinates for the walk itself: generic values, and lattice values (cell
+# edges, centres, tile lines) that make corner crossings and exact tile exits.
+u_coord = st.floats(-2.0, W + 2.0, allow_nan=False)
+v_coord = st.floats(-2.0, H + 2.0, allow_nan=False)
+u_lattice = st.integers(-2, 2 * W + 2).map(lambda k: k / 2)
+v_lattice = st.integers(-2, 2 * H + 2).map(lambda k: k / 2)
 
 
-def test_widened_box_sees_a_cost_cell_one_cell_away():
-    field = np.zeros((H, W))
-    field[30, 50] = 1.0
-    cost = CrowdEdgeCost(field, RES)
-    cost.values[30, 50] = 0.0  # now only the table knows: the traversal must run
-    cost.values[20, 20] = 7.0  # ... and this poison shows that it ran
-    # a segment in row 20 ending in column 49: its widened box holds column 50
-    assert cost(0.9, 1.025, 2.49, 1.025) > 1.0
-    # the same segment ending in column 48: no table entry in the widened box
-    assert cost(0.9, 1.025, 2.44, 1.025) == pytest.approx(1.54, abs=1e-12)
+@settings(max_examples=600, deadline=None)
+@given(
+    st.sampled_from(range(len(FIELDS))),
+    st.one_of(u_coord, u_lattice),
+    st.one_of(v_coord, v_lattice),
+    st.one_of(u_coord, u_lattice),
+    st.one_of(v_coord, v_lattice),
+)
+@example(4, 17.0, 17.0, 31.0, 31.0)  # a tile's diagonal, corner to corner
+@example(4, 32.0, 20.5, 16.0, 20.5)  # starts on a tile line, moving back into the tile
+@example(4, 16.0, 16.0, 48.0, 48.0)  # through tile corners only
+@example(4, 20.5, 20.5, 20.5, 20.5)  # a point
+@example(0, -1.0, 20.5, 50.0, 20.5)  # starts outside the map: inf
+def test_skipping_walk_equals_traversal(k, u0, v0, u1, v1):
+    field = FIELDS[k]
+    skip = skip_tiles(field)
+    got = skipping_integral(field, skip, u0, v0, u1, v1)
+    expected = segment_integral_scalar(field, u0, v0, u1, v1, True)
+    assert got == expected or (math.isinf(got) and math.isinf(expected))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_skip_tiles_against_brute_force(seed):
+    field = sparse_field(seed)
+    skip = skip_tiles(field)
+    assert skip.shape == (-(-H // TILE), -(-W // TILE))
+    for tr in range(skip.shape[0]):
+        for tc in range(skip.shape[1]):
+            r0, r1, c0, c1 = tr * TILE - 1, (tr + 1) * TILE + 1, tc * TILE - 1, (tc + 1) * TILE + 1
+            inside = r0 >= 0 and c0 >= 0 and r1 <= H and c1 <= W
+            assert skip[tr, tc] == (inside and not field[r0:r1, c0:c1].any())
+    assert skip.any() and not skip.all()  # the fields exercise both kinds
+
+
+def test_walk_jumps_over_skippable_tiles():
+    cost = CrowdEdgeCost(np.zeros((H, W)), RES)
+    assert cost.skip[2, 2]  # cells 32..47, ring 31..48: all zero, inside
+    # Poison a cell behind the table's back: the walk jumps over its tile ...
+    cost.values[40, 40] = 100.0
+    a, b = (33.5 * RES, 40.5 * RES), (46.5 * RES, 40.5 * RES)
+    assert cost(*a, *b) == pytest.approx(13 * RES, abs=1e-12)
+    # ... where the traversal sees it (one cell, 0.05 m, at 100 per metre)
+    assert reference(cost.values, *a, *b) == pytest.approx(13 * RES + 100 * RES, abs=1e-9)
 
 
 def test_cost_of_a_segment_through_a_cost_cell():

@@ -7,15 +7,18 @@ length plus the exact traversal integral of the per-metre field::
 
     cost(a -> b) = |b - a| + res * sum(values[cell] * cells traversed in cell)
 
-:func:`edge_cost_fast` returns the same value, bit for bit, and skips the
-traversal when the segment's cell bounding box, widened by one cell on each
-side, holds no non-zero value: a summed-area table of the non-zero cells
-answers that in O(1). Every cell the traversal can visit lies in the widened
-box (its midpoints deviate from the exact segment by rounding only, far below
-one cell), so the integral is a sum of exact zeros there and the cost is the
-length exactly. A box that reaches the map's outermost cells, or a
-non-finite coordinate, goes to the traversal, which also gives its
-out-of-map ``inf``.
+:func:`edge_cost_fast` returns the same value, bit for bit, with less work
+where the field is zero: the map is cut into ``TILE`` x ``TILE`` tiles, and a
+tile whose cells and one-cell ring are all zero (and inside the map) is
+marked skippable (a summed-area table of the non-zero cells,
+:func:`skip_tiles`). The walk (:func:`skipping_integral`) is the traversal's
+own walk over the same grid-line crossings; on reaching a piece inside a
+skippable tile it jumps to the crossing where the segment leaves the tile.
+Every piece jumped over lies in the widened tile (midpoints move by rounding
+only, far below a cell), so each would have added an exact zero: the sum is
+the same sequence of non-zero terms in the same order. A short edge in an
+empty region costs a few operations; a long edge pays only for the cells of
+tiles near cost.
 
 :class:`CrowdEdgeCost` holds the arrays and calls the compiled kernel
 through its compiled entry point, skipping numba's argument type dispatch
@@ -33,9 +36,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument
-from crowdplan.maps.traversal import segment_integral_scalar
+from crowdplan.maps.traversal import _line_params, segment_integral_scalar
 
-__all__ = ["CrowdEdgeCost", "edge_cost", "edge_cost_fast", "nonzero_table"]
+__all__ = [
+    "TILE",
+    "CrowdEdgeCost",
+    "edge_cost",
+    "edge_cost_fast",
+    "nonzero_table",
+    "skip_tiles",
+    "skipping_integral",
+]
 
 
 @nb.njit(cache=True, nogil=True)
@@ -47,23 +58,126 @@ def edge_cost(values, x0, y0, x1, y1, inv_res, res):  # pragma: no cover - compi
     return math.hypot(x1 - x0, y1 - y0) + res * integral
 
 
+#: Side of the square tiles, in cells, that the fast walk can jump over.
+TILE = 16
+
+
 @nb.njit(cache=True, nogil=True)
-def edge_cost_fast(values, table, x0, y0, x1, y1, inv_res, res):  # pragma: no cover - compiled
-    """:func:`edge_cost`, without the traversal where the widened box is all zero."""
+def _exit_param(p0, p1, tile_index, t0, dt, n):  # pragma: no cover - compiled
+    """Parameter of the grid line that ends tile ``tile_index`` along one axis.
+
+    The value is computed as the traversal computes its crossing ``k``
+    (``t0 + k * dt``), so it is one of the traversal's own event times; 2.0
+    if the segment ends before that line (or does not move on this axis),
+    -1.0 if the line lies behind the start (a midpoint rounded into the
+    tile: the caller then does not jump).
+    """
+    d = p1 - p0
+    if d > 0:
+        k = (tile_index + 1) * TILE - (math.floor(p0) + 1)
+    elif d < 0:
+        k = (math.ceil(p0) - 1) - tile_index * TILE
+    else:
+        return 2.0
+    if k < 0:
+        return -1.0
+    if k >= n:
+        return 2.0
+    return t0 + k * dt
+
+
+@nb.njit(cache=True, nogil=True)
+def skipping_integral(values, skip, u0, v0, u1, v1):  # pragma: no cover - compiled
+    """``segment_integral_scalar(values, u0, v0, u1, v1, True)``, jumping over zero tiles.
+
+    The same walk over the same crossing parameters, so the same pieces in
+    the same order; where a piece's cell lies in a tile marked in ``skip``
+    (the tile and a one-cell ring around it are zero and inside the map), the
+    walk jumps to the tile's exit crossing. The pieces jumped over are all in
+    that widened tile (rounding moves a midpoint by far less than a cell), so
+    each would have added an exact zero: the sum is unchanged, bit for bit.
+    """
     h, w = values.shape
-    u0, v0, u1, v1 = x0 * inv_res, y0 * inv_res, x1 * inv_res, y1 * inv_res
-    umin, umax = min(u0, u1), max(u0, u1)
-    vmin, vmax = min(v0, v1), max(v0, v1)
-    # Float tests first (False for NaN), so the integer indices below are in range:
-    # columns floor(umin) - 1 .. floor(umax) + 1 must lie in 0 .. w - 1.
-    if umin >= 1.0 and vmin >= 1.0 and umax < w - 1.0 and vmax < h - 1.0:
-        c0 = math.floor(umin) - 1
-        c1 = math.floor(umax) + 2  # exclusive
-        r0 = math.floor(vmin) - 1
-        r1 = math.floor(vmax) + 2
-        if table[r1, c1] - table[r0, c1] - table[r1, c0] + table[r0, c0] == 0:
-            return math.hypot(x1 - x0, y1 - y0)
-    return edge_cost(values, x0, y0, x1, y1, inv_res, res)
+    tx, dtx, nx = _line_params(u0, u1)
+    ty, dty, ny = _line_params(v0, v1)
+    length = math.hypot(u1 - u0, v1 - v0)
+    i = j = 0
+    t_prev = 0.0
+    total = 0.0
+    while True:
+        t = 1.0
+        if i < nx:
+            t = min(t, tx + i * dtx)
+        if j < ny:
+            t = min(t, ty + j * dty)
+        if t > t_prev:
+            tm = 0.5 * (t + t_prev)
+            c = math.floor(u0 + tm * (u1 - u0))
+            r = math.floor(v0 + tm * (v1 - v0))
+            if c < 0 or r < 0 or c >= w or r >= h:
+                return np.inf
+            if skip[r // TILE, c // TILE]:
+                t_exit = min(
+                    _exit_param(u0, u1, c // TILE, tx, dtx, nx),
+                    _exit_param(v0, v1, r // TILE, ty, dty, ny),
+                )
+                # t_exit is an event time, so it is <= t_prev (rounding: no jump) or >= t.
+                if t_exit > t_prev:
+                    if t_exit >= 1.0:
+                        return total
+                    # The state the traversal has once it has passed every event <= t_exit.
+                    while i < nx and tx + i * dtx <= t_exit:
+                        i += 1
+                    while j < ny and ty + j * dty <= t_exit:
+                        j += 1
+                    t_prev = t_exit
+                    continue
+            total += values[r, c] * ((t - t_prev) * length)
+        if t >= 1.0:
+            return total
+        if i < nx and tx + i * dtx == t:
+            i += 1
+        if j < ny and ty + j * dty == t:
+            j += 1
+        t_prev = t
+
+
+@nb.njit(cache=True, nogil=True)
+def edge_cost_fast(values, skip, x0, y0, x1, y1, inv_res, res):  # pragma: no cover - compiled
+    """:func:`edge_cost`, bit for bit, jumping over the tiles marked in ``skip``."""
+    integral = skipping_integral(
+        values, skip, x0 * inv_res, y0 * inv_res, x1 * inv_res, y1 * inv_res
+    )
+    return math.hypot(x1 - x0, y1 - y0) + res * integral
+
+
+def skip_tiles(values: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Tiles (``TILE`` cells square) the fast walk may jump over.
+
+    A tile qualifies when it and the ring of cells around it lie inside the
+    map and hold only zeros (NaN is not zero). Shape ``(ceil(h / TILE),
+    ceil(w / TILE))``.
+
+    Examples
+    --------
+    >>> field = np.zeros((64, 64)); field[40, 5] = 1.0
+    >>> skip_tiles(field).astype(int).tolist()  # border tiles' rings leave the map
+    [[0, 0, 0, 0], [0, 1, 1, 0], [0, 1, 1, 0], [0, 0, 0, 0]]
+    """
+    h, w = values.shape
+    table = nonzero_table(values)
+    rows, cols = -(-h // TILE), -(-w // TILE)
+    skip = np.zeros((rows, cols), np.bool_)
+    for tr in range(rows):
+        r0, r1 = tr * TILE - 1, (tr + 1) * TILE + 1
+        if r0 < 0 or r1 > h:
+            continue
+        for tc in range(cols):
+            c0, c1 = tc * TILE - 1, (tc + 1) * TILE + 1
+            if c0 < 0 or c1 > w:
+                continue
+            skip[tr, tc] = table[r1, c1] - table[r0, c1] - table[r1, c0] + table[r0, c0] == 0
+    return skip
 
 
 def nonzero_table(values: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -85,7 +199,7 @@ def nonzero_table(values: NDArray[np.float64]) -> NDArray[np.int64]:
 
 _FAST_SIGNATURE = (
     nb.types.Array(nb.float64, 2, "C"),
-    nb.types.Array(nb.int64, 2, "C"),
+    nb.types.Array(nb.bool_, 2, "C"),
     *([nb.float64] * 6),
 )
 
@@ -127,15 +241,15 @@ class CrowdEdgeCost:
         if not (math.isfinite(resolution) and resolution > 0):
             raise InvalidArgument(f"resolution must be > 0 metres, got {resolution!r}")
         self.values = values
-        self.table = nonzero_table(values)
+        self.skip = skip_tiles(values)
         self.resolution = float(resolution)
         self.inv_resolution = 1.0 / self.resolution
-        #: The compiled kernel, ``kernel(values, table, x0, y0, x1, y1, inv_resolution,
+        #: The compiled kernel, ``kernel(values, skip, x0, y0, x1, y1, inv_resolution,
         #: resolution)``, for callers that avoid the extra Python frame of ``__call__``.
         self.kernel = _compiled_entry(edge_cost_fast, _FAST_SIGNATURE)
 
     def __call__(self, x0: float, y0: float, x1: float, y1: float) -> float:
         """Cost of the segment ``(x0, y0) -> (x1, y1)`` in local metres."""
         return self.kernel(
-            self.values, self.table, x0, y0, x1, y1, self.inv_resolution, self.resolution
+            self.values, self.skip, x0, y0, x1, y1, self.inv_resolution, self.resolution
         )
