@@ -211,12 +211,6 @@ def test_rrtx_drives_to_the_goal_among_people_without_collision():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="RRTX postpones among people (the people cost fades past the prediction horizon, "
-    "so waiting is the cost's optimum; NOTES.md, RRTX closed loop): passed when written, times "
-    "out (deterministically) after this session's RRTX start_snap and tracker changes",
-)
 def test_rrtx_crosses_three_people_in_closed_loop():
     samples = {"initial_samples": 800, "samples_per_update": 20, "max_nodes": 2000}
     _check_rrtx_run(_rrtx_run(3, 1, 3.5, samples, 45.0))

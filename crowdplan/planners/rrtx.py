@@ -119,12 +119,25 @@ check against the library's models):
    turned into a stall and a recovery turn in place. Now (``join_path``, "Joining the
    path" below) the path goes from the pose straight to the best node of its tree path.
 
-Measured (closed loop, ``benchmarks/social_nav.py`` settings, seed 0, one run each):
-``crossing`` 5 people: the former settings time out 7.9 m short, ``join_path`` alone
-times out 7.3 m short, all three reach the goal (48.4 s, no collision); ``head_on`` 10
-people: the former settings time out 12.3 m short (the chair never set off), the cost
-change and commitment alone still time out 11.7 m short, all three time out 4.4 m
-short. The campaign's figures are in ``benchmarks/results/`` (benchmarks README).
+Measured (closed loop, ``benchmarks/social_nav.py`` settings, seed 0, one run each, 60 s
+limit; "short" is the final distance to the goal):
+
+=======================================  =====================  =====================
+settings                                 crossing, 5 people     head_on, 10 people
+=======================================  =====================  =====================
+former (fade 1 s, no commitment)         timeout, 10.0 m short  timeout, 12.3 m short
+no fade, spread cap                      --                     timeout, 12.3 m short
+no fade, spread cap, commitment          timeout, 11.4 m short  timeout, 11.7 m short
+join only (first tied node)              timeout, 7.3 m short   --
+all three (first tied node)              goal at 48.4 s         timeout, 4.4 m short
+all three (farthest tied node: default)  goal at 51.6 s         goal at 53.8 s
+the default with ``v_max=0.5``           goal at 56.2 s         --
+=======================================  =====================  =====================
+
+No collision in any of these. Still slow: the static RRT* plan reaches the goal in
+25-32 s in these cells; the RRTX schedule is planned at 0.4 m/s on a sparse tree and the
+chair still starts with a turn in place (``"recovering"``) in some runs. The campaign
+(several seeds, beside both baselines) is ``benchmarks/results/social_nav_v2.json``.
 
 Commitment
 ----------
