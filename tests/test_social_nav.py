@@ -27,7 +27,13 @@ from crowdplan.core import InvalidArgument
 from crowdplan.humans.scenarios import corridor_head_on, perpendicular_crossing
 from crowdplan.humans.state import Pedestrians
 from crowdplan.maps.grid import OccupancyGrid
-from crowdplan.navigation import Navigator, NavigatorConfig, register_replanner, replanner_names
+from crowdplan.navigation import (
+    RRTX_CLOSED_LOOP,
+    Navigator,
+    NavigatorConfig,
+    register_replanner,
+    replanner_names,
+)
 from crowdplan.planners.rrtx import RRTXReplanner, TimedPath
 from crowdplan.sim import SimConfig, simulate
 from crowdplan.tracking.base import Command
@@ -165,6 +171,25 @@ def test_registered_factory_is_made_for_each_goal():
     assert made == [([4.0, 0.0], 0.5, 3, {"knob": 1}), ([2.0, 1.0], 0.5, 3, {"knob": 1})]
     with pytest.raises(InvalidArgument, match="not callable"):
         register_replanner("broken", 42)  # type: ignore[arg-type]
+
+
+def test_rrtx_factory_sets_the_closed_loop_rules_unless_given():
+    """The ``"rrtx"`` factory's config is ``RRTX_CLOSED_LOOP`` (no fade, capped spread,
+    commitment, joined path; RRTX module notes, "Closed loop among people") under the
+    navigator's seed and the options given, which override it."""
+    people = Pedestrians([1], [[0.0, 1.0]], [[0.0, -0.5]])
+    made = []
+    for options in ({}, {"commit_margin": None, "prediction_fade": 1.0}):
+        nav = Navigator(_room(), RecordingTracker(), "rrtx", NavigatorConfig(seed=4),
+                        planner_options={**SMALL_RRTX, **options})  # fmt: skip
+        nav.set_goal((4.0, 0.0))
+        assert nav.step((-4.0, 0.0, 0.0), 0.0, people=people).timed_path.valid
+        made.append(nav.replanner.cfg)
+    rules, overridden = made
+    assert {k: getattr(rules, k) for k in RRTX_CLOSED_LOOP} == RRTX_CLOSED_LOOP
+    assert rules.seed == 4 and rules.initial_samples == SMALL_RRTX["initial_samples"]
+    assert overridden.commit_margin is None and overridden.prediction_fade == 1.0
+    assert overridden.people_max_std == RRTX_CLOSED_LOOP["people_max_std"]
 
 
 def test_a_given_replanner_keeps_its_own_goal():
