@@ -74,7 +74,9 @@ class _DispatchObjective(rrtstar._CrowdObjective):
 
     def motionCost(self, s1: ob.State, s2: ob.State) -> ob.Cost:
         return ob.Cost(
-            self._kernel(self._values, self._skip, s1[0], s1[1], s2[0], s2[1], self._inv, self._res)
+            self._kernel(
+                self._values, self._tiles, s1[0], s1[1], s2[0], s2[1], self._inv, self._res
+            )
         )
 
     def motionCostHeuristic(self, s1: ob.State, s2: ob.State) -> ob.Cost:

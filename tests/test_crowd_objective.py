@@ -16,9 +16,8 @@ from crowdplan.planners._crowd_objective import (
     CrowdEdgeCost,
     edge_cost,
     edge_cost_fast,
-    nonzero_table,
-    skip_tiles,
     skipping_integral,
+    uniform_tiles,
 )
 
 RES = 0.05
@@ -37,7 +36,29 @@ def sparse_field(seed: int) -> np.ndarray:
     return field
 
 
-FIELDS = [sparse_field(s) for s in range(4)] + [np.zeros((H, W)), np.full((H, W), 0.5)]
+def camera_field(seed: int) -> np.ndarray:
+    """Piecewise constant on squares of 20 cells (a camera's square), some of them zero."""
+    rng = np.random.default_rng(seed)
+    blocks = np.where(rng.random((H // 20 + 1, W // 20 + 1)) < 0.3, 0.0, rng.random((5, 6)))
+    return np.kron(blocks, np.ones((20, 20)))[:H, :W].copy()
+
+
+FIELDS = (
+    [sparse_field(s) for s in range(4)]
+    + [np.zeros((H, W)), np.full((H, W), 0.5)]
+    + [camera_field(s) for s in range(3)]
+)
+EXACT = {0, 1, 2, 3, 4}  # only zero tiles: the walk is the traversal bit for bit
+
+
+def same_cost(k: int, got: float, expected: float) -> bool:
+    if math.isinf(expected):
+        return math.isinf(got)
+    if k in EXACT:
+        return got == expected
+    return abs(got - expected) <= 1e-12 * max(1.0, abs(expected))
+
+
 x_coord = st.floats(0.0, W * RES, allow_nan=False)
 y_coord = st.floats(0.0, H * RES, allow_nan=False)
 # Multiples of the resolution put end points on grid lines and corners on purpose.
@@ -65,9 +86,9 @@ def test_fast_cost_equals_traversal(k, x0, y0, x1, y1):
     cost = CrowdEdgeCost(field, RES)
     expected = reference(field, x0, y0, x1, y1)
     got = cost(x0, y0, x1, y1)
-    assert got == expected or (math.isinf(got) and math.isinf(expected))
+    assert same_cost(k, got, expected)
     # the dispatcher and the entry point are the same compiled function
-    assert edge_cost_fast(cost.values, cost.skip, x0, y0, x1, y1, 1.0 / RES, RES) == got
+    assert edge_cost_fast(cost.values, cost.tiles, x0, y0, x1, y1, 1.0 / RES, RES) == got
 
 
 # Grid coordinates for the walk itself: generic values, and lattice values (cell
@@ -93,28 +114,41 @@ v_lattice = st.integers(-2, 2 * H + 2).map(lambda k: k / 2)
 @example(0, -1.0, 20.5, 50.0, 20.5)  # starts outside the map: inf
 def test_skipping_walk_equals_traversal(k, u0, v0, u1, v1):
     field = FIELDS[k]
-    skip = skip_tiles(field)
-    got = skipping_integral(field, skip, u0, v0, u1, v1)
+    tiles = uniform_tiles(field)
+    got = skipping_integral(field, tiles, u0, v0, u1, v1)
     expected = segment_integral_scalar(field, u0, v0, u1, v1, True)
-    assert got == expected or (math.isinf(got) and math.isinf(expected))
+    assert same_cost(k, got, expected)
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_skip_tiles_against_brute_force(seed):
-    field = sparse_field(seed)
-    skip = skip_tiles(field)
-    assert skip.shape == (-(-H // TILE), -(-W // TILE))
-    for tr in range(skip.shape[0]):
-        for tc in range(skip.shape[1]):
+@pytest.mark.parametrize("k", range(len(FIELDS)))
+def test_uniform_tiles_against_brute_force(k):
+    field = FIELDS[k]
+    tiles = uniform_tiles(field)
+    assert tiles.shape == (-(-H // TILE), -(-W // TILE))
+    for tr in range(tiles.shape[0]):
+        for tc in range(tiles.shape[1]):
             r0, r1, c0, c1 = tr * TILE - 1, (tr + 1) * TILE + 1, tc * TILE - 1, (tc + 1) * TILE + 1
             inside = r0 >= 0 and c0 >= 0 and r1 <= H and c1 <= W
-            assert skip[tr, tc] == (inside and not field[r0:r1, c0:c1].any())
-    assert skip.any() and not skip.all()  # the fields exercise both kinds
+            block = field[max(r0, 0) : r1, max(c0, 0) : c1]
+            if inside and (block == block[0, 0]).all():
+                assert tiles[tr, tc] == block[0, 0]
+            else:
+                assert math.isnan(tiles[tr, tc])
 
 
-def test_walk_jumps_over_skippable_tiles():
+def test_fields_exercise_every_kind_of_tile():
+    kinds = set()
+    for field in FIELDS:
+        t = uniform_tiles(field)
+        kinds |= {"none"} if np.isnan(t).any() else set()
+        kinds |= {"zero"} if (t == 0).any() else set()
+        kinds |= {"uniform"} if (t > 0).any() else set()
+    assert kinds == {"none", "zero", "uniform"}
+
+
+def test_walk_jumps_over_uniform_tiles():
     cost = CrowdEdgeCost(np.zeros((H, W)), RES)
-    assert cost.skip[2, 2]  # cells 32..47, ring 31..48: all zero, inside
+    assert cost.tiles[2, 2] == 0.0  # cells 32..47, ring 31..48: all zero, inside
     # Poison a cell behind the table's back: the walk jumps over its tile ...
     cost.values[40, 40] = 100.0
     a, b = (33.5 * RES, 40.5 * RES), (46.5 * RES, 40.5 * RES)
@@ -136,16 +170,6 @@ def test_nan_coordinates_do_not_index_the_table():
     got = cost(math.nan, 0.5, 1.0, 1.0)
     expected = reference(np.zeros((H, W)), math.nan, 0.5, 1.0, 1.0)
     assert (math.isnan(got) and math.isnan(expected)) or got == expected
-
-
-def test_nonzero_table_counts_blocks():
-    rng = np.random.default_rng(3)
-    field = np.where(rng.random((H, W)) < 0.2, rng.random((H, W)), 0.0)
-    field[5, 7] = np.nan
-    table = nonzero_table(field)
-    for r0, r1, c0, c1 in [(0, H, 0, W), (3, 9, 4, 20), (5, 6, 7, 8), (10, 10, 3, 5)]:
-        count = table[r1, c1] - table[r0, c1] - table[r1, c0] + table[r0, c0]
-        assert count == np.count_nonzero(field[r0:r1, c0:c1] != 0)
 
 
 @pytest.mark.parametrize(

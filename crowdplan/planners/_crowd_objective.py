@@ -7,18 +7,21 @@ length plus the exact traversal integral of the per-metre field::
 
     cost(a -> b) = |b - a| + res * sum(values[cell] * cells traversed in cell)
 
-:func:`edge_cost_fast` returns the same value, bit for bit, with less work
-where the field is zero: the map is cut into ``TILE`` x ``TILE`` tiles, and a
-tile whose cells and one-cell ring are all zero (and inside the map) is
-marked skippable (a summed-area table of the non-zero cells,
-:func:`skip_tiles`). The walk (:func:`skipping_integral`) is the traversal's
-own walk over the same grid-line crossings; on reaching a piece inside a
-skippable tile it jumps to the crossing where the segment leaves the tile.
-Every piece jumped over lies in the widened tile (midpoints move by rounding
-only, far below a cell), so each would have added an exact zero: the sum is
-the same sequence of non-zero terms in the same order. A short edge in an
-empty region costs a few operations; a long edge pays only for the cells of
-tiles near cost.
+:func:`edge_cost_fast` returns the same value with less work where the field
+is uniform: the map is cut into ``TILE`` x ``TILE`` tiles, and a tile whose
+cells and one-cell ring all hold one finite value (and lie inside the map)
+is marked with that value (:func:`uniform_tiles`). The walk
+(:func:`skipping_integral`) is the traversal's own walk over the same
+grid-line crossings; on reaching a piece inside a marked tile it jumps to
+the crossing where the segment leaves the tile and adds value x length
+inside. Every piece jumped over lies in the widened tile (midpoints move by
+rounding only, far below a cell), so it had that value. Over zero tiles the
+result is the traversal's bit for bit (each skipped term was an exact
+zero); over uniform non-zero tiles (a camera's square of the crowd layer)
+one product replaces the sum of the pieces' products, equal up to rounding
+(relative 1e-14 or so; tested within 1e-12). A short edge in a uniform
+region costs a few operations; a long edge pays per cell only near changes
+of the field.
 
 :class:`CrowdEdgeCost` holds the arrays and calls the compiled kernel
 through its compiled entry point, skipping numba's argument type dispatch
@@ -43,9 +46,8 @@ __all__ = [
     "CrowdEdgeCost",
     "edge_cost",
     "edge_cost_fast",
-    "nonzero_table",
-    "skip_tiles",
     "skipping_integral",
+    "uniform_tiles",
 ]
 
 
@@ -87,15 +89,18 @@ def _exit_param(p0, p1, tile_index, t0, dt, n):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True, nogil=True)
-def skipping_integral(values, skip, u0, v0, u1, v1):  # pragma: no cover - compiled
-    """``segment_integral_scalar(values, u0, v0, u1, v1, True)``, jumping over zero tiles.
+def skipping_integral(values, tiles, u0, v0, u1, v1):  # pragma: no cover - compiled
+    """``segment_integral_scalar(values, u0, v0, u1, v1, True)``, jumping over uniform tiles.
 
-    The same walk over the same crossing parameters, so the same pieces in
-    the same order; where a piece's cell lies in a tile marked in ``skip``
-    (the tile and a one-cell ring around it are zero and inside the map), the
-    walk jumps to the tile's exit crossing. The pieces jumped over are all in
-    that widened tile (rounding moves a midpoint by far less than a cell), so
-    each would have added an exact zero: the sum is unchanged, bit for bit.
+    The same walk over the same crossing parameters; where a piece's cell
+    lies in a tile whose entry in ``tiles`` is not NaN (the tile and a
+    one-cell ring around it are inside the map and hold that one value, see
+    :func:`uniform_tiles`), the walk jumps to the tile's exit crossing and
+    adds ``value * length inside``. The pieces jumped over all lie in the
+    widened tile (rounding moves a midpoint by far less than a cell), so each
+    had that value: for a zero tile each would have added an exact zero and
+    the sum is unchanged bit for bit; for a non-zero tile the one product
+    replaces a sum of products, equal up to rounding (a few ulps per tile).
     """
     h, w = values.shape
     tx, dtx, nx = _line_params(u0, u1)
@@ -116,7 +121,8 @@ def skipping_integral(values, skip, u0, v0, u1, v1):  # pragma: no cover - compi
             r = math.floor(v0 + tm * (v1 - v0))
             if c < 0 or r < 0 or c >= w or r >= h:
                 return np.inf
-            if skip[r // TILE, c // TILE]:
+            tile_value = tiles[r // TILE, c // TILE]
+            if tile_value == tile_value:  # not NaN: a uniform tile, jump over it
                 t_exit = min(
                     _exit_param(u0, u1, c // TILE, tx, dtx, nx),
                     _exit_param(v0, v1, r // TILE, ty, dty, ny),
@@ -124,7 +130,8 @@ def skipping_integral(values, skip, u0, v0, u1, v1):  # pragma: no cover - compi
                 # t_exit is an event time, so it is <= t_prev (rounding: no jump) or >= t.
                 if t_exit > t_prev:
                     if t_exit >= 1.0:
-                        return total
+                        return total + tile_value * ((1.0 - t_prev) * length)
+                    total += tile_value * ((t_exit - t_prev) * length)
                     # The state the traversal has once it has passed every event <= t_exit.
                     while i < nx and tx + i * dtx <= t_exit:
                         i += 1
@@ -143,63 +150,60 @@ def skipping_integral(values, skip, u0, v0, u1, v1):  # pragma: no cover - compi
 
 
 @nb.njit(cache=True, nogil=True)
-def edge_cost_fast(values, skip, x0, y0, x1, y1, inv_res, res):  # pragma: no cover - compiled
-    """:func:`edge_cost`, bit for bit, jumping over the tiles marked in ``skip``."""
+def edge_cost_fast(values, tiles, x0, y0, x1, y1, inv_res, res):  # pragma: no cover - compiled
+    """:func:`edge_cost` through :func:`skipping_integral` (``tiles``: :func:`uniform_tiles`)."""
     integral = skipping_integral(
-        values, skip, x0 * inv_res, y0 * inv_res, x1 * inv_res, y1 * inv_res
+        values, tiles, x0 * inv_res, y0 * inv_res, x1 * inv_res, y1 * inv_res
     )
     return math.hypot(x1 - x0, y1 - y0) + res * integral
 
 
-def skip_tiles(values: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Tiles (``TILE`` cells square) the fast walk may jump over.
+@nb.njit(cache=True, nogil=True)
+def _uniform_tiles_kernel(values, out):  # pragma: no cover - compiled
+    h, w = values.shape
+    for tr in range(out.shape[0]):
+        for tc in range(out.shape[1]):
+            r0, r1 = tr * TILE - 1, (tr + 1) * TILE + 1
+            c0, c1 = tc * TILE - 1, (tc + 1) * TILE + 1
+            out[tr, tc] = np.nan
+            if r0 < 0 or c0 < 0 or r1 > h or c1 > w:
+                continue
+            first = values[r0, c0]
+            if not math.isfinite(first):
+                continue
+            same = True
+            for r in range(r0, r1):
+                for c in range(c0, c1):
+                    if values[r, c] != first:
+                        same = False
+                        break
+                if not same:
+                    break
+            if same:
+                out[tr, tc] = first
+
+
+def uniform_tiles(values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The value of each tile (``TILE`` cells square) the fast walk may jump over, else NaN.
 
     A tile qualifies when it and the ring of cells around it lie inside the
-    map and hold only zeros (NaN is not zero). Shape ``(ceil(h / TILE),
-    ceil(w / TILE))``.
+    map and all hold one finite value. Shape ``(ceil(h / TILE), ceil(w / TILE))``.
 
     Examples
     --------
-    >>> field = np.zeros((64, 64)); field[40, 5] = 1.0
-    >>> skip_tiles(field).astype(int).tolist()  # border tiles' rings leave the map
-    [[0, 0, 0, 0], [0, 1, 1, 0], [0, 1, 1, 0], [0, 0, 0, 0]]
+    >>> field = np.zeros((80, 80)); field[47:65, 47:65] = 2.0
+    >>> uniform_tiles(field)[1:4, :4].tolist()  # border tiles' rings leave the map: NaN
+    [[nan, 0.0, 0.0, 0.0], [nan, 0.0, nan, nan], [nan, 0.0, nan, 2.0]]
     """
     h, w = values.shape
-    table = nonzero_table(values)
-    rows, cols = -(-h // TILE), -(-w // TILE)
-    skip = np.zeros((rows, cols), np.bool_)
-    for tr in range(rows):
-        r0, r1 = tr * TILE - 1, (tr + 1) * TILE + 1
-        if r0 < 0 or r1 > h:
-            continue
-        for tc in range(cols):
-            c0, c1 = tc * TILE - 1, (tc + 1) * TILE + 1
-            if c0 < 0 or c1 > w:
-                continue
-            skip[tr, tc] = table[r1, c1] - table[r0, c1] - table[r1, c0] + table[r0, c0] == 0
-    return skip
-
-
-def nonzero_table(values: NDArray[np.float64]) -> NDArray[np.int64]:
-    """Summed-area table of ``values != 0``: shape ``(h + 1, w + 1)``, first row and column 0.
-
-    ``t[r1, c1] - t[r0, c1] - t[r1, c0] + t[r0, c0]`` counts the non-zero cells
-    of rows ``r0:r1`` and columns ``c0:c1`` (NaN counts as non-zero).
-
-    Examples
-    --------
-    >>> nonzero_table(np.array([[0.0, 2.0], [0.0, 0.0]])).tolist()
-    [[0, 0, 0], [0, 0, 1], [0, 0, 1]]
-    """
-    h, w = values.shape
-    table = np.zeros((h + 1, w + 1), np.int64)
-    table[1:, 1:] = np.cumsum(np.cumsum(values != 0, axis=0), axis=1)
-    return table
+    out = np.empty((-(-h // TILE), -(-w // TILE)))
+    _uniform_tiles_kernel(np.ascontiguousarray(values, dtype=np.float64), out)
+    return out
 
 
 _FAST_SIGNATURE = (
     nb.types.Array(nb.float64, 2, "C"),
-    nb.types.Array(nb.bool_, 2, "C"),
+    nb.types.Array(nb.float64, 2, "C"),
     *([nb.float64] * 6),
 )
 
@@ -241,15 +245,15 @@ class CrowdEdgeCost:
         if not (math.isfinite(resolution) and resolution > 0):
             raise InvalidArgument(f"resolution must be > 0 metres, got {resolution!r}")
         self.values = values
-        self.skip = skip_tiles(values)
+        self.tiles = uniform_tiles(values)
         self.resolution = float(resolution)
         self.inv_resolution = 1.0 / self.resolution
-        #: The compiled kernel, ``kernel(values, skip, x0, y0, x1, y1, inv_resolution,
+        #: The compiled kernel, ``kernel(values, tiles, x0, y0, x1, y1, inv_resolution,
         #: resolution)``, for callers that avoid the extra Python frame of ``__call__``.
         self.kernel = _compiled_entry(edge_cost_fast, _FAST_SIGNATURE)
 
     def __call__(self, x0: float, y0: float, x1: float, y1: float) -> float:
         """Cost of the segment ``(x0, y0) -> (x1, y1)`` in local metres."""
         return self.kernel(
-            self.values, self.skip, x0, y0, x1, y1, self.inv_resolution, self.resolution
+            self.values, self.tiles, x0, y0, x1, y1, self.inv_resolution, self.resolution
         )

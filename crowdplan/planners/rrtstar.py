@@ -405,7 +405,7 @@ class _CrowdObjective(ob.OptimizationObjective):
         edge = CrowdEdgeCost(per_metre, res)
         self._kernel = edge.kernel
         self._values = edge.values
-        self._skip = edge.skip
+        self._tiles = edge.tiles
         self._inv = edge.inv_resolution
         self._res = edge.resolution
         self._identity = ob.Cost(0.0)
@@ -419,7 +419,9 @@ class _CrowdObjective(ob.OptimizationObjective):
     def motionCost(self, s1: ob.State, s2: ob.State) -> ob.Cost:
         # The hot path: four state reads and one compiled call.
         return _Cost(
-            self._kernel(self._values, self._skip, s1[0], s1[1], s2[0], s2[1], self._inv, self._res)
+            self._kernel(
+                self._values, self._tiles, s1[0], s1[1], s2[0], s2[1], self._inv, self._res
+            )
         )
 
     def motionCostHeuristic(self, s1: ob.State, s2: ob.State) -> ob.Cost:
