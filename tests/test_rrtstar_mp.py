@@ -446,7 +446,12 @@ def test_cost_over_time_matches_the_history_rows():
 # ------------------------------------------------------- sampling biases
 @pytest.mark.parametrize(
     "options",
-    [{"frontier_bias": 0.5}, {"path_bias": 0.3}, {"frontier_bias": 0.5, "path_bias": 0.3}],
+    [
+        {"frontier_bias": 0.5},
+        {"path_bias": 0.0, "steer_bias": 0.0},
+        {"frontier_bias": 0.5, "path_bias": 0.3},
+        {"steer_bias": 1.0, "path_bias": 0.0},
+    ],
 )
 def test_sampling_biases_keep_the_trajectory_true_and_converge(options):
     grid = _room()
@@ -467,13 +472,13 @@ def test_sampling_biases_change_the_samples():
         grid, start=(0.5, 0.5, 0.0), goal=(3.5, 0.5, 0.0), robot_radius=0.2, max_iterations=3000
     )
     base = RRTStarMP().plan(problem).stats.extra["history"]
-    for options in ({"frontier_bias": 1.0}, {"path_bias": 0.5}):
+    for options in ({"frontier_bias": 1.0}, {"path_bias": 0.5}, {"steer_bias": 0.0}):
         other = RRTStarMP(RRTStarMPConfig(**options)).plan(problem).stats.extra["history"]
         assert other.shape != base.shape or not np.array_equal(other, base)
 
 
 def test_sampling_bias_out_of_range_is_refused():
-    for name in ("frontier_bias", "path_bias"):
+    for name in ("frontier_bias", "path_bias", "steer_bias"):
         with pytest.raises(InvalidArgument, match=name):
             RRTStarMPConfig(**{name: 1.5})
 
@@ -512,3 +517,29 @@ def test_compiled_tree_costs_are_the_sums_of_its_edges(options):
             children.append(ch)
             ch = int(tree.next[ch])
         assert sorted(children) == sorted(np.flatnonzero(tree.parent == z).tolist())
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_steering_extends_the_nearest_tree_point_towards_the_sample(seed):
+    # the bucket search must find the Euclidean nearest tree point (brute force
+    # here), including points several buckets away and on the map's edges
+    from crowdplan.planners import lattice_kernel as K
+
+    grid = OccupancyGrid(np.zeros((300, 420), np.int8), resolution=0.05)
+    problem = Problem(grid, start=(0.325, 0.325, 0.0), goal=(20.0, 14.0))
+    graph = LatticeGraph.from_problem(problem, P.default_library())
+    rng = np.random.default_rng(seed)
+    members = rng.choice(graph.n_states, size=int(rng.integers(1, 40)), replace=False)
+    from crowdplan.planners.rrtstar_mp import _Tree
+
+    tree = _Tree(graph, members[:1])
+    for z in members[1:].tolist():
+        K.index_point(z, tree.arrays())
+    pts = np.unique(members // graph.n_shapes)
+    pj, pi = np.divmod(pts, graph.ni)
+    for _ in range(50):
+        qi, qj = int(rng.integers(graph.ni)), int(rng.integers(graph.nj))
+        got = K._nearest_point(tree.arrays(), qi, qj)
+        d2 = (pi - qi) ** 2 + (pj - qj) ** 2
+        gj, gi = divmod(got, graph.ni)
+        assert (gi - qi) ** 2 + (gj - qj) ** 2 == d2.min()

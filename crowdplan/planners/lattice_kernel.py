@@ -323,7 +323,7 @@ def _rand_index(n):  # pragma: no cover - compiled
 @nb.njit(cache=True)
 def _attach(node, par, prim, c, tree):  # pragma: no cover - compiled
     """Make ``par`` the parent of ``node`` at cost ``c``; push the change down the subtree."""
-    cost, parent, via, first, nxt, prv, nodes, size, stack = tree
+    cost, parent, via, first, nxt, prv, nodes, size, stack = tree[:9]
     old_parent = parent[node]
     old = cost[node]
     if old_parent >= 0:  # unlink from the old parent's children
@@ -336,6 +336,7 @@ def _attach(node, par, prim, c, tree):  # pragma: no cover - compiled
     elif old == np.inf:
         nodes[size[0]] = node
         size[0] += 1
+        index_point(node, tree)
     parent[node] = par
     via[node] = prim
     prv[node] = -1
@@ -364,10 +365,79 @@ def _attach(node, par, prim, c, tree):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
+def index_point(node, tree):  # pragma: no cover - compiled
+    """File ``node``'s lattice point in its bucket if it is the point's first tree state."""
+    point_rep, bucket_head, point_next, dims = tree[9], tree[10], tree[11], tree[12]
+    ni, n_shapes, b, nbi = dims[0], dims[1], dims[2], dims[3]
+    p = node // n_shapes
+    if point_rep[p] >= 0:
+        return
+    point_rep[p] = node
+    j, i = divmod(p, ni)
+    k = (j // b) * nbi + i // b
+    point_next[p] = bucket_head[k]
+    bucket_head[k] = p
+
+
+@nb.njit(cache=True)
+def _nearest_point(tree, qi, qj):  # pragma: no cover - compiled
+    """The tree's lattice point nearest to ``(qi, qj)`` (Euclidean), by rings of buckets."""
+    bucket_head, point_next, dims = tree[10], tree[11], tree[12]
+    ni, b, nbi, nbj = dims[0], dims[2], dims[3], dims[4]
+    bi, bj = qi // b, qj // b
+    best, best_d2 = -1, np.iinfo(np.int64).max
+    for r in range(max(nbi, nbj)):
+        # a point r rings of buckets away is at least (r - 1) b + 1 steps away on one axis
+        if best >= 0 and r >= 1 and ((r - 1) * b + 1) ** 2 >= best_d2:
+            break
+        for cj in range(bj - r, bj + r + 1):
+            if cj < 0 or cj >= nbj:
+                continue
+            edge = cj == bj - r or cj == bj + r
+            step = 1 if edge else 2 * r
+            ci = bi - r
+            while ci <= bi + r:
+                if 0 <= ci < nbi:
+                    p = bucket_head[cj * nbi + ci]
+                    while p >= 0:
+                        pj, pi = divmod(p, ni)
+                        d2 = (pi - qi) ** 2 + (pj - qj) ** 2
+                        if d2 < best_d2:
+                            best, best_d2 = p, d2
+                        p = point_next[p]
+                if r == 0:
+                    break
+                ci += step
+    return best
+
+
+@nb.njit(cache=True)
+def _steer(tree, q, tout, ni, nj, n_shapes):  # pragma: no cover - compiled
+    """RRT's extend: the end nearest to point ``q`` of a primitive out of the nearest tree point."""
+    qj, qi = divmod(q, ni)
+    p = _nearest_point(tree, qi, qj)
+    if p < 0:
+        return -1
+    x = tree[9][p]
+    j, i = divmod(p, ni)
+    s = x % n_shapes
+    ptr, di, dj, other_shape = tout[0], tout[2], tout[3], tout[4]
+    best, best_d2 = -1, np.iinfo(np.int64).max
+    for e in range(ptr[s], ptr[s + 1]):
+        oi, oj = i + di[e], j + dj[e]
+        if oi < 0 or oi >= ni or oj < 0 or oj >= nj:
+            continue
+        d2 = (oi - qi) ** 2 + (oj - qj) ** 2
+        if d2 < best_d2:
+            best, best_d2 = (oj * ni + oi) * n_shapes + other_shape[e], d2
+    return best
+
+
+@nb.njit(cache=True)
 def _pick_node(tree, opts, best_path, n_best, geo):  # pragma: no cover - compiled
     """A tree node to expand from (path, frontier and tournament rules of RRTStarMPConfig)."""
     cost, first, nodes, size = tree[0], tree[3], tree[6], tree[7]
-    _, _, path_bias, frontier_bias, tournament, _ = opts
+    path_bias, frontier_bias, tournament = opts[2], opts[3], opts[4]
     ni, n_shapes, m, res, gx, gy, v_max = geo
     if path_bias > 0 and n_best > 0 and np.random.random() < path_bias:  # noqa: NPY002
         return best_path[_rand_index(n_best)]
@@ -410,7 +480,10 @@ def _sample(tree, opts, goals, free_points, best_path, n_best, geo, tout, nj):  
         if oi < 0 or oi >= ni or oj < 0 or oj >= nj:
             return -1
         return (oj * ni + oi) * n_shapes + other_shape[e]
-    return free_points[_rand_index(len(free_points))] * n_shapes + _rand_index(n_shapes)
+    q = free_points[_rand_index(len(free_points))]
+    if opts[6] > 0 and np.random.random() < opts[6]:  # noqa: NPY002
+        return _steer(tree, q, tout, ni, nj, n_shapes)
+    return q * n_shapes + _rand_index(n_shapes)
 
 
 @nb.njit(cache=True)
@@ -421,8 +494,10 @@ def rrt_run(
     """RRT*-MP iterations ``it + 1 .. it_end`` (see :mod:`crowdplan.planners.rrtstar_mp`).
 
     ``opts`` is ``(goal_bias, expand_bias, path_bias, frontier_bias,
-    tournament, informed)``; ``tree`` the arrays ``(cost, parent, via,
-    first child, next sibling, previous sibling, nodes, size, stack)``;
+    tournament, informed, steer_bias)``; ``tree`` the arrays ``(cost, parent,
+    via, first child, next sibling, previous sibling, nodes, size, stack,
+    point representative, bucket head, next point in bucket, (ni, n_shapes,
+    bucket size, buckets along i, buckets along j))``;
     ``tin``/``tout`` the backward/forward :meth:`PackedTemplates.arrays`;
     ``mapargs`` ``(blocked, field, has_field, crowd_weight, ni, nj, n_shapes,
     m, pad, wp)``; ``geo`` ``(ni, n_shapes, m, res, gx, gy, v_max)``.

@@ -16,8 +16,13 @@ on the existing node, not as a new node. Each iteration:
 1. **Sample** a lattice state ``z``: the goal with probability ``goal_bias``;
    with probability ``expand_bias`` the end of a random primitive out of a
    random tree node (an *expansion sample*, which keeps the tree growing while
-   it is small compared with the map); otherwise a uniform state over the
-   free lattice points and all shapes. Once a solution of cost ``c*`` exists,
+   it is small compared with the map); otherwise a uniform free lattice
+   point ``q``, which with probability ``steer_bias`` is *steered* (RRT's
+   extend: the tree's lattice point nearest to ``q``, found in square
+   buckets of lattice points, extends by the primitive whose end is nearest
+   to ``q``, and that end is ``z``; this gives the tree the Voronoi bias that
+   a sample outside its one-primitive reach otherwise lacks) and otherwise
+   taken with a uniform shape. Once a solution of cost ``c*`` exists,
    samples whose lower bound ``(|z - start| + |goal - z|) / v_max`` is not
    below ``c*`` are rejected (informed sampling: they cannot improve it).
 2. **Near and nearest** are the library's reachability: the backward
@@ -79,6 +84,8 @@ _IMPROVE_RTOL = 1e-12
 
 # Iterations per kernel call: the wall clock is read between calls.
 _CHUNK = 256
+# Side, in lattice points, of the square buckets of the nearest-point search.
+_BUCKET = 8
 
 
 @dataclass(frozen=True)
@@ -107,6 +114,11 @@ class RRTStarMPConfig:
         Once a solution exists, share of expansion samples whose node is
         drawn from the current best path (a primitive branching off it, so
         the states next to the path get tried for rewiring), in ``[0, 1]``.
+    steer_bias : float
+        Share of the uniform samples that are steered, in ``[0, 1]``: the
+        tree's lattice point nearest (Euclidean) to a uniform free point
+        extends by the primitive whose end is nearest to it, and that end
+        is the sample (RRT's extend, with primitives; see the module docstring).
     informed : bool
         Reject samples that cannot improve the current solution.
     max_iterations : int
@@ -128,7 +140,8 @@ class RRTStarMPConfig:
     goal_bias: float = 0.05
     expand_bias: float = 0.5
     frontier_bias: float = 0.0
-    path_bias: float = 0.0
+    path_bias: float = 0.3
+    steer_bias: float = 0.5
     informed: bool = True
     expand_tournament: int = 1
     max_iterations: int = 20000
@@ -139,7 +152,7 @@ class RRTStarMPConfig:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.crowd_weight) and self.crowd_weight >= 0):
             raise InvalidArgument(f"crowd_weight must be >= 0, got {self.crowd_weight!r}")
-        for name in ("goal_bias", "expand_bias", "frontier_bias", "path_bias"):
+        for name in ("goal_bias", "expand_bias", "frontier_bias", "path_bias", "steer_bias"):
             if not 0 <= getattr(self, name) <= 1:
                 raise InvalidArgument(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
         if self.goal_bias + self.expand_bias > 1:
@@ -161,7 +174,8 @@ class _Tree:
     :func:`~crowdplan.planners.lattice_kernel.rrt_run`, which grows the tree in place.
     """
 
-    def __init__(self, n: int, roots: NDArray[np.int64]) -> None:
+    def __init__(self, graph: LatticeGraph, roots: NDArray[np.int64]) -> None:
+        n = graph.n_states
         self.cost = np.full(n, np.inf)
         self.parent = np.full(n, -1, dtype=np.int64)
         self.via = np.full(n, -1, dtype=np.int64)
@@ -173,6 +187,15 @@ class _Tree:
         self._size = np.array([len(roots)], dtype=np.int64)
         self._stack = np.empty(n, dtype=np.int64)
         self.cost[roots] = 0.0
+        # lattice points of the tree in square buckets of _BUCKET points, for steering
+        n_points = graph.ni * graph.nj
+        nbi, nbj = -(-graph.ni // _BUCKET), -(-graph.nj // _BUCKET)
+        self.point_rep = np.full(n_points, -1, dtype=np.int64)  # first tree state at the point
+        self.bucket_head = np.full(nbi * nbj, -1, dtype=np.int64)
+        self.point_next = np.full(n_points, -1, dtype=np.int64)
+        self.dims = np.array([graph.ni, graph.n_shapes, _BUCKET, nbi, nbj], dtype=np.int64)
+        for r in roots.tolist():
+            K.index_point(r, self.arrays())
 
     @property
     def size(self) -> int:
@@ -187,7 +210,8 @@ class _Tree:
     def arrays(self) -> tuple[NDArray, ...]:
         """The kernel's ``tree`` tuple."""
         return (self.cost, self.parent, self.via, self.first, self.next, self.prev,
-                self._nodes, self._size, self._stack)  # fmt: skip
+                self._nodes, self._size, self._stack, self.point_rep, self.bucket_head,
+                self.point_next, self.dims)  # fmt: skip
 
     def path(self, node: int) -> tuple[list[int], list[int]]:
         nodes, prims = [node], []
@@ -260,7 +284,7 @@ class RRTStarMP:
         """
         cfg, problem = self.config, graph.problem
         K.rrt_seed(_kernel_seed(problem.seed))
-        tree = _Tree(graph.n_states, roots)
+        tree = _Tree(graph, roots)
         max_it = problem.max_iterations
         if max_it is None:
             max_it = cfg.max_iterations if problem.time_limit is None else np.iinfo(np.int64).max
@@ -276,7 +300,7 @@ class RRTStarMP:
         n_best = 0
         opts = (float(cfg.goal_bias), float(cfg.expand_bias), float(cfg.path_bias),
                 float(cfg.frontier_bias), int(cfg.expand_tournament),
-                bool(cfg.informed))  # fmt: skip
+                bool(cfg.informed), float(cfg.steer_bias))  # fmt: skip
         degree = max(graph.out_packed.max_degree, 1)
         out_nodes = np.empty(degree, dtype=np.int64)
         out_prims = np.empty(degree, dtype=np.int64)
