@@ -96,6 +96,20 @@ def test_timeout():
     assert r.outcome == "timeout" and r.control["t"][-1] == pytest.approx(0.4)
 
 
+def test_progress_bar_stops_at_a_time_limit_off_the_control_grid():
+    """A timeout at 0.5 s (not a multiple of the 0.2 s step) warned "clamping frac" (tqdm)."""
+    import warnings
+
+    cfg = SimConfig(
+        map=_room(), scenario=None, start=(1.5, 3.0, math.pi), goal=(6.0, 3.0),
+        tracker=StraightAhead, time_limit=0.5, stop_on_collision=False,
+    )  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = simulate(cfg, progress=True)
+    assert r.outcome == "timeout" and r.control["t"][-1] == pytest.approx(0.4)
+
+
 def test_mpc_with_people_in_the_corridor(tmp_path):
     cfg = SimConfig(
         map=None, scenario="corridor_flow", n_people=4, seed=1, tracker="mpc", time_limit=8.0

@@ -508,7 +508,8 @@ def _run(
                     break
             t = round((k + 1) * cfg.control_dt, 9)
             k += 1
-            bar.update(cfg.control_dt)
+            # Clamped: the last step may pass a time limit that is no multiple of control_dt.
+            bar.update(max(0.0, min(t, time_limit) - bar.n))
             if hit and cfg.stop_on_collision:
                 return "collision", None
             if t >= time_limit - 1e-9:
