@@ -1,0 +1,100 @@
+"""What every ``crowdplan`` command shares: defaults, exit codes, output and argument helpers."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from crowdplan.core import InvalidArgument, OutputError
+
+__all__ = [
+    "DEFAULT_MAP",
+    "DEFAULT_ROBOT_RADIUS",
+    "EXIT_CODES",
+    "add_command",
+    "asdict",
+    "check_outputs",
+    "emit",
+    "log",
+    "pose_arg",
+]
+
+log = logging.getLogger("crowdplan")
+
+
+DEFAULT_MAP = "station"
+
+
+DEFAULT_ROBOT_RADIUS = 0.45  # half the width of a powered wheelchair plus a margin, metres
+
+
+EXIT_CODES = """\
+exit codes:
+  0    success
+  2    command-line usage error
+  10   map file or bundled map name not found
+  11   map YAML field missing, mistyped or out of range
+  12   map image missing or not an image
+  13   map, YAML or scenario file malformed
+  14   invalid argument value
+  15   output file cannot be written
+  16   pedestrian dataset file malformed
+  17   experiment file invalid (crowdplan bench)
+  200  planning failed (other reason)
+  201  unknown planner name
+  203  start outside the map          204  goal outside the map
+  205  start in collision             206  goal in collision
+  207  planner timed out             208  no valid path
+  130  interrupted
+"""
+
+
+def pose_arg(values: list[float], flag: str) -> np.ndarray:
+    if len(values) not in (2, 3):
+        raise InvalidArgument(f"{flag} takes X Y or X Y YAW, got {len(values)} numbers")
+    return np.array(values, dtype=float)
+
+
+def _map_files(spec: str) -> set[Path]:
+    """Files a map spec reads, so outputs never overwrite them."""
+    path = Path(spec)
+    files = {path.resolve()}
+    if path.suffix in (".yaml", ".yml") and path.is_file():
+        from crowdplan.maps.ros import read_map_yaml
+
+        files.add(Path(read_map_yaml(path).image).resolve())
+    return files
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    inputs = _map_files(args.map)
+    for flag in ("out", "plot"):
+        target = getattr(args, flag, None)
+        if target is not None and Path(target).resolve() in inputs:
+            raise OutputError(f"--{flag} {target} would overwrite an input file")
+    if args.out is not None and Path(args.out).suffix.lower() not in (".json", ".csv"):
+        raise InvalidArgument(f"--out must end in .json or .csv, got {args.out}")
+
+
+def asdict(obj: Any) -> Any:
+    return dataclasses.asdict(obj) if dataclasses.is_dataclass(obj) else obj
+
+
+def emit(obj: Any) -> None:
+    from crowdplan.fileio import to_json
+
+    sys.stdout.write(to_json(obj))
+    sys.stdout.flush()
+
+
+def add_command(sub: Any, name: str, **kwargs: Any) -> argparse.ArgumentParser:
+    """A subcommand's parser, with the exit-code list as its epilog (kept as written)."""
+    return sub.add_parser(
+        name, epilog=EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter, **kwargs
+    )

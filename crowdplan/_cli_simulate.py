@@ -1,0 +1,147 @@
+"""``crowdplan simulate``: one closed-loop run of the wheelchair among simulated people."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from crowdplan._cli_common import DEFAULT_MAP, add_command, emit, pose_arg
+from crowdplan.core import InvalidArgument, OutputError
+
+
+def run_simulate(args: argparse.Namespace) -> int:
+    from crowdplan.sim import SimConfig, simulate
+    from crowdplan.sim.outputs import animate_run, write_outputs
+
+    for flag in ("out", "animate"):
+        target = getattr(args, flag)
+        if target is not None and not Path(target).parent.is_dir():
+            raise OutputError(f"--{flag} {target}: directory {Path(target).parent} does not exist")
+    if args.animate and Path(args.animate).suffix.lower() != ".gif":
+        raise InvalidArgument(
+            f"--animate writes a GIF (no ffmpeg here): use .gif, got {args.animate}"
+        )
+    from crowdplan.navigation import NavigatorConfig, replanner_names
+
+    nav_options: dict[str, Any] = {}
+    if args.people_as_obstacles:
+        nav_options.update(people_as_obstacles=True)
+    if args.replan_period is not None:
+        nav_options.update(replan_period=args.replan_period)
+        nav_options.update(min_replan_interval=min(args.replan_period, 1.0))
+    if args.no_replan:
+        nav_options.update(replan_when_blocked=False, replan_period=None)
+    if args.planner_iterations is not None:
+        nav_options.update(planner_max_iterations=args.planner_iterations)
+    # A* shortcuts by default; other planners and replanners take their own defaults.
+    options: dict[str, Any] = {"shortcut": True} if args.planner == "astar" else {}
+    if args.planner in replanner_names() and args.rrtx_samples is not None:
+        first, per_update = args.rrtx_samples
+        options.update(initial_samples=first, samples_per_update=per_update)
+    config = SimConfig(
+        map=None if args.map == "none" else args.map,
+        scenario=None if args.scenario == "none" else args.scenario,
+        n_people=args.people,
+        seed=args.seed,
+        crowd_simulator=args.crowd_simulator,
+        start=tuple(pose_arg(args.start, "--start")) if args.start else None,
+        goal=tuple(pose_arg(args.goal, "--goal")) if args.goal else None,
+        planner=args.planner,
+        planner_options=options,
+        navigator=NavigatorConfig(**nav_options),
+        tracker=args.tracker,
+        time_limit=args.time_limit,
+        record_scans=bool(args.animate or args.out),
+    )
+    result = simulate(config, progress=not args.quiet)
+    summary = {"status": "ok", "outcome": result.outcome, "metrics": result.metrics}
+    if args.out:  # a stem: STEM.json, STEM.csv, STEM.png
+        paths = write_outputs(result, args.out, animate=False)
+        summary["outputs"] = {k: str(v) for k, v in paths.items()}
+    if args.animate:
+        summary.setdefault("outputs", {})["animation"] = str(animate_run(result, args.animate))
+    emit(summary)
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    p = add_command(
+        sub,
+        "simulate",
+        help="closed loop: planner + MPC tracker driving a wheelchair among simulated people",
+        description="Simulate the wheelchair (unicycle with the joystick model in the loop, two "
+        "270-degree laser scanners) following a planner's waypoints with a tracker, among a "
+        "simulated crowd. Prints the run's metrics as JSON.",
+    )
+    p.add_argument(
+        "--map",
+        default=DEFAULT_MAP,
+        help=f"map name or file (default {DEFAULT_MAP}); none for a scenario with its own map "
+        "(corridor_flow, corridor_head_on)",
+    )
+    p.add_argument(
+        "--scenario",
+        default="random_destinations",
+        help="crowd scenario: random_destinations, circle_crossing, square_crossing, "
+        "perpendicular_crossing, corridor_flow, corridor_head_on, or none",
+    )
+    p.add_argument("--people", type=int, default=10, help="people in the crowd (default 10)")
+    p.add_argument("--crowd-simulator", default="orca", choices=("orca", "social_force"))
+    p.add_argument(
+        "--planner",
+        default="astar",
+        help="planner name (default astar); rrtx is the RRTX replanner in (x, y, t), "
+        "updated at 5 Hz with the people tracks",
+    )
+    p.add_argument("--tracker", default="mpc", choices=("mpc", "pure_pursuit"))
+    p.add_argument(
+        "--people-as-obstacles",
+        action="store_true",
+        help="plan with each person's disc (+0.2 m) marked occupied (the A* baseline)",
+    )
+    p.add_argument(
+        "--replan-period",
+        type=float,
+        metavar="S",
+        help="replan every S seconds (0.2: 5 Hz; the A* baseline)",
+    )
+    p.add_argument(
+        "--no-replan", action="store_true", help="plan once, never replan (static baseline)"
+    )
+    p.add_argument(
+        "--planner-iterations",
+        type=int,
+        metavar="N",
+        help="iteration cap of each planning call (sampling planners)",
+    )
+    p.add_argument(
+        "--rrtx-samples",
+        type=int,
+        nargs=2,
+        metavar=("FIRST", "PER_UPDATE"),
+        help="RRTX samples of the first and of each later update",
+    )
+    p.add_argument(
+        "--start",
+        nargs="+",
+        type=float,
+        metavar="X",
+        help="X Y [YAW] (default: the map's demo start)",
+    )
+    p.add_argument("--goal", nargs="+", type=float, metavar="X", help="X Y [YAW]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        metavar="S",
+        help="simulated seconds before a timeout",
+    )
+    p.add_argument(
+        "--out",
+        metavar="STEM",
+        help="write STEM.json (metrics), STEM.csv (trajectory) and STEM.png (the run)",
+    )
+    p.add_argument("--animate", metavar="FILE.gif", help="write an animation of the run")
+    p.set_defaults(run=run_simulate)
