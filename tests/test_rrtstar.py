@@ -146,6 +146,23 @@ def test_cost_matches_planning_cost_and_astar_definition():
     assert result.cost.total <= 1.10 * reference
 
 
+@pytest.mark.parametrize("name", COST_NAMES)
+def test_each_planner_optimises_the_crowd_objective_it_reports(name):
+    # A camera-like layer (constant on 2 m squares), so the edge cost's uniform-tile
+    # jumps run inside OMPL; an open map, so nothing is repaired and OMPL's own cost
+    # of its path must be the exact length + crowd cost crowdplan reports.
+    grid = OccupancyGrid(np.zeros((80, 120), np.int8), resolution=0.05, name="cameras")
+    rng = np.random.default_rng(5)
+    field = np.kron(np.where(rng.random((2, 3)) < 0.3, 0.0, rng.uniform(0.5, 3.0, (2, 3))),
+                    np.ones((40, 40)))  # fmt: skip
+    problem = Problem(grid, (0.3, 0.3), (5.7, 3.7), cost=field, seed=2, **budget(name))
+    result = make_planner(name).plan(problem)
+    assert result.stats.extra["objective"] == "length+cost"
+    assert result.stats.extra["repaired_segments"] == 0
+    assert result.cost.crowd > 0.0
+    assert result.stats.extra["ompl_cost"] == pytest.approx(result.cost.total, rel=1e-9)
+
+
 @pytest.mark.parametrize("name", ["rrtstar", "informed-rrtstar", "bitstar", "fmt"])
 def test_iteration_budget_is_deterministic(name):
     first = make_planner(name).plan(walls_problem(name))
