@@ -489,9 +489,6 @@ def quality_table(rows: list[dict], cases: list[MapCase]) -> str:
         for p in PLANNERS:
             sel = [r for r in sel_rows if r["map"] == case.name and r["planner"] == p]
             if not sel:
-                if p in LATTICE_PLANNERS and not case.lattice:
-                    out.append(f"| {case.name} | {p} | n/a (1 m cells: no 0.3 m lattice) |"
-                               + " |" * (6 + len(TIMES)))  # fmt: skip
                 continue
             ok = [r for r in sel if r["ok"]]
             cells = []
@@ -581,6 +578,36 @@ def crowd_table(rows: list[dict], cases: list[MapCase]) -> str:
     return "\n".join(out)
 
 
+CONVERGENCE_FILES = [
+    # (label, file under benchmarks/results, written by benchmarks/rrtstar_mp.py --json)
+    ("station, before (Python loop)", "rrtstar_mp_variants.json"),
+    ("station", "sampling_planners/convergence_station.json"),
+    ("detours, before (Python loop)", "rrtstar_mp_variants_detours.json"),
+    ("detours", "sampling_planners/convergence_detours.json"),
+]
+
+
+def convergence_table() -> str:
+    """RRT*-MP / lattice A* optimum on the station queries of benchmarks/rrtstar_mp.py."""
+    out = ["| query set | variant | config | queries | median ratio 1 s / 5 s / 10 s | "
+           "solved by 1 s / 5 s / 10 s | iterations/s (median) |",
+           "|---|---|---|---:|---:|---:|---:|"]  # fmt: skip
+    for label, name in CONVERGENCE_FILES:
+        path = ROOT / "benchmarks" / "results" / name
+        if not path.is_file():
+            continue
+        conv = json.loads(path.read_text())["convergence"]
+        for variant, entry in conv["variants"].items():
+            ratios = [{k: math.inf if v is None else v for k, v in q["variants"][variant]
+                       ["ratios"].items()} for q in conv["queries"]]  # fmt: skip  # null: unsolved
+            keys = list(ratios[0])
+            med = " / ".join(f"{np.median([r[k] for r in ratios]):.3f}" for k in keys)
+            solved = " / ".join(str(sum(math.isfinite(r[k]) for r in ratios)) for k in keys)
+            out.append(f"| {label} | {variant} | {json.dumps(entry['config'])} | {len(ratios)} | "
+                       f"{med} | {solved} | {entry['median_iterations_per_s']:.0f} |")  # fmt: skip
+    return "\n".join(out)
+
+
 def summary(rows: list[dict]) -> dict:
     """Per (stage, map, planner) medians, for the results file."""
     out: dict = {}
@@ -660,10 +687,21 @@ def main(argv: list[str] | None = None) -> None:
           "(time + effort) / lattice A*'s optimum. (n) = queries solved by t. OMPL costs are "
           "the planner's own, before the exact-check repair; the length column is the "
           "returned (repaired) path. Failures: T timed out, N no valid path. CPU s: what the "
-          "process got during the run (shared cores).\n")  # fmt: skip
+          "process got during the run (shared cores). MovingAI maps: RRT*-MP and lattice A* "
+          "read a cell as 0.3 m, the lattice step (a 0.3 m library; see the script's "
+          "docstring); their paths are mapped back to cells, so their length column is cells "
+          "against A*+LOS in cells like the other planners'.\n")  # fmt: skip
     print(quality_table(rows, cases) + "\n", flush=True)
     print(f"## Crowd cost on vs off ({budget:g} s per run, people met by the layer)\n")
     print(crowd_table(rows, cases) + "\n")
+    print("## RRT*-MP convergence to the lattice A* optimum (benchmarks/rrtstar_mp.py)\n")
+    print("Station map (0.05 m), radius 0.35 m, 5-12 m queries, 10 s per run, same queries and "
+          "seeds for every variant of a set (interleaved). Ratio: RRT*-MP's best cost / lattice "
+          "A*'s optimum at that time (inf if unsolved; the median counts it). Detours: "
+          "optimum arc length >= 1.2 x straight distance (--detours-only --queries 6 --seed 2). "
+          "'before' rows: the committed runs of the former Python iteration loop (defaults "
+          "then: path_bias 0, no steering).\n")  # fmt: skip
+    print(convergence_table() + "\n")
 
 
 if __name__ == "__main__":
