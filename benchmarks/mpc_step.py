@@ -402,15 +402,20 @@ def main() -> None:
     print(f"{args.runs} run(s), {args.steps} steps of {TAU} s; statistics over steps 1..N-1\n")
     print("| what | wall ms: median [min, max over runs] | wall p99 | wall max | "
           "CPU ms: median | CPU p99 | CPU max | wall median / LinearMPC.solve wall median "
-          "(same run) | wall median / 200 ms | step 0 wall ms | OSQP iters med/max | statuses | "
+          "(same run) | CPU median / tracker.step CPU median (same run) | "
+          "wall median / 200 ms | step 0 wall ms | OSQP iters med/max | statuses | "
           "max constraint violation | objective gap vs Clarabel (median, max) |")  # fmt: skip
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---|")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---|")
     base = [statistics.median(r[0]["LinearMPC.solve"].times) for r in runs]
+    base_cpu = [statistics.median(r[0]["tracker.step"].cpu) for r in runs]
     for name in runs[0][0]:
         series = [r[0][name] for r in runs]
         med = [statistics.median(x.times) for x in series if x.times]
         # Ratios within each run (the machine's load varies between runs), then their median.
         ratio = statistics.median(m / b for m, b in zip(med, base, strict=True))
+        cpu_med = [statistics.median(x.cpu) if x.cpu and x.cpu[0] == x.cpu[0] else math.nan
+                   for x in series]  # fmt: skip
+        cpu_ratio = statistics.median(m / b for m, b in zip(cpu_med, base_cpu, strict=True))
         all_t = np.concatenate([x.times for x in series]) * 1e3
         all_c = np.concatenate([x.cpu for x in series]) * 1e3
         iters = np.concatenate([x.iters for x in series]) if series[0].iters else None
@@ -422,6 +427,7 @@ def main() -> None:
         print(f"| {name} | {1e3 * statistics.median(med):.3f} [{1e3 * min(med):.3f}, "
               f"{1e3 * max(med):.3f}] | {pct(all_t, 99):.3f} | {all_t.max():.3f} | "
               f"{np.median(all_c):.3f} | {pct(all_c, 99):.3f} | {all_c.max():.3f} | {ratio:.2f}x | "
+              f"{cpu_ratio:.2f}x | "
               f"{100 * np.median(all_t) / 200:.2f}% | {1e3 * series[0].step0:.2f} | {it} | "
               f"{dict(statuses)} | {viol:.1e} | {gap} |")  # fmt: skip
     print()

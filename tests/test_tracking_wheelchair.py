@@ -497,3 +497,21 @@ def test_reverse_limit_lets_a_reversing_chair_slow_down_at_the_comfort_limit():
     speeds = np.array(speeds)
     assert np.abs(np.diff(np.concatenate(([-0.5], speeds)))).max() <= DU * math.sqrt(2) + 1e-3
     assert speeds[-1] >= -1e-3  # stopped reversing (in 13 steps at the comfort limit)
+
+
+def test_stall_recovery_runs_under_a_5_hz_set_path(monkeypatch):
+    # A replanner (RRTX) hands over a new path every control step: the stall count and
+    # a recovery turn under way carry over set_path, so the recovery still happens.
+    tracker = WheelchairMPC(WheelchairParams(align_angle=None))
+    _always_stay(monkeypatch, tracker)
+    s, statuses = np.array([0.0, 0.0, 0.0]), []
+    for k in range(30):
+        tracker.set_path([[s[0], s[1]], [0.0, 4.0]])  # goal to the left: a turn is wanted
+        cmd = tracker.step(s, k * TAU)
+        statuses.append(cmd.status)
+        s = unicycle(s, cmd.v, cmd.w, TAU)
+    first = statuses.index("recovering")
+    assert first <= tracker.params.stall_steps  # counted across the new paths
+    turn = statuses[first:]
+    assert turn.index("tracking") > 3  # the turn is not cut short by the next path
+    assert abs(math.remainder(s[2] - math.pi / 2, 2 * math.pi)) < 0.3  # it faces the goal
