@@ -134,10 +134,19 @@ all three (farthest tied node: default)  goal at 51.6 s         goal at 53.8 s
 the default with ``v_max=0.5``           goal at 56.2 s         --
 =======================================  =====================  =====================
 
-No collision in any of these. Still slow: the static RRT* plan reaches the goal in
+All rows were run on the shared working tree, which then held other sessions'
+uncommitted tracker edits; at commit 167a20b (the campaign's code) ``crossing``
+5 gave the same 51.6 s, but ``head_on`` 10 timed out 4.4 m short (the result of the
+first-tied-node row): closed-loop outcomes are sensitive to the tracker, and one seed is
+an anecdote. No collision in any of these. Still slow: the static RRT* plan reaches the goal in
 25-32 s in these cells; the RRTX schedule is planned at 0.4 m/s on a sparse tree and the
-chair still starts with a turn in place (``"recovering"``) in some runs. The campaign
-(several seeds, beside both baselines) is ``benchmarks/results/social_nav_v2.json``.
+chair still starts with a turn in place (``"recovering"``) in some runs. And each update
+costs more: without the fade every edge within reach of a person's frozen prediction, over
+the whole time window, is recomputed at each refresh (campaign, seed 0: median update
+0.08-1.1 s, 95th percentile 0.5-2.6 s, against 0.04-0.7 s and 0.16-1.5 s for the former
+settings in the same cells): on the shared cores 5 Hz is not kept in wall time (the
+simulator does not model computation time). The campaign (several seeds, beside both
+baselines) is ``benchmarks/results/social_nav_v2.json``.
 
 Commitment
 ----------
