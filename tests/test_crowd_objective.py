@@ -10,10 +10,11 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from crowdplan.core import InvalidArgument
-from crowdplan.maps.traversal import segment_integral_scalar
+from crowdplan.maps.traversal import _line_params, segment_integral_scalar
 from crowdplan.planners._crowd_objective import (
     TILE,
     CrowdEdgeCost,
+    _first_after,
     edge_cost,
     edge_cost_fast,
     skipping_integral,
@@ -118,6 +119,24 @@ def test_skipping_walk_equals_traversal(k, u0, v0, u1, v1):
     got = skipping_integral(field, tiles, u0, v0, u1, v1)
     expected = segment_integral_scalar(field, u0, v0, u1, v1, True)
     assert same_cost(k, got, expected)
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    st.one_of(u_coord, u_lattice),
+    st.one_of(u_coord, u_lattice),
+    st.integers(0, 400),
+    st.one_of(st.floats(-0.5, 1.5, allow_nan=False), st.integers(0, 400)),
+)
+def test_first_after_equals_a_scan(p0, p1, start, when):
+    t0, dt, n = _line_params(p0, p1)
+    k = min(start, n)
+    # a time between crossings, or exactly a crossing's own time
+    t = when if isinstance(when, float) else (t0 + min(when, max(n - 1, 0)) * dt)
+    scan = k
+    while scan < n and t0 + scan * dt <= t:
+        scan += 1
+    assert _first_after(t0, dt, n, k, t) == scan
 
 
 @pytest.mark.parametrize("k", range(len(FIELDS)))

@@ -88,6 +88,24 @@ def _exit_param(p0, p1, tile_index, t0, dt, n):  # pragma: no cover - compiled
     return t0 + k * dt
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _first_after(t0, dt, n, k, t):  # pragma: no cover - compiled
+    """The first crossing index ``>= k`` whose time ``t0 + index * dt`` exceeds ``t`` (or ``n``).
+
+    The times are non-decreasing in the index; start from the estimate
+    ``(t - t0) / dt + 1`` and correct it by exact comparisons, so the answer
+    is the one a scan from ``k`` would give, in O(1) steps.
+    """
+    if k >= n or not t0 + k * dt <= t:  # (a NaN time stops the scan too)
+        return k
+    m = min(n, max(k + 1, int((t - t0) / dt) + 1))
+    while m > k + 1 and t0 + (m - 1) * dt > t:
+        m -= 1
+    while m < n and t0 + m * dt <= t:
+        m += 1
+    return m
+
+
 @nb.njit(cache=True, nogil=True)
 def skipping_integral(values, tiles, u0, v0, u1, v1):  # pragma: no cover - compiled
     """``segment_integral_scalar(values, u0, v0, u1, v1, True)``, jumping over uniform tiles.
@@ -133,10 +151,8 @@ def skipping_integral(values, tiles, u0, v0, u1, v1):  # pragma: no cover - comp
                         return total + tile_value * ((1.0 - t_prev) * length)
                     total += tile_value * ((t_exit - t_prev) * length)
                     # The state the traversal has once it has passed every event <= t_exit.
-                    while i < nx and tx + i * dtx <= t_exit:
-                        i += 1
-                    while j < ny and ty + j * dty <= t_exit:
-                        j += 1
+                    i = _first_after(tx, dtx, nx, i, t_exit)
+                    j = _first_after(ty, dty, ny, j, t_exit)
                     t_prev = t_exit
                     continue
             total += values[r, c] * ((t - t_prev) * length)
