@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import math
 
 import numpy as np
@@ -240,3 +241,25 @@ def test_single_point_path(cls):
     tracker.set_path([[1.0, 1.0]])
     cmd = tracker.step((1.0, 1.0, 0.3), 0.0)
     assert cmd.status == "done" and tracker.done and (cmd.v, cmd.w) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("cls", "field", "value"),
+    [
+        ("WheelchairParams", "v_max", 0.0),
+        ("WheelchairParams", "body_margin", -0.1),
+        ("WheelchairParams", "body_radius", math.nan),
+        ("WheelchairParams", "axle_weight", math.inf),
+        ("PenaltyParams", "epsilon", -1.0),
+        ("PenaltyParams", "body_radius", 0.0),
+        ("OmniParams", "approach_speed", 0.0),
+        ("PurePursuitParams", "dt_nominal", 0.0),
+    ],
+)
+def test_every_trackers_params_name_the_bad_field(cls, field, value):
+    # One shared check (base.check_params) for every tracker's parameters.
+    module = {"WheelchairParams": "wheelchair", "PenaltyParams": "penalty_mpc",
+              "OmniParams": "omni", "PurePursuitParams": "pure_pursuit"}[cls]  # fmt: skip
+    params = getattr(importlib.import_module(f"crowdplan.tracking.{module}"), cls)
+    with pytest.raises(InvalidArgument, match=rf"{cls}\.{field} must be"):
+        params(**{field: value})

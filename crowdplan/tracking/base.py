@@ -42,6 +42,7 @@ __all__ = [
     "as_path",
     "as_state",
     "as_time",
+    "check_params",
     "wrap_angle",
 ]
 
@@ -353,3 +354,52 @@ def wrap_angle(a: ArrayLike) -> NDArray[np.float64] | float:
     """
     w = (np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi
     return float(w) if w.ndim == 0 else w
+
+
+def check_params(
+    params: Any,
+    positive: Sequence[str] = (),
+    nonnegative: Sequence[str] = (),
+    positive_or_none: Sequence[str] = (),
+) -> None:
+    """Validate the real-valued fields of a trackers' parameter dataclass.
+
+    Shared by the parameter classes of every tracker, so bad values get the
+    same clear error (class, field and value) everywhere.
+
+    Parameters
+    ----------
+    params : dataclass instance
+    positive, nonnegative : sequence of str
+        Fields that must be finite and ``> 0`` (``>= 0``).
+    positive_or_none : sequence of str
+        Fields that must be ``None`` or finite and ``> 0``.
+
+    Raises
+    ------
+    InvalidArgument
+        Naming the first bad field, e.g. ``WheelchairParams.v_max must be > 0, got 0.0``.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass
+    ... class P:
+    ...     a: float = 1.0
+    >>> check_params(P(a=-1.0), positive=("a",))
+    Traceback (most recent call last):
+    ...
+    crowdplan.core.InvalidArgument: P.a must be > 0, got -1.0
+    """
+    cls = type(params).__name__
+    for names, test, what in (
+        (positive, lambda v: v > 0, "> 0"),
+        (nonnegative, lambda v: v >= 0, ">= 0"),
+        (positive_or_none, lambda v: v > 0, "> 0 or None"),
+    ):
+        for name in names:
+            value = getattr(params, name)
+            if value is None and names is positive_or_none:
+                continue
+            if not (value is not None and math.isfinite(value) and test(value)):
+                raise InvalidArgument(f"{cls}.{name} must be {what}, got {value!r}")

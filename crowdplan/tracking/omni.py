@@ -45,6 +45,7 @@ from crowdplan.tracking.base import (
     as_path,
     as_state,
     as_time,
+    check_params,
     wrap_angle,
 )
 from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig
@@ -102,15 +103,11 @@ class OmniParams:
     speed_polygon_sides: int = 12
 
     def __post_init__(self) -> None:
-        for name in ("tau", "v_max", "a_max", "w_max", "alpha_max", "goal_tolerance",
-                     "yaw_tolerance", "switch_radius", "q_pos", "terminal_factor"):  # fmt: skip
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise InvalidArgument(f"OmniParams.{name} must be > 0, got {value}")
+        positive = ("tau", "v_max", "a_max", "w_max", "alpha_max", "goal_tolerance",
+                    "yaw_tolerance", "switch_radius", "q_pos", "terminal_factor")  # fmt: skip
+        check_params(self, positive, positive_or_none=("approach_speed",))
         if self.N < 1 or self.max_obstacles < 0 or self.speed_polygon_sides < 3:
             raise InvalidArgument("need N >= 1, max_obstacles >= 0, speed_polygon_sides >= 3")
-        if self.approach_speed is not None and not self.approach_speed > 0:
-            raise InvalidArgument("OmniParams.approach_speed must be > 0 or None")
 
     @property
     def du_max(self) -> NDArray[np.float64]:

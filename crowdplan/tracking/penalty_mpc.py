@@ -88,6 +88,7 @@ from crowdplan.tracking.base import (
     as_path,
     as_state,
     as_time,
+    check_params,
     wrap_angle,
 )
 from crowdplan.tracking.wheelchair import (
@@ -161,18 +162,12 @@ class PenaltyParams:
         positive = ("epsilon", "tau", "v_max", "a_max", "q", "p_terminal", "switch_radius",
                     "approach_speed", "goal_tolerance", "yaw_tolerance", "K_theta",
                     "w_max_heading")  # fmt: skip
-        for name in positive:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise InvalidArgument(f"PenaltyParams.{name} must be > 0, got {value!r}")
-        for name in ("r", "S", "robot_radius", "body_margin"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise InvalidArgument(f"PenaltyParams.{name} must be >= 0, got {value!r}")
-        if self.body_radius is not None and not self.body_radius > 0:
-            raise InvalidArgument(
-                f"PenaltyParams.body_radius must be > 0 or None, got {self.body_radius!r}"
-            )
+        check_params(
+            self,
+            positive,
+            nonnegative=("r", "S", "robot_radius", "body_margin"),
+            positive_or_none=("body_radius",),
+        )
         if not (self.N >= 1 and self.max_segments >= 1 and self.max_iter >= 1):
             raise InvalidArgument("need N >= 1, max_segments >= 1 and max_iter >= 1")
 

@@ -37,7 +37,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from crowdplan.core import InvalidArgument
 from crowdplan.tracking._unicycle import velocity_to_joystick
 from crowdplan.tracking.base import (
     Command,
@@ -46,6 +45,7 @@ from crowdplan.tracking.base import (
     as_path,
     as_state,
     as_time,
+    check_params,
     wrap_angle,
 )
 
@@ -91,12 +91,9 @@ class PurePursuitParams:
     search_window: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ("lookahead", "v_max", "a_max", "w_max", "goal_tolerance", "yaw_tolerance"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise InvalidArgument(f"PurePursuitParams.{name} must be > 0, got {value}")
-        if not (self.k_theta > 0 and self.dt_nominal > 0):
-            raise InvalidArgument("PurePursuitParams.k_theta and dt_nominal must be > 0")
+        positive = ("lookahead", "v_max", "a_max", "w_max", "goal_tolerance", "yaw_tolerance",
+                    "k_theta", "dt_nominal")  # fmt: skip
+        check_params(self, positive)
 
 
 class PurePursuit:

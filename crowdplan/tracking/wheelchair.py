@@ -210,6 +210,7 @@ from crowdplan.tracking.base import (
     as_path,
     as_state,
     as_time,
+    check_params,
     wrap_angle,
 )
 from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig, MPCSolution
@@ -376,37 +377,18 @@ class WheelchairParams:
             "switch_radius",
             "stall_radius",
             "stall_move",
+            "align_tolerance",
         )
-        for name in positive:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise InvalidArgument(f"WheelchairParams.{name} must be > 0, got {value}")
+        check_params(
+            self,
+            positive,
+            nonnegative=("body_margin", "body_hard_margin", "axle_weight"),
+            positive_or_none=("approach_speed", "body_radius"),
+        )
         if not (self.robot_radius >= 0 and self.N >= 1 and self.max_obstacles >= 0):
             raise InvalidArgument("need robot_radius >= 0, N >= 1, max_obstacles >= 0")
-        if self.approach_speed is not None and not self.approach_speed > 0:
-            raise InvalidArgument("WheelchairParams.approach_speed must be > 0 or None")
-        if self.body_radius is not None and not (
-            math.isfinite(self.body_radius) and self.body_radius > 0
-        ):
-            raise InvalidArgument(
-                f"WheelchairParams.body_radius must be > 0 or None, got {self.body_radius}"
-            )
-        if not (math.isfinite(self.body_margin) and self.body_margin >= 0):
-            raise InvalidArgument(
-                f"WheelchairParams.body_margin must be >= 0, got {self.body_margin}"
-            )
-        if not (math.isfinite(self.body_hard_margin) and 0 <= self.body_hard_margin):
-            raise InvalidArgument(
-                f"WheelchairParams.body_hard_margin must be >= 0, got {self.body_hard_margin}"
-            )
-        if not (math.isfinite(self.axle_weight) and self.axle_weight >= 0):
-            raise InvalidArgument(
-                f"WheelchairParams.axle_weight must be >= 0, got {self.axle_weight}"
-            )
         if self.body_hard_margin > self.body_margin:
             raise InvalidArgument("WheelchairParams.body_hard_margin must be <= body_margin")
-        if not (math.isfinite(self.align_tolerance) and self.align_tolerance > 0):
-            raise InvalidArgument("WheelchairParams.align_tolerance must be > 0")
         if self.align_angle is not None and not self.align_tolerance < self.align_angle <= math.pi:
             raise InvalidArgument(
                 "WheelchairParams.align_angle must be in (align_tolerance, pi] or None"
