@@ -5,6 +5,7 @@ Usage::
     python benchmarks/crowd_objective.py                     # 7 rounds, both neighbour modes
     python benchmarks/crowd_objective.py --rounds 3 --modes radius --variants crowd
     python benchmarks/crowd_objective.py --calls             # motionCost calls per vertex
+    python benchmarks/crowd_objective.py --per-call          # ns per motionCost call from C++
 
 The map and query are those of the speed section of
 ``benchmarks/sampling_planners.py`` (``forest_512``: 150 random discs on
@@ -41,6 +42,7 @@ import argparse
 import contextlib
 import math
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -55,7 +57,7 @@ from sampling_planners import forest_512  # noqa: E402
 
 from crowdplan.core import PlanningError  # noqa: E402
 from crowdplan.planners import rrtstar  # noqa: E402
-from crowdplan.planners._crowd_objective import edge_cost, edge_cost_fast  # noqa: E402
+from crowdplan.planners._crowd_objective import edge_cost, edge_cost_packed  # noqa: E402
 from crowdplan.planners.base import Problem, make_planner  # noqa: E402
 
 VARIANTS = ["crowd", "crowd-dispatch", "crowd-traversal", "python-length"]
@@ -66,18 +68,14 @@ class _DispatchObjective(rrtstar._CrowdObjective):
 
     def __init__(self, si: ob.SpaceInformation, per_metre: np.ndarray, res: float) -> None:
         super().__init__(si, per_metre, res)
-        self._kernel = edge_cost_fast
+        self._kernel = edge_cost_packed
 
     # The bindings dispatch only methods of the instantiated class itself.
     def stateCost(self, s: ob.State) -> ob.Cost:
         return self._identity
 
     def motionCost(self, s1: ob.State, s2: ob.State) -> ob.Cost:
-        return ob.Cost(
-            self._kernel(
-                self._values, self._tiles, s1[0], s1[1], s2[0], s2[1], self._inv, self._res
-            )
-        )
+        return ob.Cost(self._kernel(self._data, s1[0], s1[1], s2[0], s2[1], self._inv, self._res))
 
     def motionCostHeuristic(self, s1: ob.State, s2: ob.State) -> ob.Cost:
         return ob.Cost(math.hypot(s2[0] - s1[0], s2[1] - s1[1]))
@@ -191,6 +189,55 @@ def count_calls(k_nearest: bool, seconds: float) -> dict:
     }
 
 
+def per_call(rounds: int, steps: int = 20000, step: float = 1.45) -> dict[str, float]:
+    """Nanoseconds per ``motionCost`` call made from C++, per variant (median over rounds).
+
+    ``PathGeometric.cost`` sums the objective's ``motionCost`` over a path's
+    segments in C++, so timing it over a long path measures one crossing plus
+    the edge cost, without the planner around it. The path is a seeded random
+    walk of ``step`` metres (the median RRT* neighbour distance on this map in
+    radius mode) over ``forest_512``'s crowd field.
+    """
+    from ompl import geometric as og
+
+    grid, cost = forest_512()
+    res = grid.resolution
+    space = ob.RealVectorStateSpace(2)
+    bounds = ob.RealVectorBounds(2)
+    bounds.setLow(0.0)
+    bounds.setHigh(grid.width * res)
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(lambda s: True)
+    si.setup()
+    rng = np.random.default_rng(0)
+    path = og.PathGeometric(si)
+    x, y = 12.0, 12.0
+    for _ in range(steps + 1):
+        state = si.allocState()
+        state[0], state[1] = x, y
+        path.append(state)
+        while True:
+            a = rng.uniform(0.0, 2.0 * math.pi)
+            nx, ny = x + step * math.cos(a), y + step * math.sin(a)
+            if 0.5 < nx < grid.width * res - 0.5 and 0.5 < ny < grid.height * res - 0.5:
+                x, y = nx, ny
+                break
+    objectives = {"length (C++)": ob.PathLengthOptimizationObjective(si)}
+    for v in VARIANTS:
+        cls = _CLASSES[v] or rrtstar._CrowdObjective
+        objectives[v] = cls(si, cost, res)
+    times: dict[str, list[float]] = {k: [] for k in objectives}
+    for _ in range(rounds):
+        for k, objective in objectives.items():
+            t = time.perf_counter()
+            path.cost(objective)
+            times[k].append(time.perf_counter() - t)
+    out = {k: float(np.median(t)) / steps * 1e9 for k, t in times.items()}
+    del objectives, path  # no Python-subclassed OMPL object left at exit
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--rounds", type=int, default=7)
@@ -198,11 +245,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--modes", default="radius,k-nearest")
     parser.add_argument("--variants", default=",".join(VARIANTS))
     parser.add_argument("--calls", action="store_true", help="count motionCost calls instead")
+    parser.add_argument(
+        "--per-call", action="store_true", help="time motionCost calls from C++ instead"
+    )
     args = parser.parse_args(argv)
     modes = args.modes.split(",")
     for mode in modes:
         if mode not in ("radius", "k-nearest"):
             parser.error(f"--modes: unknown mode {mode!r} (radius, k-nearest)")
+    if args.per_call:
+        print("| objective | ns per motionCost call from C++ (median) |\n|---|---:|")
+        for k, ns in per_call(args.rounds).items():
+            print(f"| {k} | {ns:.0f} |")
+        return
     if args.calls:
         for mode in modes:
             print(mode, count_calls(mode == "k-nearest", args.seconds))

@@ -88,7 +88,7 @@ def test_fast_cost_equals_traversal(k, x0, y0, x1, y1):
     expected = reference(field, x0, y0, x1, y1)
     got = cost(x0, y0, x1, y1)
     assert same_cost(k, got, expected)
-    # the dispatcher and the entry point are the same compiled function
+    # the dispatcher on the two arrays and the entry point on the packed one agree
     assert edge_cost_fast(cost.values, cost.tiles, x0, y0, x1, y1, 1.0 / RES, RES) == got
 
 

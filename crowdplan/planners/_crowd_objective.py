@@ -23,9 +23,10 @@ one product replaces the sum of the pieces' products, equal up to rounding
 region costs a few operations; a long edge pays per cell only near changes
 of the field.
 
-:class:`CrowdEdgeCost` holds the arrays and calls the compiled kernel
-through its compiled entry point, skipping numba's argument type dispatch
-(about a third of the call's overhead; measured in
+:class:`CrowdEdgeCost` packs the values and the tile values into one array
+and calls the compiled kernel through its compiled entry point, skipping
+numba's argument type dispatch; each array argument unboxed costs about a
+tenth of a microsecond, as much as the walk of a short edge (measured with
 ``benchmarks/crowd_objective.py``).
 """
 
@@ -46,6 +47,7 @@ __all__ = [
     "CrowdEdgeCost",
     "edge_cost",
     "edge_cost_fast",
+    "edge_cost_packed",
     "skipping_integral",
     "uniform_tiles",
 ]
@@ -217,11 +219,17 @@ def uniform_tiles(values: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
-_FAST_SIGNATURE = (
-    nb.types.Array(nb.float64, 2, "C"),
-    nb.types.Array(nb.float64, 2, "C"),
-    *([nb.float64] * 6),
-)
+_PACKED_SIGNATURE = (nb.types.Array(nb.float64, 3, "C"), *([nb.float64] * 6))
+
+
+@nb.njit(cache=True, nogil=True)
+def edge_cost_packed(data, x0, y0, x1, y1, inv_res, res):  # pragma: no cover - compiled
+    """:func:`edge_cost_fast` with ``values = data[0]`` and ``tiles = data[1]`` (one array).
+
+    One array argument instead of two: unboxing an array is most of the
+    cost of calling a compiled function from Python.
+    """
+    return edge_cost_fast(data[0], data[1], x0, y0, x1, y1, inv_res, res)
 
 
 def _compiled_entry(dispatcher: nb.core.registry.CPUDispatcher, signature: tuple) -> Callable:
@@ -260,16 +268,20 @@ class CrowdEdgeCost:
             raise InvalidArgument(f"per_metre must be a 2-D array, got shape {values.shape}")
         if not (math.isfinite(resolution) and resolution > 0):
             raise InvalidArgument(f"resolution must be > 0 metres, got {resolution!r}")
-        self.values = values
-        self.tiles = uniform_tiles(values)
+        h, w = values.shape
+        tiles = uniform_tiles(values)
+        #: ``data[0]`` the per-metre values, ``data[1, :th, :tw]`` the tile values of
+        #: :func:`uniform_tiles` (the rest NaN, never read), for :func:`edge_cost_packed`.
+        self.data = np.full((2, h, w), np.nan)
+        self.data[0] = values
+        self.data[1, : tiles.shape[0], : tiles.shape[1]] = tiles
+        self.values, self.tiles = self.data[0], self.data[1, : tiles.shape[0], : tiles.shape[1]]
         self.resolution = float(resolution)
         self.inv_resolution = 1.0 / self.resolution
-        #: The compiled kernel, ``kernel(values, tiles, x0, y0, x1, y1, inv_resolution,
-        #: resolution)``, for callers that avoid the extra Python frame of ``__call__``.
-        self.kernel = _compiled_entry(edge_cost_fast, _FAST_SIGNATURE)
+        #: The compiled kernel, ``kernel(data, x0, y0, x1, y1, inv_resolution, resolution)``,
+        #: for callers that avoid the extra Python frame of ``__call__``.
+        self.kernel = _compiled_entry(edge_cost_packed, _PACKED_SIGNATURE)
 
     def __call__(self, x0: float, y0: float, x1: float, y1: float) -> float:
         """Cost of the segment ``(x0, y0) -> (x1, y1)`` in local metres."""
-        return self.kernel(
-            self.values, self.tiles, x0, y0, x1, y1, self.inv_resolution, self.resolution
-        )
+        return self.kernel(self.data, x0, y0, x1, y1, self.inv_resolution, self.resolution)

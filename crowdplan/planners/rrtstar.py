@@ -404,8 +404,7 @@ class _CrowdObjective(ob.OptimizationObjective):
         super().__init__(si)
         edge = CrowdEdgeCost(per_metre, res)
         self._kernel = edge.kernel
-        self._values = edge.values
-        self._tiles = edge.tiles
+        self._data = edge.data
         self._inv = edge.inv_resolution
         self._res = edge.resolution
         self._identity = ob.Cost(0.0)
@@ -418,11 +417,7 @@ class _CrowdObjective(ob.OptimizationObjective):
 
     def motionCost(self, s1: ob.State, s2: ob.State) -> ob.Cost:
         # The hot path: four state reads and one compiled call.
-        return _Cost(
-            self._kernel(
-                self._values, self._tiles, s1[0], s1[1], s2[0], s2[1], self._inv, self._res
-            )
-        )
+        return _Cost(self._kernel(self._data, s1[0], s1[1], s2[0], s2[1], self._inv, self._res))
 
     def motionCostHeuristic(self, s1: ob.State, s2: ob.State) -> ob.Cost:
         return _Cost(math.hypot(s2[0] - s1[0], s2[1] - s1[1]))
