@@ -391,6 +391,26 @@ def planes_unchecked(
     return normals, offsets
 
 
+def nearest_planes(
+    normals: NDArray[np.float64], offsets: NDArray[np.float64], p: NDArray[np.float64], k: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The ``k`` half-planes ``normals x <= offsets`` nearest ``p`` (all if no more).
+
+    Nearest by ``offsets - normals p``, the distance from ``p`` to each plane
+    (the trackers' rule for more obstacles than QP slots).
+
+    Examples
+    --------
+    >>> n = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]])
+    >>> nearest_planes(n, np.array([3.0, 1.0, 2.0]), np.zeros(2), 2)[1].tolist()
+    [1.0, 2.0]
+    """
+    if len(offsets) <= k:
+        return normals, offsets
+    keep = np.argsort(offsets - normals @ p)[:k]
+    return normals[keep], offsets[keep]
+
+
 class _Edges:
     """All edges of all polygons, flattened, with per-polygon bookkeeping."""
 

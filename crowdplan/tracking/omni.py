@@ -49,7 +49,7 @@ from crowdplan.tracking.base import (
     wrap_angle,
 )
 from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig
-from crowdplan.tracking.obstacles import planes_unchecked
+from crowdplan.tracking.obstacles import nearest_planes, planes_unchecked
 
 __all__ = ["OmniMPC", "OmniParams"]
 
@@ -182,7 +182,7 @@ class OmniMPC:
             return self._zero("done")
         ref = self._reference(s, t)
         normals, offsets = planes_unchecked(obs, s[:2].copy(), self.params.robot_radius)
-        normals, offsets = _nearest(normals, offsets, s[:2], self.params.max_obstacles)
+        normals, offsets = nearest_planes(normals, offsets, s[:2], self.params.max_obstacles)
         origin = s.copy()[:3]
         sol = self.mpc.solve(
             np.zeros(3), ref - origin, u_prev=self._u_cmd, input_planes=self._speed,
@@ -255,10 +255,3 @@ class OmniMPC:
     def _zero(self, status: str) -> Command:
         self._u_cmd = np.zeros(3)
         return replace(Command.zero(status, u=np.zeros(3)), vx=0.0, vy=0.0)
-
-
-def _nearest(normals, offsets, p, k: int):
-    if len(offsets) <= k:
-        return normals, offsets
-    keep = np.argsort(offsets - normals @ p)[:k]
-    return normals[keep], offsets[keep]

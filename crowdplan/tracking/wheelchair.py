@@ -214,7 +214,7 @@ from crowdplan.tracking.base import (
     wrap_angle,
 )
 from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig, MPCSolution
-from crowdplan.tracking.obstacles import planes_unchecked
+from crowdplan.tracking.obstacles import nearest_planes, planes_unchecked
 
 __all__ = [
     "MU_X",
@@ -796,12 +796,7 @@ class WheelchairMPC:
         if len(gap) and float(gap.max()) > reach:
             near = gap <= reach
             normals, offsets = normals[near], offsets[near]
-        k = prm.max_obstacles
-        if len(offsets) > k:
-            # Keep the nearest obstacles: slack n.p - offset is -distance-to-grown-obstacle.
-            keep = np.argsort(offsets - normals @ point)[:k]
-            normals, offsets = normals[keep], offsets[keep]
-        return normals, offsets
+        return nearest_planes(normals, offsets, point, prm.max_obstacles)
 
     def _reverse_rows(self, headings, u_now):
         """The reverse limit as one input plane per stage (module notes, "Reverse limit").
