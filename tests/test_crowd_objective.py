@@ -1,4 +1,4 @@
-"""The fast crowd edge cost equals the exact traversal's, bit for bit."""
+"""The fast crowd edge cost equals the exact traversal's (bit for bit over zero tiles)."""
 
 from __future__ import annotations
 

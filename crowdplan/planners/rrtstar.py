@@ -61,10 +61,10 @@ methods defined in the instantiated class itself, so all three live in the
 leaf class.) A Python objective costs a C++ -> Python call per motion: see
 ``benchmarks/sampling_planners.py`` for what that does to throughput. To keep
 that call short, ``motionCost`` reads the four coordinates and calls one
-compiled kernel through its entry point (no numba type dispatch), which skips
-the traversal where the segment's widened bounding box has no cost (an O(1)
-summed-area-table test) and otherwise returns the traversal's value bit for bit
-(:mod:`crowdplan.planners._crowd_objective`); ``combineCosts`` and
+compiled kernel through its entry point (no numba type dispatch, one array
+argument), whose walk jumps over 16 x 16-cell tiles of uniform cost
+(:mod:`crowdplan.planners._crowd_objective`: bit for bit the traversal over
+zero tiles, within 1e-12 over uniform non-zero ones); ``combineCosts`` and
 ``isCostBetterThan`` stay OMPL's C++.
 
 Goal, budgets and cost over time
