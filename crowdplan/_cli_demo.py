@@ -93,7 +93,8 @@ def _demo_closed_loop(args: argparse.Namespace) -> dict[str, Any]:
     people of the plan's scenario (random destinations, ORCA, seed 0). The same
     5 m ceiling cameras count them every control step; the navigator's A* weighs
     their density layer as the plan weighs its layer (:func:`demo_density_weight`:
-    ``--crowd-weight`` metres per person met) whenever it plans. With
+    ``--crowd-weight`` metres per person met) whenever it plans, and it replans when
+    that cost along the path ahead rises (``replan_people_cost``). With
     ``--plot FILE`` the run's picture goes to ``FILE``'s stem plus ``_run`` beside it.
     """
     from crowdplan.maps.bundled import load_map
@@ -112,7 +113,9 @@ def _demo_closed_loop(args: argparse.Namespace) -> dict[str, Any]:
         planner="astar",
         planner_options={"shortcut": True},
         tracker="mpc",
-        navigator=NavigatorConfig(density_weight=weight),
+        # Replan when the crowd cost along the path ahead rises: a path priced once at the
+        # start kept the chair at a gate among people until it timed out (measured, seed 0).
+        navigator=NavigatorConfig(density_weight=weight, replan_people_cost=True),
         cameras=True,
     )
     log.info(
@@ -151,7 +154,8 @@ def add_parser(sub: Any) -> None:
         "wheelchair on the same trip in closed loop (A* waypoints, the MPC tracker, two "
         f"laser scanners) at a quieter time: {DEMO_LOOP_PEOPLE} people of the same "
         "scenario walk, the same cameras count them every control step, and the loop's "
-        "A* weighs their density with the same weight whenever it plans (the loop is "
+        "A* weighs their density with the same weight, replanning when it rises along "
+        "the path ahead (the loop is "
         f"not run with {DEMO_PEOPLE} people: minutes long, and the chair timed out). "
         "Prints a JSON summary: the plan, and the run's outcome and metrics under "
         "'closed_loop'.",
@@ -160,6 +164,6 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--no-loop",
         action="store_true",
-        help="plan only; skip the closed-loop run (about a minute)",
+        help="plan only; skip the closed-loop run (minutes on a loaded machine)",
     )
     p.set_defaults(run=run_demo)
