@@ -155,16 +155,17 @@ def run(variant: str, k_nearest: bool, seed: int, seconds: float) -> float:
 
 
 def count_calls(k_nearest: bool, seconds: float) -> dict:
-    """motionCost calls per vertex and the share the zero-box shortcut answers."""
+    """motionCost calls per vertex and the share of edges meeting no crowd cost (cost = length)."""
     grid, cost = forest_512()
     counts = {"calls": 0, "shortcut": 0}
+    shipped = rrtstar._CrowdObjective
 
-    class Counting(rrtstar._CrowdObjective):
+    class Counting(shipped):
         def stateCost(self, s: ob.State) -> ob.Cost:
             return self._identity
 
         def motionCost(self, s1: ob.State, s2: ob.State) -> ob.Cost:
-            c = rrtstar._CrowdObjective.motionCost(self, s1, s2)
+            c = shipped.motionCost(self, s1, s2)  # not the module's name: patched below
             counts["calls"] += 1
             counts["shortcut"] += c.value() == math.hypot(s2[0] - s1[0], s2[1] - s1[1])
             return c
@@ -172,7 +173,6 @@ def count_calls(k_nearest: bool, seconds: float) -> dict:
         def motionCostHeuristic(self, s1: ob.State, s2: ob.State) -> ob.Cost:
             return ob.Cost(math.hypot(s2[0] - s1[0], s2[1] - s1[1]))
 
-    shipped = rrtstar._CrowdObjective
     rrtstar._CrowdObjective = Counting
     try:
         problem = Problem(grid, (0.3, 0.3), (25.3, 25.3), cost=cost, time_limit=seconds, seed=1)
