@@ -68,6 +68,14 @@ robot radius of an obstacle by scipy's Euclidean distance transform), which
 shares no code with crowdplan's checkers, as ``tests/oracles.py`` does; the
 table counts the paths that fail.
 
+**Kinodynamic truth.** Every RRT*-MP and lattice A* trajectory's controls
+are re-integrated from its first state (the model's exact step,
+``integrate_controls``) and compared with the lattice states it claims at
+every joint (target 1e-6), with the control, speed and yaw-rate limits checked
+(row fields ``kino_err``, ``kino_limits_ok``). ``--kino-seconds S`` adds a
+stage ``kino`` that reruns the lattice planners on every query with an S s
+budget, for rows stored before the check existed.
+
 **Crowd cost on against off.** Per map a crowd-density layer is built as
 ``crowdplan plan --crowd random_destinations`` builds it (60 people walking
 between random destinations for 40 s, counted by 5 m ceiling cameras,
@@ -206,6 +214,36 @@ class IndependentCheck:
         else:
             geoms = shapely.linestrings(np.stack([uv[:-1], uv[1:]], axis=1))
         return self.tree.query(geoms, predicate="intersects").size == 0
+
+
+def kinodynamic_check(result) -> tuple[float, bool]:
+    """Re-integrate a lattice planner's controls from its first state (the model's exact step).
+
+    Returns the largest error at the primitive joints against the lattice
+    states the result claims (position m, yaw rad, speed, yaw rate; max over
+    components) and whether every control and every knot's speed and yaw rate
+    is within the model's limits.
+    """
+    from crowdplan.planners.primitives import LIMIT_TOLERANCE, default_library, integrate_controls
+
+    model = default_library().config.model  # every library of the campaign has this model
+    states, controls = result.stats.extra["states"], result.stats.extra["controls"]
+    s = np.array([states[0, 0], states[0, 1], states[0, 2], states[0, 3], 0.0])
+    t, joint, err, ok = 0.0, 1, 0.0, True
+    for _, dt, a, alpha in controls:
+        ok &= abs(a) <= model.a_max and abs(alpha) <= model.alpha_max
+        s = integrate_controls(s, [[a, alpha]], dt)[-1]
+        t += dt
+        ok &= model.v_min - LIMIT_TOLERANCE <= s[3] <= model.v_max + LIMIT_TOLERANCE
+        ok &= abs(s[4]) <= model.omega_max + LIMIT_TOLERANCE
+        if joint < len(states) and abs(t - states[joint, 5]) < 1e-9:
+            want = states[joint]
+            yaw = abs((s[2] - want[2] + np.pi) % (2 * np.pi) - np.pi)
+            err = max(err, *np.abs(s[:2] - want[:2]), yaw, abs(s[3] - want[3]), abs(s[4]))
+            joint += 1
+    if joint != len(states):  # a joint the controls never reach
+        err = math.inf
+    return float(err), bool(ok)
 
 
 # ---------------------------------------------------------------- queries
@@ -364,6 +402,8 @@ def run_one(case: MapCase, planner: str, q: int, budget: float, stage: str) -> d
                    cpu_s=time.process_time() - cpu0, load=os.getloadavg()[0])  # fmt: skip
         return row
     row.update(cpu_s=time.process_time() - cpu0, load=os.getloadavg()[0])
+    if lattice:
+        row["kino_err"], row["kino_limits_ok"] = kinodynamic_check(res)
     scored = Problem(case.grid, pair[0], pair[1], case.radius, cost=case.field)
     positions = case.from_lattice(res.positions) if lattice else res.positions
     length, crowd = path_cost(scored, positions)
@@ -421,6 +461,7 @@ def campaign(
     budget: float,
     stages: list[tuple[str, list[str]]],
     oracle_seconds: float,
+    kino_seconds: float = 0.0,
 ) -> None:
     """Run every missing (stage, map, planner, query), appending each row as it finishes.
 
@@ -449,7 +490,7 @@ def campaign(
                         if not (mp and mp["ok"] and la and not la["ok"]):
                             continue
                     todo.append((case, planner, q))
-        seconds = oracle_seconds if stage == "oracle" else budget
+        seconds = {"oracle": oracle_seconds, "kino": kino_seconds}.get(stage, budget)
         print(f"stage {stage}: {len(todo)} runs to do, at most {len(todo) * seconds / 60:.0f} min",
               file=sys.stderr, flush=True)  # fmt: skip
         with rows_path.open("a") as f:
@@ -510,6 +551,21 @@ def quality_table(rows: list[dict], cases: list[MapCase]) -> str:
                 + _med([r["cpu_s"] for r in sel if "cpu_s" in r])
                 + " |"
             )
+    return "\n".join(out)
+
+
+def kino_table(rows: list[dict], cases: list[MapCase]) -> str:
+    """Re-integration error and limits of every lattice-planner trajectory that has them."""
+    out = ["| map | planner | trajectories checked | max re-integration error at joints | "
+           "limit violations |", "|---|---|---:|---:|---:|"]  # fmt: skip
+    for case in cases:
+        for p in LATTICE_PLANNERS:
+            sel = [r for r in rows if r["ok"] and r["map"] == case.name and r["planner"] == p
+                   and "kino_err" in r]  # fmt: skip
+            if sel:
+                worst = max(r["kino_err"] for r in sel)
+                bad = sum(not r["kino_limits_ok"] for r in sel)
+                out.append(f"| {case.name} | {p} | {len(sel)} | {worst:.1e} | {bad} |")
     return "\n".join(out)
 
 
@@ -640,6 +696,9 @@ def main(argv: list[str] | None = None) -> None:
                         help="planners of the crowd-on stage (default %(default)s)")  # fmt: skip
     parser.add_argument("--planners", nargs="+", default=PLANNERS, choices=PLANNERS,
                         help="run only these planners (all stages; default all)")  # fmt: skip
+    parser.add_argument("--kino-seconds", type=float, default=0.0,
+                        help="extra stage: lattice planners rerun with this budget for the "
+                        "re-integration check, for rows stored before it existed")  # fmt: skip
     parser.add_argument("--rerun", action="store_true",
                         help="drop the rows of --planners first (rerun them)")  # fmt: skip
     args = parser.parse_args(argv)
@@ -667,7 +726,9 @@ def main(argv: list[str] | None = None) -> None:
             stages.append(("crowd", [p for p in args.crowd_planners if p in chosen]))
         if args.oracle_seconds > 0 and "lattice-astar" in chosen:
             stages.append(("oracle", ["lattice-astar"]))
-        campaign(cases, rows_path, budget, stages, args.oracle_seconds)
+        if args.kino_seconds > 0:
+            stages.append(("kino", [p for p in LATTICE_PLANNERS if p in chosen]))
+        campaign(cases, rows_path, budget, stages, args.oracle_seconds, args.kino_seconds)
     rows = load_rows(rows_path)
     results.update(
         settings={
@@ -694,6 +755,12 @@ def main(argv: list[str] | None = None) -> None:
     print(quality_table(rows, cases) + "\n", flush=True)
     print(f"## Crowd cost on vs off ({budget:g} s per run, people met by the layer)\n")
     print(crowd_table(rows, cases) + "\n")
+    print("## Kinodynamic truth (RRT*-MP and lattice A*, every stage)\n")
+    print("Each trajectory's controls re-integrated from its first state with the model's exact "
+          "step (`integrate_controls`), compared with the lattice states it claims at every "
+          "primitive joint (position m, yaw rad, speed m/s, yaw rate; target 1e-6), and the "
+          "acceleration, speed and yaw-rate limits checked at every knot.\n")  # fmt: skip
+    print(kino_table(rows, cases) + "\n")
     print("## RRT*-MP convergence to the lattice A* optimum (benchmarks/rrtstar_mp.py)\n")
     print("Station map (0.05 m), radius 0.35 m, 5-12 m queries, 10 s per run, same queries and "
           "seeds for every variant of a set (interleaved). Ratio: RRT*-MP's best cost / lattice "
