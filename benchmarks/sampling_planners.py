@@ -556,8 +556,8 @@ def quality_table(rows: list[dict], cases: list[MapCase]) -> str:
 
 def kino_table(rows: list[dict], cases: list[MapCase]) -> str:
     """Re-integration error and limits of every lattice-planner trajectory that has them."""
-    out = ["| map | planner | trajectories checked | max re-integration error at joints | "
-           "limit violations |", "|---|---|---:|---:|---:|"]  # fmt: skip
+    out = ["| map | planner | stages | trajectories checked | max re-integration error at "
+           "joints | limit violations |", "|---|---|---|---:|---:|---:|"]  # fmt: skip
     for case in cases:
         for p in LATTICE_PLANNERS:
             sel = [r for r in rows if r["ok"] and r["map"] == case.name and r["planner"] == p
@@ -565,7 +565,8 @@ def kino_table(rows: list[dict], cases: list[MapCase]) -> str:
             if sel:
                 worst = max(r["kino_err"] for r in sel)
                 bad = sum(not r["kino_limits_ok"] for r in sel)
-                out.append(f"| {case.name} | {p} | {len(sel)} | {worst:.1e} | {bad} |")
+                stages = ", ".join(sorted({r["stage"] for r in sel}))
+                out.append(f"| {case.name} | {p} | {stages} | {len(sel)} | {worst:.1e} | {bad} |")
     return "\n".join(out)
 
 
@@ -755,7 +756,7 @@ def main(argv: list[str] | None = None) -> None:
     print(quality_table(rows, cases) + "\n", flush=True)
     print(f"## Crowd cost on vs off ({budget:g} s per run, people met by the layer)\n")
     print(crowd_table(rows, cases) + "\n")
-    print("## Kinodynamic truth (RRT*-MP and lattice A*, every stage)\n")
+    print("## Kinodynamic truth (RRT*-MP and lattice A*, every row that carries the check)\n")
     print("Each trajectory's controls re-integrated from its first state with the model's exact "
           "step (`integrate_controls`), compared with the lattice states it claims at every "
           "primitive joint (position m, yaw rad, speed m/s, yaw rate; target 1e-6), and the "
