@@ -132,6 +132,7 @@ TIMES = (0.1, 0.5, 1.0, 5.0)
 LATTICE_SPACING = 0.3
 CROWD_WEIGHT = 5.0  # metres per expected person met, the CLI's default
 V_MAX = 0.55
+FIRST_SOLUTION_BUDGET = 1_500_000  # RRT*-MP iterations per --first-solution run
 MOVINGAI_CELL = 0.3  # metres a MovingAI cell is read as by the lattice planners (see above)
 
 
@@ -635,6 +636,61 @@ def crowd_table(rows: list[dict], cases: list[MapCase]) -> str:
     return "\n".join(out)
 
 
+FIRST_SOLUTION_MAPS = ["building_31", "willow-2010-02-18-0.10", "Berlin_1_256"]
+FIRST_SOLUTION_VARIANTS = {
+    "default": {},
+    "no steering": {"steer_bias": 0.0},
+    "unbiased": {"steer_bias": 0.0, "path_bias": 0.0},
+}
+
+
+def first_solution(cases: list[MapCase], n: int, max_iterations: int) -> list[dict]:
+    """RRT*-MP iterations to the first solution on each map's ``n`` longest queries.
+
+    An iteration budget instead of a clock, so that the figures do not
+    depend on the load of the shared cores; the seconds are reported beside.
+    """
+    from crowdplan.planners.rrtstar_mp import RRTStarMP, RRTStarMPConfig
+
+    rows = []
+    for case in cases:
+        if case.name not in FIRST_SOLUTION_MAPS:
+            continue
+        for q in np.argsort(case.refs)[::-1][:n].tolist():
+            s, g = case.to_lattice(case.pairs[q])
+            problem = Problem(case.lattice_grid, (*s, 0.0), g, case.radius,
+                              max_iterations=max_iterations, seed=q + 1)  # fmt: skip
+            for name, fields in FIRST_SOLUTION_VARIANTS.items():
+                cfg = RRTStarMPConfig(library=case.library, crowd_weight=1.0 / V_MAX, **fields)
+                row = {"map": case.name, "query": q, "ref": case.refs[q], "variant": name}
+                try:
+                    hist = RRTStarMP(cfg).plan(problem).stats.extra["history"]
+                    row.update(iterations=int(hist[0, 1]), seconds=float(hist[0, 0]))
+                except PlanningError:
+                    row.update(iterations=None, seconds=None)
+                rows.append(row)
+                print(f"first solution {case.name} q{q} {name}: {row['iterations']}",
+                      file=sys.stderr, flush=True)  # fmt: skip
+    return rows
+
+
+def first_solution_table(rows: list[dict], max_iterations: int) -> str:
+    out = ["| map | variant | queries | solved within the budget | iterations to the first "
+           "solution (median [min, max]) | seconds (median) |",
+           "|---|---|---:|---:|---:|---:|"]  # fmt: skip
+    for m in FIRST_SOLUTION_MAPS:
+        for name in FIRST_SOLUTION_VARIANTS:
+            sel = [r for r in rows if r["map"] == m and r["variant"] == name]
+            if not sel:
+                continue
+            its = [r["iterations"] if r["iterations"] is not None else math.inf for r in sel]
+            secs = [r["seconds"] for r in sel if r["seconds"] is not None]
+            solved = sum(r["iterations"] is not None for r in sel)
+            out.append(f"| {m} | {name} | {len(sel)} | {solved} | {np.median(its):.0f} "
+                       f"[{min(its):.0f}, {max(its):.0f}] | {_med(secs)} |")  # fmt: skip
+    return "\n".join(out) + f"\n\nBudget: {max_iterations} iterations per run."
+
+
 CONVERGENCE_FILES = [
     # (label, file under benchmarks/results, written by benchmarks/rrtstar_mp.py --json)
     ("station, before (Python loop)", "rrtstar_mp_variants.json"),
@@ -700,6 +756,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--kino-seconds", type=float, default=0.0,
                         help="extra stage: lattice planners rerun with this budget for the "
                         "re-integration check, for rows stored before it existed")  # fmt: skip
+    parser.add_argument("--first-solution", type=int, default=0, metavar="N",
+                        help="RRT*-MP iterations to a first solution on the N longest queries "
+                        "of three maps, per sampling variant (stored in results.json)")  # fmt: skip
     parser.add_argument("--rerun", action="store_true",
                         help="drop the rows of --planners first (rerun them)")  # fmt: skip
     args = parser.parse_args(argv)
@@ -718,6 +777,12 @@ def main(argv: list[str] | None = None) -> None:
     t0 = time.perf_counter()
     cases = build_cases(n, args.out)
     print(f"queries and crowd layers: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    if args.first_solution > 0 and not args.report:
+        results["first_solution"] = {
+            "max_iterations": FIRST_SOLUTION_BUDGET,
+            "rows": first_solution(cases, args.first_solution, FIRST_SOLUTION_BUDGET),
+        }
+        write_json(results_path, results)
     if not args.report:
         if args.rerun:
             drop_rows(rows_path, set(args.planners))
@@ -756,6 +821,14 @@ def main(argv: list[str] | None = None) -> None:
     print(quality_table(rows, cases) + "\n", flush=True)
     print(f"## Crowd cost on vs off ({budget:g} s per run, people met by the layer)\n")
     print(crowd_table(rows, cases) + "\n")
+    if "first_solution" in results:
+        fs = results["first_solution"]
+        print("## RRT*-MP first solution on long queries (sampling variants)\n")
+        print("The longest queries (by A*+LOS length) of three maps, one run per variant with "
+              "the same seed, RRT*-MP length-only (crowd weight as above): iterations until the "
+              "first path to the goal; default = path_bias 0.3, steer_bias 0.5 (path_bias acts only "
+              "once a path exists, so 'no steering' and 'unbiased' coincide here).\n")  # fmt: skip
+        print(first_solution_table(fs["rows"], fs["max_iterations"]) + "\n")
     print("## Kinodynamic truth (RRT*-MP and lattice A*, every row that carries the check)\n")
     print("Each trajectory's controls re-integrated from its first state with the model's exact "
           "step (`integrate_controls`), compared with the lattice states it claims at every "
