@@ -824,10 +824,12 @@ def main(argv: list[str] | None = None) -> None:
     if "first_solution" in results:
         fs = results["first_solution"]
         print("## RRT*-MP first solution on long queries (sampling variants)\n")
-        print("The longest queries (by A*+LOS length) of three maps, one run per variant with "
-              "the same seed, RRT*-MP length-only (crowd weight as above): iterations until the "
-              "first path to the goal; default = path_bias 0.3, steer_bias 0.5 (path_bias acts "
-              "only once a path exists, so 'no steering' and 'unbiased' coincide here).\n")  # fmt: skip
+        print(
+            "The longest queries (by A*+LOS length) of three maps, one run per variant with "
+            "the same seed, RRT*-MP length-only (crowd weight as above): iterations until the "
+            "first path to the goal; default = path_bias 0.3, steer_bias 0.5 (path_bias acts "
+            "only once a path exists: 'no steering' and 'unbiased' coincide here).\n"
+        )
         print(first_solution_table(fs["rows"], fs["max_iterations"]) + "\n")
     print("## Kinodynamic truth (RRT*-MP and lattice A*, every row that carries the check)\n")
     print("Each trajectory's controls re-integrated from its first state with the model's exact "
