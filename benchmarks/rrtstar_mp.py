@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from crowdplan.core import PlannerTimedOut
+from crowdplan.core import GoalOccupied, PlannerTimedOut, StartOccupied
 from crowdplan.fileio import write_json
 from crowdplan.maps.bundled import load_map
 from crowdplan.planners import primitives as P
@@ -92,7 +92,11 @@ def convergence(
             break
         problem = Problem(grid, start=(*s, 0.0), goal=e, robot_radius=RADIUS, seed=k)
         t0 = time.perf_counter()
-        oracle = LatticeAStar().plan(problem)
+        try:
+            oracle = LatticeAStar().plan(problem)
+        except (StartOccupied, GoalOccupied):
+            # The disc is free at the drawn point but its lattice point is not: no query.
+            continue
         t_astar = time.perf_counter() - t0
         detour = oracle.cost.length / float(np.hypot(*(e - s)))
         if detours_only and detour < 1.2:
