@@ -284,11 +284,6 @@ def test_tracking_on_real_maps(name):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured 48/50 success, 1 collision (run 6: a mapped wall at t = 57 s, reversing "
-    "at 0.5 m/s while turning), 1 timeout (run 17); see NOTES",
-)
 def test_unmapped_obstacles_keep_out():
     """50 runs on the station with boxes the planner lacks: no collision with anything."""
     from crowdplan.maps.bundled import load_map
