@@ -145,8 +145,11 @@ costs more: without the fade every edge within reach of a person's frozen predic
 the whole time window, is recomputed at each refresh (campaign, seed 0: median update
 0.08-1.1 s, 95th percentile 0.5-2.6 s, against 0.04-0.7 s and 0.16-1.5 s for the former
 settings in the same cells): on the shared cores 5 Hz is not kept in wall time (the
-simulator does not model computation time). The campaign (several seeds, beside both
-baselines) is ``benchmarks/results/social_nav_v2.json``.
+simulator does not model computation time). The campaign beside both baselines
+(``benchmarks/results/social_nav_v2.json``, commit 167a20b, 5 and 10 people, 9-10 seeds
+per cell, partial): RRTX reached the goal in 30 of 56 runs (head_on 9/10 and 6/9,
+crossing 5/10 and 1/9, circle 5/9 and 4/9), A* with inflated people 54/58, static RRT*
+57/57, no collision for any method; formerly RRTX had 3 of 18 in these cells (3 seeds).
 
 Commitment
 ----------
