@@ -121,7 +121,7 @@ from crowdplan.planners.rrtstar import path_cost  # noqa: E402
 OMPL_PLANNERS = ["rrtstar", "informed-rrtstar", "bitstar", "prmstar", "fmt"]
 LATTICE_PLANNERS = ["rrtstar-mp", "lattice-astar"]
 PLANNERS = OMPL_PLANNERS + LATTICE_PLANNERS
-CROWD_PLANNERS = ["rrtstar", "rrtstar-mp", "lattice-astar"]  # prmstar refuses a cost layer
+CROWD_PLANNERS = [p for p in PLANNERS if p != "prmstar"]  # prmstar refuses a cost layer
 ROS_MAPS = [
     ("building_31.yaml", 0.3),
     ("avz5floor_open.yaml", 0.3),
