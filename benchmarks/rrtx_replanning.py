@@ -9,6 +9,12 @@ stale), the replanner called at 5 Hz and the robot moved along the returned path
 Times are CPU seconds of this process (``time.process_time``; the planner is single
 threaded), medians over updates; every ratio compares runs of the same process.
 
+``--rules closed-loop`` (default) plans with the navigator's closed-loop settings
+(``crowdplan.navigation.RRTX_CLOSED_LOOP``: top speed 0.4 m/s, no fade of the people
+cost past the prediction horizon, spread capped at 0.5 m, commitment, joined path), what
+the simulator runs; ``--rules fade`` with ``RRTXConfig``'s defaults (people fade 1 s past
+the horizon, top speed 0.55 m/s), the setting of the session-2 figures.
+
 1. **Space-time replanning** (``RRTXReplanner``, the simulator's default settings
    except ``max_nodes``/``initial_samples``): the tree is first grown to 2,000,
    5,000 and 10,000 nodes, then ``--updates`` updates follow. Per update: median and
@@ -59,6 +65,7 @@ from crowdplan.core import PlannerTimedOut
 from crowdplan.fileio import atomic_write_bytes
 from crowdplan.humans import Pedestrians
 from crowdplan.maps.grid import OccupancyGrid
+from crowdplan.navigation import RRTX_CLOSED_LOOP
 from crowdplan.planners.base import Problem
 from crowdplan.planners.rrtstar import OMPLPlannerConfig, RRTstarPlanner
 from crowdplan.planners.rrtx import RRTX, RRTXConfig, RRTXPlanner, RRTXReplanner
@@ -68,6 +75,7 @@ START, GOAL = (1.0, 4.0), (19.0, 4.0)
 ROBOT_RADIUS = 0.35
 PERSON_RADIUS = 0.3
 HALL: OccupancyGrid  # the map of parts 1 and 2 (--map), set by main()
+RULES: dict = {}  # RRTXConfig fields of part 1 (--rules), set by main()
 
 
 def hall(walls: bool = False) -> OccupancyGrid:
@@ -110,7 +118,9 @@ def _advance(path, t: float) -> np.ndarray:
 
 def warm_up() -> None:
     """Load (or compile) every numba kernel the timed runs use, outside the timings."""
-    cfg = RRTXConfig(initial_samples=200, samples_per_update=20, max_nodes=300)
+    cfg = RRTXConfig(
+        **{**RULES, "initial_samples": 200, "samples_per_update": 20, "max_nodes": 300}
+    )
     planner = RRTXReplanner(HALL, goal=GOAL, robot_radius=ROBOT_RADIUS, config=cfg)
     for k in range(6):
         planner.update((*START, 0.0), crowd(5, 0, 0.2 * k, 0.5), 0.2 * k)
@@ -152,7 +162,7 @@ def scratch_time_to(
 def space_time_run(
     nodes: int, n: int, updates: int, seed: int, turn: float, compare: int, limit: float
 ) -> dict:
-    cfg = RRTXConfig(seed=seed, max_nodes=nodes, initial_samples=4 * nodes)
+    cfg = RRTXConfig(**{**RULES, "seed": seed, "max_nodes": nodes, "initial_samples": 4 * nodes})
     planner = RRTXReplanner(HALL, goal=GOAL, robot_radius=ROBOT_RADIUS, config=cfg)
     pose, t = np.array([*START, 0.0]), 0.0
     c0 = time.process_time()
@@ -360,6 +370,12 @@ def main() -> None:
     parser.add_argument(
         "--map", choices=["walls", "open"], default="walls", help="hall of parts 1 and 2"
     )
+    parser.add_argument(
+        "--rules",
+        choices=["closed-loop", "fade"],
+        default="closed-loop",
+        help="part 1's settings: the navigator's RRTX_CLOSED_LOOP, or RRTXConfig defaults",
+    )
     parser.add_argument("--nodes", type=int, nargs="+", default=[2000, 5000, 10000])
     parser.add_argument("--people", type=int, nargs="+", default=[10, 20])
     parser.add_argument("--updates", type=int, default=25)
@@ -377,9 +393,10 @@ def main() -> None:
     if args.quick:
         args.nodes, args.updates, args.seeds, args.samples = [2000], 8, 3, [1000]
         args.scratch_runs, args.scratch_limit = 1, 20.0
-    global HALL
+    global HALL, RULES
     HALL = hall(walls=args.map == "walls")
-    print(f"parts 1-2 on {HALL.name}")
+    RULES = dict(RRTX_CLOSED_LOOP) if args.rules == "closed-loop" else {}
+    print(f"parts 1-2 on {HALL.name}; part 1 rules: {args.rules} {RULES}")
     warm_up()
     results: dict[str, list[dict]] = {}
     if 1 in args.parts:
@@ -447,6 +464,7 @@ def main() -> None:
                 flush=True,
             )
     if args.json:
+        results["meta"] = [{"rules": args.rules, "config": {k: repr(v) for k, v in RULES.items()}}]
         atomic_write_bytes(args.json, json.dumps(results, indent=2).encode())
 
 
