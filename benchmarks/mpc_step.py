@@ -18,6 +18,9 @@ Measured, in the same run and on the same problems:
   states and obstacles whose QP always carries every plane slot
   (``slot_step=None``, the layout before slot sizes): the same-run ratio of
   what the slot sizes save.
+* ``tracker.step, polished`` -- the same with OSQP's solution polishing on
+  (``solver_polish=True``, the default before session 4): what turning it off
+  saves, and (objective gap column of ``LinearMPC.solve``) what it costs.
 * ``cvxpy`` -- the same MPC problem (the data the tracker used, taken from
   ``tracker.mpc.last_problem``) written in cvxpy with DPP Parameters, set up
   once, parameters updated every step; solved with OSQP (eps 1e-4, polish) and
@@ -59,11 +62,12 @@ import numpy as np
 from scipy.optimize import minimize
 from shapely.geometry import Point, Polygon
 
-from crowdplan.tracking import WheelchairMPC
+from crowdplan.tracking import WheelchairMPC, WheelchairParams
 from crowdplan.tracking.mpc import LinearMPC, MPCProblem
 
 TAU = 0.2
 FULL = "tracker.step, full-size QP (slot_step=None)"
+POLISHED = "tracker.step, polished (solver_polish=True)"
 BIG = 1e6  # stands for an infinite offset where a solver needs a finite number
 
 
@@ -291,7 +295,9 @@ def run_once(steps: int, peers: bool, seed: int) -> tuple[dict[str, Series], dic
     full = WheelchairMPC()
     full.mpc = LinearMPC(dataclasses.replace(cfg, slot_step=None))
     full.set_path(path)
-    names = ["tracker.step", "LinearMPC.solve", FULL]
+    polished = WheelchairMPC(WheelchairParams(solver_polish=True))
+    polished.set_path(path)
+    names = ["tracker.step", "LinearMPC.solve", FULL, POLISHED]
     if peers:
         cvx = {"cvxpy+OSQP (DPP)": CvxpyMPC(cfg, "OSQP"),
                "cvxpy+Clarabel (DPP)": CvxpyMPC(cfg, "CLARABEL")}  # fmt: skip
@@ -311,6 +317,8 @@ def run_once(steps: int, peers: bool, seed: int) -> tuple[dict[str, Series], dic
                    sol.iterations)  # fmt: skip
         cmd_full, dt = timed(full.step, s, t, obs)
         record(out[FULL], k, dt, cmd_full.status)
+        cmd_polished, dt = timed(polished.step, s, t, obs)
+        record(out[POLISHED], k, dt, cmd_polished.status)
         u_log.append(cmd.info["u_p"])
         p = Point(s[0] + 0.5 * math.cos(s[2]), s[1] + 0.5 * math.sin(s[2]))
         clearance = min(clearance, min(Polygon(o).distance(p) for o in obs))

@@ -5,6 +5,8 @@ The rules are documented for users in :mod:`crowdplan.tracking.wheelchair`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -151,7 +153,11 @@ def _segment_distances(
 
 
 def _segment_distance(p, a, b) -> float:
-    return float(_segment_distances(p, a[None, :], b[None, :])[0])
+    """Distance from ``p`` to the segment ``a -> b`` (scalar math: a hot path)."""
+    abx, aby = float(b[0] - a[0]), float(b[1] - a[1])
+    apx, apy = float(p[0] - a[0]), float(p[1] - a[1])
+    lam = min(max((apx * abx + apy * aby) / max(abx * abx + aby * aby, 1e-18), 0.0), 1.0)
+    return math.hypot(lam * abx - apx, lam * aby - apy)
 
 
 def approach_along(

@@ -34,7 +34,9 @@ Accuracy
 At OSQP's default tolerance (1e-3) hard limits were measured broken by up to
 2.4e-2 (``reference/peers-measured.md``).  Here:
 
-1. the solver runs at ``eps = 1e-4`` with solution polishing;
+1. the solver runs at ``eps = 1e-4`` with solution polishing, unless
+   ``osqp_options`` turns it off (the wheelchair tracker does, for speed:
+   :mod:`crowdplan.tracking.wheelchair`, "Solver limits");
 2. every inequality is *pulled in* by ``backoff`` (3e-4) before solving, so the
    small residual ADMM stops with (or a polish that fails) lands inside the true
    limits -- 3e-4 m/s of a 0.04 m/s rate limit, 0.3 mm of clearance;
@@ -385,6 +387,18 @@ class _Layout:
             self.slack.start + np.arange(self.n_slack), self.e0 + np.arange(self.n_slack), 1.0
         )
         self.m = self.row
+        self.y_shift = self._shift_index()
+        self.inequality = np.ones(self.m, dtype=bool)  # the rows the back-off pulls in
+        self.inequality[self.dyn] = False
+        self.inequality[self.slack] = False
+
+    def _shift_index(self) -> NDArray[np.int64]:
+        """``y[y_shift]``: per-stage rows moved up one stage, the last repeated."""
+        idx = np.arange(self.m)
+        for block, stages in self.stage_blocks():
+            rows = idx[block].reshape(stages, -1)
+            rows[:-1] = rows[1:].copy()
+        return idx
 
     def stage_blocks(self) -> list[tuple[slice, int]]:
         """Row blocks that are stacked stage by stage, with their stage counts."""
@@ -534,7 +548,23 @@ class LinearMPC:
         self._last_good: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         self._use_size((config.n_state_planes, config.n_soft_state_planes))
         self._b_stages = np.broadcast_to(config.B, (config.N, config.nx, config.nu)).copy()
-        self.last_problem: MPCProblem | None = None
+        self._a_is_identity = bool(np.array_equal(config.A, np.eye(config.nx)))
+        self._problem_parts: tuple | None = None
+        self._problem: MPCProblem | None = None
+
+    @property
+    def last_problem(self) -> MPCProblem | None:
+        """The data of the last :meth:`solve` (:class:`MPCProblem`), None before any.
+
+        Built on first access: the control loop does not pay for it.
+        """
+        if self._problem is None and self._problem_parts is not None:
+            x0, ref, u_prev, inp, sta, b_stages, soft = self._problem_parts
+            n_state, n_soft = self.config.n_state_planes, self.config.n_soft_state_planes
+            self._problem = MPCProblem(
+                x0, ref, u_prev, inp, _padded(sta, n_state), b_stages, _padded(soft, n_soft)
+            )
+        return self._problem
 
     # -- set-up -------------------------------------------------------------
     def _use_size(self, size: tuple[int, int]) -> None:
@@ -587,6 +617,9 @@ class LinearMPC:
             "time_limit": config.time_limit if config.time_limit > 0 else 1e10,  # 1e10: none
             "polishing": True,
             "polish_refine_iter": 5,
+            # Warm-started MPC converges in ~50-60 iterations: checking every 10th
+            # (OSQP's default is 25) stops nearer the convergence (measured 6 % faster).
+            "check_termination": 10,
             "warm_starting": True,
             "verbose": False,
         }
@@ -678,14 +711,12 @@ class LinearMPC:
         sta = self._fill_planes(data, hi, state_planes, "state", lay.state, lay.n_state)
         soft = self._fill_planes(data, hi, soft_state_planes, "soft state", lay.soft, lay.n_soft)
         q = self._linear_cost(x_ref)
-        self.last_problem = MPCProblem(
-            x0a, self._ref, None if u_prev is None else np.asarray(u_prev, dtype=float).copy(),
-            inp, _padded(sta, cfg.n_state_planes), b_stages,
-            _padded(soft, cfg.n_soft_state_planes),
-        )  # fmt: skip
+        u_given = None if u_prev is None else np.array(u_prev, dtype=float)
+        self._problem_parts = (x0a, self._ref, u_given, inp, sta, b_stages, soft)
+        self._problem = None
         self._A.data[:] = data
         lo_t, hi_t = self._tightened(lo, hi)
-        self._solver.update(q=q, l=lo_t, u=hi_t, Ax=data.copy())
+        self._solver.update(q=q, l=lo_t, u=hi_t, Ax=data)
         if self._last_good is not None and self.config.shift_warm_start:
             self._solver.warm_start(*self._shifted(x0a))
         return self._solve(lo, hi, q, t0)
@@ -698,17 +729,13 @@ class LinearMPC:
         accurate retry is rarely needed.
         """
         b = self.config.backoff
-        lo_t, hi_t = lo.copy(), hi.copy()
         if b == 0.0:
-            return lo_t, hi_t
-        ineq = slice(self._layout.dyn.stop, self._layout.m)
-        lo_t[ineq] += b
-        hi_t[ineq] -= b
-        # Not the slacks' own bound e >= 0: pulled in, it would make every stage pay
-        # e = backoff of the soft penalty (about 10 % of a typical tracking cost);
-        # a slack a hair below 0 only tightens its soft planes.
-        slack = self._layout.slack
-        lo_t[slack], hi_t[slack] = lo[slack], hi[slack]
+            return lo.copy(), hi.copy()
+        # Not the slacks' own bound e >= 0 (``_Layout.inequality``): pulled in, it would
+        # make every stage pay e = backoff of the soft penalty (about 10 % of a typical
+        # tracking cost); a slack a hair below 0 only tightens its soft planes.
+        pull = b * self._layout.inequality
+        lo_t, hi_t = lo + pull, hi - pull
         crossed = lo_t > hi_t  # a bound gap narrower than 2 b: use its middle
         if crossed.any():
             mid = 0.5 * (lo[crossed] + hi[crossed])
@@ -725,20 +752,20 @@ class LinearMPC:
         assert self._last_good is not None
         cfg, lay = self.config, self._layout
         z, y = self._last_good
-        _, u = self._unpack(z)
+        nxs = (cfg.N + 1) * cfg.nx
+        u = z[nxs : lay.e0].reshape(cfg.N, cfg.nu)
         u = np.vstack((u[1:], u[-1:]))
-        x = np.empty((cfg.N + 1, cfg.nx))
-        x[0] = x0
-        for k in range(cfg.N):
-            x[k + 1] = cfg.A @ x[k] + self._b_stages[k] @ u[k]
-        y = y.copy()
-        for block, stages in lay.stage_blocks():
-            yb = y[block].reshape(stages, -1)
-            yb[:-1] = yb[1:].copy()
-            y[block] = yb.reshape(-1)
+        bu = np.einsum("kij,kj->ki", self._b_stages, u)
+        if self._a_is_identity:
+            x = np.vstack((x0, x0 + np.cumsum(bu, axis=0)))
+        else:
+            x = np.empty((cfg.N + 1, cfg.nx))
+            x[0] = x0
+            for k in range(cfg.N):
+                x[k + 1] = cfg.A @ x[k] + bu[k]
         e = z[lay.e0 :]
         e = np.concatenate((e[1:], e[-1:])) if e.size else e
-        return np.concatenate((x.reshape(-1), u.reshape(-1), e)), y
+        return np.concatenate((x.reshape(-1), u.reshape(-1), e)), y[lay.y_shift]
 
     def reset(self) -> None:
         """Drop the warm start (e.g. after a jump in the state or a new task)."""
@@ -800,8 +827,8 @@ class LinearMPC:
         off = np.full((cfg.N, slots), _INF)  # unused slot: 0 . x <= inf
         if planes is not None:
             g_mat, g_vec = self._planes_array(planes, name, dim, slots)
-            m = g_mat.shape[1]
-            coef[:, :m], off[:, :m] = g_mat, g_vec
+            m = g_mat.shape[-2]
+            coef[:, :m], off[:, :m] = g_mat, g_vec  # (M, dim) planes broadcast over stages
         data[self._var_pos[self._slot_range(rows)]] = coef.reshape(-1)
         hi[rows] = off.reshape(-1)
         return coef, off
@@ -816,20 +843,19 @@ class LinearMPC:
         cfg = self.config
         g_mat = np.asarray(planes[0], dtype=float)
         g_vec = np.asarray(planes[1], dtype=float)
-        if g_mat.ndim == 2:
-            g_mat = np.broadcast_to(g_mat, (cfg.N, *g_mat.shape))
-            g_vec = np.broadcast_to(g_vec, (cfg.N, *g_vec.shape))
+        # (M, dim) planes stay 2-D (the caller broadcasts them over the stages).
+        stages = () if g_mat.ndim == 2 else (cfg.N,)
         if (
-            g_mat.ndim != 3
-            or g_mat.shape[0] != cfg.N
-            or g_mat.shape[2] != dim
-            or g_vec.shape != g_mat.shape[:2]
+            g_mat.ndim not in (2, 3)
+            or g_mat.shape[:-2] != stages
+            or g_mat.shape[-1] != dim
+            or g_vec.shape != g_mat.shape[:-1]
         ):
             raise InvalidArgument(
                 f"{name} planes must be ((M, {dim}), (M,)) or ((N, M, {dim}), (N, M))"
             )
-        if g_mat.shape[1] > slots:
-            raise InvalidArgument(f"{g_mat.shape[1]} {name} planes given, only {slots} slots")
+        if g_mat.shape[-2] > slots:
+            raise InvalidArgument(f"{g_mat.shape[-2]} {name} planes given, only {slots} slots")
         if not (np.all(np.isfinite(g_mat)) and not np.any(np.isnan(g_vec))):
             raise InvalidArgument(f"{name} planes contain non-finite values")
         return g_mat, g_vec

@@ -24,6 +24,7 @@ import math
 from collections.abc import Sequence
 from typing import Literal
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse import coo_matrix
@@ -376,19 +377,10 @@ def planes_unchecked(
     """:func:`half_planes` for input already validated (the trackers' hot path)."""
     if not polys:
         return np.zeros((0, 2)), np.zeros(0)
-    e = _Edges(polys, pa)
-    c, d, closest_edge = _closest(e, pa)
-    normals = np.zeros((len(polys), 2))
-    offsets = np.zeros(len(polys))
-    out = ~e.inside & (d > 0)
-    normals[out] = (c[out] - pa) / d[out, None]
-    offsets[out] = np.einsum("ij,ij->i", normals[out], c[out]) - np.minimum(margin, d[out])
-    normals[e.inside] = -e.outward[e.least_penetration()[e.inside]]
-    touch = ~e.inside & (d == 0)
-    normals[touch] = e.left_normal[closest_edge[touch]]
-    lines = ~out
-    offsets[lines] = normals[lines] @ pa
-    return normals, offsets
+    counts = np.fromiter((len(q) for q in polys), dtype=np.int64, count=len(polys))
+    starts = np.zeros(len(polys) + 1, dtype=np.int64)
+    np.cumsum(counts, out=starts[1:])
+    return _planes_kernel(np.concatenate(polys), starts, pa, float(margin))
 
 
 def nearest_planes(
@@ -411,51 +403,64 @@ def nearest_planes(
     return normals[keep], offsets[keep]
 
 
-class _Edges:
-    """All edges of all polygons, flattened, with per-polygon bookkeeping."""
+@nb.njit(cache=True, nogil=True)
+def _planes_kernel(verts, starts, p, margin):
+    """The rule of :func:`half_planes` for polygons ``verts[starts[j]:starts[j + 1]]``.
 
-    def __init__(self, polys: list[NDArray[np.float64]], p: NDArray[np.float64]) -> None:
-        counts = np.array([len(q) for q in polys])
-        self.starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
-        self.pid = np.repeat(np.arange(len(polys)), counts)
-        self.a = np.concatenate(polys)
-        local = np.arange(len(self.a)) - self.starts[self.pid]
-        self.b = self.a[self.starts[self.pid] + (local + 1) % counts[self.pid]]
-        ab = self.b - self.a
-        self.length = np.hypot(ab[:, 0], ab[:, 1])
-        safe = np.where(self.length > 0, self.length, 1.0)
-        self.left_normal = np.where(
-            (self.length > 0)[:, None],
-            np.column_stack((-ab[:, 1], ab[:, 0])) / safe[:, None],
-            np.array([1.0, 0.0]),
-        )
+    Compiled: the trackers call it two or three times per 0.2 s control step
+    on 10-40 polygons, where numpy's per-call overhead was ~0.15 ms a call.
+    """
+    m = len(starts) - 1
+    normals = np.zeros((m, 2))
+    offsets = np.zeros(m)
+    px, py = p[0], p[1]
+    for j in range(m):
+        s0, n = starts[j], starts[j + 1] - starts[j]
         # Orientation from the signed area (shoelace), so either winding works.
-        area2 = np.add.reduceat(
-            self.a[:, 0] * self.b[:, 1] - self.a[:, 1] * self.b[:, 0], self.starts
-        )
-        scale = np.maximum(np.add.reduceat(self.length, self.starts), 1e-300) ** 2
-        self.orient = np.where(np.abs(area2) > 1e-12 * scale, np.sign(area2), 0.0)
-        self.outward = -self.left_normal * self.orient[self.pid, None]
-        cross = ab[:, 0] * (p[1] - self.a[:, 1]) - ab[:, 1] * (p[0] - self.a[:, 0])
-        self._depth = cross * self.orient[self.pid] / safe  # >= 0 on the inner side
-        on_inner = (self._depth >= 0).astype(np.int64)
-        self.inside = (self.orient != 0) & (np.add.reduceat(on_inner, self.starts) == counts)
-
-    def least_penetration(self) -> NDArray[np.int64]:
-        """Per polygon, the edge index whose line is closest to an inside ``p``."""
-        return _group_argmin(self._depth, self.pid, self.starts)
-
-
-def _group_argmin(values: NDArray, pid: NDArray, starts: NDArray) -> NDArray[np.int64]:
-    order = np.lexsort((values, pid))  # by polygon, then by value
-    return order[starts]
-
-
-def _closest(e: _Edges, p: NDArray[np.float64]):
-    ab = e.b - e.a
-    den = e.length**2
-    lam = np.where(den > 0, np.einsum("ij,ij->i", p - e.a, ab) / np.where(den > 0, den, 1.0), 0.0)
-    pts = e.a + np.clip(lam, 0.0, 1.0)[:, None] * ab
-    d = np.hypot(*(pts - p).T)
-    best = _group_argmin(d, e.pid, e.starts)
-    return pts[best], d[best], best
+        area2, perimeter = 0.0, 0.0
+        for i in range(n):
+            ax, ay = verts[s0 + i, 0], verts[s0 + i, 1]
+            bx, by = verts[s0 + (i + 1) % n, 0], verts[s0 + (i + 1) % n, 1]
+            area2 += ax * by - ay * bx
+            perimeter += math.hypot(bx - ax, by - ay)
+        scale = max(perimeter, 1e-300) ** 2
+        orient = math.copysign(1.0, area2) if abs(area2) > 1e-12 * scale else 0.0
+        inside = orient != 0.0
+        best_d, best_i, cx, cy = math.inf, 0, 0.0, 0.0
+        least_depth, least_i = math.inf, 0
+        for i in range(n):
+            ax, ay = verts[s0 + i, 0], verts[s0 + i, 1]
+            abx = verts[s0 + (i + 1) % n, 0] - ax
+            aby = verts[s0 + (i + 1) % n, 1] - ay
+            den = abx * abx + aby * aby
+            length = math.hypot(abx, aby)
+            lam = ((px - ax) * abx + (py - ay) * aby) / den if den > 0 else 0.0
+            lam = min(max(lam, 0.0), 1.0)
+            qx, qy = ax + lam * abx, ay + lam * aby
+            d = math.hypot(qx - px, qy - py)
+            if d < best_d:  # first minimum, as np.argmin
+                best_d, best_i, cx, cy = d, i, qx, qy
+            depth = (abx * (py - ay) - aby * (px - ax)) * orient / (length if length > 0 else 1.0)
+            inside = inside and depth >= 0.0  # >= 0 on the inner side of every edge
+            if depth < least_depth:
+                least_depth, least_i = depth, i
+        if not inside and best_d > 0:
+            nx, ny = (cx - px) / best_d, (cy - py) / best_d
+            normals[j, 0], normals[j, 1] = nx, ny
+            offsets[j] = nx * cx + ny * cy - min(margin, best_d)
+            continue
+        # P inside: the edge of least penetration's inward normal; P on the polygon:
+        # the left normal of the closest edge ((1, 0) for a point).  Both through P.
+        i = least_i if inside else best_i
+        abx = verts[s0 + (i + 1) % n, 0] - verts[s0 + i, 0]
+        aby = verts[s0 + (i + 1) % n, 1] - verts[s0 + i, 1]
+        length = math.hypot(abx, aby)
+        if length > 0:
+            nx, ny = -aby / length, abx / length
+        else:
+            nx, ny = 1.0, 0.0
+        if inside:  # minus the outward normal, -(-left * orient)
+            nx, ny = nx * orient, ny * orient
+        normals[j, 0], normals[j, 1] = nx, ny
+        offsets[j] = nx * px + ny * py
+    return normals, offsets

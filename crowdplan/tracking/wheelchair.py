@@ -125,6 +125,12 @@ Solver limits.  ``solver_max_iter`` (2000: the ``(P, axle)`` problem needed
 about 1000-2400 iterations to certify an infeasible QP) is the only stopping
 rule by default; ``solver_time_limit`` is for real robots only (a wall-clock
 limit makes closed-loop results depend on the machine's load).
+``solver_polish`` is off by default: OSQP's solution polishing (a second,
+active-set factorisation) took about a third of a step, and it is not what
+keeps the limits -- every returned solution is still checked against the
+true bounds to 1e-4 (:mod:`crowdplan.tracking.mpc`, "Accuracy").  The price
+is optimality: the ADMM point at ``eps = 1e-4`` is slightly off the optimum
+(``benchmarks/mpc_step.py`` reports the objective gap against Clarabel).
 
 Final heading.  The final goal counts as reached when P has (almost)
 stopped -- ``|u(-1)|_inf <= a_max tau``, so stopping dead is within the
@@ -311,6 +317,8 @@ class WheelchairParams:
         real robot, where a bounded step matters more than reproducibility;
         with a limit a slow step is ``"braking_solver_failed"``, so results
         depend on the machine's load -- never set it in simulation or tests.
+    solver_polish : bool
+        OSQP solution polishing (module notes, "Solver limits"); off by default.
     stall_steps : int or None
         Stall recovery (module notes): after this many consecutive steps with
         the chair and its command at rest (``|u|_inf <= a_max tau``) short of
@@ -358,6 +366,7 @@ class WheelchairParams:
     align_tolerance: float = math.radians(10.0)
     solver_max_iter: int = 2000
     solver_time_limit: float = 0.0
+    solver_polish: bool = False
     stall_steps: int | None = 5
     stall_radius: float = 0.3
     stall_window: int = 15
@@ -474,8 +483,10 @@ def speed_polygon(
     rel = np.concatenate(([0.0], halfwidth + (np.arange(1, sides) - 0.5) * gap))
     off = np.concatenate(([math.cos(halfwidth)], np.full(sides - 1, math.cos(gap / 2))))
     ang = phi[:, None] + rel[None, :]
-    G = np.stack((np.cos(ang), np.sin(ang)), axis=-1)
-    return G, np.broadcast_to(v_max * off, (len(phi), sides)).copy()
+    G = np.empty((len(phi), sides, 2))
+    np.cos(ang, out=G[:, :, 0])
+    np.sin(ang, out=G[:, :, 1])
+    return G, np.tile(v_max * off, (len(phi), 1))
 
 
 class WheelchairMPC:
@@ -515,6 +526,7 @@ class WheelchairMPC:
                 n_soft_state_planes=0 if p.body_radius is None else p.max_obstacles,
                 soft_quadratic=p.soft_quadratic, soft_linear=p.soft_linear,
                 max_iter=p.solver_max_iter, time_limit=p.solver_time_limit,
+                osqp_options={"polishing": bool(p.solver_polish)},
                 time_varying_B=p.body_radius is not None,
             )
         )  # fmt: skip
@@ -732,7 +744,8 @@ class WheelchairMPC:
         if sol.ok:
             assert sol.x is not None
             sol = dataclasses.replace(sol, x=sol.x + centre)
-        info.setdefault("reference", np.broadcast_to(ref, (prm.N + 1, 2)).copy())
+        if "reference" not in info:
+            info["reference"] = np.broadcast_to(ref, (prm.N + 1, 2)).copy()
         info.update(goal_index=self._goal, mpc=sol)
         if not sol.ok:
             return self._brake(s, p, u_now, sol, info)
