@@ -66,6 +66,12 @@ scipy's non-central chi-square) and of ``proxemic_cost``, so the integrals
 equal the library's models to rounding. Most of its time is the quadrature
 of pairs beyond the prediction horizon, where every person is frozen at its
 last predicted mean with its widest spread (about 2 m laterally at 5 s).
+Two shortcuts keep every edge cost within 1e-12 relative of the plain
+evaluation (``tests/test_rrtx_spaces.py``): when the quadrature's window is
+the whole disc (always past the horizon), mirrored nodes share their band
+term, which halves the ``ndtr`` calls (:func:`_quadrature_full`); and the
+proxemic maximum over people takes the least exponent first and one ``exp``
+per sample (the same value: ``exp`` is monotone).
 """
 
 from __future__ import annotations
@@ -594,6 +600,10 @@ class PeopleCost:
         (``_integrals_kernel``); pairs are skipped only where the rigorous bound
         of the module notes is below the floor, first per edge, then per sample.
         """
+        return self._integrals(A, B, fast=True)
+
+    def _integrals(self, A: ArrayLike, B: ArrayLike, fast: bool) -> tuple[NDArray, NDArray]:
+        """:meth:`integrals`; ``fast=False`` skips the kernel's shortcuts (for the tests)."""
         A = np.ascontiguousarray(np.asarray(A, dtype=float).reshape(-1, 3))
         B = np.ascontiguousarray(np.asarray(B, dtype=float).reshape(-1, 3))
         E = len(A)
@@ -612,7 +622,7 @@ class PeopleCost:
             [self.t0, self.horizon, model.noise_intensity, model.sigma_speed,
              model.min_std**2, self.robot_radius, z_p, thr,
              max(self.proxemic_cutoff, _NEGLIGIBLE), self.fade, self.standing_max_std**2,
-             self.max_std**2],
+             self.max_std**2, float(fast)],
             dtype=float,
         )  # fmt: skip
         P = self._kernel_people
@@ -815,7 +825,9 @@ _PX, _PY, _VX, _VY, _EX, _EY, _WALK, _RAD, _FX, _FY, _FWALK, _FRONT, _SIDE, _REA
     15
 )
 # Entries of the scalar parameter vector.
-_T0, _HOR, _Q, _SSPEED, _FLOOR, _RROBOT, _ZP, _THR, _CUT, _FADE, _SCAP, _VCAP = range(12)
+# _FAST: 1 takes the shortcuts (full-window quadrature, one exp per proxemic maximum), 0 the
+# plain node-by-node and person-by-person evaluation they are tested against.
+_T0, _HOR, _Q, _SSPEED, _FLOOR, _RROBOT, _ZP, _THR, _CUT, _FADE, _SCAP, _VCAP, _FAST = range(13)
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -835,12 +847,57 @@ def _tail_bound(gap: float, std: float) -> float:
     return 1.0 if gap <= 0 else _ndtr(-gap / std)
 
 
+# ndtr(x) is exactly 1.0 in double for x >= _SURE (Phi_c(8.4) = 2.2e-17, below half an ulp
+# of 1) and below 2.2e-17 for x <= -_SURE, which the full-window quadrature counts as 0.
+_SURE = 8.4
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _ndtr_sure(a: float) -> float:
+    """``_ndtr`` without the libm call where the value is 1.0 exactly or below 2.2e-17."""
+    if a >= _SURE:
+        return 1.0
+    if a <= -_SURE:
+        return 0.0
+    return _ndtr(a)
+
+
 @nb.njit(cache=True, nogil=True)
-def _quadrature(c1, c2, s1, s2, r, quad):
-    """``occupancy._quadrature`` for one pair (offset ``(c1, c2)`` in the eigenframe)."""
+def _quadrature_full(c1, c2, s1, s2, r, quad):
+    """``_quadrature`` when its window is the whole disc, at half the ``ndtr`` calls.
+
+    The nodes are symmetric (``theta_k = -theta_{n-1-k}``), so both of a mirrored
+    pair have the same half-chord ``h`` and so the same band term: it is evaluated
+    once, at node ``k``. The tabulated cosines of a pair differ by at most one ulp,
+    which moves the band by about ``1e-15`` (its slope is at most ``0.8 / s2`` per
+    metre); the ``_SURE`` cut-offs change it by less than ``5e-17``. Both are far
+    inside the module's 1e-12 (``tests/test_rrtx_spaces.py`` checks them).
+    """
+    n = quad.shape[1]
+    norm = _SQRT_2PI * s1
+    acc = 0.0
+    for k in range(n // 2):
+        m = n - 1 - k
+        h = r * quad[3, k]
+        band = _ndtr_sure((h - c2) / s2) - _ndtr_sure((-h - c2) / s2)
+        if band == 0.0:
+            continue
+        z1 = (r * quad[2, k] - c1) / s1
+        zm = (r * quad[2, m] - c1) / s1
+        acc += quad[1, k] * math.exp(-0.5 * z1 * z1) / norm * band * h
+        acc += quad[1, m] * math.exp(-0.5 * zm * zm) / norm * band * (r * quad[3, m])
+    return acc * _HALF
+
+
+@nb.njit(cache=True, nogil=True)
+def _quadrature(c1, c2, s1, s2, r, quad, fast=True):
+    """``occupancy._quadrature`` for one pair (offset ``(c1, c2)`` in the eigenframe);
+    ``fast`` hands a whole-disc window to :func:`_quadrature_full`."""
     lo = min(max((c1 - _WINDOW_SIGMAS * s1) / r, -1.0), 1.0)
     hi = min(max((c1 + _WINDOW_SIGMAS * s1) / r, -1.0), 1.0)
     full = lo == -1.0 and hi == 1.0
+    if fast and full and quad.shape[1] % 2 == 0:
+        return _quadrature_full(c1, c2, s1, s2, r, quad)
     th_lo, th_hi = math.asin(lo), math.asin(hi)
     half = 0.5 * (th_hi - th_lo)
     acc = 0.0
@@ -892,6 +949,7 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
     fade = par[_FADE]
     stand_cap = par[_SCAP]
     var_cap = par[_VCAP]  # on every person's variance per axis (inf: none)
+    fast = par[_FAST] > 0
     near_p = np.zeros(N, dtype=np.bool_)
     near_x = np.zeros(N, dtype=np.bool_)
     ta, tb = A[j, 2], B[j, 2]
@@ -959,7 +1017,7 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
         s_major, s_minor = math.sqrt(major), math.sqrt(minor)
         var_stand = min(vl0 + vt0, stand_cap, var_cap) + floor_var
         s_stand = math.sqrt(var_stand)
-        lf, top = 0.0, 0.0
+        lf, top, q_top = 0.0, 0.0, math.inf
         for i in range(N):
             if not (near_p[i] or near_x[i]):
                 continue
@@ -988,7 +1046,7 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
                         iso[r, 0], iso[r, 1], iso[r, 2], iso[r, 3] = s, i, d2, var
                     n_iso += 1
                 elif math.sqrt(d2) - R < _WINDOW_SIGMAS * s1:
-                    p = min(max(_quadrature(c1, c2, s1, s2, R, quad), 0.0), 1.0)
+                    p = min(max(_quadrature(c1, c2, s1, s2, R, quad, fast), 0.0), 1.0)
                     lf += -math.inf if p >= 1.0 else math.log1p(-p)
             if near_x[i] and d2 <= P[i, _REACH2]:  # else provably below the cutoff
                 fx, fy = P[i, _FX], P[i, _FY]
@@ -999,9 +1057,18 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
                     s_long = P[i, _FRONT] if mm > 0 else P[i, _REAR]
                 else:
                     s_long = side
-                f = math.exp(-0.5 * ((mm / s_long) ** 2 + (lat / side) ** 2))
-                if f >= prox_cut and f > top:
-                    top = f
+                q_x = 0.5 * ((mm / s_long) ** 2 + (lat / side) ** 2)
+                if fast:
+                    # The largest Gaussian has the least exponent (exp is monotone): one
+                    # exp per sample, after the loop, gives the same maximum.
+                    q_top = min(q_top, q_x)
+                else:
+                    f = math.exp(-q_x)
+                    if f >= prox_cut and f > top:
+                        top = f
+        if q_top < math.inf:
+            f = math.exp(-q_top)
+            top = f if f >= prox_cut else 0.0
         log_free[s] = lf
         best[s] = top
     return n_iso
