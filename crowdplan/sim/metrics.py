@@ -67,10 +67,12 @@ Metrics (keys of :func:`compute_metrics`'s dict)
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numba as nb
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
@@ -117,25 +119,33 @@ def disc_wall_distance(grid: OccupancyGrid, xy: ArrayLike, reach: float) -> NDAr
     """
     uv = grid.world_to_grid(xy)
     k = int(np.ceil(reach / grid.resolution)) + 1
-    off = np.arange(-k, k + 1)
-    oi, oj = np.meshgrid(off, off, indexing="xy")
-    base = np.floor(uv).astype(np.int64)
-    out = np.full(len(uv), np.inf)
-    mask = grid.obstacle_mask()
-    h, w = mask.shape
-    for start in range(0, len(uv), 512):  # chunks bound the (n, (2k+1)^2) temporaries
-        sl = slice(start, start + 512)
-        ci = base[sl, 0, None] + oi.ravel()[None, :]
-        cj = base[sl, 1, None] + oj.ravel()[None, :]
-        inside = (ci >= 0) & (ci < w) & (cj >= 0) & (cj < h)
-        occ = np.ones(ci.shape, bool)
-        occ[inside] = mask[cj[inside], ci[inside]]
-        u, v = uv[sl, 0, None], uv[sl, 1, None]
-        dx = np.maximum(np.maximum(ci - u, u - (ci + 1)), 0.0)
-        dy = np.maximum(np.maximum(cj - v, v - (cj + 1)), 0.0)
-        d = np.where(occ, np.hypot(dx, dy) * grid.resolution, np.inf)
-        out[sl] = d.min(axis=1)
+    out = _window_distances(grid.obstacle_mask(), uv, k, float(grid.resolution))
     out[out > reach] = np.inf
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _window_distances(mask, uv, k, resolution):
+    """Per point, the distance to the nearest obstacle square of its (2k+1)^2 window.
+
+    Compiled: the metrics ask it for every pose of a run with a 2.4 m reach
+    (a 99 x 99 cell window on a 0.05 m map).
+    """
+    h, w = mask.shape
+    out = np.full(len(uv), np.inf)
+    for n in range(len(uv)):
+        u, v = uv[n, 0], uv[n, 1]
+        bu, bv = math.floor(u), math.floor(v)
+        best = np.inf
+        for cj in range(bv - k, bv + k + 1):
+            dy = max(max(cj - v, v - (cj + 1)), 0.0)
+            for ci in range(bu - k, bu + k + 1):
+                inside = 0 <= ci < w and 0 <= cj < h
+                if inside and not mask[cj, ci]:
+                    continue  # cells outside the map count as obstacles
+                dx = max(max(ci - u, u - (ci + 1)), 0.0)
+                best = min(best, math.hypot(dx, dy) * resolution)
+        out[n] = best
     return out
 
 
