@@ -50,7 +50,14 @@ def _edge_cost(A: np.ndarray, B: np.ndarray, pred: np.ndarray, prox: np.ndarray)
 # ---------------------------------------------------------------- disc integral
 def _plain_full(c1: float, c2: float, s1: float, s2: float, r: float) -> float:
     """The node-by-node sum of ``_quadrature`` over the whole disc (the code before)."""
-    return _quadrature(c1, c2, s1, s2, r, _QUAD, False)
+    return _quadrature(c1, c2, s1, s2, r, _QUAD, np.empty(0))
+
+
+def _fast(c1: float, c2: float, s1: float, s2: float, r: float, cache=None) -> float:
+    """``_quadrature`` with the shortcuts, on a fresh node cache unless one is given."""
+    if cache is None:
+        cache = np.full(_QUAD.shape[1] // 2 + 2, np.nan)
+    return _quadrature(c1, c2, s1, s2, r, _QUAD, cache)
 
 
 @settings(max_examples=300, deadline=None)
@@ -66,9 +73,16 @@ def _plain_full(c1: float, c2: float, s1: float, s2: float, r: float) -> float:
 def test_full_window_quadrature_equals_the_node_by_node_sum(c1, c2, s1, ratio, r) -> None:
     s2 = max(s1 * ratio, 0.05)
     s1 = max(s1, s2)
-    fast = _quadrature(c1, c2, s1, s2, r, _QUAD, True)
+    fast = _fast(c1, c2, s1, s2, r)
     plain = _plain_full(c1, c2, s1, s2, r)
     assert abs(fast - plain) <= 1e-14
+    # A node cache filled for another spread or radius is refreshed, one for the same kept.
+    cache = np.full(_QUAD.shape[1] // 2 + 2, np.nan)
+    _fast(0.1, 0.0, s1 * 1.5, s2, r, cache)
+    assert _fast(c1, c2, s1, s2, r, cache) == fast
+    _fast(0.1, 0.0, s1, s2, r + 0.1, cache)
+    assert _fast(c1, c2, s1, s2, r, cache) == fast
+    assert _fast(c1, c2, s1, s2, r, cache) == fast
     # And the library's numpy version of the same integral.
     cov = np.diag([s1 * s1, s2 * s2])
     lib = disc_overlap_probability([c1, c2], cov, [0.0, 0.0], r, method="quadrature")
@@ -105,7 +119,7 @@ def _adaptive(c1: float, c2: float, s1: float, s2: float, r: float) -> float:
 )
 def test_full_window_quadrature_agrees_with_adaptive_quadrature(c1, c2, s1, s2, r) -> None:
     """Within the library's stated accuracy (1e-7 against adaptive 2-D quadrature)."""
-    fast = _quadrature(c1, c2, s1, s2, r, _QUAD, True)
+    fast = _fast(c1, c2, s1, s2, r)
     assert fast > 1e-4  # the pair matters
     assert abs(fast - _adaptive(c1, c2, s1, s2, r)) <= 1e-7
 

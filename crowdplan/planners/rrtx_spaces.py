@@ -69,7 +69,9 @@ last predicted mean with its widest spread (about 2 m laterally at 5 s).
 Two shortcuts keep every edge cost within 1e-12 relative of the plain
 evaluation (``tests/test_rrtx_spaces.py``): when the quadrature's window is
 the whole disc (always past the horizon), mirrored nodes share their band
-term, which halves the ``ndtr`` calls (:func:`_quadrature_full`); and the
+term and a split of the density's exponent, and the node factors shared by
+every walker at a sample are kept, which halves the ``ndtr`` and ``exp``
+calls (:func:`_quadrature_full`); and the
 proxemic maximum over people takes the least exponent first and one ``exp``
 per sample (the same value: ``exp`` is monotone).
 """
@@ -863,41 +865,60 @@ def _ndtr_sure(a: float) -> float:
 
 
 @nb.njit(cache=True, nogil=True)
-def _quadrature_full(c1, c2, s1, s2, r, quad):
-    """``_quadrature`` when its window is the whole disc, at half the ``ndtr`` calls.
+def _quadrature_full(c1, c2, s1, s2, r, quad, cache):
+    """``_quadrature`` when its window is the whole disc, at half the transcendental calls.
 
     The nodes are symmetric (``theta_k = -theta_{n-1-k}``), so both of a mirrored
     pair have the same half-chord ``h`` and so the same band term: it is evaluated
-    once, at node ``k``. The tabulated cosines of a pair differ by at most one ulp,
-    which moves the band by about ``1e-15`` (its slope is at most ``0.8 / s2`` per
-    metre); the ``_SURE`` cut-offs change it by less than ``5e-17``. Both are far
-    inside the module's 1e-12 (``tests/test_rrtx_spaces.py`` checks them).
+    once, at node ``k``. The density factors as
+    ``exp(-u^2 / 2 s1^2) exp(-c1^2 / 2 s1^2) exp(+-u c1 / s1^2)``: the first factor
+    depends only on the node, ``s1`` and ``r``, which every walker at a sample (and
+    every sample past the horizon) shares, and is kept in ``cache`` (``n / 2`` values,
+    then the ``s1`` and ``r`` they are for); the last one serves both nodes of a pair
+    (``x`` and ``1 / x``). A whole-disc window means ``8 s1 >= r + |c1|``, so every
+    exponent is at most 32 in size (no overflow, relative rounding below 1e-14). The
+    tabulated sines and cosines of a pair differ by at most one ulp, which moves the
+    band by about ``1e-15`` (its slope is at most ``0.8 / s2`` per metre); the
+    ``_SURE`` cut-offs change it by less than ``5e-17``. All far inside the module's
+    1e-12 (``tests/test_rrtx_spaces.py`` checks them).
     """
+    n2 = quad.shape[1] // 2
+    inv_var = 1.0 / (s1 * s1)
+    if cache[n2] != s1 or cache[n2 + 1] != r:
+        for k in range(n2):
+            u = r * quad[2, k]
+            cache[k] = math.exp(-0.5 * u * u * inv_var)
+        cache[n2], cache[n2 + 1] = s1, r
+    scale = math.exp(-0.5 * c1 * c1 * inv_var) / (_SQRT_2PI * s1)
+    beta = c1 * r * inv_var
     n = quad.shape[1]
-    norm = _SQRT_2PI * s1
     acc = 0.0
-    for k in range(n // 2):
-        m = n - 1 - k
+    for k in range(n2):
         h = r * quad[3, k]
         band = _ndtr_sure((h - c2) / s2) - _ndtr_sure((-h - c2) / s2)
         if band == 0.0:
             continue
-        z1 = (r * quad[2, k] - c1) / s1
-        zm = (r * quad[2, m] - c1) / s1
-        acc += quad[1, k] * math.exp(-0.5 * z1 * z1) / norm * band * h
-        acc += quad[1, m] * math.exp(-0.5 * zm * zm) / norm * band * (r * quad[3, m])
+        x = math.exp(beta * quad[2, k])  # exp(u c1 / s1^2); the mirror node has -u
+        common = cache[k] * scale * band
+        acc += quad[1, k] * common * x * h + quad[1, n - 1 - k] * common / x * (
+            r * quad[3, n - 1 - k]
+        )
     return acc * _HALF
 
 
 @nb.njit(cache=True, nogil=True)
-def _quadrature(c1, c2, s1, s2, r, quad, fast=True):
-    """``occupancy._quadrature`` for one pair (offset ``(c1, c2)`` in the eigenframe);
-    ``fast`` hands a whole-disc window to :func:`_quadrature_full`."""
+def _quadrature(c1, c2, s1, s2, r, quad, cache):
+    """``occupancy._quadrature`` for one pair (offset ``(c1, c2)`` in the eigenframe).
+
+    A whole-disc window goes to :func:`_quadrature_full` with ``cache`` (its node
+    factors, ``quad.shape[1] // 2 + 2`` values; NaN-filled to start); an empty
+    ``cache`` keeps the plain node-by-node sum (the tests' reference).
+    """
     lo = min(max((c1 - _WINDOW_SIGMAS * s1) / r, -1.0), 1.0)
     hi = min(max((c1 + _WINDOW_SIGMAS * s1) / r, -1.0), 1.0)
     full = lo == -1.0 and hi == 1.0
-    if fast and full and quad.shape[1] % 2 == 0:
-        return _quadrature_full(c1, c2, s1, s2, r, quad)
+    if full and cache.shape[0] > 0 and quad.shape[1] % 2 == 0:
+        return _quadrature_full(c1, c2, s1, s2, r, quad, cache)
     th_lo, th_hi = math.asin(lo), math.asin(hi)
     half = 0.5 * (th_hi - th_lo)
     acc = 0.0
@@ -950,6 +971,7 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
     stand_cap = par[_SCAP]
     var_cap = par[_VCAP]  # on every person's variance per axis (inf: none)
     fast = par[_FAST] > 0
+    cache = np.full(quad.shape[1] // 2 + 2 if fast else 0, np.nan)  # _quadrature_full's
     near_p = np.zeros(N, dtype=np.bool_)
     near_x = np.zeros(N, dtype=np.bool_)
     ta, tb = A[j, 2], B[j, 2]
@@ -1046,7 +1068,7 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
                         iso[r, 0], iso[r, 1], iso[r, 2], iso[r, 3] = s, i, d2, var
                     n_iso += 1
                 elif math.sqrt(d2) - R < _WINDOW_SIGMAS * s1:
-                    p = min(max(_quadrature(c1, c2, s1, s2, R, quad, fast), 0.0), 1.0)
+                    p = min(max(_quadrature(c1, c2, s1, s2, R, quad, cache), 0.0), 1.0)
                     lf += -math.inf if p >= 1.0 else math.log1p(-p)
             if near_x[i] and d2 <= P[i, _REACH2]:  # else provably below the cutoff
                 fx, fy = P[i, _FX], P[i, _FY]
