@@ -57,6 +57,7 @@ import dataclasses
 import gc
 import json
 import math
+import sys
 import time
 
 import numpy as np
@@ -206,6 +207,7 @@ def space_time_run(
         "scratch_s_median": float(np.median(scratch_s)) if scratch else math.nan,
         "scratch_unreached": int(sum(1 for x in scratch_s if math.isinf(x))),
         "scratch_runs": len(scratch),
+        "scratch_s": [round(x, 3) for x in scratch_s],
         "scratch_nodes_median": float(np.median([x[3] for x in scratch])) if scratch else 0.0,
         "ratio_vs_median": (float(np.median(scratch_s)) / float(np.median(cpu)))
         if scratch
@@ -464,7 +466,13 @@ def main() -> None:
                 flush=True,
             )
     if args.json:
-        results["meta"] = [{"rules": args.rules, "config": {k: repr(v) for k, v in RULES.items()}}]
+        results["meta"] = [
+            {
+                "argv": sys.argv[1:],
+                "rules": args.rules,
+                "config": {k: repr(v) for k, v in RULES.items()},
+            }
+        ]
         atomic_write_bytes(args.json, json.dumps(results, indent=2).encode())
 
 
