@@ -20,13 +20,21 @@ Measured, in the same run and on the same problems:
   what the slot sizes save.
 * ``tracker.step, polished`` -- the same with OSQP's solution polishing on
   (``solver_polish=True``, the default before session 4): what turning it off
-  saves, and (objective gap column of ``LinearMPC.solve``) what it costs.
+  saves.  What it costs shows in the objective gap of ``LinearMPC.solve``
+  (with polishing, at f757e5d: 1.8e-4 median, 1.5e-2 max).
 * ``cvxpy`` -- the same MPC problem (the data the tracker used, taken from
   ``tracker.mpc.last_problem``) written in cvxpy with DPP Parameters, set up
   once, parameters updated every step; solved with OSQP (eps 1e-4, polish) and
   with Clarabel.
 * ``scipy SLSQP`` -- the same QP, condensed to the inputs with exact
   gradients, every 10th step (30 solves; it is ~30x slower).
+
+The tracker runs its closed loop alone (pass 1); the two variants are then
+stepped on the recorded states and obstacles, each in its own pass, and the
+peers solve the recorded problems in order (pass 3).  Stepped side by side
+within each step, every solver evicted the others' data from the caches: the
+first tracker's step measured 1.75 ms CPU median against 1.22 ms alone, at
+load ~6 (session 4).
 
 Wall times (``perf_counter``) and, for the tracker steps and peers, this
 thread's CPU time (``thread_time``, read outside the wall interval): on a
@@ -290,46 +298,50 @@ def run_once(steps: int, peers: bool, seed: int) -> tuple[dict[str, Series], dic
     tracker = WheelchairMPC()
     tracker.set_path(path)
     cfg = tracker.mpc.config
-    # The same tracker on the same states and obstacles with the full-size QP (every
-    # plane slot, used or not: the layout before slot sizes), for the same-run ratio.
-    full = WheelchairMPC()
-    full.mpc = LinearMPC(dataclasses.replace(cfg, slot_step=None))
-    full.set_path(path)
-    polished = WheelchairMPC(WheelchairParams(solver_polish=True))
-    polished.set_path(path)
     names = ["tracker.step", "LinearMPC.solve", FULL, POLISHED]
     if peers:
-        cvx = {"cvxpy+OSQP (DPP)": CvxpyMPC(cfg, "OSQP"),
-               "cvxpy+Clarabel (DPP)": CvxpyMPC(cfg, "CLARABEL")}  # fmt: skip
-        names += [*cvx, "scipy SLSQP (every 10th)"]
+        names += ["cvxpy+OSQP (DPP)", "cvxpy+Clarabel (DPP)", "scipy SLSQP (every 10th)"]
     out = {n: Series() for n in names}
+    # Pass 1: the tracker alone in its closed loop, as a robot's control loop runs it.
     s = np.array([0.0, 0.0, 0.0])
-    n_obs, u_log, clearance = [], [], math.inf
+    scene, u_log, clearance = [], [], math.inf  # scene: (state, obstacles, problem, solution)
     for k in range(steps):
         t = k * TAU
         obs = nearest(boxes + pedestrians(t), s[:2])
-        n_obs.append(len(obs))
         cmd, dt = timed(tracker.step, s, t, obs)
         sol = cmd.info.get("mpc")
         record(out["tracker.step"], k, dt, cmd.status)
         if sol is not None:
             record(out["LinearMPC.solve"], k, (sol.solve_time_s, math.nan), sol.status,
                    sol.iterations)  # fmt: skip
-        cmd_full, dt = timed(full.step, s, t, obs)
-        record(out[FULL], k, dt, cmd_full.status)
-        cmd_polished, dt = timed(polished.step, s, t, obs)
-        record(out[POLISHED], k, dt, cmd_polished.status)
+        scene.append((s, obs, tracker.mpc.last_problem if sol is not None else None, sol))
         u_log.append(cmd.info["u_p"])
         p = Point(s[0] + 0.5 * math.cos(s[2]), s[1] + 0.5 * math.sin(s[2]))
         clearance = min(clearance, min(Polygon(o).distance(p) for o in obs))
-        if peers and sol is not None:
-            compare(out, cvx, cfg, tracker.mpc.last_problem, sol, k)
         s = unicycle(s, cmd.v, cmd.w, TAU)
         if tracker.done:
             break
+    # Pass 2: variants of the tracker on the same states and obstacles, each alone: the
+    # full-size QP (every plane slot, the layout before slot sizes) and polishing on.
+    full = WheelchairMPC()
+    full.mpc = LinearMPC(dataclasses.replace(cfg, slot_step=None))
+    polished = WheelchairMPC(WheelchairParams(solver_polish=True))
+    for name, variant in ((FULL, full), (POLISHED, polished)):
+        variant.set_path(path)
+        for i, (state, obs, _, _) in enumerate(scene):
+            cmd, dt = timed(variant.step, state, i * TAU, obs)
+            record(out[name], i, dt, cmd.status)
+    # Pass 3: the peers on the tracker's own problems, in order (their warm starts).
+    if peers:
+        cvx = {"cvxpy+OSQP (DPP)": CvxpyMPC(cfg, "OSQP"),
+               "cvxpy+Clarabel (DPP)": CvxpyMPC(cfg, "CLARABEL")}  # fmt: skip
+        for i, (_, _, problem, sol) in enumerate(scene):
+            if problem is not None:
+                compare(out, cvx, cfg, problem, sol, i)
+    n_obs = [len(obs) for _, obs, _, _ in scene]
     u = np.array(u_log)
     loop = {
-        "steps": k + 1,
+        "steps": len(scene),
         "obstacles": (min(n_obs), max(n_obs)),
         "max |u|": float(np.hypot(u[:, 0], u[:, 1]).max()),
         "max |du|": float(np.abs(np.diff(np.vstack((np.zeros(2), u)), axis=0)).max()),
