@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
@@ -129,14 +130,32 @@ def next_waypoint(
     >>> next_waypoint(np.array([-0.4, 0.05]), pos, tangents(pos), 0, 3)
     2
     """
+    return int(_next_waypoint_kernel(p, pos, tans, j, last))
+
+
+@nb.njit(cache=True, nogil=True)
+def _next_waypoint_kernel(p, pos, tans, j, last):
+    """:func:`next_waypoint`, compiled (a per-step hot path of the trackers)."""
+    px, py = p[0], p[1]
     if j < last:
-        d_now = _segment_distance(p, pos[max(j - 1, 0)], pos[j])
-        a, b = pos[j:last], pos[j + 1 : last + 1]
-        d_later = _segment_distances(p, a, b)
-        best = int(np.argmin(d_later))
-        if d_later[best] < d_now - 1e-9:
+        a = max(j - 1, 0)
+        abx, aby = pos[j, 0] - pos[a, 0], pos[j, 1] - pos[a, 1]
+        apx, apy = px - pos[a, 0], py - pos[a, 1]
+        lam = min(max((apx * abx + apy * aby) / max(abx * abx + aby * aby, 1e-18), 0.0), 1.0)
+        d_now = math.hypot(lam * abx - apx, lam * aby - apy)
+        best, d_best = 0, np.inf
+        for i in range(j, last):  # segments pos[i] -> pos[i + 1]
+            abx, aby = pos[i + 1, 0] - pos[i, 0], pos[i + 1, 1] - pos[i, 1]
+            ll = abx * abx + aby * aby
+            lam = min(
+                max(((px - pos[i, 0]) * abx + (py - pos[i, 1]) * aby) / max(ll, 1e-18), 0.0), 1.0
+            )
+            d = math.hypot(pos[i, 0] + lam * abx - px, pos[i, 1] + lam * aby - py)
+            if d < d_best:  # the first minimum, as np.argmin
+                best, d_best = i - j, d
+        if d_best < d_now - 1e-9:
             j += best + 1
-    while j < last and float((p - pos[j]) @ tans[j]) >= 0.0:
+    while j < last and (px - pos[j, 0]) * tans[j, 0] + (py - pos[j, 1]) * tans[j, 1] >= 0.0:
         j += 1
     return j
 
@@ -150,14 +169,6 @@ def _segment_distances(
     lam = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(ll, 1e-18), 0.0, 1.0)
     q = a + lam[:, None] * ab - p
     return np.hypot(q[:, 0], q[:, 1])
-
-
-def _segment_distance(p, a, b) -> float:
-    """Distance from ``p`` to the segment ``a -> b`` (scalar math: a hot path)."""
-    abx, aby = float(b[0] - a[0]), float(b[1] - a[1])
-    apx, apy = float(p[0] - a[0]), float(p[1] - a[1])
-    lam = min(max((apx * abx + apy * aby) / max(abx * abx + aby * aby, 1e-18), 0.0), 1.0)
-    return math.hypot(lam * abx - apx, lam * aby - apy)
 
 
 def approach_along(
@@ -174,11 +185,28 @@ def approach_along(
     >>> approach_along(np.zeros(2), corners, 1.0, 0.2, 3).round(9).tolist()
     [[0.0, 0.0], [0.2, 0.0], [0.2, 0.2], [0.2, 0.4]]
     """
-    pts = np.vstack((p, corners))
-    seg = np.hypot(*np.diff(pts, axis=0).T)
-    s = np.concatenate(([0.0], np.cumsum(seg)))
-    at = np.minimum(speed * tau * np.arange(n + 1), s[-1])
-    return np.column_stack((np.interp(at, s, pts[:, 0]), np.interp(at, s, pts[:, 1])))
+    return along_polyline(np.vstack((p, corners)), speed * tau, n)[0]
+
+
+@nb.njit(cache=True, nogil=True)
+def along_polyline(pts, step, n):
+    """Points at arc length ``min(i step, L)``, ``i = 0 .. n``, of the polyline ``pts``.
+
+    Returns them ``(n + 1, 2)``, the index of the segment each lies on
+    (``pts[k] -> pts[k + 1]``; the last segment at the end) and whether it is
+    at the end (within 1e-12 of ``L``).  Compiled: a per-step hot path.
+    """
+    m = len(pts)
+    arc = np.zeros(m)
+    for k in range(1, m):
+        arc[k] = arc[k - 1] + math.hypot(pts[k, 0] - pts[k - 1, 0], pts[k, 1] - pts[k - 1, 1])
+    at = np.minimum(step * np.arange(n + 1), arc[-1])
+    out = np.empty((n + 1, 2))
+    out[:, 0] = np.interp(at, arc, pts[:, 0])
+    out[:, 1] = np.interp(at, arc, pts[:, 1])
+    seg = np.searchsorted(arc, at, side="right") - 1
+    seg = np.minimum(np.maximum(seg, 0), m - 2)  # as np.clip(seg, 0, m - 2)
+    return out, seg, at >= arc[-1] - 1e-12
 
 
 def timed_reference(

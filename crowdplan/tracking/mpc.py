@@ -92,6 +92,7 @@ from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Any
 
+import numba as nb
 import numpy as np
 import osqp
 import scipy.sparse as sp
@@ -520,6 +521,58 @@ def _moved_duals(y: NDArray[np.float64], old: _Layout, new: _Layout) -> NDArray[
     return out
 
 
+@nb.njit(cache=True, nogil=True)
+def _shift_kernel(z, x0, A, b_stages, e0, a_is_identity):
+    """The primal part of :meth:`LinearMPC._shifted`, compiled.
+
+    ``z = (x_0 .. x_N, u_0 .. u_{N-1}, e_1 .. e_N)``: inputs and slacks move up
+    one stage (the last repeats), states re-simulated from ``x0``; with
+    ``A = I`` as ``x_k = x0 + (B u)_0 + .. + (B u)_{k-1}``.
+    """
+    n, nx, nu = b_stages.shape
+    ux0 = (n + 1) * nx
+    out = np.empty_like(z)
+    for k in range(n):
+        src = ux0 + min(k + 1, n - 1) * nu
+        out[ux0 + k * nu : ux0 + (k + 1) * nu] = z[src : src + nu]
+    out[:nx] = x0
+    total = np.zeros(nx)
+    for k in range(n):
+        for i in range(nx):
+            bu = 0.0
+            for j in range(nu):
+                bu += b_stages[k, i, j] * out[ux0 + k * nu + j]
+            if a_is_identity:
+                total[i] += bu
+                out[(k + 1) * nx + i] = x0[i] + total[i]
+            else:
+                ax = 0.0
+                for j in range(nx):
+                    ax += A[i, j] * out[k * nx + j]
+                out[(k + 1) * nx + i] = ax + bu
+    m = len(z)
+    if m > e0:
+        out[e0 : m - 1] = z[e0 + 1 :]
+        out[m - 1] = z[m - 1]
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _violation(indptr, indices, data, z, lo, hi):
+    """``max(lo - A z, A z - hi, 0)`` for ``A`` in CSC form (the accuracy check, compiled).
+
+    ``A z`` is summed column by column, in the order of scipy's CSC product.
+    """
+    az = np.zeros(len(lo))
+    for j in range(len(z)):
+        for k in range(indptr[j], indptr[j + 1]):
+            az[indices[k]] += data[k] * z[j]
+    worst = 0.0
+    for i in range(len(lo)):
+        worst = max(worst, lo[i] - az[i], az[i] - hi[i])
+    return worst
+
+
 class LinearMPC:
     """Linear MPC on OSQP: one ``setup``, then updates and warm starts.
 
@@ -752,20 +805,8 @@ class LinearMPC:
         assert self._last_good is not None
         cfg, lay = self.config, self._layout
         z, y = self._last_good
-        nxs = (cfg.N + 1) * cfg.nx
-        u = z[nxs : lay.e0].reshape(cfg.N, cfg.nu)
-        u = np.vstack((u[1:], u[-1:]))
-        bu = np.einsum("kij,kj->ki", self._b_stages, u)
-        if self._a_is_identity:
-            x = np.vstack((x0, x0 + np.cumsum(bu, axis=0)))
-        else:
-            x = np.empty((cfg.N + 1, cfg.nx))
-            x[0] = x0
-            for k in range(cfg.N):
-                x[k + 1] = cfg.A @ x[k] + bu[k]
-        e = z[lay.e0 :]
-        e = np.concatenate((e[1:], e[-1:])) if e.size else e
-        return np.concatenate((x.reshape(-1), u.reshape(-1), e)), y[lay.y_shift]
+        shifted = _shift_kernel(z, x0, cfg.A, self._b_stages, lay.e0, self._a_is_identity)
+        return shifted, y[lay.y_shift]
 
     def reset(self) -> None:
         """Drop the warm start (e.g. after a jump in the state or a new task)."""
@@ -915,9 +956,7 @@ class LinearMPC:
         cfg = self.config
         r = self._ref
         e = x - r
-        stage = np.einsum("ki,ij,kj->", e[:-1], cfg.Q, e[:-1]) + np.einsum(
-            "ki,ij,kj->", u, cfg.R, u
-        )
+        stage = np.vdot(e[:-1] @ cfg.Q, e[:-1]) + np.vdot(u @ cfg.R, u)
         soft = 0.0
         if slack is not None:
             soft = float(cfg.soft_quadratic * slack @ slack + cfg.soft_linear * slack.sum())
@@ -937,8 +976,8 @@ class LinearMPC:
             return "infeasible", math.inf
         if res.x is None or not np.all(np.isfinite(res.x)):
             return "failed", math.inf
-        az = self._A @ res.x
-        viol = float(max(np.max(lo - az), np.max(az - hi), 0.0))
+        A = self._A
+        viol = float(_violation(A.indptr, A.indices, A.data, res.x, lo, hi))
         if st == osqp.SolverStatus.OSQP_NON_CVX:
             return "failed", viol
         if viol <= self.config.max_violation and st != osqp.SolverStatus.OSQP_DUAL_INFEASIBLE:

@@ -181,17 +181,20 @@ Limitations
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
 from crowdplan.tracking._goals import (
     advance_goal,
+    along_polyline,
     approach,
     approach_along,
     brake_plan,
@@ -479,14 +482,33 @@ def speed_polygon(
     ([1.0, 0.0], 0.5492)
     """
     phi = np.asarray(directions, dtype=float).reshape(-1)
-    gap = (2 * math.pi - 2 * halfwidth) / (sides - 1)
-    rel = np.concatenate(([0.0], halfwidth + (np.arange(1, sides) - 0.5) * gap))
-    off = np.concatenate(([math.cos(halfwidth)], np.full(sides - 1, math.cos(gap / 2))))
+    rel, off = _polygon_faces(int(sides), float(halfwidth))
     ang = phi[:, None] + rel[None, :]
     G = np.empty((len(phi), sides, 2))
     np.cos(ang, out=G[:, :, 0])
     np.sin(ang, out=G[:, :, 1])
     return G, np.tile(v_max * off, (len(phi), 1))
+
+
+@nb.njit(cache=True, nogil=True)
+def _heading_rollout(theta, ubar, gain):
+    """``th_{k+1} = th_k + gain (u_y cos th_k - u_x sin th_k)`` over the stages, compiled."""
+    out = np.empty(len(ubar))
+    th = theta
+    for k in range(len(ubar)):
+        th += gain * (ubar[k, 1] * math.cos(th) - ubar[k, 0] * math.sin(th))
+        out[k] = th
+    return out
+
+
+@functools.lru_cache(maxsize=16)
+def _polygon_faces(sides: int, halfwidth: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Face normal angles relative to the direction, and face offsets for ``v_max = 1``."""
+    gap = (2 * math.pi - 2 * halfwidth) / (sides - 1)
+    rel = np.concatenate(([0.0], halfwidth + (np.arange(1, sides) - 0.5) * gap))
+    off = np.concatenate(([math.cos(halfwidth)], np.full(sides - 1, math.cos(gap / 2))))
+    rel.flags.writeable = off.flags.writeable = False  # shared by every call
+    return rel, off
 
 
 class WheelchairMPC:
@@ -676,14 +698,10 @@ class WheelchairMPC:
         na = next_waypoint(axle, pos, tans, self._next_axle, self._goal)
         self._next_axle = na
         pts = np.vstack((axle, pos[na : self._goal + 1]))
-        seg = np.hypot(*np.diff(pts, axis=0).T)
-        arc = np.concatenate(([0.0], np.cumsum(seg)))
-        at = np.minimum(prm.approach_speed * prm.tau * np.arange(prm.N + 1), arc[-1])
-        axle_ref = np.column_stack((np.interp(at, arc, pts[:, 0]), np.interp(at, arc, pts[:, 1])))
+        axle_ref, i, at_end = along_polyline(pts, prm.approach_speed * prm.tau, prm.N)
         # Segment i of pts runs along path segment na - 1 + i (the first: the axle's own).
-        i = np.clip(np.searchsorted(arc, at, side="right") - 1, 0, len(seg) - 1)
         t_seg = tans[np.clip(na - 1 + i, 0, len(tans) - 1)]
-        t_seg[at >= arc[-1] - 1e-12] = tans[self._goal]  # stopped on the goal: its direction
+        t_seg[at_end] = tans[self._goal]  # stopped on the goal: its direction
         return axle_ref, axle_ref + prm.epsilon * t_seg
 
     def _arrived(
@@ -845,14 +863,7 @@ class WheelchairMPC:
         ``th_{k+1} = th_k + tau (u_y cos th_k - u_x sin th_k) / eps``.
         """
         prm = self.params
-        ubar = self._ubar(u_now)
-        out = np.empty(prm.N)
-        th = float(theta)
-        gain = prm.tau / prm.epsilon
-        for k in range(prm.N):
-            th += gain * (ubar[k, 1] * math.cos(th) - ubar[k, 0] * math.sin(th))
-            out[k] = th
-        return out
+        return _heading_rollout(float(theta), self._ubar(u_now), prm.tau / prm.epsilon)
 
     def _directions(self, p, ref, theta: float, u_now) -> NDArray[np.float64]:
         """Per stage, the direction about which the speed limit is linearised."""
