@@ -955,12 +955,16 @@ def _piece_min(f0: float, f1: float) -> float:
 
 
 @nb.njit(cache=True, nogil=True)
-def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, iso_at):
+def _edge_pass(
+    j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, iso_at, work, cache
+):
     """Samples of edge ``j``: weights, ``sum log(1 - P_i)`` and the proxemic maximum.
 
     Isotropic pairs are counted; with ``iso_at >= 0`` they are also written to
     ``iso`` rows ``iso_at, iso_at + 1, ...`` (sample, person, |offset|^2, variance).
-    Returns the count.
+    Returns the count. ``work`` (2, N) holds the per-person flags and ``cache``
+    :func:`_quadrature_full`'s node factors (empty: the plain sum), both reused
+    from edge to edge (three fewer allocations per edge: 1-13% of the kernel, noisy A/B).
     """
     N = P.shape[0]
     t0, horizon, q, sigma_speed = par[_T0], par[_HOR], par[_Q], par[_SSPEED]
@@ -971,9 +975,9 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
     stand_cap = par[_SCAP]
     var_cap = par[_VCAP]  # on every person's variance per axis (inf: none)
     fast = par[_FAST] > 0
-    cache = np.full(quad.shape[1] // 2 + 2 if fast else 0, np.nan)  # _quadrature_full's
-    near_p = np.zeros(N, dtype=np.bool_)
-    near_x = np.zeros(N, dtype=np.bool_)
+    near_p, near_x = work[0], work[1]
+    near_p[:] = False
+    near_x[:] = False
     ta, tb = A[j, 2], B[j, 2]
     ax, ay, bx, by = A[j, 0], A[j, 1], B[j, 0], B[j, 1]
     # Past the fade every sample weighs 0: no person can matter (skip the bounds too).
@@ -1097,6 +1101,14 @@ def _edge_pass(j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso
 
 
 @nb.njit(cache=True, nogil=True)
+def _scratch(n, par, quad):
+    """``_edge_pass``'s reusable arrays: person flags, and the node cache (NaN: none yet;
+    empty when ``par[_FAST]`` is 0, which keeps the plain quadrature)."""
+    size = quad.shape[1] // 2 + 2 if par[_FAST] > 0 else 0
+    return np.zeros((2, n), dtype=np.bool_), np.full(size, np.nan)
+
+
+@nb.njit(cache=True, nogil=True)
 def _integrals_kernel(A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso_count):
     """All edges (each writes only its own samples); isotropic pairs only counted.
 
@@ -1104,16 +1116,19 @@ def _integrals_kernel(A, B, k_of, first, P, par, quad, seg, wts, log_free, best,
     few dozen edges (``extend``), where starting threads costs more than it saves.
     """
     empty = np.empty((0, 4))
+    work, cache = _scratch(P.shape[0], par, quad)
     for j in range(A.shape[0]):
         iso_count[j] = _edge_pass(
-            j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, empty, -1
+            j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, empty, -1, work, cache
         )
 
 
 @nb.njit(cache=True, nogil=True)
 def _iso_pairs(edges, offsets, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso):
     """Second pass over the few edges with isotropic pairs, writing those pairs out."""
+    work, cache = _scratch(P.shape[0], par, quad)
     for r in range(edges.shape[0]):
         _edge_pass(
-            edges[r], A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, offsets[r]
-        )
+            edges[r], A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, offsets[r],
+            work, cache,
+        )  # fmt: skip
