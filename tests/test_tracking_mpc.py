@@ -153,6 +153,32 @@ def test_each_slot_size_is_set_up_once_and_keeps_its_pattern():
     assert sorted(s[0] for s in seen) == [0, 4, 8, 12]
 
 
+@pytest.mark.parametrize(
+    "A, soft", [(np.eye(2), 0), (np.array([[1.0, 0.1], [-0.05, 0.95]]), 2)]
+)  # fmt: skip
+def test_warm_start_is_the_solution_shifted_one_stage(A, soft):
+    mpc = LinearMPC(_integrator_config(A=A, n_soft_state_planes=soft))
+    mpc.solve(
+        [0.0, 0.0], [1.0, 0.5], state_planes=([[1.0, 0.0]], [0.4]),
+        soft_state_planes=([[0.0, 1.0]], [0.1]) if soft else None,
+    )  # fmt: skip
+    z, y = mpc._last_good
+    x0 = np.array([0.05, -0.02])
+    zs, ys = mpc._shifted(x0)
+    cfg, lay = mpc.config, mpc._layout
+    nxs = (cfg.N + 1) * cfg.nx
+    u, us = z[nxs : lay.e0].reshape(cfg.N, 2), zs[nxs : lay.e0].reshape(cfg.N, 2)
+    np.testing.assert_array_equal(us, np.vstack((u[1:], u[-1:])))
+    xs = zs[:nxs].reshape(cfg.N + 1, 2)
+    assert np.array_equal(xs[0], x0)
+    np.testing.assert_allclose(xs[1:], xs[:-1] @ A.T + us @ cfg.B.T, atol=1e-15)  # dynamics
+    e, es = z[lay.e0 :], zs[lay.e0 :]
+    np.testing.assert_array_equal(es, np.concatenate((e[1:], e[-1:])))
+    for block, stages in lay.stage_blocks():  # every per-stage dual block moves up a stage
+        yb, ysb = y[block].reshape(stages, -1), ys[block].reshape(stages, -1)
+        np.testing.assert_array_equal(ysb, np.vstack((yb[1:], yb[-1:])))
+
+
 def test_slot_sizes_solve_the_same_problem_as_the_full_size():
     # The same sequence of problems, the plane count changing every step (which moves
     # the warm start between sizes), with and without slot sizes.
@@ -283,3 +309,20 @@ def test_slack_of_a_soft_plane_far_away_is_zero_not_the_backoff():
                                soft_state_planes=([[1.0, 0.0]], [5.0]))  # fmt: skip
     assert sol.ok and sol.slack is not None
     assert np.abs(sol.slack).max() <= 1e-6 < cfg.backoff
+
+
+def test_violation_check_matches_scipys_product():
+    import scipy.sparse as sp
+
+    from crowdplan.tracking.mpc import _violation
+
+    rng = np.random.default_rng(3)
+    A = sp.random(40, 25, density=0.2, random_state=4, format="csc")
+    z = rng.normal(size=25)
+    az = A @ z
+    lo, hi = az - rng.uniform(-0.1, 1.0, 40), az + rng.uniform(-0.1, 1.0, 40)
+    lo[::7], hi[::5] = -np.inf, np.inf
+    expected = max(np.max(lo - az), np.max(az - hi), 0.0)
+    assert _violation(A.indptr, A.indices, A.data, z, lo, hi) == expected
+    assert expected > 0  # the draw has violated rows
+    assert _violation(A.indptr, A.indices, A.data, z, lo - 2.0, hi + 2.0) == 0.0
