@@ -941,3 +941,88 @@ def test_commitment_keeps_the_retimed_previous_path_unless_much_cheaper() -> Non
     assert "committed" not in free.update((0.5, 2.0, 0.0), None, 1.0).stats
     with pytest.raises(InvalidArgument, match="commit_margin"):
         RRTXConfig(commit_margin=-1.0)
+
+
+def test_cone_samples_lie_on_the_lower_face_of_the_robots_cone() -> None:
+    """``cone_bias``: a cone sample at distance ``d`` from the robot is timed between
+    ``d / v_max`` and ``(1 + cone_slack) d / v_max`` after the robot, and can still reach
+    the goal inside the window and within the best known cost; the tree grown from them
+    (``cone_bias=1``: every sample is one) stays exact."""
+    cfg = dataclasses.replace(ST_CFG, space="xyt", cone_bias=1.0, cone_slack=0.3)
+    planner = RRTXReplanner(OccupancyGrid(np.zeros((40, 80), np.int8), 0.1), (7.3, 2.0), 0.3, cfg)
+    planner.update((1.0, 2.0, 0.0), None, 2.0)
+    tree, sp = planner.tree, planner.space
+    robot, drawn = tree.robot.copy(), []
+    for _ in range(1000):
+        x = tree.sample_cone()
+        if x is not None:
+            drawn.append(x)
+    X = np.array(drawn)
+    assert len(X) > 50
+    travel = np.hypot(*(X[:, :2] - robot[:2]).T) / cfg.v_max
+    lag = X[:, 2] - robot[2]
+    assert np.all(lag >= travel - 1e-12) and np.all(lag <= 1.3 * travel + 1e-12)
+    latest = min(sp.t_max, sp.t_now + sp.cost_bound)
+    assert np.isfinite(sp.cost_bound)
+    assert np.all(X[:, 2] + np.hypot(*(X[:, :2] - sp.goal_xy).T) / cfg.v_max < latest)
+    assert np.max(lag / travel) > 1.25 and np.min(lag / travel) < 1.05  # the slack is used
+    check_tree(tree)
+    check_bot(tree)
+    for name, bad in (("cone_bias", 1.5), ("cone_slack", -0.1), ("cone_prune", -1.0)):
+        with pytest.raises(InvalidArgument, match=name):
+            RRTXConfig(**{name: bad})
+
+
+def test_pruning_outside_the_robots_cone_keeps_every_path_from_the_robot() -> None:
+    """``cone_prune``: the nodes the robot cannot reach at ``v_max`` (by more than the
+    margin) go, the goal nodes stay; every kept node keeps its out-edges, parent and cost
+    (a node reachable from the robot only leads to reachable ones), so the robot's path
+    and cost are unchanged and the tree still matches Dijkstra."""
+    planner, _ = run_replanner(steps=4)
+    tree, plain = copy.deepcopy(planner.tree), copy.deepcopy(planner.tree)
+    pose = tree.robot + np.array([0.0, 0.0, 2.0])  # the chair stood still for 2 s: late
+    margin = 0.5
+    live = np.flatnonzero(tree.alive[: tree.n])
+    live = live[(live != ROOT) & (tree.parent[live] != ROOT)]
+    gap = np.hypot(*(tree.X[live, :2] - pose[:2]).T) - ST_CFG.v_max * (tree.X[live, 2] - pose[2])
+    assert (gap > margin).sum() > 20  # the test has something to prune
+    kept = live[gap <= margin]
+    plain.set_robot(pose)
+    b = plain.v_bot
+    out_before = {int(v): set(tree.out(v)) for v in kept}
+    parent_before = tree.parent[kept].copy()
+    removed = tree.prune_unreachable(pose, margin)
+    assert removed == (gap > margin).sum()
+    assert tree.alive[kept].all() and not tree.alive[live[gap > margin]].any()
+    assert all(set(tree.out(v)) == out_before[int(v)] for v in kept)
+    assert np.array_equal(tree.parent[kept], parent_before)
+    tree.set_robot(pose)
+    assert b >= 0 and tree.v_bot == b and tree.lmc[b] == plain.lmc[b]
+    assert tree.tree_path(b) == plain.tree_path(b)
+    check_tree(tree)
+    check_bot(tree)
+
+
+def test_committed_path_is_joined_past_a_state_the_chair_has_passed() -> None:
+    """``commit_margin`` with ``join_path``: the kept previous path is joined like the
+    tree's (the farthest state a direct motion reaches at the least cost), so a chair
+    that drove past a state beside its route is not sent back to it; the join costs no
+    more than the re-timed path it shortens. Without the join the state stays first."""
+    previous = np.array([[0.5, 2.0, 0.0], [1.0, 2.3, 1.5], [7.3, 2.0, 13.5]])
+    pose = (1.2, 2.0, 0.0)  # at t = 1: past (1.0, 2.3), which is behind it on the left
+    out = {}
+    for join in (True, False):
+        planner = _hall_replanner(commit_margin=1.0, join_path=join)
+        planner.update((0.5, 2.0, 0.0), None, 0.0)
+        planner._committed = previous.copy()
+        out[join] = (planner, planner.update(pose, None, 1.0))
+    planner, joined = out[True]
+    _, plain = out[False]
+    assert joined.stats["committed"] and plain.stats["committed"]
+    retimed = np.column_stack([plain.positions, plain.times])
+    assert retimed[1, :2].tolist() == [1.0, 2.3]  # the passed state comes first without
+    assert joined.positions.tolist() == [[1.2, 2.0], [7.3, 2.0]]
+    assert joined.times[-1] == pytest.approx(retimed[-1, 2])  # same arrival, no detour back
+    states = np.column_stack([joined.positions, joined.times])
+    assert planner.path_cost(states) <= planner.path_cost(retimed) + 1e-9
+    assert joined.stats["previous_cost"] == pytest.approx(planner.path_cost(states), rel=1e-12)

@@ -176,6 +176,32 @@ by a free, admissible straight motion is taken: the straightest start. ``v_bot``
 is a candidate, so the joined path is never costlier up to the tree's epsilon. The tree
 and ``v_bot`` are unchanged.
 
+The committed path is joined the same way (:meth:`RRTXReplanner.join_states`, with
+``commit_margin`` and ``join_path``): the re-timed previous path from the pose goes
+straight to its state ``j`` minimising the direct motion's cost plus the rest's cost, the
+last one within the tie. Without it, the chair that had driven past a state of the kept
+path (beside it: the tracker cuts corners, people push it aside) was sent back to it; in
+closed loop (``benchmarks/social_nav.py`` settings, crossing 5 people seed 0, the
+commit before this rule) the first leg pointed more than 60 degrees off the chair's
+heading for 17 of the 19 s the chair stood still while its plan said go.
+
+Sampling the robot's cone
+-------------------------
+``RRTXConfig.cone_bias`` (default 0) is the fraction of the samples drawn on the lower
+face of the robot's reachable cone (:meth:`RRTX.sample_cone`): a free position ``p``
+at ``t_robot + |p - robot| / v_max (1 + cone_slack u)``, kept when the goal is still
+reachable from it in the window and within the best known cost. The space's own
+sampler times its states from the robot's position *when they were drawn*; once the
+chair is late, those near the face are out of reach and the tree near the robot is
+sparse. ``RRTXConfig.cone_prune`` deletes, at each update, the nodes outside the
+robot's cone by more than that many metres (:meth:`RRTX.prune_unreachable`): along
+any motion the distance outside the cone can only fall, so every node a motion from
+the robot can reach keeps its out-neighbours, parent and cost (tested), and the room
+under ``max_nodes`` goes to new samples. Both are off by default: on the closed-loop
+dev set (crossing and circle, 5 and 10 people, seeds 0-1) ``cone_bias=0.5,
+cone_prune=1`` reached the goal in 4 of 8 runs as without them (see the navigator's
+``RRTX_CLOSED_LOOP`` for what the campaign uses).
+
 Seeding the lower face
 ----------------------
 Good paths run near top speed, on the lower face of the robot's cone, and the face
@@ -362,6 +388,17 @@ class RRTXConfig:
         Off by default. Each replanner update inserts the top-speed straight line from the
         robot to the goal, when it is free on the map, as a chain of states (module notes,
         "Seeding the lower face").
+    cone_bias : float
+        Fraction of the samples drawn on the lower face of the robot's reachable cone in
+        (x, y, t) instead of from the space's sampler (module notes, "Sampling the robot's
+        cone"); ``0`` (default): none, and the generator's stream is the former one.
+    cone_slack : float
+        A cone sample at distance ``d`` from the robot gets the time
+        ``t_robot + d / v_max (1 + cone_slack u)``, ``u`` uniform in [0, 1).
+    cone_prune : float or None
+        Each replanner update deletes the nodes the robot can no longer reach, by more
+        than this many metres at ``v_max`` (module notes, "Sampling the robot's cone");
+        None (default): kept until their time passes.
     space : {"xy", "xyt"}
         State space of the one-shot :meth:`RRTXPlanner.plan`.
     seed : int
@@ -397,6 +434,9 @@ class RRTXConfig:
     goal_tolerance: float = 0.2
     start_snap: float = 0.3
     seed_straight: bool = False
+    cone_bias: float = 0.0
+    cone_slack: float = 0.3
+    cone_prune: float | None = None
     space: Literal["xy", "xyt"] = "xy"
     seed: int = 0
 
@@ -435,6 +475,18 @@ class RRTXConfig:
             raise InvalidArgument(
                 f"RRTXConfig.commit_margin must be None or a finite value >= 0 s, "
                 f"got {self.commit_margin!r}"
+            )
+        if not (isinstance(self.cone_bias, int | float) and 0 <= self.cone_bias <= 1):
+            raise InvalidArgument(f"RRTXConfig.cone_bias must be in [0, 1], got {self.cone_bias!r}")
+        if not (isinstance(self.cone_slack, int | float) and 0 <= self.cone_slack < math.inf):
+            raise InvalidArgument(
+                f"RRTXConfig.cone_slack must be finite and >= 0, got {self.cone_slack!r}"
+            )
+        if self.cone_prune is not None and not (
+            isinstance(self.cone_prune, int | float) and 0 <= self.cone_prune < math.inf
+        ):
+            raise InvalidArgument(
+                f"RRTXConfig.cone_prune must be None or finite and >= 0 m, got {self.cone_prune!r}"
             )
         if self.orphan_threshold is not None and not self.orphan_threshold >= 0:
             raise InvalidArgument(f"orphan_threshold must be >= 0, got {self.orphan_threshold!r}")
@@ -865,7 +917,7 @@ class RRTX:
     def step(self) -> int:
         """One iteration of the main loop: sample, saturate, ``extend``, rewire, reduce."""
         self.counters.samples += 1
-        x = self.space.sample(self.rng)
+        x = self._sample()
         if x is None:
             return -1
         u = self.nearest_parent(x)
@@ -881,6 +933,55 @@ class RRTX:
             self.verify_queue(v)  # the new node's g is inf: queue it (as Otte's code does)
             self.reduce_inconsistency()
         return v
+
+    def _sample(self) -> NDArray[np.float64] | None:
+        """The space's sample, or with probability ``cone_bias`` one on the robot's cone."""
+        bias = self.cfg.cone_bias
+        # No draw at all without a bias: the generator's stream stays the former one.
+        if bias > 0 and self.dim == 3 and self.robot is not None and self.rng.uniform() < bias:
+            return self.sample_cone()
+        return self.space.sample(self.rng)
+
+    def sample_cone(self) -> NDArray[np.float64] | None:
+        """A state near the lower face of the robot's reachable cone (module notes,
+        "Sampling the robot's cone"): a free position ``p``, at the time the robot reaches
+        it at ``v_max``, later by a random fraction up to ``cone_slack`` of that travel
+        time. None when the goal cannot be reached from there in the window (or within
+        the best known cost), or no free position was drawn."""
+        sp, cfg = self.space, self.cfg
+        assert self.robot is not None and isinstance(sp, SpaceTimeSpace)
+        p = sp._sample_xy(self.rng)
+        if p is None:
+            return None
+        d = float(np.hypot(*(p - self.robot[:2])))
+        t = self.robot[2] + d / cfg.v_max * (1.0 + cfg.cone_slack * self.rng.uniform())
+        latest = min(sp.t_max, sp.t_now + sp.cost_bound)
+        if sp.goal_xy is not None:
+            latest -= float(np.hypot(*(p - sp.goal_xy))) / cfg.v_max
+        if not t < latest:
+            return None
+        return np.array([p[0], p[1], t])
+
+    def prune_unreachable(self, pose: NDArray, margin: float) -> int:
+        """Delete the nodes the robot at ``pose`` cannot reach at ``v_max`` by more than
+        ``margin`` m (space-time; the goal nodes and the virtual root stay); returns how many.
+
+        Every state on a motion from the robot lies in its cone, so a node outside it is
+        on no path the robot can take from ``pose``: deleting it changes no path from the
+        robot, only frees room under ``max_nodes``. The margin keeps the nodes a chair
+        ahead of its schedule (it can drive faster than the planned ``v_max``) may reach.
+        """
+        n = self.n
+        ids = np.flatnonzero(self.alive[:n])
+        ids = ids[(ids != ROOT) & (self.parent[ids] != ROOT)]
+        reach = self.cfg.v_max * (self.X[ids, 2] - pose[2])
+        ids = ids[np.hypot(*(self.X[ids, :2] - pose[:2]).T) - reach > margin]
+        # Latest first, as in prune_before (children are earlier than their parents).
+        for v in ids[np.argsort(-self.X[ids, 2])]:
+            self.remove_node(int(v))
+        self.counters.pruned += len(ids)
+        self._finish_batch()
+        return len(ids)
 
     def grow(self, samples: int, deadline: float | None = None) -> None:
         """Run ``samples`` iterations (fewer at ``max_nodes`` or past ``deadline``)."""
@@ -1396,6 +1497,8 @@ class RRTXReplanner:
             samples = self.cfg.initial_samples
         else:
             self.tree.prune_before(float(t))
+            if self.cfg.cone_prune is not None:
+                self.tree.prune_unreachable(pose, self.cfg.cone_prune)
             self._add_goal_nodes(t)
             old = sp.people_cost
             refreshed = not self.prediction_still_holds(old, fresh, t)
@@ -1484,6 +1587,32 @@ class RRTXReplanner:
             rest[:, 2] += late * (1.0 + 1e-9) + 1e-9  # a hair slower: admissible
         return np.vstack([pose[None], rest])
 
+    def join_states(self, states: NDArray) -> NDArray[np.float64]:
+        """``states`` (from the pose, ``states[0]``) joined from the pose straight to the
+        state ``j`` that minimises the direct motion's cost plus the cost of the rest from
+        ``j``, the last such state within ``_JOIN_TIE`` s (module notes, "Joining the
+        path"): what :meth:`join_index` does for the tree path, for any path (the
+        committed one). ``states`` itself when no direct motion is possible."""
+        tree = self.tree
+        assert tree is not None
+        pose, rest = states[0], states[1:]
+        if len(rest) < 2:
+            return states
+        legs = np.zeros(len(rest))
+        legs[:-1] = self.space.edge_costs(rest[:-1], rest[1:])[0]
+        suffix = np.cumsum(legs[::-1])[::-1]  # cost from each state to the end
+        ps = np.repeat(pose[None], len(rest), 0)
+        ok = self.space.edges_valid(ps, rest) & ~tree._blocked_mask(ps, rest)
+        direct = np.full(len(rest), INF)
+        if ok.any():
+            direct[ok] = self.space.edge_costs(ps[ok], rest[ok])[0]
+        total = direct + suffix
+        best = float(np.min(total))
+        if not math.isfinite(best):
+            return states
+        j = int(np.flatnonzero(total <= best + _JOIN_TIE)[-1])
+        return np.vstack([pose[None], rest[j:]])
+
     def path_cost(self, states: NDArray) -> float:
         """Cost of the motion through ``states`` under the prediction in use (inf when a
         leg is not admissible, not free on the map or blocked)."""
@@ -1501,6 +1630,8 @@ class RRTXReplanner:
         more than ``commit_margin`` (module notes, "Commitment")."""
         new_cost = self.path_cost(states)
         old = self.retimed_previous(pose)
+        if old is not None and self.cfg.join_path:
+            old = self.join_states(old)
         old_cost = INF if old is None else self.path_cost(old)
         stats.update(committed=False, new_cost=new_cost, previous_cost=old_cost)
         if old is not None and math.isfinite(old_cost):
