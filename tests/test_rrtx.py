@@ -19,6 +19,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -1026,3 +1027,49 @@ def test_committed_path_is_joined_past_a_state_the_chair_has_passed() -> None:
     states = np.column_stack([joined.positions, joined.times])
     assert planner.path_cost(states) <= planner.path_cost(retimed) + 1e-9
     assert joined.stats["previous_cost"] == pytest.approx(planner.path_cost(states), rel=1e-12)
+
+
+def test_retimed_route_is_returned_when_it_is_cheaper() -> None:
+    """``retime_speeds``: on a sparse tree the tree's path dawdles; the same route driven at
+    top speed from the pose is offered beside it and returned because it costs less (the
+    same tree: the option does not touch it); its legs are admissible and free, it drops
+    no corner of the route."""
+    people = Pedestrians([1], [[6.0, 0.5]], [[0.0, 0.5]])
+    plain, fast = (
+        _hall_replanner(join_path=True),
+        _hall_replanner(join_path=True, retime_speeds=(1.0, 0.8)),
+    )
+    for t in (0.0, 0.2):
+        a = plain.update((0.5, 2.0, 0.0), people, t)
+        b = fast.update((0.5, 2.0, 0.0), people, t)
+    assert np.array_equal(plain.tree.X[: plain.tree.n], fast.tree.X[: fast.tree.n], True)
+    A = np.column_stack([a.positions, a.times])
+    B = np.column_stack([b.positions, b.times])
+    assert b.stats["new_retimed"] in (1.0, 0.8)
+    assert fast.path_cost(B) < plain.path_cost(A) - 0.5
+    moving = np.concatenate([[True], np.hypot(*np.diff(A[:, :2], axis=0).T) > 1e-9])
+    assert np.array_equal(B[:, :2], A[moving, :2])  # the same route
+    speed = np.hypot(*np.diff(B[:, :2], axis=0).T) / np.diff(B[:, 2])
+    assert np.allclose(speed, b.stats["new_retimed"] * fast.cfg.v_max, rtol=1e-6)
+    assert fast.space.admissible(B[:-1], B[1:]).all()
+    with pytest.raises(InvalidArgument, match="retime_speeds"):
+        RRTXConfig(retime_speeds=(1.5,))
+
+
+def test_join_pays_the_turn_from_the_chairs_heading() -> None:
+    """``join_turn_rate``: a candidate of the join pays ``|heading error| / rate``; a chair
+    facing west joins the state ahead of it (west) rather than the tied farthest one
+    behind it, which it joins without the rate (or without a heading)."""
+    states = np.array([[1.2, 2.0, 1.0], [0.9, 2.0, 2.0], [7.3, 2.0, 14.0]])
+    chosen = {}
+    for rate in (None, 0.5):
+        planner = _hall_replanner(join_path=True, join_turn_rate=rate)
+        planner.update((1.2, 2.0, math.pi), None, 1.0)  # facing west
+        chosen[rate] = planner.join_states(states)
+        if rate is not None:
+            turn = planner.turn_time(states[0], states[1:])
+            assert turn == pytest.approx([0.0, math.pi / 0.5])
+    assert chosen[None].tolist() == states[[0, 2]].tolist()  # tie: the farthest
+    assert chosen[0.5].tolist() == states.tolist()  # the turn to face east costs 6.3 s
+    with pytest.raises(InvalidArgument, match="join_turn_rate"):
+        RRTXConfig(join_turn_rate=0.0)

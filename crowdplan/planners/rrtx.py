@@ -176,6 +176,13 @@ by a free, admissible straight motion is taken: the straightest start. ``v_bot``
 is a candidate, so the joined path is never costlier up to the tree's epsilon. The tree
 and ``v_bot`` are unchanged.
 
+With ``RRTXConfig.join_turn_rate`` each candidate also pays the time to turn the chair
+in place from its heading to the direction of the direct motion at that rate (the
+chair cannot move sideways: a short first leg beside or behind it became a turn on the
+spot, and with the point-P tracker a dithering stall, while a slightly costlier motion
+straight ahead was at hand). The heading is ``robot_state[2]`` of the update; without
+it the term is zero.
+
 The committed path is joined the same way (:meth:`RRTXReplanner.join_states`, with
 ``commit_margin`` and ``join_path``): the re-timed previous path from the pose goes
 straight to its state ``j`` minimising the direct motion's cost plus the rest's cost, the
@@ -184,6 +191,23 @@ path (beside it: the tracker cuts corners, people push it aside) was sent back t
 closed loop (``benchmarks/social_nav.py`` settings, crossing 5 people seed 0, the
 commit before this rule) the first leg pointed more than 60 degrees off the chair's
 heading for 17 of the 19 s the chair stood still while its plan said go.
+
+Re-timing the route
+-------------------
+A path of a sparse tree in (x, y, t) keeps the times of its nodes, which were drawn
+at random: far below top speed even where nobody is near, and with commitment the
+first plan's schedule was kept to the end (closed loop, ``head_on`` 5 people seed 6,
+commit dded459: the first plan arrived at 39 s, near the end of the 40 s window, and
+every later update kept that arrival, the chair driving at 0.33 m/s through an
+emptied corridor for the last 20 s). With
+``RRTXConfig.retime_speeds`` the replanner also offers, for the tree's (joined) path
+and for the committed one, the same route driven from the pose at each of these
+fractions of ``v_max`` throughout (:meth:`RRTXReplanner.retimed_at`; waits in place
+dropped), costs every candidate exactly under the prediction in use
+(:meth:`RRTXReplanner.path_cost`) and keeps the cheapest of each pair
+(:meth:`RRTXReplanner.fastest_timing`) before the commitment rule compares them. A
+route that must wait for a person keeps its own timing (the hurried one costs more);
+a free one is driven at top speed. Only the returned path changes, not the tree.
 
 Sampling the robot's cone
 -------------------------
@@ -388,6 +412,15 @@ class RRTXConfig:
         Off by default. Each replanner update inserts the top-speed straight line from the
         robot to the goal, when it is free on the map, as a chain of states (module notes,
         "Seeding the lower face").
+    join_turn_rate : float or None
+        With ``join_path``, each candidate of the join also pays the time to turn the chair
+        in place from its heading to the direction of the direct motion at this rate (rad/s;
+        module notes, "Joining the path"); None (default): no heading term.
+    retime_speeds : tuple of float
+        Fractions of ``v_max``: the replanner also offers the tree's path and the committed
+        one driven along the same route at each of these uniform speeds from the pose, and
+        returns the cheapest under the prediction (module notes, "Re-timing the route");
+        ``()`` (default): as they are.
     cone_bias : float
         Fraction of the samples drawn on the lower face of the robot's reachable cone in
         (x, y, t) instead of from the space's sampler (module notes, "Sampling the robot's
@@ -434,6 +467,8 @@ class RRTXConfig:
     goal_tolerance: float = 0.2
     start_snap: float = 0.3
     seed_straight: bool = False
+    join_turn_rate: float | None = None
+    retime_speeds: tuple[float, ...] = ()
     cone_bias: float = 0.0
     cone_slack: float = 0.3
     cone_prune: float | None = None
@@ -475,6 +510,21 @@ class RRTXConfig:
             raise InvalidArgument(
                 f"RRTXConfig.commit_margin must be None or a finite value >= 0 s, "
                 f"got {self.commit_margin!r}"
+            )
+        rate = self.join_turn_rate
+        if rate is not None and not (isinstance(rate, int | float) and 0 < rate < math.inf):
+            raise InvalidArgument(
+                f"RRTXConfig.join_turn_rate must be None or finite and > 0 rad/s, got {rate!r}"
+            )
+        speeds = self.retime_speeds
+        if isinstance(speeds, list):  # from a TOML or JSON file: stored as a tuple
+            speeds = tuple(speeds)
+            object.__setattr__(self, "retime_speeds", speeds)
+        if not isinstance(speeds, tuple) or not all(
+            isinstance(f, int | float) and 0 < f <= 1 for f in speeds
+        ):
+            raise InvalidArgument(
+                f"RRTXConfig.retime_speeds must be a tuple of fractions in (0, 1], got {speeds!r}"
             )
         if not (isinstance(self.cone_bias, int | float) and 0 <= self.cone_bias <= 1):
             raise InvalidArgument(f"RRTXConfig.cone_bias must be in [0, 1], got {self.cone_bias!r}")
@@ -1411,6 +1461,7 @@ class RRTXReplanner:
         self._last_t = -INF
         self.updates = 0
         self._committed: NDArray[np.float64] | None = None  # states of the last path
+        self._heading: float | None = None  # the chair's yaw at the last update
 
     def _people_cost(self, people: Pedestrians | None, t: float) -> PeopleCost | None:
         if people is None or len(people) == 0:
@@ -1476,6 +1527,8 @@ class RRTXReplanner:
         if state.shape[0] < 2 or not np.all(np.isfinite(state[:2])) or not math.isfinite(t):
             raise InvalidArgument(f"robot_state must start with finite (x, y), got {robot_state!r}")
         pose = np.array([state[0], state[1], float(t)])
+        heading = float(state[2]) if len(state) > 2 and math.isfinite(state[2]) else None
+        self._heading = heading
         sp = self.space
         sp.t_now, sp.t_max, sp.start_xy = float(t), float(t) + self.cfg.time_horizon, pose[:2]
         if t < self._last_t:
@@ -1536,6 +1589,8 @@ class RRTXReplanner:
             prediction_age=0.0 if kept is None else float(t) - kept.t0,
         )
         states = self._states(pose, start)
+        if states is not None and start is pose:
+            states = self.fastest_timing(states, stats, "new")
         # A snapped start's first leg is inside the margin by design: no comparison then.
         if states is not None and self.cfg.commit_margin is not None and start is pose:
             states = self._commit(pose, states, stats)
@@ -1561,10 +1616,22 @@ class RRTXReplanner:
         tree = self.tree
         assert tree is not None
         total = tree._robot_edge(pose, nodes) + tree.lmc[nodes]
+        total += self.turn_time(pose, tree.X[nodes])
         best = float(np.min(total))
         if not math.isfinite(best):
             return 0
         return int(np.flatnonzero(total <= best + _JOIN_TIE)[-1])
+
+    def turn_time(self, pose: NDArray, targets: NDArray) -> NDArray[np.float64]:
+        """Time to turn in place from the chair's heading (the last ``update``'s
+        ``robot_state[2]``) towards each target at ``join_turn_rate``; zeros without a
+        rate or a heading (module notes, "Joining the path")."""
+        rate, heading = self.cfg.join_turn_rate, self._heading
+        if rate is None or heading is None or len(targets) == 0:
+            return np.zeros(len(targets))
+        d = targets[:, :2] - pose[:2]
+        off = np.arctan2(d[:, 1], d[:, 0]) - heading
+        return np.abs((off + math.pi) % (2.0 * math.pi) - math.pi) / rate
 
     def retimed_previous(self, pose: NDArray) -> NDArray[np.float64] | None:
         """The previous path from ``pose`` (module notes, "Commitment"), or None.
@@ -1606,12 +1673,45 @@ class RRTXReplanner:
         direct = np.full(len(rest), INF)
         if ok.any():
             direct[ok] = self.space.edge_costs(ps[ok], rest[ok])[0]
-        total = direct + suffix
+        total = direct + suffix + self.turn_time(pose, rest)
         best = float(np.min(total))
         if not math.isfinite(best):
             return states
         j = int(np.flatnonzero(total <= best + _JOIN_TIE)[-1])
         return np.vstack([pose[None], rest[j:]])
+
+    def retimed_at(self, states: NDArray, fraction: float) -> NDArray[np.float64] | None:
+        """The route of ``states`` driven from ``states[0]`` at ``fraction * v_max``
+        throughout (module notes, "Re-timing the route"); waits in place are dropped.
+        None when the route does not move."""
+        P = states[:, :2]
+        keep = np.concatenate([[True], np.hypot(*np.diff(P, axis=0).T) > 1e-9])
+        P = P[keep]
+        if len(P) < 2:
+            return None
+        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(P, axis=0).T))])
+        # A hair slower than the speed, so every leg is admissible despite rounding.
+        t = states[0, 2] + along / (fraction * self.cfg.v_max) * (1.0 + 1e-9)
+        t[1:] += 1e-9 * np.arange(1, len(t))
+        return np.column_stack([P, t])
+
+    def fastest_timing(self, states: NDArray, stats: dict, name: str) -> NDArray[np.float64]:
+        """The cheapest of ``states`` and its route re-timed at each of ``retime_speeds``
+        (exact costs under the prediction in use; ``stats[name + "_retimed"]`` says which
+        fraction won, 0 for the path as it was)."""
+        best, best_cost, won = states, INF, 0.0
+        if not self.cfg.retime_speeds:
+            return states
+        best_cost = self.path_cost(states)
+        for f in self.cfg.retime_speeds:
+            cand = self.retimed_at(states, f)
+            if cand is None:
+                continue
+            c = self.path_cost(cand)
+            if c < best_cost:
+                best, best_cost, won = cand, c, float(f)
+        stats[f"{name}_retimed"] = won
+        return best
 
     def path_cost(self, states: NDArray) -> float:
         """Cost of the motion through ``states`` under the prediction in use (inf when a
@@ -1632,6 +1732,8 @@ class RRTXReplanner:
         old = self.retimed_previous(pose)
         if old is not None and self.cfg.join_path:
             old = self.join_states(old)
+        if old is not None:
+            old = self.fastest_timing(old, stats, "previous")
         old_cost = INF if old is None else self.path_cost(old)
         stats.update(committed=False, new_cost=new_cost, previous_cost=old_cost)
         if old is not None and math.isfinite(old_cost):
