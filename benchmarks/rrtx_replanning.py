@@ -1,9 +1,9 @@
 """RRTX replanning speed and static quality, against OMPL RRT* (a script, not a test).
 
-Three parts, on a 20 m x 8 m hall (robot radius 0.35 m, start (1, 4), goal (19, 4)) with
-two offset walls across it (``--map open``: without them; in the open hall the
-robot's direct edge to a goal node is already a near-optimal path, which no tree beats
-by much),
+Four parts (the default runs 1-3), on a 20 m x 8 m hall (robot radius 0.35 m, start
+(1, 4), goal (19, 4)) with two offset walls across it (``--map open``: without them; in
+the open hall the robot's direct edge to a goal node is already a near-optimal path,
+which no tree beats by much),
 people walking on straight lines (``--turn`` > 0: on circles, so their predictions go
 stale), the replanner called at 5 Hz and the robot moved along the returned path.
 Times are CPU seconds of this process (``time.process_time``; the planner is single
@@ -43,8 +43,16 @@ the horizon, top speed 0.55 m/s), the setting of the session-2 figures.
    samples (RRTX: iterations of its main loop; RRT*: ``numIterations``), several seeds,
    on the empty hall and on a hall with two offset walls; median ratio of path lengths
    (RRTX / RRT*). Target: within 2 %.
+4. **People-cost kernel** (``--parts 4``): after the first update of part 1's setting,
+   every edge of the tree (what a refresh recomputes under the closed-loop rules: nearly
+   all of them) is costed under the next update's people by ``PeopleCost.integrals`` and
+   by the plain kernel (``PeopleCost._integrals(..., fast=False)``, the evaluation before
+   the kernel's shortcuts, ``tests/test_rrtx_spaces.py``), alternately, in the same
+   process: median CPU seconds of each, their ratio, and the largest relative difference
+   of the edge costs (``SpaceTimeSpace.edge_costs``' weights).
 
-    python benchmarks/rrtx_replanning.py                       # all three parts
+    python benchmarks/rrtx_replanning.py                       # parts 1-3
+    python benchmarks/rrtx_replanning.py --parts 4 --turn 0.3  # the people-cost kernel
     python benchmarks/rrtx_replanning.py --parts 1 --nodes 2000 --people 10 20
     python benchmarks/rrtx_replanning.py --quick               # small, for a smoke run
     python benchmarks/rrtx_replanning.py --json out.json
@@ -69,7 +77,7 @@ from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.navigation import RRTX_CLOSED_LOOP
 from crowdplan.planners.base import Problem
 from crowdplan.planners.rrtstar import OMPLPlannerConfig, RRTstarPlanner
-from crowdplan.planners.rrtx import RRTX, RRTXConfig, RRTXPlanner, RRTXReplanner
+from crowdplan.planners.rrtx import ROOT, RRTX, RRTXConfig, RRTXPlanner, RRTXReplanner
 from crowdplan.planners.rrtx_spaces import PlaneSpace
 
 START, GOAL = (1.0, 4.0), (19.0, 4.0)
@@ -336,6 +344,44 @@ def plane_run(
     }
 
 
+# ----------------------------------------------------------------- part 4
+def kernel_run(nodes: int, n: int, seed: int, turn: float, repeats: int) -> dict:
+    cfg = RRTXConfig(**{**RULES, "seed": seed, "max_nodes": nodes, "initial_samples": 4 * nodes})
+    planner = RRTXReplanner(HALL, goal=GOAL, robot_radius=ROBOT_RADIUS, config=cfg)
+    planner.update(np.array([*START, 0.0]), crowd(n, seed, 0.0, turn), 0.0)
+    t = 1.0 / cfg.replan_rate
+    pc = planner._people_cost(crowd(n, seed, t, turn), t)
+    v, u, _ = planner.tree.graph_edges()
+    keep = (v != ROOT) & (u != ROOT)  # the virtual root's edges cost 0 for ever
+    A, B = planner.tree.X[v[keep]], planner.tree.X[u[keep]]
+    times: dict[bool, list[float]] = {True: [], False: []}
+    out = {}
+    for _ in range(repeats):
+        for fast in (True, False):
+            c0 = time.process_time()
+            out[fast] = pc._integrals(A, B, fast)
+            times[fast].append(time.process_time() - c0)
+    sp = planner.space
+    dur = B[:, 2] - A[:, 2]
+    cost = {
+        f: dur + sp.prediction_weight * r[0] + sp.proxemic_weight * r[1] for f, r in out.items()
+    }
+    fast_s, plain_s = float(np.median(times[True])), float(np.median(times[False]))
+    return {
+        "nodes": nodes,
+        "people": n,
+        "turn": turn,
+        "edges": len(A),
+        "people_edges": int(np.count_nonzero(cost[False] > dur)),
+        "fast_s": fast_s,
+        "plain_s": plain_s,
+        "speedup": plain_s / fast_s,
+        "max_rel_cost_diff": float(np.max(np.abs(cost[True] - cost[False]) / cost[False])),
+        "max_abs_pred_diff": float(np.max(np.abs(out[True][0] - out[False][0]))),
+        "repeats": repeats,
+    }
+
+
 # ----------------------------------------------------------------- part 3
 def static_quality(samples: list[int], seeds: int) -> list[dict]:
     out = []
@@ -386,6 +432,7 @@ def main() -> None:
     parser.add_argument("--scratch-limit", type=float, default=60.0)
     parser.add_argument("--compare-every", type=int, default=5)
     parser.add_argument("--rrtstar-limit", type=float, default=10.0)
+    parser.add_argument("--kernel-repeats", type=int, default=5, help="part 4's timings")
     parser.add_argument("--samples", type=int, nargs="+", default=[1000, 3000])
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
@@ -451,6 +498,24 @@ def main() -> None:
                     f"{r['ratio_median']:>13.1f}x",
                     flush=True,
                 )
+    if 4 in args.parts:
+        print("\n4. people-cost kernel on every tree edge, shortcuts vs plain (CPU s, medians)")
+        print(
+            f"{'nodes':>6} {'people':>6} {'turn':>5} {'edges':>7} {'costed':>7} {'fast s':>7} "
+            f"{'plain s':>7} {'speedup':>7} {'max rel cost diff':>17}"
+        )
+        rows = results.setdefault("kernel", [])
+        for turn in args.turn:
+            for nodes in args.nodes:
+                for n in args.people:
+                    r = kernel_run(nodes, n, args.seed, turn, args.kernel_repeats)
+                    rows.append(r)
+                    print(
+                        f"{r['nodes']:>6} {r['people']:>6} {r['turn']:>5.2f} {r['edges']:>7} "
+                        f"{r['people_edges']:>7} {r['fast_s']:>7.3f} {r['plain_s']:>7.3f} "
+                        f"{r['speedup']:>6.2f}x {r['max_rel_cost_diff']:>17.1e}",
+                        flush=True,
+                    )
     if 3 in args.parts:
         print("\n3. static quality: path length at equal samples (median over seeds)")
         print(
