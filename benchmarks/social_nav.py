@@ -280,6 +280,11 @@ def main(argv: list[str] | None = None) -> int:
         default="seed",
         help="seed: all cells of seed 0, then seed 1, ... (a partial campaign covers every cell)",
     )
+    ap.add_argument(
+        "--commit",
+        help="commit the code was archived from (recorded in the meta; default: git HEAD "
+        "of this file's checkout, empty when run from a git archive)",
+    )
     args = ap.parse_args(argv)
     rows = _load(args.json)
     done = {_key(r) for r in rows}
@@ -295,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
         "rrtx_options": RRTX_OPTIONS,
         # The factory's closed-loop rules under the options (inf written as a string).
         "rrtx_factory": {k: repr(v) for k, v in RRTX_CLOSED_LOOP.items()},
-        "commit": _git_head(),
+        "commit": args.commit or _git_head(),
         "time_limit": args.time_limit,
         "rrtstar_iterations": args.rrtstar_iterations,
     }

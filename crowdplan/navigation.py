@@ -79,7 +79,10 @@ chair: the chair dithered and timed out in our trials. The factory also sets the
 closed-loop rules of the RRTX module notes, "Closed loop among people"
 (:data:`RRTX_CLOSED_LOOP`: no fade of the people cost past the prediction horizon,
 people's spread capped at 0.5 m, commitment to the previous path unless the new one
-is 1 s cheaper, the path joined from the pose); options given override them.
+is 1 s cheaper, the path joined from the pose with the turn from the chair's heading
+priced at 0.5 rad/s, the route also offered at 1.0 and 0.8 of the plan speed, half the
+samples on the robot's cone and the nodes out of its reach by more than 1 m deleted);
+options given override them.
 
 ``valid == False`` (the replanner knows no path to the goal within its horizon,
 or the robot's pose is off its tree and cannot be reconnected) is handled by
@@ -170,6 +173,10 @@ RRTX_CLOSED_LOOP: dict[str, Any] = {
     "people_max_std": 0.5,
     "commit_margin": 1.0,
     "join_path": True,
+    "join_turn_rate": 0.5,
+    "retime_speeds": (1.0, 0.8),
+    "cone_bias": 0.5,
+    "cone_prune": 1.0,
 }
 
 

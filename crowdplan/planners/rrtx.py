@@ -221,10 +221,33 @@ sparse. ``RRTXConfig.cone_prune`` deletes, at each update, the nodes outside the
 robot's cone by more than that many metres (:meth:`RRTX.prune_unreachable`): along
 any motion the distance outside the cone can only fall, so every node a motion from
 the robot can reach keeps its out-neighbours, parent and cost (tested), and the room
-under ``max_nodes`` goes to new samples. Both are off by default: on the closed-loop
-dev set (crossing and circle, 5 and 10 people, seeds 0-1) ``cone_bias=0.5,
-cone_prune=1`` reached the goal in 4 of 8 runs as without them (see the navigator's
-``RRTX_CLOSED_LOOP`` for what the campaign uses).
+under ``max_nodes`` goes to new samples. Both are off by default (the navigator's
+``RRTX_CLOSED_LOOP`` turns them on).
+
+Measured (closed loop, ``benchmarks/social_nav.py`` settings; dev set: crossing and
+circle, 5 and 10 people, seeds 0-1, 8 runs; each from a snapshot of 892e3ae/911363a
+with the options given; time to goal median of the successes; the median update took
+0.22 s in the first row, 0.12 s in the last but one, 0.08 s in the last, medians of
+the runs' medians, wall time on the shared machine):
+
+==========================================================  ========  ============
+settings on top of the former factory rules                  success   time to goal
+==========================================================  ========  ============
+none (the former rules, commit dded459)                      4 / 8     50.3 s
+``cone_bias=0.5, cone_prune=1, seed_straight``               3 / 8     50.6 s
+committed path joined (892e3ae)                              4 / 8     47.3 s
+joined, ``cone_bias=0.5, cone_prune=1``                      4 / 8     44.9 s
+joined, ``retime_speeds=(1, 0.8)``                           5 / 8     42.6 s
+joined, ``retime_speeds``, cone                              4 / 8     37.2 s
+joined, ``retime_speeds``, ``join_turn_rate=0.5``            8 / 8     35.8 s
+joined, ``retime_speeds``, ``join_turn_rate``, cone          8 / 8     38.1 s
+==========================================================  ========  ============
+
+The last row is the factory's; the same settings also reached the goal in
+``head_on`` 10 seeds 0 and 3, 5 seed 4 and ``crossing`` 20 seed 0 (all four timed out
+or were not run at the former rules). One run per cell and seed: the closed loop is
+chaotic (the same code gave another outcome in crossing 10 seed 0 after the tracker's
+refactors), so these are indications; the campaign is ``social_nav_v3.json``.
 
 Seeding the lower face
 ----------------------
