@@ -214,6 +214,7 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "time_to_goal_median": med("time_to_goal", ok),
                 "final_distance_median": med("final_distance"),
                 "planning_time_median": med("planning_time_median"),
+                "planning_time_p95_median": med("planning_time_p95"),
                 "wall_s_median": med("wall_s"),
             }
         )
@@ -228,7 +229,7 @@ def print_table(summary: list[dict[str, Any]], file: Any = sys.stdout) -> None:
     head = (
         "| scenario | people | method | runs | success | collisions (people) | timeouts | "
         "min dist median / min [m] | personal space median [s] | time to goal median [s] | "
-        "final distance to goal median [m] | plan call median [s] |"
+        "final distance to goal median [m] | plan call median / p95 [s] |"
     )
     print(head, file=file)
     print("|" + "---|" * (head.count("|") - 1), file=file)
@@ -240,9 +241,18 @@ def print_table(summary: list[dict[str, Any]], file: Any = sys.stdout) -> None:
             f"{_fmt(s['personal_space_median'], '.1f')} | "
             f"{_fmt(s['time_to_goal_median'], '.1f')} | "
             f"{_fmt(s['final_distance_median'])} | "
-            f"{_fmt(s['planning_time_median'], '.3f')} |",
+            f"{_fmt(s['planning_time_median'], '.3f')} / "
+            f"{_fmt(s.get('planning_time_p95_median'), '.3f')} |",
             file=file,
         )
+
+
+def common_rows(
+    rows: list[dict[str, Any]], other: list[dict[str, Any]]
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The rows of both campaigns whose (scenario, people, seed, method) both have."""
+    both = {_key(r) for r in rows} & {_key(r) for r in other}
+    return [r for r in rows if _key(r) in both], [r for r in other if _key(r) in both]
 
 
 def _git_head() -> str | None:
@@ -285,8 +295,20 @@ def main(argv: list[str] | None = None) -> int:
         help="commit the code was archived from (recorded in the meta; default: git HEAD "
         "of this file's checkout, empty when run from a git archive)",
     )
+    ap.add_argument(
+        "--compare",
+        type=Path,
+        help="run nothing: print --json's table and this campaign's, both on the runs "
+        "(scenario, people, seed, method) they share",
+    )
     args = ap.parse_args(argv)
     rows = _load(args.json)
+    if args.compare is not None:
+        ours, theirs = common_rows(rows, _load(args.compare))
+        for name, part in ((args.json, ours), (args.compare, theirs)):
+            print(f"\n{name}: {len(part)} runs shared\n")
+            print_table(summarise(part))
+        return 0
     done = {_key(r) for r in rows}
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     cells = [(sc, n, m) for sc in args.scenarios for n in args.people for m in args.methods]
