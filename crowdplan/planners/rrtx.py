@@ -247,7 +247,12 @@ The last row is the factory's; the same settings also reached the goal in
 ``head_on`` 10 seeds 0 and 3, 5 seed 4 and ``crossing`` 20 seed 0 (all four timed out
 or were not run at the former rules). One run per cell and seed: the closed loop is
 chaotic (the same code gave another outcome in crossing 10 seed 0 after the tracker's
-refactors), so these are indications; the campaign is ``social_nav_v3.json``.
+refactors), so these are indications. The campaign with them
+(``benchmarks/results/social_nav_v3.json``, 4219d0f, 18-19 seeds per cell, partial):
+RRTX 144/164 successes, A* with inflated people 125/165, static RRT* 160/165, no
+collision; on the 56 runs it shares with ``social_nav_v2.json`` RRTX 54/56 (was 30/56),
+median time to goal 33-40 s per cell (was 41-52 s). Still short: 20 people (crossing
+12/18, head_on 8/18), and slower than the static RRT* plan (23-30 s).
 
 Seeding the lower face
 ----------------------
