@@ -900,18 +900,25 @@ def _hall_replanner(**options) -> RRTXReplanner:
     return RRTXReplanner(OccupancyGrid(np.zeros((40, 80), np.int8), 0.1), (7.3, 2.0), 0.3, cfg)
 
 
+def _same_tree_paths(people, a: RRTXReplanner, b: RRTXReplanner):
+    """Two updates of two replanners from one pose; their trees must be the same (the
+    options compared only change the returned path).  Returns both last paths, and
+    both as ``(x, y, t)`` rows."""
+    for t in (0.0, 0.2):
+        pa = a.update((0.5, 2.0, 0.0), people, t)
+        pb = b.update((0.5, 2.0, 0.0), people, t)
+    assert np.array_equal(a.tree.X[: a.tree.n], b.tree.X[: b.tree.n], True)
+    rows = [np.column_stack([q.positions, q.times]) for q in (pa, pb)]
+    return pa, pb, rows[0], rows[1]
+
+
 def test_joined_path_is_a_cheaper_suffix_of_the_tree_path() -> None:
     """``join_path``: the same tree (the option does not touch it), a path from the pose
     to a node of the tree path and on along it, costing no more than the tree path;
     with nobody near the start the candidates tie and the farthest is taken."""
     people = Pedestrians([1], [[6.0, 0.5]], [[0.0, 0.5]])
     plain, joined = _hall_replanner(), _hall_replanner(join_path=True)
-    for t in (0.0, 0.2):
-        a = plain.update((0.5, 2.0, 0.0), people, t)
-        b = joined.update((0.5, 2.0, 0.0), people, t)
-    assert np.array_equal(plain.tree.X[: plain.tree.n], joined.tree.X[: joined.tree.n], True)
-    A = np.column_stack([a.positions, a.times])
-    B = np.column_stack([b.positions, b.times])
+    *_, A, B = _same_tree_paths(people, plain, joined)
     assert np.array_equal(B[0], A[0]) and np.array_equal(B[1:], A[len(A) - len(B) + 1 :])
     assert len(B) < len(A)  # this case joins past the first node
     hops = len(A) - 1
@@ -1039,12 +1046,7 @@ def test_retimed_route_is_returned_when_it_is_cheaper() -> None:
         _hall_replanner(join_path=True),
         _hall_replanner(join_path=True, retime_speeds=(1.0, 0.8)),
     )
-    for t in (0.0, 0.2):
-        a = plain.update((0.5, 2.0, 0.0), people, t)
-        b = fast.update((0.5, 2.0, 0.0), people, t)
-    assert np.array_equal(plain.tree.X[: plain.tree.n], fast.tree.X[: fast.tree.n], True)
-    A = np.column_stack([a.positions, a.times])
-    B = np.column_stack([b.positions, b.times])
+    _, b, A, B = _same_tree_paths(people, plain, fast)
     assert b.stats["new_retimed"] in (1.0, 0.8)
     assert fast.path_cost(B) < plain.path_cost(A) - 0.5
     moving = np.concatenate([[True], np.hypot(*np.diff(A[:, :2], axis=0).T) > 1e-9])
