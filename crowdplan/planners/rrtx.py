@@ -1423,6 +1423,15 @@ def _path_from_states(
 _JOIN_TIE = 1e-6
 
 
+def _last_least(total: NDArray[np.float64]) -> int | None:
+    """The last index within ``_JOIN_TIE`` of the least finite ``total``; None if none is
+    finite (the join's choice, module notes "Joining the path")."""
+    best = float(np.min(total))
+    if not math.isfinite(best):
+        return None
+    return int(np.flatnonzero(total <= best + _JOIN_TIE)[-1])
+
+
 class RRTXReplanner:
     """RRTX in (x, y, t) among predicted people, driven by the simulator.
 
@@ -1617,11 +1626,12 @@ class RRTXReplanner:
             prediction_age=0.0 if kept is None else float(t) - kept.t0,
         )
         states = self._states(pose, start)
+        cost = None
         if states is not None and start is pose:
-            states = self.fastest_timing(states, stats, "new")
+            states, cost = self.fastest_timing(states, stats, "new")
         # A snapped start's first leg is inside the margin by design: no comparison then.
         if states is not None and self.cfg.commit_margin is not None and start is pose:
-            states = self._commit(pose, states, stats)
+            states = self._commit(pose, states, stats, cost)
         self._committed = states
         return self._result(pose, stats, start, states)
 
@@ -1645,10 +1655,8 @@ class RRTXReplanner:
         assert tree is not None
         total = tree._robot_edge(pose, nodes) + tree.lmc[nodes]
         total += self.turn_time(pose, tree.X[nodes])
-        best = float(np.min(total))
-        if not math.isfinite(best):
-            return 0
-        return int(np.flatnonzero(total <= best + _JOIN_TIE)[-1])
+        j = _last_least(total)
+        return 0 if j is None else j
 
     def turn_time(self, pose: NDArray, targets: NDArray) -> NDArray[np.float64]:
         """Time to turn in place from the chair's heading (the last ``update``'s
@@ -1701,12 +1709,8 @@ class RRTXReplanner:
         direct = np.full(len(rest), INF)
         if ok.any():
             direct[ok] = self.space.edge_costs(ps[ok], rest[ok])[0]
-        total = direct + suffix + self.turn_time(pose, rest)
-        best = float(np.min(total))
-        if not math.isfinite(best):
-            return states
-        j = int(np.flatnonzero(total <= best + _JOIN_TIE)[-1])
-        return np.vstack([pose[None], rest[j:]])
+        j = _last_least(direct + suffix + self.turn_time(pose, rest))
+        return states if j is None else np.vstack([pose[None], rest[j:]])
 
     def retimed_at(self, states: NDArray, fraction: float) -> NDArray[np.float64] | None:
         """The route of ``states`` driven from ``states[0]`` at ``fraction * v_max``
@@ -1723,14 +1727,16 @@ class RRTXReplanner:
         t[1:] += 1e-9 * np.arange(1, len(t))
         return np.column_stack([P, t])
 
-    def fastest_timing(self, states: NDArray, stats: dict, name: str) -> NDArray[np.float64]:
+    def fastest_timing(
+        self, states: NDArray, stats: dict, name: str
+    ) -> tuple[NDArray[np.float64], float | None]:
         """The cheapest of ``states`` and its route re-timed at each of ``retime_speeds``
         (exact costs under the prediction in use; ``stats[name + "_retimed"]`` says which
-        fraction won, 0 for the path as it was)."""
-        best, best_cost, won = states, INF, 0.0
+        fraction won, 0 for the path as it was), and its cost (None, not computed,
+        without ``retime_speeds``)."""
         if not self.cfg.retime_speeds:
-            return states
-        best_cost = self.path_cost(states)
+            return states, None
+        best, best_cost, won = states, self.path_cost(states), 0.0
         for f in self.cfg.retime_speeds:
             cand = self.retimed_at(states, f)
             if cand is None:
@@ -1739,7 +1745,7 @@ class RRTXReplanner:
             if c < best_cost:
                 best, best_cost, won = cand, c, float(f)
         stats[f"{name}_retimed"] = won
-        return best
+        return best, best_cost
 
     def path_cost(self, states: NDArray) -> float:
         """Cost of the motion through ``states`` under the prediction in use (inf when a
@@ -1753,16 +1759,21 @@ class RRTXReplanner:
             return INF
         return float(self.space.edge_costs(A, B)[0].sum())
 
-    def _commit(self, pose: NDArray, states: NDArray, stats: dict) -> NDArray[np.float64]:
+    def _commit(
+        self, pose: NDArray, states: NDArray, stats: dict, new_cost: float | None = None
+    ) -> NDArray[np.float64]:
         """The tree's path, or the re-timed previous one unless the tree's is cheaper by
-        more than ``commit_margin`` (module notes, "Commitment")."""
-        new_cost = self.path_cost(states)
+        more than ``commit_margin`` (module notes, "Commitment"); ``new_cost`` is the
+        tree path's cost when already known."""
+        if new_cost is None:
+            new_cost = self.path_cost(states)
         old = self.retimed_previous(pose)
         if old is not None and self.cfg.join_path:
             old = self.join_states(old)
+        old_cost = INF
         if old is not None:
-            old = self.fastest_timing(old, stats, "previous")
-        old_cost = INF if old is None else self.path_cost(old)
+            old, known = self.fastest_timing(old, stats, "previous")
+            old_cost = self.path_cost(old) if known is None else known
         stats.update(committed=False, new_cost=new_cost, previous_cost=old_cost)
         if old is not None and math.isfinite(old_cost):
             assert self.cfg.commit_margin is not None
