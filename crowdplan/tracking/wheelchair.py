@@ -126,7 +126,8 @@ about 1000-2400 iterations to certify an infeasible QP) is the only stopping
 rule by default; ``solver_time_limit`` is for real robots only (a wall-clock
 limit makes closed-loop results depend on the machine's load).
 ``solver_polish`` is off by default: OSQP's solution polishing (a second,
-active-set factorisation) took about a third of a step, and it is not what
+active-set factorisation) made a step 1.14x as long and its p99 6.5 ms instead
+of 4.0 ms (``benchmarks/mpc_step.py``, session 4), and it is not what
 keeps the limits -- every returned solution is still checked against the
 true bounds to 1e-4 (:mod:`crowdplan.tracking.mpc`, "Accuracy").  The price
 is optimality: the ADMM point at ``eps = 1e-4`` is slightly off the optimum
