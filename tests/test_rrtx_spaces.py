@@ -152,14 +152,15 @@ def test_integrals_equal_the_plain_kernel_on_random_instances(config, seed) -> N
 
 def test_closed_loop_pairs_take_the_whole_disc_shortcut() -> None:
     """With the spread capped at 0.5 m, past the horizon every pair's window is the whole
-    disc: the shortcut carries the edges there (else the tests above prove little)."""
+    disc (8 major sigmas, 4 m, cover the 0.75 m disc from any offset inside), so the
+    shortcut carries these edges, and they must equal the plain kernel's.  (That the
+    branch is taken is by construction, not observed: the kernel does not report it.)"""
     rng = np.random.default_rng(5)
     people = _crowd(rng, 10)
     pc = PeopleCost(people, t0=0.0, robot_radius=0.35, max_std=0.5)
     A, B = _edges(rng, 300, t0=6.0)  # every sample past the 5 s horizon
     pred, _ = pc.integrals(A, B)
     assert (pred > 1e-3).sum() > 20
-    assert 0.5 * 8 >= 0.35 + 0.4  # 8 major sigmas cover the disc from any offset inside
     assert np.max(np.abs(pred - pc._integrals(A, B, fast=False)[0])) <= 1e-13
 
 
