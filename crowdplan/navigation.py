@@ -69,13 +69,18 @@ period of 0.2 s). The returned timed path (``positions`` (N, 2), ``times`` (N,),
 it in time (the replanner may wait for people to pass). A name that is both a
 registered planner and a replanner (``"rrtx"``) means the replanner; give
 ``make_planner("rrtx")`` for the one-shot planner. The ``"rrtx"`` factory plans
-the schedule at ``RRTX_PLAN_SPEED`` = 0.4 m/s unless ``v_max`` is given, below
+the schedule at ``RRTX_PLAN_SPEED`` = 0.5 m/s unless ``v_max`` is given, below
 the chair's 0.55 m/s: a chair that falls behind the schedule (acceleration
 limits, the point-P offset) can then catch up. At the full 0.55 m/s the chair
 was always late, RRTX moved its target node on along the tree (``updateRobot``
 counts a node whose time has passed as reached), the robot's edge to it became
 too fast to be admissible and the target was searched again, often behind the
-chair: the chair dithered and timed out in our trials. The factory also sets the
+chair: the chair dithered and timed out in our trials (before the re-timing and
+joining rules). It was 0.4 m/s until session 5: with 20 people that schedule was
+too slow (``social_nav_v3.json``: crossing 20 timed out 0.6-4.8 m short of the goal,
+head_on 20 with the chair still at the west end when the crowd stopped round it);
+on a dev set of those failures 0.5 m/s turned them into successes (module notes of
+:mod:`crowdplan.planners.rrtx`, "Plan speed with 20 people"). The factory also sets the
 closed-loop rules of the RRTX module notes, "Closed loop among people"
 (:data:`RRTX_CLOSED_LOOP`: no fade of the people cost past the prediction horizon,
 people's spread capped at 0.5 m, commitment to the previous path unless the new one
@@ -163,7 +168,7 @@ __all__ = [
 _COST_SAMPLE = 0.25  # m between the path points where the people's cost is evaluated
 _DEFAULT_RATE = 5.0  # Hz, a replanner's update rate when nothing else says
 #: Top speed the ``"rrtx"`` replanner plans its schedule with unless ``v_max`` is given, m/s.
-RRTX_PLAN_SPEED = 0.4
+RRTX_PLAN_SPEED = 0.5
 #: :class:`~crowdplan.planners.rrtx.RRTXConfig` fields the ``"rrtx"`` factory sets unless
 #: given: the closed-loop rules of the RRTX module notes ("Closed loop among people").
 RRTX_CLOSED_LOOP: dict[str, Any] = {

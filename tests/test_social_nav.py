@@ -241,6 +241,25 @@ def test_rrtx_crosses_three_people_in_closed_loop():
     _check_rrtx_run(_rrtx_run(3, 1, 3.5, samples, 45.0))
 
 
+@pytest.mark.slow
+def test_rrtx_crosses_twenty_people_at_the_plan_speed():
+    """Campaign run ``crossing`` 20 people seed 1 (``benchmarks/social_nav.py`` settings):
+    at the former plan speed of 0.4 m/s it timed out 4.84 m short of the goal
+    (``social_nav_v3.json``, and again at 201c3a4); at ``RRTX_PLAN_SPEED`` = 0.5 m/s it
+    arrives within the 60 s (29.4 s at 201c3a4's tracker). The closed loop is sensitive
+    to the tracker's numerics: a failure here after a tracker change is a finding."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "social_nav.py"
+    spec = importlib.util.spec_from_file_location("social_nav_bench", path)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    row = bench.run_one(("crossing", 20, 1, "rrtx"), 60.0, 3000)
+    assert row["outcome"] == "success", row
+    assert row["people_collisions"] == 0 and not row["wall_collision"]
+
+
 def test_astar_baseline_keeps_inflated_people_out_and_replans_at_5_hz():
     grid = _room()
     tracker = RecordingTracker()

@@ -139,7 +139,8 @@ uncommitted tracker edits; at commit 167a20b (the campaign's code) ``crossing``
 5 gave the same 51.6 s, but ``head_on`` 10 timed out 4.4 m short (the result of the
 first-tied-node row): closed-loop outcomes are sensitive to the tracker, and one seed is
 an anecdote. No collision in any of these. Still slow: the static RRT* plan reaches the goal in
-25-32 s in these cells; the RRTX schedule is planned at 0.4 m/s on a sparse tree and the
+25-32 s in these cells; the RRTX schedule was planned at 0.4 m/s (now 0.5: "Plan speed
+with 20 people") on a sparse tree and the
 chair still starts with a turn in place (``"recovering"``) in some runs. And each update
 costs more: without the fade every edge within reach of a person's frozen prediction, over
 the whole time window, is recomputed at each refresh (campaign, seed 0: median update
@@ -253,6 +254,41 @@ RRTX 144/164 successes, A* with inflated people 125/165, static RRT* 160/165, no
 collision; on the 56 runs it shares with ``social_nav_v2.json`` RRTX 54/56 (was 30/56),
 median time to goal 33-40 s per cell (was 41-52 s). Still short: 20 people (crossing
 12/18, head_on 8/18), and slower than the static RRT* plan (23-30 s).
+
+Plan speed with 20 people
+-------------------------
+Campaign ``social_nav_v3.json`` (4219d0f): every RRTX failure was a timeout, 16 of them
+with 20 people. Diagnosis on its failing runs (rerun at 201c3a4 from a snapshot: the
+same outcomes and final distances): in ``crossing`` 20, 5 of 6 timed out still driving,
+0.58-4.84 m short (the 0.4 m/s schedule is too slow for the detours), one 0.01 m short
+(seed 16, not traced). In ``head_on`` 20, 8 of 10 timed out with the chair 10.2-10.7 m
+short, under 1 m from its start, one 4.0 m and one 0.01 m short (seed 12, not traced).
+The corridor's people walk to its west 2 m, where the chair starts, and stop there
+(policy ``"stop"``): traced, seed 6, the chair was at x = -4.8 when they arrived (t about
+8-12 s) and 15-17 people then stood within 1.5 m of it to the end, the tracker braking
+(``"braking_infeasible"``, ``"braking_solver_failed"``) at 66% of the steps, while the
+tree's path kept offering sideways first legs (lateral offsets up to 1.3 m). The static
+RRT* plan in the same run crept on along the centre line and was out of the crowd by
+20 s. The factory's plan speed (:data:`crowdplan.navigation.RRTX_PLAN_SPEED`) is now
+0.5 m/s instead of 0.4 (the tracker's top speed is 0.55 m/s). Dev set, one process, the
+same snapshot of 201c3a4 for both columns (``v_max`` overridden in the factory's rules):
+
+==========================================  =====================  =====================
+runs (social_nav.py settings)               0.4 m/s                0.5 m/s
+==========================================  =====================  =====================
+12 v3 failures: crossing 20 seeds 1, 5, 6,  0 / 12                 11 / 12, median 43.8 s
+11, 14; head_on 20 seeds 0, 3, 6, 8, 9,
+13; crossing 10 seed 4
+8 v3 successes: crossing 5 seeds 0-1,       8 / 8, median 36.9 s   8 / 8, median 30.9 s
+crossing 10 seed 0, head_on 5 seeds 0-1,
+head_on 10 seed 0, circle 10 and 20 seed 0
+==========================================  =====================  =====================
+
+The one left is head_on 20 seed 3 (10.0 m short; the static RRT* plan times out there
+too). Over the 20 runs: time in personal space median 21.9 s against 48.8 s, update
+median of the runs' medians 0.062 s against 0.078 s, minimum distance to people median
+0.09 m both; no collision in any run. Why the faster schedule gets the chair through head_on 20 is
+not traced (the outcomes are). One run per seed: the closed loop is chaotic.
 
 Seeding the lower face
 ----------------------
