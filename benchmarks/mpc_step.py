@@ -130,8 +130,8 @@ class CvxpyMPC:
 
     The same problem as :class:`crowdplan.tracking.mpc.LinearMPC` builds: the
     per-stage input matrices ``B_k`` (the axle moves along the predicted
-    heading), speed polygon, rate limit, hard state planes, and the soft body
-    planes with one slack per stage and its penalty
+    heading), speed polygon, rate limit (with the turn drift), hard state
+    planes, and the soft body planes with one slack per stage and its penalty
     ``soft_quadratic e^2 + soft_linear e``.
     """
 
@@ -146,6 +146,7 @@ class CvxpyMPC:
         self.x0 = cp.Parameter(nx)
         self.ref = cp.Parameter((n + 1, nx))
         self.u_prev = cp.Parameter(nu)
+        self.drift = cp.Parameter((n - 1, nu))
         self.B = [cp.Parameter((nx, nu)) for _ in range(n)]
         self.G = [cp.Parameter((mi, nu)) for _ in range(n)]
         self.g = cp.Parameter((n, mi))
@@ -158,7 +159,7 @@ class CvxpyMPC:
         cons = [x[0] == self.x0]
         cons += [x[k + 1] == cfg.A @ x[k] + self.B[k] @ u[k] for k in range(n)]
         cons += [cp.abs(u[0] - self.u_prev) <= cfg.du_max]
-        cons += [cp.abs(u[k] - u[k - 1]) <= cfg.du_max for k in range(1, n)]
+        cons += [cp.abs(u[k] - u[k - 1] - self.drift[k - 1]) <= cfg.du_max for k in range(1, n)]
         cons += [self.G[k] @ u[k] <= self.g[k] for k in range(n)]
         cons += [self.H[k] @ x[k + 1] <= self.h[k] for k in range(n)]
         self.S = self.s = self.e = None
@@ -177,6 +178,7 @@ class CvxpyMPC:
         self.x0.value = pb.x0
         self.ref.value = np.asarray(pb.x_ref)
         self.u_prev.value = pb.u_prev
+        self.drift.value = np.zeros(self.drift.shape) if pb.rate_drift is None else pb.rate_drift
         G, g = pb.input_planes
         H, h = pb.state_planes
         for k in range(len(self.G)):
@@ -197,6 +199,13 @@ class CvxpyMPC:
             self.problem.solve(solver=self.solver)
         t1 = time.perf_counter()
         return (t1 - t0, time.thread_time() - c0), float(self.problem.value), self.u.value
+
+
+def _drift(cfg, pb: MPCProblem) -> np.ndarray:
+    """The rate limit's drift ``d_1 .. d_{N-1}`` of the problem (zeros if none)."""
+    if pb.rate_drift is None:
+        return np.zeros((cfg.N - 1, cfg.nu))
+    return np.asarray(pb.rate_drift)
 
 
 def condensed(cfg, pb: MPCProblem):
@@ -223,7 +232,7 @@ def condensed(cfg, pb: MPCProblem):
     fu = S.T @ W @ (X0 - r)
     c0 = float((X0 - r) @ W @ (X0 - r))
     D = np.eye(n * nu) - np.eye(n * nu, k=-nu)
-    e0 = np.concatenate((pb.u_prev, np.zeros((n - 1) * nu)))
+    e0 = np.concatenate((pb.u_prev, _drift(cfg, pb).ravel()))
     dmax = np.tile(cfg.du_max, n)
     G, g = pb.input_planes
     H, h = pb.state_planes

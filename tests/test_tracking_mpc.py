@@ -229,6 +229,7 @@ def test_per_stage_reference_and_planes():
     sol = LinearMPC(cfg).solve([0.0, 0.0], ref, state_planes=(H, h))
     assert sol.ok
     assert np.all(sol.x[1:, 0] <= h[:, 0] + 1e-4)
+    assert sol.x[4, 0] > h[0, 0] + 0.1  # each stage has its own wall, not the first one's
 
 
 @pytest.mark.parametrize(
@@ -241,6 +242,8 @@ def test_per_stage_reference_and_planes():
         (dict(state_planes=(np.ones((1, 3)), np.ones(1))), "state planes must be"),
         (dict(input_planes=([[np.nan, 0.0]], [1.0])), "non-finite"),
         (dict(u_prev=[0.0, np.inf]), "u_prev"),
+        (dict(rate_drift=np.zeros((8, 2))), "rate_drift"),
+        (dict(rate_drift=np.full((7, 2), np.nan)), "rate_drift"),
     ],
 )
 def test_bad_arguments_raise(kwargs, match):
@@ -326,3 +329,64 @@ def test_violation_check_matches_scipys_product():
     assert _violation(A.indptr, A.indices, A.data, z, lo, hi) == expected
     assert expected > 0  # the draw has violated rows
     assert _violation(A.indptr, A.indices, A.data, z, lo - 2.0, hi + 2.0) == 0.0
+
+
+def test_cost_is_J_at_the_returned_point():
+    """``sol.cost`` against J written out with numpy, slack penalty included."""
+    cfg = _integrator_config(
+        A=np.eye(4), B=0.2 * np.vstack((np.eye(2), np.eye(2))),
+        Q=np.diag([1.0, 2.0, 0.5, 0.5]), P=np.diag([10.0, 5.0, 1.0, 1.0]),
+        R=np.array([[0.1, 0.02], [0.02, 0.3]]), n_state_planes=1, n_soft_state_planes=1,
+        soft_quadratic=40.0, soft_linear=3.0,
+    )  # fmt: skip
+    ref = np.column_stack((np.linspace(0, 1, 9), np.full(9, 0.3), np.zeros(9), np.zeros(9)))
+    soft = (np.array([[0.0, 0.0, 1.0, 0.0]]), np.array([0.05]))  # the second body wants x > 0.05
+    sol = LinearMPC(cfg).solve(np.zeros(4), ref, soft_state_planes=soft)
+    assert sol.ok and sol.slack is not None and sol.slack.max() > 1e-3
+    e, u = sol.x - ref, sol.u
+    J = sum(e[k] @ cfg.Q @ e[k] + u[k] @ cfg.R @ u[k] for k in range(cfg.N))
+    J += e[-1] @ cfg.P @ e[-1] + 40.0 * sol.slack @ sol.slack + 3.0 * sol.slack.sum()
+    assert sol.cost == pytest.approx(J, rel=1e-12)
+
+
+def test_last_problem_is_the_data_given_padded_and_copied():
+    cfg = _integrator_config(n_state_planes=3)
+    H, h = np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([0.4, 0.3])
+    G, g = np.array([[1.0, 1.0]]), np.array([0.6])
+    mpc = LinearMPC(cfg)
+    assert mpc.solve([0.0, 0.0], [1.0, 1.0], input_planes=(G, g), state_planes=(H, h)).ok
+    H[0, 0] = 7.0  # the caller's arrays change after the call: the record must not
+    prob = mpc.last_problem
+    Hs, hs = prob.state_planes
+    assert Hs.shape == (cfg.N, 3, 2) and hs.shape == (cfg.N, 3)
+    np.testing.assert_array_equal(Hs[:, :2], np.broadcast_to([[1.0, 0.0], [0.0, 1.0]], (8, 2, 2)))
+    np.testing.assert_array_equal(hs[:, :2], np.broadcast_to(h, (8, 2)))
+    assert np.all(Hs[:, 2] == 0.0) and np.all(np.isinf(hs[:, 2]))
+    np.testing.assert_array_equal(prob.input_planes[0], np.broadcast_to(G, (8, 1, 2)))
+
+
+def test_backoff_pulls_inequalities_in_and_a_narrow_gap_to_its_middle():
+    from crowdplan.tracking.mpc import _tighten_kernel
+
+    lo = np.array([-1.0, 0.0, -np.inf, 0.2, 1.0])
+    hi = np.array([1.0, 0.0, 2.0, 0.2 + 1e-4, 1.0])
+    pull = np.array([3e-4, 0.0, 3e-4, 3e-4, 3e-4])
+    lo_t, hi_t = _tighten_kernel(lo, hi, pull)
+    np.testing.assert_array_equal(lo_t, [-1.0 + 3e-4, 0.0, -np.inf, 0.2 + 5e-5, 1.0])
+    np.testing.assert_array_equal(hi_t, [1.0 - 3e-4, 0.0, 2.0 - 3e-4, 0.2 + 5e-5, 1.0])
+
+
+def test_rate_drift_shifts_the_later_stages_rate_limit():
+    """``|u_k - u_{k-1} - d_k| <= du_max`` for k >= 1; stage 0 keeps ``|u_0 - u_prev|``."""
+    cfg = _integrator_config(u_min=None, u_max=None, n_input_planes=0, R=1e-3 * np.eye(2))
+    drift = np.tile([0.02, -0.01], (cfg.N - 1, 1))
+    u_prev = np.array([0.0, 0.05])
+    mpc = LinearMPC(cfg)
+    sol = mpc.solve([0.0, 0.0], [10.0, 0.0], u_prev=u_prev, rate_drift=drift)
+    assert sol.ok
+    step = np.diff(sol.u, axis=0) - drift
+    assert np.abs(step).max() <= 0.1 + 1e-4 and np.abs(sol.u[0] - u_prev).max() <= 0.1 + 1e-4
+    # far from its reference, x's input grows at the shifted limit: 0.12 a step
+    np.testing.assert_allclose(np.diff(sol.u[:4, 0]), 0.12, atol=1e-3)
+    assert sol.u[0, 0] == pytest.approx(0.1, abs=1e-3)
+    np.testing.assert_array_equal(mpc.last_problem.rate_drift, drift)

@@ -265,3 +265,19 @@ def test_corner_cluster_becomes_segments_that_leave_the_room_free():
     normals, offsets = half_planes(segs, inside, margin=0.4)
     assert np.all(normals @ inside < offsets)  # the chair's point is admissible
     assert np.all(np.any(corner @ normals.T > offsets, axis=1))
+
+
+def test_packed_polygons_give_the_same_planes_as_the_list():
+    from crowdplan.tracking.obstacles import pack_polygons, planes_unchecked
+
+    rng = np.random.default_rng(2)
+    polys = [rng.uniform(-3, 3, (k, 2)) for k in (1, 3, 4, 7)]
+    p = np.array([0.2, -0.1])
+    packed = pack_polygons(polys)
+    assert len(packed) == 4 and packed.starts.tolist() == [0, 1, 4, 8, 15]
+    for got, want in zip(planes_unchecked(packed, p, 0.3), planes_unchecked(polys, p, 0.3)):
+        np.testing.assert_array_equal(got, want)
+    empty = pack_polygons([])
+    assert len(empty) == 0 and not empty
+    n, o = planes_unchecked(empty, p, 0.3)
+    assert n.shape == (0, 2) and o.shape == (0,)

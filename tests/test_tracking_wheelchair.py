@@ -515,3 +515,95 @@ def test_stall_recovery_runs_under_a_5_hz_set_path(monkeypatch):
     turn = statuses[first:]
     assert turn.index("tracking") > 3  # the turn is not cut short by the next path
     assert abs(math.remainder(s[2] - math.pi / 2, 2 * math.pi)) < 0.3  # it faces the goal
+
+
+def _input_planes_numpy(theta, ubar, ref, p, prm):
+    """The per-stage input rows written with numpy, from the module notes' rules."""
+    n = prm.N
+    r = np.broadcast_to(ref, (n + 1, 2))[:n]
+    d = np.where((np.hypot(*ubar.T) < 1e-3)[:, None], r - p, ubar)
+    phi = np.where(np.hypot(*d.T) < 1e-9, theta, np.arctan2(d[:, 1], d[:, 0]))
+    G, g = speed_polygon(phi, prm.v_max, prm.speed_polygon_sides, prm.speed_face_halfwidth)
+    th = [theta]
+    for k in range(n - 1):
+        u = ubar[k]
+        th.append(
+            th[-1] + prm.tau / prm.epsilon * (u[1] * math.cos(th[-1]) - u[0] * math.sin(th[-1]))
+        )
+    e = np.column_stack((np.cos(th), np.sin(th)))
+    return G, g, np.array(th), e
+
+
+@pytest.mark.parametrize("v_reverse", [None, 0.0, 0.1])
+def test_compiled_input_rows_match_numpy(v_reverse):
+    from crowdplan.tracking.wheelchair import _input_planes, _polygon_faces
+
+    prm = WheelchairParams(v_reverse_max=v_reverse)
+    rel, off = _polygon_faces(prm.speed_polygon_sides, prm.speed_face_halfwidth)
+    rng = np.random.default_rng(3)
+    for case in range(200):
+        theta, p = rng.uniform(-4, 4), rng.uniform(-3, 3, 2)
+        ubar = rng.uniform(-0.55, 0.55, (prm.N, 2))
+        ubar[rng.random(prm.N) < 0.3] = rng.uniform(-4e-4, 4e-4, 2)  # below 1e-3: use ref
+        ref = rng.uniform(-3, 3, (prm.N + 1, 2)) if case % 2 else rng.uniform(-3, 3, (1, 2))
+        if case % 5 == 0:
+            ref[:] = p  # nothing defines a direction: the heading
+        u_now = rng.uniform(-0.5, 0.5, 2)
+        rev = -1.0 if v_reverse is None else v_reverse  # < 0: no reverse row
+        gain = prm.tau / prm.epsilon
+        G, g, th, drift = _input_planes(
+            theta, ubar, ref, p, gain, prm.v_max, rel, off, rev, prm.du_max, u_now
+        )
+        G_np, g_np, th_np, e = _input_planes_numpy(theta, ubar, ref, p, prm)
+        sides = prm.speed_polygon_sides
+        np.testing.assert_allclose(th, th_np, rtol=0, atol=1e-12)
+        # the turn drift: u_bar_k rotated by the stage's heading change, less u_bar_k
+        a = np.diff(th_np)
+        c, sn = np.cos(a), np.sin(a)
+        ub = ubar[:-1]
+        turned = np.column_stack((c * ub[:, 0] - sn * ub[:, 1], sn * ub[:, 0] + c * ub[:, 1]))
+        np.testing.assert_allclose(drift, turned - ub, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(G[:, :sides], G_np, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(g[:, :sides], g_np, rtol=0, atol=1e-15)
+        assert G.shape[1] == sides + (v_reverse is not None)
+        if v_reverse is not None:
+            ramp = 0.75 * prm.du_max * np.arange(1, prm.N + 1)
+            bound = np.maximum(v_reverse, -(e[0] @ u_now) - ramp)
+            np.testing.assert_allclose(G[:, sides], -e, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(g[:, sides], bound, rtol=0, atol=1e-12)
+
+
+def test_compiled_body_rows_match_numpy():
+    from crowdplan.tracking.wheelchair import _body_qp_data
+
+    rng = np.random.default_rng(5)
+    tau, hard, soft = 0.2, 0.45, 0.7
+    for _ in range(100):
+        n, m_p, m_b = 15, rng.integers(0, 6), rng.integers(0, 6)
+        headings = rng.uniform(-4, 4, n)
+        normals = rng.normal(size=(m_p, 2))
+        h_p = rng.uniform(0, 2, m_p)
+        bn = rng.normal(size=(m_b, 2))
+        bn /= np.hypot(*bn.T)[:, None]
+        axle = rng.uniform(-2, 2, 2)
+        # bn . axle summed as the kernel does: touching (dist 0) must be 0 on both sides
+        at = bn[:, 0] * axle[0] + bn[:, 1] * axle[1]
+        b0 = at + rng.choice([0.0, 0.3, 1.5], m_b) * rng.random(m_b)  # some touching
+        B, H, h, S, s_rel, bl, soft_l = _body_qp_data(headings, tau, normals, h_p, bn, b0, axle,
+                                                      hard, soft)  # fmt: skip
+        e = np.column_stack((np.cos(headings), np.sin(headings)))
+        B_np = np.zeros((n, 4, 2))
+        B_np[:, 0, 0] = B_np[:, 1, 1] = tau
+        B_np[:, 2:, :] = tau * e[:, :, None] * e[:, None, :]
+        dist = b0 - at
+        bl_np = b0 - np.minimum(hard, dist)
+        soft_np = np.where(dist > 0, b0 - soft, b0)
+        np.testing.assert_allclose(B, B_np, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(bl, bl_np, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(soft_l, soft_np, rtol=0, atol=1e-12)
+        H_np = np.zeros((m_p + m_b, 4))
+        H_np[:m_p, :2], H_np[m_p:, 2:] = normals, bn
+        np.testing.assert_array_equal(H, H_np)
+        np.testing.assert_array_equal(S, H_np[m_p:])
+        np.testing.assert_allclose(h, np.concatenate((h_p, bl_np - at)), atol=1e-12)
+        np.testing.assert_allclose(s_rel, soft_np - at, rtol=0, atol=1e-12)

@@ -301,7 +301,7 @@ def as_state(state: ArrayLike) -> NDArray[np.float64]:
     s = np.array(state, dtype=float).reshape(-1)
     if s.shape[0] not in (3, 5):
         raise InvalidArgument(f"state must be (x, y, theta) or (x, y, theta, v, w), got {s.shape}")
-    if not np.all(np.isfinite(s)):
+    if not np.isfinite(s).all():
         raise InvalidArgument(f"state is not finite: {s.tolist()}")
     return s
 

@@ -13,8 +13,11 @@ subject to, for every stage,
 * an input box ``u_min <= u_k <= u_max`` (fixed),
 * ``n_input_planes`` input half-planes ``G_k u_k <= g_k`` whose values may
   change at every solve (a polygon, e.g. a speed limit rotated each step),
-* a per-axis rate limit ``|u_k - u_{k-1}| <= du_max`` where ``u_{-1}`` is the
-  input applied last (omit it and the first stage is free),
+* a per-axis rate limit ``|u_k - u_{k-1} - d_k| <= du_max`` where ``u_{-1}`` is
+  the input applied last (omit it and the first stage is free) and ``d_k``
+  (``d_0 = 0``; zero unless given to :meth:`LinearMPC.solve` as
+  ``rate_drift``) is a change the input undergoes between stages by itself --
+  e.g. a velocity that turns with the robot's heading,
 * ``n_state_planes`` state half-planes ``H_k x_k <= h_k`` on ``x_1 .. x_N``
   (obstacles), changing at every solve; unused slots are inactive;
 * ``n_soft_state_planes`` *soft* state half-planes ``S_k x_k <= s_k + e_k``
@@ -339,6 +342,8 @@ class MPCProblem:
         The input matrix of each stage.
     soft_state_planes : (S (N, n_soft, nx), s (N, n_soft))
         The soft state planes, for x_1 .. x_N.
+    rate_drift : ndarray (N - 1, nu) or None
+        ``d_1 .. d_{N-1}`` of the rate limit (zeros when not given).
     """
 
     x0: NDArray[np.float64]
@@ -348,6 +353,7 @@ class MPCProblem:
     state_planes: tuple[NDArray[np.float64], NDArray[np.float64]]
     B: NDArray[np.float64] | None = None
     soft_state_planes: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+    rate_drift: NDArray[np.float64] | None = None
 
 
 class _Layout:
@@ -487,16 +493,15 @@ class _Layout:
         return mat, var_pos
 
 
-def _padded(planes, slots: int):
-    """Plane data ``(coef (N, m, d), off (N, m))`` padded to ``slots`` unused slots."""
-    coef, off = planes
-    n, m, d = coef.shape
-    if m >= slots:
-        return coef, off
-    c = np.zeros((n, slots, d))
-    o = np.full((n, slots), _INF)
-    c[:, :m], o[:, :m] = coef, off
-    return c, o
+def _stage_planes(planes, n: int, slots: int, dim: int):
+    """Planes as given (``(M, d)`` or ``(N, M, d)``, or None) as ``(coef (N, slots, d),
+    off (N, slots))``, unused slots with zero coefficients and ``inf`` offsets."""
+    coef, off = np.zeros((n, slots, dim)), np.full((n, slots), _INF)
+    if planes is not None:
+        g_mat, g_vec = planes
+        m = g_mat.shape[-2]
+        coef[:, :m], off[:, :m] = g_mat, g_vec
+    return coef, off
 
 
 def _moved_duals(y: NDArray[np.float64], old: _Layout, new: _Layout) -> NDArray[np.float64]:
@@ -573,6 +578,67 @@ def _violation(indptr, indices, data, z, lo, hi):
     return worst
 
 
+@nb.njit(cache=True, nogil=True)
+def _scatter_planes(data, hi, pos, row0, coef, off, n, slots):
+    """Plane coefficients into the matrix data (at ``pos``), offsets into ``hi``.
+
+    ``coef (S, m, d)``, ``off (S, m)`` with ``S`` 1 (the same planes at every
+    stage) or ``n``; slots ``m .. slots - 1`` become ``0 . x <= inf`` (unused).
+    """
+    m, d = coef.shape[1], coef.shape[2]
+    for k in range(n):
+        src = 0 if coef.shape[0] == 1 else k
+        for j in range(slots):
+            r = k * slots + j
+            used = j < m
+            hi[row0 + r] = off[src, j] if used else np.inf
+            for i in range(d):
+                data[pos[r * d + i]] = coef[src, j, i] if used else 0.0
+
+
+@nb.njit(cache=True, nogil=True)
+def _linear_cost_kernel(r, Q, P, n_input, q_slack):
+    """OSQP's ``q``: ``-Q r_k`` per stage, ``-P r_N``, zeros for the inputs, the slacks' ``q``."""
+    stages, nx = r.shape
+    q = np.zeros(stages * nx + n_input + len(q_slack))
+    for k in range(stages):
+        W = P if k == stages - 1 else Q
+        for i in range(nx):
+            acc = 0.0
+            for j in range(nx):
+                acc += r[k, j] * W[j, i]
+            q[k * nx + i] = -acc
+    q[stages * nx + n_input :] = q_slack
+    return q
+
+
+@nb.njit(cache=True, nogil=True)
+def _tighten_kernel(lo, hi, pull):
+    """``lo + pull``, ``hi - pull``; where they cross, both at the middle of ``lo, hi``."""
+    lo_t, hi_t = lo + pull, hi - pull
+    for i in range(len(lo)):
+        if lo_t[i] > hi_t[i]:
+            lo_t[i] = hi_t[i] = 0.5 * (lo[i] + hi[i])
+    return lo_t, hi_t
+
+
+@nb.njit(cache=True, nogil=True)
+def _cost_kernel(x, r, u, Q, P, R):
+    """``sum_k |x_k - r_k|_Q^2 + |u_k|_R^2 + |x_N - r_N|_P^2``."""
+    total = 0.0
+    stages, nx = x.shape
+    for k in range(stages):
+        W = P if k == stages - 1 else Q
+        for i in range(nx):
+            for j in range(nx):
+                total += (x[k, i] - r[k, i]) * W[i, j] * (x[k, j] - r[k, j])
+    for k in range(u.shape[0]):
+        for i in range(u.shape[1]):
+            for j in range(u.shape[1]):
+                total += u[k, i] * R[i, j] * u[k, j]
+    return total
+
+
 class LinearMPC:
     """Linear MPC on OSQP: one ``setup``, then updates and warm starts.
 
@@ -612,11 +678,15 @@ class LinearMPC:
         Built on first access: the control loop does not pay for it.
         """
         if self._problem is None and self._problem_parts is not None:
-            x0, ref, u_prev, inp, sta, b_stages, soft = self._problem_parts
-            n_state, n_soft = self.config.n_state_planes, self.config.n_soft_state_planes
+            x0, ref, u_prev, inp, sta, b_stages, soft, drift = self._problem_parts
+            cfg = self.config
+            n, nx = cfg.N, cfg.nx
             self._problem = MPCProblem(
-                x0, ref, u_prev, inp, _padded(sta, n_state), b_stages, _padded(soft, n_soft)
-            )
+                x0, ref, u_prev, _stage_planes(inp, n, cfg.n_input_planes, cfg.nu),
+                _stage_planes(sta, n, cfg.n_state_planes, nx), b_stages,
+                _stage_planes(soft, n, cfg.n_soft_state_planes, nx),
+                np.zeros((n - 1, cfg.nu)) if drift is None else drift,
+            )  # fmt: skip
         return self._problem
 
     # -- set-up -------------------------------------------------------------
@@ -714,6 +784,7 @@ class LinearMPC:
         state_planes: tuple[ArrayLike, ArrayLike] | None = None,
         soft_state_planes: tuple[ArrayLike, ArrayLike] | None = None,
         B: ArrayLike | None = None,
+        rate_drift: ArrayLike | None = None,
     ) -> MPCSolution:
         """Solve for the current state; never raises on solver trouble.
 
@@ -735,6 +806,8 @@ class LinearMPC:
         B : array_like (N, nx, nu), optional
             Input matrix of each stage (config ``time_varying_B`` only);
             omitted, every stage uses the config's ``B``.
+        rate_drift : array_like (N - 1, nu), optional
+            ``d_1 .. d_{N-1}`` of the rate limit (module notes); omitted, zero.
 
         Raises
         ------
@@ -755,6 +828,7 @@ class LinearMPC:
             r0 = self._layout.rate.start
             lo[r0 : r0 + cfg.nu] = up - cfg.du_max
             hi[r0 : r0 + cfg.nu] = up + cfg.du_max
+        drift = self._rate_drift(rate_drift, lo, hi)
         data = self._A.data.copy()
         b_stages = self._fill_b(data, B)
         inp = self._fill_planes(
@@ -765,7 +839,7 @@ class LinearMPC:
         soft = self._fill_planes(data, hi, soft_state_planes, "soft state", lay.soft, lay.n_soft)
         q = self._linear_cost(x_ref)
         u_given = None if u_prev is None else np.array(u_prev, dtype=float)
-        self._problem_parts = (x0a, self._ref, u_given, inp, sta, b_stages, soft)
+        self._problem_parts = (x0a, self._ref, u_given, inp, sta, b_stages, soft, drift)
         self._problem = None
         self._A.data[:] = data
         lo_t, hi_t = self._tightened(lo, hi)
@@ -786,14 +860,9 @@ class LinearMPC:
             return lo.copy(), hi.copy()
         # Not the slacks' own bound e >= 0 (``_Layout.inequality``): pulled in, it would
         # make every stage pay e = backoff of the soft penalty (about 10 % of a typical
-        # tracking cost); a slack a hair below 0 only tightens its soft planes.
-        pull = b * self._layout.inequality
-        lo_t, hi_t = lo + pull, hi - pull
-        crossed = lo_t > hi_t  # a bound gap narrower than 2 b: use its middle
-        if crossed.any():
-            mid = 0.5 * (lo[crossed] + hi[crossed])
-            lo_t[crossed] = hi_t[crossed] = mid
-        return lo_t, hi_t
+        # tracking cost); a slack a hair below 0 only tightens its soft planes.  A bound
+        # gap narrower than 2 b is set to its middle.
+        return _tighten_kernel(lo, hi, b * self._layout.inequality)
 
     def _shifted(self, x0: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The last solution moved one step ahead: the receding-horizon guess.
@@ -815,7 +884,7 @@ class LinearMPC:
 
     def _vector(self, a: ArrayLike, n: int, name: str) -> NDArray[np.float64]:
         v = np.asarray(a, dtype=float).reshape(-1)
-        if v.shape != (n,) or not np.all(np.isfinite(v)):
+        if v.shape != (n,) or not np.isfinite(v).all():
             raise InvalidArgument(
                 f"{name} must be {n} finite numbers, got {np.asarray(a).tolist()}"
             )
@@ -826,16 +895,30 @@ class LinearMPC:
         r = np.asarray(x_ref, dtype=float)
         if r.shape == (cfg.nx,):
             r = np.broadcast_to(r, (cfg.N + 1, cfg.nx))
-        if r.shape != (cfg.N + 1, cfg.nx) or not np.all(np.isfinite(r)):
+        if r.shape != (cfg.N + 1, cfg.nx) or not np.isfinite(r).all():
             raise InvalidArgument(
                 f"x_ref must be finite with shape ({cfg.nx},) or ({cfg.N + 1}, {cfg.nx})"
             )
         self._ref = r
-        qx = np.empty((cfg.N + 1, cfg.nx))
-        qx[:-1] = -r[:-1] @ cfg.Q  # Q symmetric
-        qx[-1] = -r[-1] @ cfg.P
         qe = np.full(self._layout.n_slack, 0.5 * cfg.soft_linear)
-        return np.concatenate((qx.reshape(-1), np.zeros(cfg.N * cfg.nu), qe))
+        return _linear_cost_kernel(r, cfg.Q, cfg.P, cfg.N * cfg.nu, qe)
+
+    def _rate_drift(self, rate_drift: ArrayLike | None, lo, hi) -> NDArray[np.float64] | None:
+        """Shift the rate rows of stages 1 .. N-1 by ``rate_drift``; returns it (a copy)."""
+        if rate_drift is None:
+            return None
+        cfg, rate = self.config, self._layout.rate
+        if rate is None:
+            raise InvalidArgument("rate_drift given but the config has no du_max")
+        d = np.array(rate_drift, dtype=float)
+        if d.shape != (cfg.N - 1, cfg.nu) or not np.isfinite(d).all():
+            raise InvalidArgument(
+                f"rate_drift must be finite with shape ({cfg.N - 1}, {cfg.nu}), got {d.shape}"
+            )
+        later = slice(rate.start + cfg.nu, rate.stop)
+        lo[later] += d.reshape(-1)
+        hi[later] += d.reshape(-1)
+        return d
 
     def _fill_b(self, data, B: ArrayLike | None) -> NDArray[np.float64]:
         """Write the stages' input matrices into the matrix data; returns them (N, nx, nu)."""
@@ -846,7 +929,7 @@ class LinearMPC:
             if not cfg.time_varying_B:
                 raise InvalidArgument("B given but the config is not time_varying_B")
             stages = np.asarray(B, dtype=float)
-            if stages.shape != (cfg.N, cfg.nx, cfg.nu) or not np.all(np.isfinite(stages)):
+            if stages.shape != (cfg.N, cfg.nx, cfg.nu) or not np.isfinite(stages).all():
                 raise InvalidArgument(
                     f"B must be finite with shape ({cfg.N}, {cfg.nx}, {cfg.nu}), got {stages.shape}"
                 )
@@ -856,23 +939,26 @@ class LinearMPC:
         return self._b_stages
 
     def _fill_planes(self, data, hi, planes, name: str, rows: slice, slots: int):
-        """Write plane coefficients into the matrix data and offsets into ``hi``."""
-        dim = self.config.nu if name == "input" else self.config.nx
+        """Write plane coefficients into the matrix data and offsets into ``hi``.
+
+        Returns a copy of the planes as given (validated), or None.
+        """
+        cfg = self.config
+        dim = cfg.nu if name == "input" else cfg.nx
         if slots == 0:
             if planes is not None and np.asarray(planes[0]).size:
                 raise InvalidArgument(f"{name} planes given but the config has no slots for them")
-            return np.zeros((self.config.N, 0, dim)), np.zeros((self.config.N, 0))
-        cfg = self.config
-        dim = cfg.nu if name == "input" else cfg.nx
-        coef = np.zeros((cfg.N, slots, dim))
-        off = np.full((cfg.N, slots), _INF)  # unused slot: 0 . x <= inf
+            return None
+        given = None
+        coef, off = np.zeros((1, 0, dim)), np.zeros((1, 0))
         if planes is not None:
-            g_mat, g_vec = self._planes_array(planes, name, dim, slots)
-            m = g_mat.shape[-2]
-            coef[:, :m], off[:, :m] = g_mat, g_vec  # (M, dim) planes broadcast over stages
-        data[self._var_pos[self._slot_range(rows)]] = coef.reshape(-1)
-        hi[rows] = off.reshape(-1)
-        return coef, off
+            given = tuple(a.copy() for a in self._planes_array(planes, name, dim, slots))
+            coef, off = given
+            if coef.ndim == 2:  # (M, dim) planes: the same at every stage
+                coef, off = coef[None], off[None]
+        pos = self._var_pos[self._slot_range(rows)]
+        _scatter_planes(data, hi, pos, rows.start, coef, off, cfg.N, slots)
+        return given
 
     def _slot_range(self, rows: slice) -> slice:
         lay = self._layout
@@ -897,7 +983,7 @@ class LinearMPC:
             )
         if g_mat.shape[-2] > slots:
             raise InvalidArgument(f"{g_mat.shape[-2]} {name} planes given, only {slots} slots")
-        if not (np.all(np.isfinite(g_mat)) and not np.any(np.isnan(g_vec))):
+        if not (np.isfinite(g_mat).all() and not np.isnan(g_vec).any()):
             raise InvalidArgument(f"{name} planes contain non-finite values")
         return g_mat, g_vec
 
@@ -954,13 +1040,11 @@ class LinearMPC:
         """``J`` of the docstring (with the slack penalty), recomputed from the
         solution (OSQP's objective lacks the constant ``r' Q r`` terms)."""
         cfg = self.config
-        r = self._ref
-        e = x - r
-        stage = np.vdot(e[:-1] @ cfg.Q, e[:-1]) + np.vdot(u @ cfg.R, u)
+        stage = _cost_kernel(x, self._ref, u, cfg.Q, cfg.P, cfg.R)
         soft = 0.0
         if slack is not None:
             soft = float(cfg.soft_quadratic * slack @ slack + cfg.soft_linear * slack.sum())
-        return float(stage + e[-1] @ cfg.P @ e[-1]) + soft
+        return float(stage) + soft
 
     def _unpolished(self, res) -> bool:
         """Whether polishing was requested and failed on this result."""
@@ -974,7 +1058,7 @@ class LinearMPC:
             osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE,
         ):
             return "infeasible", math.inf
-        if res.x is None or not np.all(np.isfinite(res.x)):
+        if res.x is None or not np.isfinite(res.x).all():
             return "failed", math.inf
         A = self._A
         viol = float(_violation(A.indptr, A.indices, A.data, res.x, lo, hi))

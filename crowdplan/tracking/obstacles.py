@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Literal
 
 import numba as nb
@@ -371,16 +372,38 @@ def half_planes(
     return planes_unchecked(polys, pa, margin)
 
 
+@dataclass(frozen=True, eq=False)
+class PackedPolygons:
+    """Validated polygons in one array: polygon ``j`` is ``verts[starts[j]:starts[j + 1]]``.
+
+    What the compiled half-plane rule reads; a tracker packs a step's
+    obstacles once for its several calls.  ``len()`` is the polygon count.
+    """
+
+    verts: NDArray[np.float64]
+    starts: NDArray[np.int64]
+
+    def __len__(self) -> int:
+        return len(self.starts) - 1
+
+
+def pack_polygons(polys: list[NDArray[np.float64]]) -> PackedPolygons:
+    """Pack polygons already validated (:func:`crowdplan.tracking.base.as_obstacles`)."""
+    starts = np.zeros(len(polys) + 1, dtype=np.int64)
+    if not polys:
+        return PackedPolygons(np.zeros((0, 2)), starts)
+    np.cumsum([len(q) for q in polys], out=starts[1:])
+    return PackedPolygons(np.concatenate(polys), starts)
+
+
 def planes_unchecked(
-    polys: list[NDArray[np.float64]], pa: NDArray[np.float64], margin: float
+    polys: list[NDArray[np.float64]] | PackedPolygons, pa: NDArray[np.float64], margin: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """:func:`half_planes` for input already validated (the trackers' hot path)."""
-    if not polys:
+    packed = polys if isinstance(polys, PackedPolygons) else pack_polygons(polys)
+    if not len(packed):
         return np.zeros((0, 2)), np.zeros(0)
-    counts = np.fromiter((len(q) for q in polys), dtype=np.int64, count=len(polys))
-    starts = np.zeros(len(polys) + 1, dtype=np.int64)
-    np.cumsum(counts, out=starts[1:])
-    return _planes_kernel(np.concatenate(polys), starts, pa, float(margin))
+    return _planes_kernel(packed.verts, packed.starts, pa, float(margin))
 
 
 def nearest_planes(

@@ -51,6 +51,19 @@ Comfort limit.  ``|u_x(k) - u_x(k-1)| <= a_max tau`` and the same in ``y``,
 where ``u(-1)`` is the velocity of P now: from the measured ``(v, w)`` when
 the state has 5 entries, otherwise the last command.
 
+Turn drift (a deviation, ``turn_drift``).  The chair holds ``(v, w)`` over a
+step, so P's velocity turns with the heading: a stage that starts with ``u``
+ends with ``R(w tau) u``, and the next stage's change is measured from there.
+Turning at 0.4 rad/s at full speed this is 0.044 m/s a step, more than the
+comfort limit itself.  A plan that ignores it brakes as late as the limit
+allows, and each step the turn takes back what the plan meant to brake: in a
+turn towards a wall the QP went infeasible at 0.55 m/s, 0.19 m from it, and
+the braking ended in the wall (a box run of the slow test suite).  So the
+rate rows of stages ``k >= 1`` are ``|u_k - u_{k-1} - d_k| <= a_max tau`` with
+``d_k = (R(dth_{k-1}) - I) u_bar_{k-1}``, the drift of the previous plan's
+input over its predicted heading change (:meth:`LinearMPC.solve`,
+``rate_drift``): the plan brakes where the chair will be able to.
+
 Reverse limit (a deviation).  The point-P law drives P in any direction,
 so a chair facing away from its path backs along it at full speed (and
 a reversing P-controlled chair is unstable in heading: it swings round in a
@@ -224,7 +237,7 @@ from crowdplan.tracking.base import (
     wrap_angle,
 )
 from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig, MPCSolution
-from crowdplan.tracking.obstacles import nearest_planes, planes_unchecked
+from crowdplan.tracking.obstacles import nearest_planes, pack_polygons, planes_unchecked
 
 __all__ = [
     "MU_X",
@@ -340,6 +353,10 @@ class WheelchairParams:
     v_reverse_max : float or None
         Largest reverse speed of the axle the MPC may plan, m/s (module notes,
         "Reverse limit"); ``None``: as fast as forwards (the source).
+    turn_drift : bool
+        Model the turn of P's velocity over a step in the comfort limit's
+        later stages (module notes, "Turn drift"); False: the source's
+        ``|u_k - u_{k-1}| <= a_max tau``.
     """
 
     epsilon: float = 0.5
@@ -376,6 +393,7 @@ class WheelchairParams:
     stall_window: int = 15
     stall_move: float = 0.1
     v_reverse_max: float | None = 0.0
+    turn_drift: bool = True
 
     def __post_init__(self) -> None:
         positive = (
@@ -492,14 +510,97 @@ def speed_polygon(
 
 
 @nb.njit(cache=True, nogil=True)
-def _heading_rollout(theta, ubar, gain):
-    """``th_{k+1} = th_k + gain (u_y cos th_k - u_x sin th_k)`` over the stages, compiled."""
-    out = np.empty(len(ubar))
+def _input_planes(theta, ubar, ref, p, gain, v_max, rel, off, v_reverse, du_max, u_now):
+    """Per stage, the speed polygon, the reverse row and the predicted heading (compiled).
+
+    ``ubar (N, 2)``: the previous plan's inputs shifted by one stage; ``ref``
+    ``(1, 2)`` or ``(N + 1, 2)``: P's references; ``rel, off``:
+    :func:`_polygon_faces`.  Returns ``G (N, F, 2)``, ``g (N, F)``, the
+    headings ``th_0 .. th_{N-1}`` at the start of each stage (``th_0 =
+    theta``) and the turn drift ``d_1 .. d_{N-1}`` (module notes, "Turn
+    drift"): ``(R(th_k - th_{k-1}) - I) ubar_{k-1}``.
+
+    * Speed limit (module notes, "Speed limit"): stage ``k``'s polygon is
+      :func:`speed_polygon` about the direction of ``ubar_k``; where that is
+      below 1e-3 m/s, the direction to the stage's reference; where that too is
+      undefined, the heading ``theta``.
+    * Headings: each stage holds the ``(v, w)`` of the point-P law for its
+      input at the heading the stage starts with, which is what the chair
+      executes: ``th_{k+1} = th_k + gain (u_y cos th_k - u_x sin th_k)``,
+      ``gain = tau / epsilon``.
+    * Reverse limit (``v_reverse`` >= 0; negative: no row), module notes
+      "Reverse limit": stage ``k``'s last row is ``-e_k . u_k <= max(v_reverse,
+      r - (k + 1) 0.75 du_max)`` with ``e_k`` the stage's heading and ``r`` the
+      reverse speed now: a chair already reversing faster must slow down, at
+      3/4 of the comfort limit.  Along any fixed direction the per-axis rate
+      limit allows a change of ``du_max`` per step, so the ramp alone does not
+      make the QP infeasible; the quarter left is room for the solver's
+      back-off and the heading's change along the horizon (at the full limit
+      the ramp was infeasible by the back-off).
+    """
+    n, sides = len(ubar), len(rel)
+    faces = sides + (1 if v_reverse >= 0.0 else 0)
+    G, g, headings = np.empty((n, faces, 2)), np.empty((n, faces)), np.empty(n)
     th = theta
-    for k in range(len(ubar)):
+    for k in range(n):
+        dx, dy = ubar[k, 0], ubar[k, 1]
+        if math.hypot(dx, dy) < 1e-3:
+            r = min(k, len(ref) - 1)
+            dx, dy = ref[r, 0] - p[0], ref[r, 1] - p[1]
+        phi = theta if math.hypot(dx, dy) < 1e-9 else math.atan2(dy, dx)
+        for j in range(sides):
+            G[k, j, 0], G[k, j, 1] = math.cos(phi + rel[j]), math.sin(phi + rel[j])
+            g[k, j] = v_max * off[j]
+        headings[k] = th
         th += gain * (ubar[k, 1] * math.cos(th) - ubar[k, 0] * math.sin(th))
-        out[k] = th
-    return out
+    drift = np.empty((n - 1, 2))
+    for k in range(n - 1):  # over stage k: dth = th_{k+1} - th_k
+        dth = headings[k + 1] - headings[k]
+        c, s = math.cos(dth) - 1.0, math.sin(dth)
+        drift[k, 0] = c * ubar[k, 0] - s * ubar[k, 1]
+        drift[k, 1] = s * ubar[k, 0] + c * ubar[k, 1]
+    if faces > sides:
+        now = -(math.cos(theta) * u_now[0] + math.sin(theta) * u_now[1])
+        for k in range(n):
+            G[k, sides, 0], G[k, sides, 1] = -math.cos(headings[k]), -math.sin(headings[k])
+            g[k, sides] = max(v_reverse, now - 0.75 * du_max * (k + 1))
+    return G, g, headings, drift
+
+
+@nb.njit(cache=True, nogil=True)
+def _body_qp_data(headings, tau, normals, h_p, bn, b0, axle, hard, soft):
+    """The (P, axle) QP's stage matrices and planes (module notes, "Footprint"), compiled.
+
+    ``normals, h_p``: P's planes, offsets already relative to P; ``bn, b0``:
+    the axle's planes through each obstacle's closest point.  Returns ``B (N,
+    4, 2)`` (P moves with ``u``, the axle along its heading ``e_k``: ``tau e_k
+    e_k^T u``), the hard planes ``H (m_p + m_b, 4)``, ``h`` relative to (P,
+    axle), the soft planes' ``S (m_b, 4)``, ``s`` relative to the axle, and,
+    in world coordinates, the axle's hard offsets (``b0`` less the smaller of
+    ``hard`` and the distance now) and soft offsets (``b0 - soft``; as the hard
+    plane when inside or touching).
+    """
+    n, m_p, m_b = len(headings), len(h_p), len(b0)
+    B = np.zeros((n, 4, 2))
+    for k in range(n):
+        c, s = math.cos(headings[k]), math.sin(headings[k])
+        B[k, 0, 0] = B[k, 1, 1] = tau
+        B[k, 2, 0], B[k, 2, 1] = tau * c * c, tau * c * s
+        B[k, 3, 0], B[k, 3, 1] = tau * s * c, tau * s * s
+    H, h = np.zeros((m_p + m_b, 4)), np.empty(m_p + m_b)
+    S, s_rel = np.zeros((m_b, 4)), np.empty(m_b)
+    hard_off, soft_off = np.empty(m_b), np.empty(m_b)
+    for i in range(m_p):
+        H[i, 0], H[i, 1], h[i] = normals[i, 0], normals[i, 1], h_p[i]
+    for i in range(m_b):
+        at = bn[i, 0] * axle[0] + bn[i, 1] * axle[1]
+        dist = b0[i] - at  # 0 if touching or inside
+        hard_off[i] = b0[i] - min(hard, dist)
+        soft_off[i] = b0[i] - soft if dist > 0 else b0[i]
+        H[m_p + i, 2], H[m_p + i, 3] = bn[i, 0], bn[i, 1]
+        S[i, 2], S[i, 3] = bn[i, 0], bn[i, 1]
+        h[m_p + i], s_rel[i] = hard_off[i] - at, soft_off[i] - at
+    return B, H, h, S, s_rel, hard_off, soft_off
 
 
 @functools.lru_cache(maxsize=16)
@@ -510,6 +611,13 @@ def _polygon_faces(sides: int, halfwidth: float) -> tuple[NDArray[np.float64], N
     off = np.concatenate(([math.cos(halfwidth)], np.full(sides - 1, math.cos(gap / 2))))
     rel.flags.writeable = off.flags.writeable = False  # shared by every call
     return rel, off
+
+
+def _stages(a, n: int) -> NDArray[np.float64]:
+    """``a`` (one point, or one per stage) as a new ``(n + 1, 2)`` array."""
+    out = np.empty((n + 1, 2))
+    out[:] = a
+    return out
 
 
 class WheelchairMPC:
@@ -585,7 +693,7 @@ class WheelchairMPC:
 
     def step(self, state: ArrayLike, t: float, obstacles: Sequence[ArrayLike] = ()) -> Command:
         """One control cycle: returns the command to apply for ``tau`` seconds."""
-        s, t, obs = as_state(state), as_time(t), as_obstacles(obstacles)
+        s, t, obs = as_state(state), as_time(t), pack_polygons(as_obstacles(obstacles))
         u_now = self._p_velocity_now(s)
         if self._path is None:
             return self._emit_zero("idle")
@@ -739,13 +847,13 @@ class WheelchairMPC:
         ref = self._reference(p, t)
         normals, offsets = self._obstacle_planes(obs, p, prm.robot_radius)
         info: dict = {"half_planes": (normals, offsets)}
-        G, g = speed_polygon(self._directions(p, ref, s[2], u_now), prm.v_max,
-                             prm.speed_polygon_sides, prm.speed_face_halfwidth)  # fmt: skip
-        # Headings at the start of each stage: now, then the previous plan's prediction.
-        headings = np.concatenate(([s[2]], self._predicted_headings(s[2], u_now)[:-1]))
-        if prm.v_reverse_max is not None:
-            G_r, g_r = self._reverse_rows(headings, u_now)
-            G, g = np.concatenate((G, G_r), axis=1), np.concatenate((g, g_r), axis=1)
+        rel, off = _polygon_faces(prm.speed_polygon_sides, prm.speed_face_halfwidth)
+        v_rev = -1.0 if prm.v_reverse_max is None else prm.v_reverse_max
+        G, g, headings, drift = _input_planes(
+            s[2], self._ubar(u_now), np.reshape(ref, (-1, 2)), p, prm.tau / prm.epsilon,
+            prm.v_max, rel, off, v_rev, prm.du_max, u_now,
+        )  # fmt: skip
+        drift = drift if prm.turn_drift else None
         # Solve in coordinates centred on P (and on the axle): the model is
         # translation invariant, and OSQP's relative tolerance scales with |z|,
         # so far from the world origin absolute positions would loosen every
@@ -753,18 +861,18 @@ class WheelchairMPC:
         if prm.body_radius is None:
             sol = self.mpc.solve(
                 np.zeros(2), ref - p, u_prev=u_now, input_planes=(G, g),
-                state_planes=(normals, offsets - normals @ p),
+                state_planes=(normals, offsets - normals @ p), rate_drift=drift,
             )  # fmt: skip
             centre = p
         else:
             sol, centre = self._solve_with_body(
-                s, p, t, ref, u_now, obs, (G, g), normals, offsets, info, headings
+                s, p, t, ref, u_now, obs, (G, g), normals, offsets, info, headings, drift
             )
         if sol.ok:
             assert sol.x is not None
             sol = dataclasses.replace(sol, x=sol.x + centre)
         if "reference" not in info:
-            info["reference"] = np.broadcast_to(ref, (prm.N + 1, 2)).copy()
+            info["reference"] = _stages(ref, prm.N)
         info.update(goal_index=self._goal, mpc=sol)
         if not sol.ok:
             return self._brake(s, p, u_now, sol, info)
@@ -776,37 +884,28 @@ class WheelchairMPC:
         return self._emit(s, sol.u[0], "tracking", sol.solve_time_s, dict(info, **extra))
 
     def _solve_with_body(
-        self, s, p, t, ref, u_now, obs, input_planes, normals, offsets, info, headings
+        self, s, p, t, ref, u_now, obs, input_planes, normals, offsets, info, headings, drift
     ):
         """The QP with the axle as extra state (module notes, "Footprint")."""
         prm = self.params
+        n = prm.N
         axle = s[:2].copy()
         # b0 = bn . (closest point); the soft margin is the one that binds first
         bn, b0 = self._obstacle_planes(obs, axle, 0.0, prm.body_radius + prm.body_margin)
-        dist = b0 - bn @ axle  # distance to each obstacle (0 if touching or inside)
-        bl = b0 - np.minimum(prm.body_radius + prm.body_hard_margin, dist)  # hard
-        soft_l = b0 - (prm.body_radius + prm.body_margin)  # desired, soft
-        e = np.column_stack((np.cos(headings), np.sin(headings)))
-        B = np.zeros((prm.N, 4, 2))
-        B[:, 0, 0] = B[:, 1, 1] = prm.tau
-        B[:, 2:, :] = prm.tau * e[:, :, None] * e[:, None, :]  # axle moves along e_k
-        m_p, m_b = len(offsets), len(bl)
-        H = np.zeros((m_p + m_b, 4))
-        H[:m_p, :2], H[m_p:, 2:] = normals, bn
-        h = np.concatenate((offsets - normals @ p, bl - bn @ axle))
-        ref4 = np.zeros((prm.N + 1, 4))
+        B, H, h, S, s_rel, bl, soft_l = _body_qp_data(
+            headings, prm.tau, normals, offsets - normals @ p, bn, b0, axle,
+            prm.body_radius + prm.body_hard_margin, prm.body_radius + prm.body_margin,
+        )  # fmt: skip
+        ref4 = np.zeros((n + 1, 4))
         if prm.axle_weight > 0:
             axle_ref, ref = self._body_references(axle, t, ref)
-            ref4[:, 2:] = np.broadcast_to(axle_ref - axle, (prm.N + 1, 2))
-            info["axle_reference"] = np.broadcast_to(axle_ref, (prm.N + 1, 2)).copy()
-            info["reference"] = np.broadcast_to(ref, (prm.N + 1, 2)).copy()
-        ref4[:, :2] = np.broadcast_to(ref - p, (prm.N + 1, 2))
-        S = np.zeros((m_b, 4))
-        S[:, 2:] = bn
-        soft_l = np.where(dist > 0, soft_l, b0)  # inside or touching: as the hard plane
+            ref4[:, 2:] = axle_ref - axle
+            info["axle_reference"] = _stages(axle_ref, n)
+            info["reference"] = _stages(ref, n)
+        ref4[:, :2] = ref - p
         sol = self.mpc.solve(
             np.zeros(4), ref4, u_prev=u_now, input_planes=input_planes,
-            state_planes=(H, h), soft_state_planes=(S, soft_l - bn @ axle), B=B,
+            state_planes=(H, h), soft_state_planes=(S, s_rel), B=B, rate_drift=drift,
         )  # fmt: skip
         info["body_half_planes"] = (bn, bl)
         info["body_soft_half_planes"] = (bn, soft_l)
@@ -830,53 +929,12 @@ class WheelchairMPC:
             normals, offsets = normals[near], offsets[near]
         return nearest_planes(normals, offsets, point, prm.max_obstacles)
 
-    def _reverse_rows(self, headings, u_now):
-        """The reverse limit as one input plane per stage (module notes, "Reverse limit").
-
-        Stage ``k``: ``-e_k . u_k <= max(v_reverse_max, r - (k + 1) 0.75 a_max tau)``
-        with ``e_k`` the stage's predicted heading and ``r`` the reverse speed
-        now: a chair already reversing faster must slow down, at 3/4 of the
-        comfort limit.  Along any fixed direction the per-axis rate limit allows
-        a change of ``a_max tau`` per step, so the ramp alone does not make the
-        QP infeasible; the quarter left is room for the solver's back-off and
-        the heading's change along the horizon (at the full limit the ramp was
-        infeasible by the back-off).
-        """
-        prm = self.params
-        assert prm.v_reverse_max is not None
-        e = np.column_stack((np.cos(headings), np.sin(headings)))
-        now = -float(e[0] @ u_now)
-        ramp = 0.75 * prm.du_max * np.arange(1, prm.N + 1)
-        bound = np.maximum(prm.v_reverse_max, now - ramp)
-        return -e[:, None, :], bound[:, None]
-
     def _ubar(self, u_now) -> NDArray[np.float64]:
         """Per stage, the input predicted by the previous plan (shifted by one step)."""
-        if self._u_plan is not None:
-            return np.vstack((self._u_plan[1:], self._u_plan[-1:]))
-        return np.broadcast_to(u_now, (self.params.N, 2))
-
-    def _predicted_headings(self, theta: float, u_now) -> NDArray[np.float64]:
-        """Headings ``th_1 .. th_N`` of the previous plan's inputs applied from ``theta``.
-
-        Each stage holds the ``(v, w)`` of the point-P law for its input at the
-        heading the stage starts with, which is what the chair executes:
-        ``th_{k+1} = th_k + tau (u_y cos th_k - u_x sin th_k) / eps``.
-        """
-        prm = self.params
-        return _heading_rollout(float(theta), self._ubar(u_now), prm.tau / prm.epsilon)
-
-    def _directions(self, p, ref, theta: float, u_now) -> NDArray[np.float64]:
-        """Per stage, the direction about which the speed limit is linearised."""
         n = self.params.N
-        ubar = self._ubar(u_now)
-        r = np.broadcast_to(ref, (n + 1, 2))[:n]
-        fallback = r - p
-        small = np.hypot(ubar[:, 0], ubar[:, 1]) < 1e-3
-        d = np.where(small[:, None], fallback, ubar)
-        tiny = np.hypot(d[:, 0], d[:, 1]) < 1e-9
-        ang = np.arctan2(d[:, 1], d[:, 0])
-        return np.where(tiny, theta, ang)
+        if self._u_plan is not None:
+            return self._u_plan[np.minimum(np.arange(1, n + 1), n - 1)]
+        return np.repeat(u_now[None], n, axis=0)
 
     # -- other phases -------------------------------------------------------
     def _brake(self, s, p, u_now, sol: MPCSolution, info: dict) -> Command:
