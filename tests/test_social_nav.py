@@ -242,12 +242,14 @@ def test_rrtx_crosses_three_people_in_closed_loop():
 
 
 @pytest.mark.slow
-def test_rrtx_crosses_twenty_people_at_the_plan_speed():
-    """Campaign run ``crossing`` 20 people seed 1 (``benchmarks/social_nav.py`` settings):
-    at the former plan speed of 0.4 m/s it timed out 4.84 m short of the goal
-    (``social_nav_v3.json``, and again at 201c3a4); at ``RRTX_PLAN_SPEED`` = 0.5 m/s it
-    arrives within the 60 s (29.4 s at 201c3a4's tracker). The closed loop is sensitive
-    to the tracker's numerics: a failure here after a tracker change is a finding."""
+def test_rrtx_passes_twenty_people_at_the_plan_speed():
+    """Campaign run ``head_on`` 20 people seed 6 (``benchmarks/social_nav.py`` settings):
+    at the former plan speed of 0.4 m/s it timed out with the chair 10.3 m short of the
+    goal, boxed in at the corridor's west end by the crowd that stops there
+    (``social_nav_v3.json``; again at 201c3a4 and at 8a2c53d's tracker); at
+    ``RRTX_PLAN_SPEED`` = 0.5 m/s it arrives within the 60 s (41.6 s at 201c3a4, 45.8 s
+    at 8a2c53d). The closed loop is sensitive to the tracker's numerics: a failure here
+    after a tracker change is a finding."""
     import importlib.util
 
     path = Path(__file__).resolve().parents[1] / "benchmarks" / "social_nav.py"
@@ -255,7 +257,7 @@ def test_rrtx_crosses_twenty_people_at_the_plan_speed():
     assert spec is not None and spec.loader is not None
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    row = bench.run_one(("crossing", 20, 1, "rrtx"), 60.0, 3000)
+    row = bench.run_one(("head_on", 20, 6, "rrtx"), 60.0, 3000)
     assert row["outcome"] == "success", row
     assert row["people_collisions"] == 0 and not row["wall_collision"]
 

@@ -287,8 +287,13 @@ head_on 10 seed 0, circle 10 and 20 seed 0
 The one left is head_on 20 seed 3 (10.0 m short; the static RRT* plan times out there
 too). Over the 20 runs: time in personal space median 21.9 s against 48.8 s, update
 median of the runs' medians 0.062 s against 0.078 s, minimum distance to people median
-0.09 m both; no collision in any run. Why the faster schedule gets the chair through head_on 20 is
-not traced (the outcomes are). One run per seed: the closed loop is chaotic.
+0.09 m both; no collision in any run. After the tracker's turn drift (606ab84),
+from a snapshot of 8a2c53d, on six of the failures (crossing 20 seeds 1, 5, 11,
+head_on 20 seeds 6, 8, 9): 0.5 m/s 6 / 6 (median time to goal 43.3 s), 0.4 m/s 3 / 6
+(head_on 20 seeds 6 and 9 still 10.3 m short, crossing 20 seed 5 1.4 m short); the
+new tracker alone turned three of them into successes. Why the faster schedule gets
+the chair through head_on 20 is not traced (the outcomes are). One run per seed: the
+closed loop is chaotic.
 
 Seeding the lower face
 ----------------------
