@@ -7,6 +7,15 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# CI runs the property tests with a fixed seed: a landing must not depend on the
+# draw (a random draw once found a 1.6e-14 summation-order difference in CI's
+# place). Local runs keep drawing new examples, which is where they find bugs;
+# found cases are pinned with @example.
+settings.register_profile("ci", derandomize=True)
+if os.environ.get("CI") == "true":
+    settings.load_profile("ci")
 
 TESTS_DIR = Path(__file__).resolve().parent
 DATA_DIR = TESTS_DIR / "data"
