@@ -241,6 +241,46 @@ def test_rrtx_crosses_three_people_in_closed_loop():
     _check_rrtx_run(_rrtx_run(3, 1, 3.5, samples, 45.0))
 
 
+def _social_nav_bench():
+    """``benchmarks/social_nav.py`` as a module (it is a script, not a package module)."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "social_nav.py"
+    spec = importlib.util.spec_from_file_location("social_nav_bench", path)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    return bench
+
+
+def test_campaign_summary_counts_and_medians_per_cell():
+    bench = _social_nav_bench()
+
+    def row(seed, method, outcome, **kw):
+        base = dict(scenario="crossing", people=5, seed=seed, method=method, outcome=outcome,
+                    success=outcome == "success", people_collisions=0, wall_collision=False,
+                    min_distance_to_people=0.1 * (seed + 1), personal_space_time=float(seed),
+                    time_to_goal=20.0 + seed if outcome == "success" else None,
+                    final_distance=0.0 if outcome == "success" else 3.0,
+                    planning_time_median=0.05, planning_time_p95=0.2, wall_s=1.0)  # fmt: skip
+        return base | kw
+
+    rows = [row(0, "rrtx", "success"), row(1, "rrtx", "timeout"),
+            row(2, "rrtx", "success", people_collisions=2), row(0, "astar_people", "success"),
+            dict(row(1, "astar_people", "error"), min_distance_to_people=None)]  # fmt: skip
+    summary = {s["method"]: s for s in bench.summarise(rows)}
+    rx, astar = summary["rrtx"], summary["astar_people"]
+    assert (rx["runs"], rx["success"], rx["timeouts"], rx["collision_runs"]) == (3, 2, 1, 1)
+    assert rx["people_collision_runs"] == 1 and rx["errors"] == 0
+    assert rx["time_to_goal_median"] == 21.0  # over the successes only: 20 and 22
+    assert rx["min_distance_median"] == pytest.approx(0.2) and rx["min_distance_min"] == 0.1
+    assert rx["final_distance_median"] == 0.0  # over every run: 0, 3, 0
+    assert (astar["runs"], astar["success"], astar["errors"]) == (2, 1, 1)
+    assert astar["min_distance_median"] == pytest.approx(0.1)  # the error row has none
+    ours, theirs = bench.common_rows(rows, [row(1, "rrtx", "success"), row(9, "rrtx", "success")])
+    assert [r["seed"] for r in ours] == [1] and [r["seed"] for r in theirs] == [1]
+
+
 @pytest.mark.slow
 def test_rrtx_passes_twenty_people_at_the_plan_speed():
     """Campaign run ``head_on`` 20 people seed 6 (``benchmarks/social_nav.py`` settings):
@@ -250,14 +290,7 @@ def test_rrtx_passes_twenty_people_at_the_plan_speed():
     ``RRTX_PLAN_SPEED`` = 0.5 m/s it arrives within the 60 s (41.6 s at 201c3a4, 45.8 s
     at 8a2c53d). The closed loop is sensitive to the tracker's numerics: a failure here
     after a tracker change is a finding."""
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "social_nav.py"
-    spec = importlib.util.spec_from_file_location("social_nav_bench", path)
-    assert spec is not None and spec.loader is not None
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
-    row = bench.run_one(("head_on", 20, 6, "rrtx"), 60.0, 3000)
+    row = _social_nav_bench().run_one(("head_on", 20, 6, "rrtx"), 60.0, 3000)
     assert row["outcome"] == "success", row
     assert row["people_collisions"] == 0 and not row["wall_collision"]
 
