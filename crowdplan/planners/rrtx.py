@@ -273,16 +273,12 @@ RRT* plan in the same run crept on along the centre line and was out of the crow
 0.5 m/s instead of 0.4 (the tracker's top speed is 0.55 m/s). Dev set, one process, the
 same snapshot of 201c3a4 for both columns (``v_max`` overridden in the factory's rules):
 
-==========================================  =====================  =====================
-runs (social_nav.py settings)               0.4 m/s                0.5 m/s
-==========================================  =====================  =====================
-12 v3 failures: crossing 20 seeds 1, 5, 6,  0 / 12                 11 / 12, median 43.8 s
-11, 14; head_on 20 seeds 0, 3, 6, 8, 9,
-13; crossing 10 seed 4
-8 v3 successes: crossing 5 seeds 0-1,       8 / 8, median 36.9 s   8 / 8, median 30.9 s
-crossing 10 seed 0, head_on 5 seeds 0-1,
-head_on 10 seed 0, circle 10 and 20 seed 0
-==========================================  =====================  =====================
+* the 12 v3 failures (crossing 20 seeds 1, 5, 6, 11, 14; head_on 20 seeds 0, 3, 6, 8,
+  9, 13; crossing 10 seed 4): 0 / 12 at 0.4 m/s, 11 / 12 at 0.5 m/s (median time to goal
+  43.8 s);
+* 8 v3 successes (crossing 5 seeds 0-1, crossing 10 seed 0, head_on 5 seeds 0-1, head_on
+  10 seed 0, circle 10 and 20 seed 0): 8 / 8 at 0.4 m/s (median 36.9 s), 8 / 8 at 0.5 m/s
+  (median 30.9 s).
 
 The one left is head_on 20 seed 3 (10.0 m short; the static RRT* plan times out there
 too). Over the 20 runs: time in personal space median 21.9 s against 48.8 s, update
