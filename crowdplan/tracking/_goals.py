@@ -185,7 +185,7 @@ def approach_along(
     >>> approach_along(np.zeros(2), corners, 1.0, 0.2, 3).round(9).tolist()
     [[0.0, 0.0], [0.2, 0.0], [0.2, 0.2], [0.2, 0.4]]
     """
-    return along_polyline(np.vstack((p, corners)), speed * tau, n)[0]
+    return along_polyline(np.concatenate((p[None], corners)), speed * tau, n)[0]
 
 
 @nb.njit(cache=True, nogil=True)

@@ -613,6 +613,16 @@ def _polygon_faces(sides: int, halfwidth: float) -> tuple[NDArray[np.float64], N
     return rel, off
 
 
+def _inf_norm(u) -> float:
+    """``max |u_i|`` of a 2-vector (numpy's reduction costs more than the rest of it)."""
+    return max(abs(float(u[0])), abs(float(u[1])))
+
+
+def _dist(a, b) -> float:
+    """``|a - b|`` of two 2-vectors, as ``np.hypot(*(a - b))`` computes it."""
+    return float(np.hypot(a[0] - b[0], a[1] - b[1]))
+
+
 def _stages(a, n: int) -> NDArray[np.float64]:
     """``a`` (one point, or one per stage) as a new ``(n + 1, 2)`` array."""
     out = np.empty((n + 1, 2))
@@ -661,6 +671,7 @@ class WheelchairMPC:
                 time_varying_B=p.body_radius is not None,
             )
         )  # fmt: skip
+        self._shift_index = np.minimum(np.arange(1, p.N + 1), p.N - 1)  # see _ubar
         self.reset()
 
     # -- Tracker protocol -------------------------------------------------
@@ -784,7 +795,7 @@ class WheelchairMPC:
         # intermediate goal (not straight at it, which cuts the corners in between).
         pos = self._path.positions
         self._next = next_waypoint(p, pos, self._tangents, self._next, self._goal)
-        corners = np.vstack((pos[self._next : self._goal], self._refs[self._goal]))
+        corners = np.concatenate((pos[self._next : self._goal], self._refs[self._goal][None]))
         return approach_along(p, corners, prm.approach_speed, prm.tau, prm.N)
 
     def _body_references(self, axle, t: float, p_ref):
@@ -806,10 +817,10 @@ class WheelchairMPC:
             return pos[self._goal], p_ref
         na = next_waypoint(axle, pos, tans, self._next_axle, self._goal)
         self._next_axle = na
-        pts = np.vstack((axle, pos[na : self._goal + 1]))
+        pts = np.concatenate((axle[None], pos[na : self._goal + 1]))
         axle_ref, i, at_end = along_polyline(pts, prm.approach_speed * prm.tau, prm.N)
         # Segment i of pts runs along path segment na - 1 + i (the first: the axle's own).
-        t_seg = tans[np.clip(na - 1 + i, 0, len(tans) - 1)]
+        t_seg = tans[np.minimum(np.maximum(na - 1 + i, 0), len(tans) - 1)]
         t_seg[at_end] = tans[self._goal]  # stopped on the goal: its direction
         return axle_ref, axle_ref + prm.epsilon * t_seg
 
@@ -819,14 +830,14 @@ class WheelchairMPC:
         """The final-goal test of the module notes ("Final heading")."""
         assert self._refs is not None and self._path is not None
         prm = self.params
-        stopped = float(np.max(np.abs(u_now))) <= prm.du_max + 1e-12
+        stopped = _inf_norm(u_now) <= prm.du_max + 1e-12
         on_time = self._path.times is None or t >= self._path.times[-1]
         if not (stopped and on_time):
             return False
         ref, tol = self._refs[-1], prm.goal_tolerance
-        if float(np.hypot(*(p - ref))) <= tol:
+        if _dist(p, ref) <= tol:
             return True
-        if float(np.hypot(*(s[:2] - self._path.positions[-1]))) <= tol:
+        if _dist(s, self._path.positions[-1]) <= tol:
             return True  # the axle is on the goal (P's reference is only a means to it)
         # P's reference may lie within robot_radius of an obstacle (a goal less than
         # epsilon + robot_radius before a wall along the arrival direction): then the
@@ -931,10 +942,9 @@ class WheelchairMPC:
 
     def _ubar(self, u_now) -> NDArray[np.float64]:
         """Per stage, the input predicted by the previous plan (shifted by one step)."""
-        n = self.params.N
         if self._u_plan is not None:
-            return self._u_plan[np.minimum(np.arange(1, n + 1), n - 1)]
-        return np.repeat(u_now[None], n, axis=0)
+            return self._u_plan[self._shift_index]
+        return np.repeat(u_now[None], self.params.N, axis=0)
 
     # -- other phases -------------------------------------------------------
     def _brake(self, s, p, u_now, sol: MPCSolution, info: dict) -> Command:
@@ -947,7 +957,7 @@ class WheelchairMPC:
 
     def _needs_alignment(self, s, p, t: float, u_now) -> bool:
         prm = self.params
-        if prm.align_angle is None or float(np.max(np.abs(u_now))) > prm.du_max + 1e-12:
+        if prm.align_angle is None or _inf_norm(u_now) > prm.du_max + 1e-12:
             return False
         return abs(self._align_error(s, p, t)) > prm.align_angle
 
@@ -1006,9 +1016,9 @@ class WheelchairMPC:
         assert self._refs is not None
         rest = prm.du_max + 1e-12
         at_rest = (
-            float(np.max(np.abs(u_now))) <= rest
-            and float(np.max(np.abs(cmd.info["u_p"]))) <= rest
-            and float(np.hypot(*(p - self._refs[-1]))) > prm.goal_tolerance
+            _inf_norm(u_now) <= rest
+            and _inf_norm(cmd.info["u_p"]) <= rest
+            and _dist(p, self._refs[-1]) > prm.goal_tolerance
         )
         self._stalled = self._stalled + 1 if at_rest else 0
         if prm.stall_steps is None:
@@ -1021,10 +1031,7 @@ class WheelchairMPC:
         turn = heading is not None and abs(wrap_angle(heading - s[2])) > prm.align_tolerance
         # Stalled again where the last recovery turn started (or nothing to turn
         # to): the turn does not get the chair out; the path must change.
-        again = (
-            self._last_stall is not None
-            and float(np.hypot(*(s[:2] - self._last_stall))) <= prm.stall_radius
-        )
+        again = self._last_stall is not None and _dist(s, self._last_stall) <= prm.stall_radius
         if again or not turn:
             self._stuck = True
         self._last_stall = s[:2].copy()
@@ -1050,15 +1057,12 @@ class WheelchairMPC:
         # step's comfort limit of rest: the recovery turn starts next step from v = 0
         # (dithering passes through rest often).
         rest = prm.du_max + 1e-12
-        slow = (
-            float(np.max(np.abs(self._p_velocity_now(s)))) <= rest
-            and float(np.max(np.abs(cmd.info["u_p"]))) <= rest
-        )
+        slow = _inf_norm(self._p_velocity_now(s)) <= rest and _inf_norm(cmd.info["u_p"]) <= rest
         return (
             slow
-            and float(np.hypot(*(s[:2] - old[:2]))) <= prm.stall_move
+            and _dist(s, old) <= prm.stall_move
             and abs(wrap_angle(s[2] - old[2])) <= prm.align_tolerance
-            and float(np.hypot(*(p - self._refs[-1]))) > prm.goal_tolerance
+            and _dist(p, self._refs[-1]) > prm.goal_tolerance
         )
 
     def _free_heading(self, s, cmd: Command) -> float | None:
