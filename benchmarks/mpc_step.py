@@ -42,7 +42,9 @@ loaded machine the wall times carry the waits for a core, the CPU times
 what the step costs.
 
 Statistics are over steps 1..299 (the cold step 0 is listed apart), with the
-chair driven by the tracker's own commands.  Objective gaps are relative to
+chair driven by the tracker's own commands.  A step that meets a new number of
+plane slots sets up that size's QP (once per size, a few ms): the per-run lines
+give how many did and the tracker's p99 without them.  Objective gaps are relative to
 Clarabel's optimum of the same problem; the tracker solves the QP with its
 constraints pulled in by a 3e-4 back-off (see ``crowdplan/tracking/mpc.py``),
 which costs a little objective, so its gap is positive by design.
@@ -314,10 +316,14 @@ def run_once(steps: int, peers: bool, seed: int) -> tuple[dict[str, Series], dic
     # Pass 1: the tracker alone in its closed loop, as a robot's control loop runs it.
     s = np.array([0.0, 0.0, 0.0])
     scene, u_log, clearance = [], [], math.inf  # scene: (state, obstacles, problem, solution)
+    steady_ms = []  # wall times of the steps (1..) that did not set up a new slot size
     for k in range(steps):
         t = k * TAU
         obs = nearest(boxes + pedestrians(t), s[:2])
+        setups = tracker.mpc.setups
         cmd, dt = timed(tracker.step, s, t, obs)
+        if k and tracker.mpc.setups == setups:
+            steady_ms.append(1e3 * dt[0])
         sol = cmd.info.get("mpc")
         record(out["tracker.step"], k, dt, cmd.status)
         if sol is not None:
@@ -352,6 +358,8 @@ def run_once(steps: int, peers: bool, seed: int) -> tuple[dict[str, Series], dic
     loop = {
         "steps": len(scene),
         "obstacles": (min(n_obs), max(n_obs)),
+        "QP set-ups (slot sizes) in the loop": tracker.mpc.setups - 1,
+        "tracker.step wall p99 without the set-up steps (ms)": pct(steady_ms, 99),
         "max |u|": float(np.hypot(u[:, 0], u[:, 1]).max()),
         "max |du|": float(np.abs(np.diff(np.vstack((np.zeros(2), u)), axis=0)).max()),
         "min distance from P to an obstacle (m)": clearance,

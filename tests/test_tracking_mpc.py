@@ -151,6 +151,7 @@ def test_each_slot_size_is_set_up_once_and_keeps_its_pattern():
             assert mpc._solver is seen[size][0] and mpc._A.nnz == seen[size][1]
         seen[size] = (mpc._solver, mpc._A.nnz)
     assert sorted(s[0] for s in seen) == [0, 4, 8, 12]
+    assert mpc.setups == len(seen)  # one per size used (the configured 12 is set up at init)
 
 
 @pytest.mark.parametrize(

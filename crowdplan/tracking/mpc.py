@@ -672,6 +672,15 @@ class LinearMPC:
         self._problem: MPCProblem | None = None
 
     @property
+    def setups(self) -> int:
+        """How many QPs (one per slot size) have been set up so far.
+
+        Each is set up on the first solve that needs its size (module notes,
+        "Slot sizes"), a few ms: the slowest steps of a control loop's start.
+        """
+        return len(self._sizes)
+
+    @property
     def last_problem(self) -> MPCProblem | None:
         """The data of the last :meth:`solve` (:class:`MPCProblem`), None before any.
 
