@@ -140,7 +140,7 @@ class CvxpyMPC:
     def __init__(self, cfg, solver: str) -> None:
         import cvxpy as cp
 
-        self.cp, self.solver = cp, solver
+        self.cp, self.solver, self.cfg = cp, solver, cfg
         n, nx, nu = cfg.N, cfg.nx, cfg.nu
         mi, ms, mf = cfg.n_input_planes, cfg.n_state_planes, cfg.n_soft_state_planes
         self.x = cp.Variable((n + 1, nx))
@@ -180,7 +180,7 @@ class CvxpyMPC:
         self.x0.value = pb.x0
         self.ref.value = np.asarray(pb.x_ref)
         self.u_prev.value = pb.u_prev
-        self.drift.value = np.zeros(self.drift.shape) if pb.rate_drift is None else pb.rate_drift
+        self.drift.value = _drift(self.cfg, pb)
         G, g = pb.input_planes
         H, h = pb.state_planes
         for k in range(len(self.G)):
