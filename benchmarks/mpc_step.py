@@ -42,9 +42,11 @@ loaded machine the wall times carry the waits for a core, the CPU times
 what the step costs.
 
 Statistics are over steps 1..299 (the cold step 0 is listed apart), with the
-chair driven by the tracker's own commands.  A step that meets a new number of
-plane slots sets up that size's QP (once per size, a few ms): the per-run lines
-give how many did and the tracker's p99 without them.  Objective gaps are relative to
+chair driven by the tracker's own commands.  Each tracker is prepared before
+its loop (``WheelchairMPC.prepare``: the QP of every plane-slot count, and
+numba's kernels loaded), as the navigator does when it is made; the per-run
+lines give the time it took and how many QPs were still set up in the loop
+(a few ms each; ``--lazy`` skips the preparation to show them).  Objective gaps are relative to
 Clarabel's optimum of the same problem; the tracker solves the QP with its
 constraints pulled in by a 3e-4 back-off (see ``crowdplan/tracking/mpc.py``),
 which costs a little objective, so its gap is positive by design.
@@ -52,7 +54,7 @@ which costs a little objective, so its gap is positive by design.
 Usage::
 
     pip install cvxpy       # for this script only
-    python benchmarks/mpc_step.py [--runs 3] [--steps 300] [--no-peers]
+    python benchmarks/mpc_step.py [--runs 3] [--steps 300] [--no-peers] [--lazy]
 
 Prints a Markdown table on stdout.
 """
@@ -302,11 +304,14 @@ class Series:
     step0: float = math.nan
 
 
-def run_once(steps: int, peers: bool, seed: int) -> tuple[dict[str, Series], dict]:
+def run_once(
+    steps: int, peers: bool, seed: int, prepare: bool = True
+) -> tuple[dict[str, Series], dict]:
     rng = np.random.default_rng(seed)
     path = corridor_path()
     boxes = static_boxes(path, rng)
     tracker = WheelchairMPC()
+    _, prepare_s = timed(tracker.prepare) if prepare else (None, (math.nan, math.nan))
     tracker.set_path(path)
     cfg = tracker.mpc.config
     names = ["tracker.step", "LinearMPC.solve", FULL, POLISHED]
@@ -317,6 +322,7 @@ def run_once(steps: int, peers: bool, seed: int) -> tuple[dict[str, Series], dic
     s = np.array([0.0, 0.0, 0.0])
     scene, u_log, clearance = [], [], math.inf  # scene: (state, obstacles, problem, solution)
     steady_ms = []  # wall times of the steps (1..) that did not set up a new slot size
+    setups_before = tracker.mpc.setups
     for k in range(steps):
         t = k * TAU
         obs = nearest(boxes + pedestrians(t), s[:2])
@@ -342,6 +348,8 @@ def run_once(steps: int, peers: bool, seed: int) -> tuple[dict[str, Series], dic
     full.mpc = LinearMPC(dataclasses.replace(cfg, slot_step=None))
     polished = WheelchairMPC(WheelchairParams(solver_polish=True))
     for name, variant in ((FULL, full), (POLISHED, polished)):
+        if prepare:
+            variant.prepare()
         variant.set_path(path)
         for i, (state, obs, _, _) in enumerate(scene):
             cmd, dt = timed(variant.step, state, i * TAU, obs)
@@ -358,7 +366,8 @@ def run_once(steps: int, peers: bool, seed: int) -> tuple[dict[str, Series], dic
     loop = {
         "steps": len(scene),
         "obstacles": (min(n_obs), max(n_obs)),
-        "QP set-ups (slot sizes) in the loop": tracker.mpc.setups - 1,
+        "prepare (ms)": 1e3 * prepare_s[0],
+        "QP set-ups (slot sizes) in the loop": tracker.mpc.setups - setups_before,
         "tracker.step wall p99 without the set-up steps (ms)": pct(steady_ms, 99),
         "max |u|": float(np.hypot(u[:, 0], u[:, 1]).max()),
         "max |du|": float(np.abs(np.diff(np.vstack((np.zeros(2), u)), axis=0)).max()),
@@ -434,8 +443,12 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=1)
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument(
+        "--lazy", action="store_true", help="do not prepare the trackers (sizes set up in the loop)"
+    )
     args = ap.parse_args()
-    runs = [run_once(args.steps, not args.no_peers, seed=r) for r in range(args.runs)]
+    runs = [run_once(args.steps, not args.no_peers, seed=r, prepare=not args.lazy)
+            for r in range(args.runs)]  # fmt: skip
     print(f"{args.runs} run(s), {args.steps} steps of {TAU} s; statistics over steps 1..N-1\n")
     print("| what | wall ms: median [min, max over runs] | wall p99 | wall max | "
           "CPU ms: median | CPU p99 | CPU max | wall median / LinearMPC.solve wall median "

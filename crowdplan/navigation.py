@@ -459,7 +459,8 @@ class Navigator:
     grid : OccupancyGrid
         The static map the planner plans on.
     tracker : Tracker
-        The path follower (e.g. :class:`crowdplan.tracking.WheelchairMPC`).
+        The path follower (e.g. :class:`crowdplan.tracking.WheelchairMPC`);
+        its ``prepare()``, if it has one, is called here.
     planner : str, Planner or Replanner
         A registered replanner name (:func:`replanner_names`, made for each goal
         with ``planner_options``), a registered planner name (built with
@@ -493,6 +494,9 @@ class Navigator:
                 raise InvalidArgument(f"tracker {tracker!r} has no {method}() method")
         self.grid = grid
         self.tracker = tracker
+        prepare = getattr(tracker, "prepare", None)
+        if callable(prepare):
+            prepare()  # solver set-ups now, not in the first control cycles
         self.config = config or NavigatorConfig()
         self.planner: Planner | None = None
         self.replanner: Replanner | None = None

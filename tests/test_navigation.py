@@ -79,6 +79,22 @@ def test_plans_on_start_with_waypoints_about_one_metre_apart():
     assert not again.replanned and again.replan_reason is None
 
 
+def test_the_trackers_prepare_is_called_once_when_made_and_is_optional():
+    class Preparing(RecordingTracker):
+        prepared = 0
+
+        def prepare(self) -> int:
+            self.prepared += 1
+            return 0
+
+    tracker = Preparing()
+    nav = Navigator(_room(), tracker, "astar", NavigatorConfig(robot_radius=0.5))
+    nav.set_goal((10.0, 3.0, 0.0))
+    nav.step((1.0, 3.0, 0.0), 0.0)
+    assert tracker.prepared == 1
+    _nav()  # RecordingTracker has no prepare(): accepted
+
+
 def test_replans_every_period():
     nav, tracker = _nav(replan_period=1.0)
     reasons = [nav.step((1.0 + 0.1 * k, 3.0, 0.0), 0.2 * k).replan_reason for k in range(12)]

@@ -154,6 +154,35 @@ def test_each_slot_size_is_set_up_once_and_keeps_its_pattern():
     assert mpc.setups == len(seen)  # one per size used (the configured 12 is set up at init)
 
 
+def test_slot_sizes_are_those_the_solves_use():
+    mpc = LinearMPC(_integrator_config(n_state_planes=10, n_soft_state_planes=3, slot_step=4))
+    assert mpc.slot_sizes() == [(a, b) for a in (0, 4, 8, 10) for b in (0, 3)]
+    assert mpc.slot_size(9, 1) == (10, 3) and mpc.slot_size(0) == (0, 0)
+    full = LinearMPC(_integrator_config(n_state_planes=10, slot_step=None))
+    assert full.slot_sizes() == [(10, 0)] and full.slot_size(1) == (10, 0)
+
+
+def test_prepared_sizes_solve_exactly_as_sizes_set_up_on_first_use():
+    lazy = LinearMPC(_integrator_config(n_state_planes=12, slot_step=4))
+    ready = LinearMPC(_integrator_config(n_state_planes=12, slot_step=4))
+    assert ready.prepare() == 3 and ready.setups == 4 and ready.prepare() == 0
+    x, u_prev = np.zeros(2), np.zeros(2)
+    for m in [3, 3, 9, 1, 12, 5, 0, 7]:
+        kw = dict(u_prev=u_prev, state_planes=_wall_planes(m))
+        a, b = lazy.solve(x, [4.0, 1.0], **kw), ready.solve(x, [4.0, 1.0], **kw)
+        assert a.status == b.status == "solved"
+        assert np.array_equal(a.u, b.u) and np.array_equal(a.x, b.x)
+        x, u_prev = a.x[1], a.u[0]
+    assert ready.setups == 4 and lazy.setups == 4
+
+
+def test_prepare_rejects_a_size_the_config_cannot_produce():
+    mpc = LinearMPC(_integrator_config(n_state_planes=12, slot_step=4))
+    with pytest.raises(InvalidArgument, match=r"slot size \(6, 0\)"):
+        mpc.prepare([(6, 0)])
+    assert mpc.prepare([(4, 0)]) == 1 and mpc.setups == 2
+
+
 @pytest.mark.parametrize(
     "A, soft", [(np.eye(2), 0), (np.array([[1.0, 0.1], [-0.05, 0.95]]), 2)]
 )  # fmt: skip

@@ -253,6 +253,28 @@ def test_more_obstacles_than_slots_keeps_the_nearest():
     np.testing.assert_allclose(np.sort(dist), expected)
 
 
+@pytest.mark.parametrize("body_radius", [0.45, None])
+def test_prepare_sets_up_every_size_a_loop_meets_and_changes_no_command(body_radius):
+    params = WheelchairParams(max_obstacles=6, body_radius=body_radius)
+    lazy, ready = WheelchairMPC(params), WheelchairMPC(params)
+    assert ready.prepare() > 0 and ready.prepare() == 0
+    prepared = ready.mpc.setups
+    path = np.column_stack((np.linspace(0, 6, 7), np.zeros(7)))
+    lazy.set_path(path)
+    ready.set_path(path)
+    rng = np.random.default_rng(3)
+    legs = np.column_stack((rng.uniform(0.5, 6.5, 40), rng.choice([-1.0, 1.0], 40)))
+    s = np.zeros(3)
+    for k in range(40):  # a changing number of legs near the chair: many plane counts
+        obs = [leg[None] for leg in legs[rng.random(40) < rng.uniform(0, 0.4)]]
+        a, b = lazy.step(s, k * TAU, obs), ready.step(s, k * TAU, obs)
+        assert (a.status, a.v, a.w) == (b.status, b.v, b.w)
+        s = unicycle(s, a.v, a.w, TAU)
+    assert lazy.mpc.setups >= 3  # the loop did meet several sizes ...
+    assert ready.mpc.setups == prepared  # ... and none was new to the prepared tracker
+    assert set(lazy.mpc._sizes) <= set(ready.mpc._sizes)
+
+
 def test_planes_beyond_the_horizons_reach_are_left_out():
     """P moves at most v_max N tau = 1.65 m in the horizon: a farther plane cannot bind."""
     prm = WheelchairParams()

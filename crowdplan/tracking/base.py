@@ -153,6 +153,11 @@ class Tracker(Protocol):
 
     A tracker is stateful: :meth:`set_path` gives it a path, then
     :meth:`step` is called once per control cycle until :attr:`done`.
+
+    A tracker may also have ``prepare()``, not part of the protocol: the
+    one-off work its first steps would do (solver set-ups, compiled code),
+    done before the control loop.  :class:`crowdplan.navigation.Navigator`
+    calls it when present.
     """
 
     def set_path(

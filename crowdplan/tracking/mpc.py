@@ -90,7 +90,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Any
@@ -698,6 +698,62 @@ class LinearMPC:
             )  # fmt: skip
         return self._problem
 
+    def slot_sizes(self) -> list[tuple[int, int]]:
+        """Every (state, soft-state) slot size a solve may use, smallest first.
+
+        The slot counts ``slot_step`` allows (module notes, "Slot sizes"), each
+        axis from 0 to the configured count; only the full size with
+        ``slot_step=None``.
+        """
+        cfg = self.config
+        states = sorted({self._slots(m, cfg.n_state_planes) for m in range(cfg.n_state_planes + 1)})
+        softs = sorted(
+            {self._slots(m, cfg.n_soft_state_planes) for m in range(cfg.n_soft_state_planes + 1)}
+        )
+        return [(a, b) for a in states for b in softs]
+
+    def prepare(self, sizes: Iterable[tuple[int, int]] | None = None) -> int:
+        """Set up now the QPs of slot sizes not used yet; return how many were set up.
+
+        A size's first solve otherwise sets it up inside the control loop (a
+        few ms each: the slowest steps of a loop's start).  Call this once
+        before the loop; solutions do not change (each size's QP is the same
+        whenever it is set up).
+
+        Parameters
+        ----------
+        sizes : iterable of (int, int), optional
+            (state, soft-state) slot counts, each as :meth:`slot_sizes` lists
+            them; omitted, all of :meth:`slot_sizes`.
+
+        Raises
+        ------
+        InvalidArgument
+            A size this configuration cannot produce.
+
+        Examples
+        --------
+        >>> cfg = LinearMPCConfig(A=np.eye(2), B=np.eye(2), N=5, Q=np.eye(2), R=np.eye(2),
+        ...                       P=np.eye(2), n_state_planes=8)
+        >>> mpc = LinearMPC(cfg)
+        >>> mpc.slot_sizes(), mpc.setups
+        ([(0, 0), (4, 0), (8, 0)], 1)
+        >>> mpc.prepare(), mpc.setups
+        (2, 3)
+        """
+        allowed = self.slot_sizes()
+        wanted = allowed if sizes is None else [tuple(int(v) for v in z) for z in sizes]
+        for size in wanted:
+            if size not in allowed:
+                raise InvalidArgument(
+                    f"slot size {size} is not one this MPC solves; sizes: {allowed}"
+                )
+        before = len(self._sizes)
+        for size in wanted:
+            if size not in self._sizes:
+                self._sizes[size] = self._build(*size)
+        return len(self._sizes) - before
+
     # -- set-up -------------------------------------------------------------
     def _use_size(self, size: tuple[int, int]) -> None:
         """Make the QP with ``size`` (state, soft-state) plane slots the current one.
@@ -722,16 +778,38 @@ class LinearMPC:
         self._last_good = (x, _moved_duals(y, old, qp.layout))
         self._solver.warm_start(x=x, y=self._last_good[1])
 
-    def _slot_size(self, planes, full: int) -> int:
-        """Slots for the planes given: their count rounded up to ``slot_step``."""
+    def slot_size(self, n_state: int, n_soft: int = 0) -> tuple[int, int]:
+        """The (state, soft-state) slot size a solve with this many planes per stage uses.
+
+        Each count rounded up to a multiple of ``slot_step``, capped at the
+        configured count (module notes, "Slot sizes").
+
+        Examples
+        --------
+        >>> cfg = LinearMPCConfig(A=np.eye(2), B=np.eye(2), N=5, Q=np.eye(2), R=np.eye(2),
+        ...                       P=np.eye(2), n_state_planes=10)
+        >>> LinearMPC(cfg).slot_size(5)
+        (8, 0)
+        """
+        cfg = self.config
+        return (
+            self._slots(n_state, cfg.n_state_planes),
+            self._slots(n_soft, cfg.n_soft_state_planes),
+        )
+
+    def _slots(self, m: int, full: int) -> int:
         step = self.config.slot_step
         if step is None or full == 0:
             return full
+        return min(full, -(-int(m) // step) * step)
+
+    def _slot_size(self, planes, full: int) -> int:
+        """Slots for the planes given (None: none)."""
         if planes is None:
-            return 0
+            return self._slots(0, full)
         h = np.asarray(planes[1])
         m = int(h.shape[-1]) if h.ndim else 1  # a bad shape is reported by _planes_array
-        return min(full, -(-m // step) * step)
+        return self._slots(m, full)
 
     def _build(self, n_state: int, n_soft: int) -> SimpleNamespace:
         """Layout, matrix, bounds and a set-up OSQP instance for these slot counts."""

@@ -204,6 +204,14 @@ class OmniMPC:
         """Whether the last waypoint (and yaw, if given) is reached."""
         return self._done
 
+    def prepare(self) -> int:
+        """Set up now the QP of every plane count a step may meet; return how many.
+
+        See :meth:`LinearMPC.prepare`; the :class:`crowdplan.navigation.Navigator`
+        calls it when it is made.
+        """
+        return self.mpc.prepare()
+
     def reset(self) -> None:
         """Forget path, progress, velocity memory and warm start."""
         self._path = None

@@ -751,6 +751,35 @@ class WheelchairMPC:
         """
         return self._stuck
 
+    def prepare(self) -> int:
+        """Do the one-off work of a control loop's first steps now; return QPs set up.
+
+        Sets up the QP of every slot size the obstacle rule can produce (the
+        nearest ``max_obstacles`` planes for P and as many for the axle;
+        :meth:`LinearMPC.prepare`) and loads the compiled kernels of a
+        tracking step (once per process).  Without it, the first steps that
+        meet a new plane count take a few ms more; with it, about 0.1-0.2 s
+        here, before the loop.  Commands do not change.  The
+        :class:`crowdplan.navigation.Navigator` calls it when it is made.
+
+        Examples
+        --------
+        >>> mpc = WheelchairMPC(WheelchairParams(max_obstacles=4))
+        >>> mpc.prepare() > 0, mpc.prepare()
+        (True, 0)
+        """
+        _load_kernels(self.params)
+        return self.mpc.prepare(self._slot_sizes())
+
+    def _slot_sizes(self) -> list[tuple[int, int]]:
+        """The (state, soft-state) slot sizes :meth:`step` can ask for."""
+        counts = range(self.params.max_obstacles + 1)
+        if self.params.body_radius is None:
+            planes = {(k, 0) for k in counts}
+        else:  # P's planes and the axle's are hard, the axle's also soft
+            planes = {(mp + mb, mb) for mp in counts for mb in counts}
+        return sorted({self.mpc.slot_size(a, b) for a, b in planes})
+
     def reset(self) -> None:
         """Forget path, progress, velocity memory and warm start."""
         self._path = None
@@ -1149,3 +1178,17 @@ class WheelchairMPC:
     def _emit_zero(self, status: str) -> Command:
         self._u_cmd, self._w_cmd = np.zeros(2), 0.0
         return Command.zero(status, joystick=True, u_p=np.zeros(2))
+
+
+@functools.lru_cache(maxsize=8)
+def _load_kernels(params: WheelchairParams) -> None:
+    """Step a scratch tracker past a box so numba loads a tracking step's kernels.
+
+    numba loads each compiled kernel (from its disk cache) on its first call
+    in a process, ~0.2 s in all; some are first called on the second step.
+    """
+    scratch = WheelchairMPC(params)
+    scratch.set_path([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    box = np.array([[1.0, 1.2], [1.4, 1.2], [1.4, 1.6], [1.0, 1.6]])
+    for k in range(3):
+        scratch.step((0.02 * k, 0.0, 0.0), params.tau * k, [box])
