@@ -36,12 +36,21 @@ Replanning policy (:class:`NavigatorConfig`)
     ``density_weight``) has grown by more than ``people_cost_change`` since the
     path was planned.
 
-Apart from ``"start"``, replans are at least ``min_replan_interval`` apart. A
-failed replan (no path, goal blocked) keeps the current path and is reported
-in :attr:`NavigatorOutput.replan_error`; the first plan failing raises. A start
-inside the inflated obstacles (the chair may pass closer than the planning
-radius, which includes a margin) is moved to the nearest free cell within
-``start_snap`` metres before planning.
+Apart from ``"start"``, replans are at least ``min_replan_interval`` apart, and
+none is made once the chair is within ``final_approach`` metres of the goal or
+the tracker reports ``done``: the tracker finishes on the current path. A
+replan there would begin at the chair and end at the goal a few millimetres
+away, so its last direction (which sets the tracker's final reference of the
+point P, ``epsilon`` beyond the goal along it) is arbitrary, often behind a
+chair that has overrun the goal by a centimetre; and every new path restarts
+the tracker's progress. At 5 Hz (``replan_period=0.2``) the chair then turned
+in place on the goal, never at rest long enough to count as arrived, until
+the time limit (``social_nav_v4.json``: 44 timeouts of the A* baseline
+0.0006-0.043 m from the goal). A failed replan (no path, goal blocked) keeps
+the current path and is reported in :attr:`NavigatorOutput.replan_error`; the
+first plan failing raises. A start inside the inflated obstacles (the chair
+may pass closer than the planning radius, which includes a margin) is moved
+to the nearest free cell within ``start_snap`` metres before planning.
 
 People as obstacles (``people_as_obstacles``)
 ---------------------------------------------
@@ -321,7 +330,8 @@ class NavigatorConfig:
         apart (repeated positions, i.e. waits, merged), followed geometrically.
     final_approach : float
         Distance to the goal within which a replanner is no longer called and
-        the tracker gets the straight leg to the goal, m (module notes).
+        the tracker gets the straight leg to the goal, and a planner no longer
+        replans (the tracker finishes the current path), m (module notes).
     """
 
     robot_radius: float = 0.6
@@ -658,7 +668,7 @@ class Navigator:
             return "start"
         if self._final or (self.tracker.done and not self._holding):
             return None
-        if float(np.hypot(*(state[:2] - self.goal[:2]))) <= self.config.final_approach:
+        if self._near_goal(state):
             self._set_tracker_path(np.vstack([state[:2], self.goal[:2]]), state, None)
             self._times, self._final = None, True
             return None
@@ -770,6 +780,9 @@ class Navigator:
             return "start"
         if t - self._plan_time < cfg.min_replan_interval - 1e-9:
             return None
+        # The last metres are the tracker's (module notes, "Replanning policy").
+        if self.tracker.done or self._near_goal(state):
+            return None
         if cfg.replan_period is not None and t - self._plan_time >= cfg.replan_period - 1e-9:
             return "period"
         if getattr(self.tracker, "stalled", False):  # the tracker cannot follow this path
@@ -781,6 +794,11 @@ class Navigator:
             if self._people_cost(ahead, people) - self._plan_cost > cfg.people_cost_change:
                 return "people_cost"
         return None
+
+    def _near_goal(self, state: NDArray) -> bool:
+        """Whether the chair is within ``final_approach`` of the goal."""
+        assert self.goal is not None
+        return float(np.hypot(*(state[:2] - self.goal[:2]))) <= self.config.final_approach
 
     def _path_ahead(self, xy: NDArray) -> NDArray[np.float64]:
         """The next ``blocked_lookahead`` metres of the path from the robot's progress."""

@@ -21,6 +21,7 @@ class RecordingTracker:
         self.paths: list[np.ndarray] = []
         self.obstacles: list = []
         self.resets = 0
+        self.finished = False  # what done reports
 
     def set_path(self, positions, yaw=None, times=None) -> None:
         self.paths.append(np.asarray(positions))
@@ -32,7 +33,7 @@ class RecordingTracker:
 
     @property
     def done(self) -> bool:
-        return False
+        return self.finished
 
     def reset(self) -> None:
         self.resets += 1
@@ -101,6 +102,21 @@ def test_replans_every_period():
     assert reasons[0] == "start"
     assert [k for k, r in enumerate(reasons) if r == "period"] == [5, 10]
     assert nav.replans == 3 and len(tracker.paths) == 3
+
+
+def test_no_replans_near_the_goal_or_once_the_tracker_is_done():
+    """Within ``final_approach`` of the goal the tracker finishes the current path: a
+    replan from a pose on the goal hands it a path of a few millimetres, whose last
+    direction (the tracker's final reference) is arbitrary. Nor once it is done."""
+    nav, tracker = _nav(replan_period=0.2, min_replan_interval=0.2, final_approach=0.4)
+    xs = (8.0, 9.0, 9.5, 9.65, 9.99, 10.02)
+    reasons = [nav.step((x, 3.0, 0.0), round(0.2 * k, 9)).replan_reason for k, x in enumerate(xs)]
+    assert reasons == ["start", "period", "period", None, None, None]
+    assert len(tracker.paths) == 3 and tracker.paths[-1][0].tolist() == [9.5, 3.0]
+    # Back out of reach of the goal: replanning resumes; a tracker that is done stops it.
+    assert nav.step((9.0, 3.0, 0.0), 1.2).replan_reason == "period"
+    tracker.finished = True
+    assert nav.step((8.0, 3.0, 0.0), 1.4).replan_reason is None
 
 
 def test_blocked_path_replans_around_the_unmapped_obstacle():

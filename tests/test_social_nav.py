@@ -330,6 +330,27 @@ def test_astar_baseline_first_plan_ignores_a_person_on_the_goal():
     assert not again.replanned and again.replan_error  # the replan fails: the path is kept
 
 
+@pytest.mark.parametrize("goal", [(4.0, 0.0), (4.0, 0.0, np.pi / 2)])
+def test_astar_baseline_at_5_hz_finishes_on_the_goal(goal):
+    """Regression (``social_nav_v4.json``: 44 A* timeouts 0.0006-0.043 m from the goal).
+
+    Replanning every 0.2 s on the goal gave the tracker a path of a few millimetres
+    whose direction was arbitrary (behind a chair that had overrun the goal by 2 cm):
+    the chair turned in place ("aligning", "tracking") instead of stopping, and a
+    goal yaw's final heading was restarted by every replan. Within ``final_approach``
+    the navigator now leaves the last metres to the tracker: a 4 m drive in an empty
+    room arrives at 10.0 s (14.8 s with the quarter turn at the end), not 28.8 s
+    (and a timeout with the yaw).
+    """
+    nav = NavigatorConfig(people_as_obstacles=True, replan_period=0.2, min_replan_interval=0.2)
+    cfg = SimConfig(map=_room(), scenario=None, start=(0.0, 0.0, 0.0), goal=goal,
+                    navigator=nav, time_limit=20.0, record_scans=False)  # fmt: skip
+    result = simulate(cfg, progress=False)
+    assert result.outcome == "success" and result.metrics["time_to_goal"] <= 16.0
+    assert "aligning" not in set(result.control["status"])
+    assert np.hypot(*(result.states[-1, :2] - goal[:2])) <= 0.1
+
+
 def test_people_outside_the_map_are_ignored_by_the_astar_baseline():
     nav = Navigator(_room(), RecordingTracker(), "astar", NavigatorConfig(
         robot_radius=0.4, people_as_obstacles=True))  # fmt: skip
