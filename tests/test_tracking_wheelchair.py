@@ -315,6 +315,11 @@ def test_params_validation():
     with pytest.raises(InvalidArgument):
         WheelchairParams(approach_speed=-1.0)
     assert WheelchairParams().du_max == pytest.approx(0.04)
+    for eps in (0.0, float("nan"), 0.1):
+        with pytest.raises(InvalidArgument, match="solver_eps"):
+            WheelchairParams(solver_eps=eps)
+    cfg = WheelchairMPC(WheelchairParams(solver_eps=3e-4)).mpc.config
+    assert cfg.eps_abs == cfg.eps_rel == 3e-4 and cfg.max_violation == 1e-4
 
 
 def test_stall_recovery_turns_in_place_parallel_to_the_touched_wall(monkeypatch):

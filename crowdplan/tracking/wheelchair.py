@@ -143,8 +143,14 @@ active-set factorisation) made a step 1.14x as long and its p99 6.5 ms instead
 of 4.0 ms (``benchmarks/mpc_step.py``, session 4), and it is not what
 keeps the limits -- every returned solution is still checked against the
 true bounds to 1e-4 (:mod:`crowdplan.tracking.mpc`, "Accuracy").  The price
-is optimality: the ADMM point at ``eps = 1e-4`` is slightly off the optimum
+is optimality: the ADMM point is slightly off the optimum
 (``benchmarks/mpc_step.py`` reports the objective gap against Clarabel).
+``solver_eps`` (OSQP's absolute and relative tolerance, 2e-4; the generic
+:class:`LinearMPC` uses 1e-4) is loose for the same reason: what keeps the
+limits is the 3e-4 back-off and the measured check, which re-solves at 1e-5
+the few steps whose point would break a bound by more than 1e-4 (9 of 300 in
+the benchmark's loop).  Against 1e-4 it takes 50 instead of 60 iterations
+(median), the step about 12% less time (same-time A/B, session 6).
 
 Final heading.  The final goal counts as reached when P has (almost)
 stopped -- ``|u(-1)|_inf <= a_max tau``, so stopping dead is within the
@@ -336,6 +342,9 @@ class WheelchairParams:
         depend on the machine's load -- never set it in simulation or tests.
     solver_polish : bool
         OSQP solution polishing (module notes, "Solver limits"); off by default.
+    solver_eps : float
+        OSQP's absolute and relative tolerance of the first attempt (module
+        notes, "Solver limits"); every solution is still checked to 1e-4.
     stall_steps : int or None
         Stall recovery (module notes): after this many consecutive steps with
         the chair and its command at rest (``|u|_inf <= a_max tau``) short of
@@ -388,6 +397,7 @@ class WheelchairParams:
     solver_max_iter: int = 2000
     solver_time_limit: float = 0.0
     solver_polish: bool = False
+    solver_eps: float = 2e-4
     stall_steps: int | None = 5
     stall_radius: float = 0.3
     stall_window: int = 15
@@ -426,6 +436,10 @@ class WheelchairParams:
             )
         if not (self.solver_max_iter >= 1 and self.solver_time_limit >= 0):
             raise InvalidArgument("need solver_max_iter >= 1 and solver_time_limit >= 0")
+        if not (0 < self.solver_eps < 1e-2):
+            raise InvalidArgument(
+                f"WheelchairParams.solver_eps must be in (0, 0.01), got {self.solver_eps}"
+            )
         if not self.stall_window >= 1:
             raise InvalidArgument(
                 f"WheelchairParams.stall_window must be >= 1, got {self.stall_window}"
@@ -667,6 +681,7 @@ class WheelchairMPC:
                 n_soft_state_planes=0 if p.body_radius is None else p.max_obstacles,
                 soft_quadratic=p.soft_quadratic, soft_linear=p.soft_linear,
                 max_iter=p.solver_max_iter, time_limit=p.solver_time_limit,
+                eps_abs=p.solver_eps, eps_rel=p.solver_eps,
                 osqp_options={"polishing": bool(p.solver_polish)},
                 time_varying_B=p.body_radius is not None,
             )
