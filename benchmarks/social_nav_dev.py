@@ -17,15 +17,12 @@ from __future__ import annotations
 
 import argparse
 import ast
-import sys
 from pathlib import Path
 from typing import Any
 
 import crowdplan.navigation as navigation
+from crowdplan.bench import social_nav  # the campaign's run settings
 from crowdplan.fileio import write_json
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import social_nav  # the campaign's run settings, beside this file
 
 #: The session 5 dev set: the RRTX timeouts of ``social_nav_v3.json`` in crossing 20,
 #: head_on 20 and crossing 10, and eight of its successes with 5-20 people.

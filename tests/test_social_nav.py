@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from crowdplan.bench import social_nav
 from crowdplan.cli import main
 from crowdplan.core import InvalidArgument
 from crowdplan.humans.scenarios import corridor_head_on, perpendicular_crossing
@@ -241,20 +242,7 @@ def test_rrtx_crosses_three_people_in_closed_loop():
     _check_rrtx_run(_rrtx_run(3, 1, 3.5, samples, 45.0))
 
 
-def _social_nav_bench():
-    """``benchmarks/social_nav.py`` as a module (it is a script, not a package module)."""
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "social_nav.py"
-    spec = importlib.util.spec_from_file_location("social_nav_bench", path)
-    assert spec is not None and spec.loader is not None
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
-    return bench
-
-
 def test_campaign_summary_counts_and_medians_per_cell():
-    bench = _social_nav_bench()
 
     def row(seed, method, outcome, **kw):
         base = dict(scenario="crossing", people=5, seed=seed, method=method, outcome=outcome,
@@ -268,7 +256,7 @@ def test_campaign_summary_counts_and_medians_per_cell():
     rows = [row(0, "rrtx", "success"), row(1, "rrtx", "timeout"),
             row(2, "rrtx", "success", people_collisions=2), row(0, "astar_people", "success"),
             dict(row(1, "astar_people", "error"), min_distance_to_people=None)]  # fmt: skip
-    summary = {s["method"]: s for s in bench.summarise(rows)}
+    summary = {s["method"]: s for s in social_nav.summarise(rows)}
     rx, astar = summary["rrtx"], summary["astar_people"]
     assert (rx["runs"], rx["success"], rx["timeouts"], rx["collision_runs"]) == (3, 2, 1, 1)
     assert rx["people_collision_runs"] == 1 and rx["errors"] == 0
@@ -277,7 +265,8 @@ def test_campaign_summary_counts_and_medians_per_cell():
     assert rx["final_distance_median"] == 0.0  # over every run: 0, 3, 0
     assert (astar["runs"], astar["success"], astar["errors"]) == (2, 1, 1)
     assert astar["min_distance_median"] == pytest.approx(0.1)  # the error row has none
-    ours, theirs = bench.common_rows(rows, [row(1, "rrtx", "success"), row(9, "rrtx", "success")])
+    other = [row(1, "rrtx", "success"), row(9, "rrtx", "success")]
+    ours, theirs = social_nav.common_rows(rows, other)
     assert [r["seed"] for r in ours] == [1] and [r["seed"] for r in theirs] == [1]
 
 
@@ -290,7 +279,7 @@ def test_rrtx_passes_twenty_people_at_the_plan_speed():
     ``RRTX_PLAN_SPEED`` = 0.5 m/s it arrives within the 60 s (41.6 s at 201c3a4, 45.8 s
     at 8a2c53d). The closed loop is sensitive to the tracker's numerics: a failure here
     after a tracker change is a finding."""
-    row = _social_nav_bench().run_one(("head_on", 20, 6, "rrtx"), 60.0, 3000)
+    row = social_nav.run_one(("head_on", 20, 6, "rrtx"), 60.0, 3000)
     assert row["outcome"] == "success", row
     assert row["people_collisions"] == 0 and not row["wall_collision"]
 

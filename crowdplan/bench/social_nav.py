@@ -1,0 +1,228 @@
+"""The social-navigation campaign of issue 6: run settings, one run, per-cell summary.
+
+``benchmarks/social_nav.py`` runs the campaign (its docstring describes the
+scenarios, methods and measures); ``benchmarks/social_nav_dev.py`` reruns
+chosen keys with changed RRTX rules.  Both take the settings from here, so a
+run is the same function of its key ``(scenario, people, seed, method)``
+wherever it is made.
+
+Examples
+--------
+>>> from crowdplan.bench.social_nav import run_config
+>>> cfg = run_config("crossing", 5, 0, "astar_people")
+>>> cfg.planner, cfg.n_people, cfg.navigator.replan_period
+('astar', 5, 0.2)
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from crowdplan.maps.grid import OccupancyGrid
+from crowdplan.navigation import NavigatorConfig
+from crowdplan.sim import SimConfig, simulate
+
+__all__ = [
+    "METHODS",
+    "PEOPLE",
+    "RRTX_OPTIONS",
+    "SCENARIOS",
+    "common_rows",
+    "print_table",
+    "room",
+    "run_config",
+    "run_key",
+    "run_one",
+    "summarise",
+]
+
+SCENARIOS = ("crossing", "head_on", "circle")
+PEOPLE = (5, 10, 20)
+METHODS = ("rrtx", "astar_people", "rrtstar_static")
+ROOM = (14.0, 10.0)
+ROBOT_X = 5.5
+#: RRTX settings of the campaign (RRTXConfig fields); the defaults otherwise.
+RRTX_OPTIONS: dict[str, Any] = {
+    "initial_samples": 800,
+    "samples_per_update": 20,
+    "max_nodes": 2000,
+    "time_horizon": 40.0,
+}
+
+
+def room(
+    width: float = ROOM[0], height: float = ROOM[1], resolution: float = 0.05
+) -> OccupancyGrid:
+    """An empty room centred at the origin, walls one cell thick on the border."""
+    nx, ny = round(width / resolution), round(height / resolution)
+    data = np.zeros((ny, nx), np.int8)
+    data[[0, -1], :] = 100
+    data[:, [0, -1]] = 100
+    return OccupancyGrid(data, resolution, (-width / 2, -height / 2, 0.0), name="room 14 x 10 m")
+
+
+def run_config(
+    scenario: str,
+    n_people: int,
+    seed: int,
+    method: str,
+    time_limit: float = 60.0,
+    rrtstar_iterations: int = 3000,
+) -> SimConfig:
+    """The :class:`SimConfig` of one run (the run is a function of it)."""
+    if scenario == "head_on":
+        where: dict[str, Any] = {"map": None, "scenario": "corridor_head_on"}
+    else:
+        where = {
+            "map": room(),
+            "scenario": "perpendicular_crossing" if scenario == "crossing" else "circle_crossing",
+            "start": (-ROBOT_X, 0.0, 0.0),
+            "goal": (ROBOT_X, 0.0),
+        }
+    if method == "rrtx":
+        planner, options, nav = "rrtx", dict(RRTX_OPTIONS), NavigatorConfig()
+    elif method == "astar_people":
+        planner, options = "astar", {"shortcut": True}
+        nav = NavigatorConfig(people_as_obstacles=True, replan_period=0.2, min_replan_interval=0.2)
+    elif method == "rrtstar_static":
+        planner, options = "rrtstar", {}
+        nav = NavigatorConfig(replan_when_blocked=False, planner_max_iterations=rrtstar_iterations)
+    else:
+        raise SystemExit(f"unknown method {method!r}; methods: {', '.join(METHODS)}")
+    return SimConfig(
+        n_people=n_people,
+        seed=seed,
+        planner=planner,
+        planner_options=options,
+        navigator=nav,
+        tracker="mpc",
+        people_see_robot=True,
+        time_limit=time_limit,
+        record_scans=False,
+        **where,
+    )
+
+
+_KEEP = (
+    "outcome",
+    "success",
+    "people_collisions",
+    "wall_collision",
+    "min_distance_to_people",
+    "personal_space_time",
+    "time_to_goal",
+    "path_length",
+    "replans",
+    "n_people",
+    "planning_time_median",
+    "planning_time_p95",
+    "invalid_updates",
+)
+
+
+def run_one(key: tuple[str, int, int, str], time_limit: float, iterations: int) -> dict[str, Any]:
+    """One closed-loop run; errors are recorded (outcome ``error``), not raised."""
+    scenario, n, seed, method = key
+    tic = time.perf_counter()
+    row: dict[str, Any] = {"scenario": scenario, "people": n, "seed": seed, "method": method}
+    try:
+        result = simulate(run_config(scenario, n, seed, method, time_limit, iterations), False)
+        row.update({k: result.metrics.get(k) for k in _KEEP})
+        row["final_distance"] = float(np.hypot(*(result.states[-1, :2] - result.goal[:2])))
+    except Exception as exc:  # a planning error of the first plan, or a bug: keep going
+        row.update(outcome="error", success=False, error=f"{type(exc).__name__}: {exc}")
+    row["wall_s"] = time.perf_counter() - tic
+    return row
+
+
+def run_key(row: dict[str, Any]) -> tuple[str, int, int, str]:
+    """A run's key ``(scenario, people, seed, method)``."""
+    return (row["scenario"], int(row["people"]), int(row["seed"]), row["method"])
+
+
+def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One summary per (scenario, people, method): counts and medians."""
+    cells: dict[tuple[str, int, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        cells.setdefault((r["scenario"], int(r["people"]), r["method"]), []).append(r)
+    out = []
+    for (sc, n, method), rs in sorted(
+        cells.items(), key=lambda kv: (SCENARIOS.index(kv[0][0]), kv[0][1], METHODS.index(kv[0][2]))
+    ):
+
+        def med(name: str, among: list[dict[str, Any]] = rs) -> float | None:
+            vals = [r[name] for r in among if r.get(name) is not None]
+            return float(np.median(vals)) if vals else None
+
+        ok = [r for r in rs if r.get("success")]
+        out.append(
+            {
+                "scenario": sc,
+                "people": n,
+                "method": method,
+                "runs": len(rs),
+                "success": len(ok),
+                "collision_runs": sum(
+                    bool(r.get("people_collisions")) or bool(r.get("wall_collision")) for r in rs
+                ),
+                "people_collision_runs": sum(bool(r.get("people_collisions")) for r in rs),
+                "timeouts": sum(r.get("outcome") == "timeout" for r in rs),
+                "errors": sum(r.get("outcome") == "error" for r in rs),
+                "min_distance_median": med("min_distance_to_people"),
+                "min_distance_min": min(
+                    (
+                        r["min_distance_to_people"]
+                        for r in rs
+                        if r.get("min_distance_to_people") is not None
+                    ),
+                    default=None,
+                ),
+                "personal_space_median": med("personal_space_time"),
+                "time_to_goal_median": med("time_to_goal", ok),
+                "final_distance_median": med("final_distance"),
+                "planning_time_median": med("planning_time_median"),
+                "planning_time_p95_median": med("planning_time_p95"),
+                "wall_s_median": med("wall_s"),
+            }
+        )
+    return out
+
+
+def _fmt(v: Any, spec: str = ".2f") -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def print_table(summary: list[dict[str, Any]], file: Any = None) -> None:
+    """The summary as a Markdown table (on ``file``, default stdout)."""
+    file = sys.stdout if file is None else file
+    head = (
+        "| scenario | people | method | runs | success | collisions (people) | timeouts | "
+        "min dist median / min [m] | personal space median [s] | time to goal median [s] | "
+        "final distance to goal median [m] | plan call median / p95 [s] |"
+    )
+    print(head, file=file)
+    print("|" + "---|" * (head.count("|") - 1), file=file)
+    for s in summary:
+        print(
+            f"| {s['scenario']} | {s['people']} | {s['method']} | {s['runs']} | {s['success']} | "
+            f"{s['collision_runs']} ({s['people_collision_runs']}) | {s['timeouts']} | "
+            f"{_fmt(s['min_distance_median'])} / {_fmt(s['min_distance_min'])} | "
+            f"{_fmt(s['personal_space_median'], '.1f')} | "
+            f"{_fmt(s['time_to_goal_median'], '.1f')} | "
+            f"{_fmt(s['final_distance_median'])} | "
+            f"{_fmt(s['planning_time_median'], '.3f')} / "
+            f"{_fmt(s.get('planning_time_p95_median'), '.3f')} |",
+            file=file,
+        )
+
+
+def common_rows(
+    rows: list[dict[str, Any]], other: list[dict[str, Any]]
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The rows of both campaigns whose (scenario, people, seed, method) both have."""
+    both = {run_key(r) for r in rows} & {run_key(r) for r in other}
+    return [r for r in rows if run_key(r) in both], [r for r in other if run_key(r) in both]
