@@ -74,7 +74,8 @@ fewer planes than its worst case.  So with ``slot_step`` (default 4) the QP
 actually solved has as many state and soft-state plane slots per stage as
 the call gives, rounded up to a multiple of ``slot_step`` and capped at the
 configured counts; every such size has its own OSQP instance, set up on its
-first use and then only updated like the full one.  Moving between sizes
+first use (or all at once, before a control loop, by :meth:`LinearMPC.prepare`)
+and then only updated like the full one.  Moving between sizes
 carries the warm start over (primal as it is; per-stage duals of the plane
 rows slot by slot, the rest as they are).  ``slot_step=None`` always solves
 the full-size QP.
