@@ -242,6 +242,23 @@ def test_rrtx_crosses_three_people_in_closed_loop():
     _check_rrtx_run(_rrtx_run(3, 1, 3.5, samples, 45.0))
 
 
+def test_campaign_run_config_defaults_overrides_and_bad_names():
+    cfg = social_nav.run_config("circle", 10, 3, "rrtx")
+    assert (cfg.planner, cfg.n_people, cfg.seed, cfg.scenario) == ("rrtx", 10, 3, "circle_crossing")
+    assert cfg.planner_options == social_nav.RRTX_OPTIONS and cfg.goal == (5.5, 0.0)
+    assert cfg.map.size_m == pytest.approx((14.0, 10.0)) and cfg.map.resolution == 0.05
+    small = social_nav.run_config("crossing", 3, 0, "rrtx", 20.0, room_size=(10.0, 9.0, 0.1),
+                                  robot_x=2.5, rrtx_options={"max_nodes": 800},
+                                  rrtx_planner="mine", record_scans=True)  # fmt: skip
+    assert (small.planner, small.planner_options, small.start) == ("mine", {"max_nodes": 800},
+                                                                   (-2.5, 0.0, 0.0))  # fmt: skip
+    assert small.map.resolution == 0.1 and small.record_scans and small.time_limit == 20.0
+    assert social_nav.run_config("head_on", 5, 0, "rrtstar_static").map is None
+    for bad in (("hall", 5, 0, "rrtx"), ("crossing", 5, 0, "dwa")):
+        with pytest.raises(InvalidArgument, match=bad[0] if bad[0] == "hall" else "dwa"):
+            social_nav.run_config(*bad)
+
+
 def test_campaign_summary_counts_and_medians_per_cell():
 
     def row(seed, method, outcome, **kw):

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from crowdplan.core import InvalidArgument
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.navigation import NavigatorConfig
 from crowdplan.sim import SimConfig, simulate
@@ -43,7 +44,8 @@ __all__ = [
 SCENARIOS = ("crossing", "head_on", "circle")
 PEOPLE = (5, 10, 20)
 METHODS = ("rrtx", "astar_people", "rrtstar_static")
-ROOM = (14.0, 10.0)
+#: The crossing and circle scenarios' room: width, height (m), resolution (m per cell).
+ROOM = (14.0, 10.0, 0.05)
 ROBOT_X = 5.5
 #: RRTX settings of the campaign (RRTXConfig fields); the defaults otherwise.
 RRTX_OPTIONS: dict[str, Any] = {
@@ -52,17 +54,19 @@ RRTX_OPTIONS: dict[str, Any] = {
     "max_nodes": 2000,
     "time_horizon": 40.0,
 }
+_SCENARIO_NAMES = {"crossing": "perpendicular_crossing", "circle": "circle_crossing"}
 
 
 def room(
-    width: float = ROOM[0], height: float = ROOM[1], resolution: float = 0.05
+    width: float = ROOM[0], height: float = ROOM[1], resolution: float = ROOM[2]
 ) -> OccupancyGrid:
     """An empty room centred at the origin, walls one cell thick on the border."""
     nx, ny = round(width / resolution), round(height / resolution)
     data = np.zeros((ny, nx), np.int8)
     data[[0, -1], :] = 100
     data[:, [0, -1]] = 100
-    return OccupancyGrid(data, resolution, (-width / 2, -height / 2, 0.0), name="room 14 x 10 m")
+    origin = (-width / 2, -height / 2, 0.0)
+    return OccupancyGrid(data, resolution, origin, name=f"room {width:g} x {height:g} m")
 
 
 def run_config(
@@ -72,19 +76,38 @@ def run_config(
     method: str,
     time_limit: float = 60.0,
     rrtstar_iterations: int = 3000,
+    *,
+    room_size: tuple[float, float, float] = ROOM,
+    robot_x: float = ROBOT_X,
+    rrtx_options: dict[str, Any] | None = None,
+    rrtx_planner: str = "rrtx",
+    record_scans: bool = False,
 ) -> SimConfig:
-    """The :class:`SimConfig` of one run (the run is a function of it)."""
+    """The :class:`SimConfig` of one run (the run is a function of it).
+
+    The keyword arguments default to the campaign's settings; notebook 02's
+    fast mode shrinks them (room, start and goal at ``-robot_x`` and
+    ``robot_x``, RRTX options) and logs RRTX through its own registered name.
+
+    Raises
+    ------
+    InvalidArgument
+        An unknown scenario or method.
+    """
     if scenario == "head_on":
         where: dict[str, Any] = {"map": None, "scenario": "corridor_head_on"}
-    else:
+    elif scenario in _SCENARIO_NAMES:
         where = {
-            "map": room(),
-            "scenario": "perpendicular_crossing" if scenario == "crossing" else "circle_crossing",
-            "start": (-ROBOT_X, 0.0, 0.0),
-            "goal": (ROBOT_X, 0.0),
+            "map": room(*room_size),
+            "scenario": _SCENARIO_NAMES[scenario],
+            "start": (-robot_x, 0.0, 0.0),
+            "goal": (robot_x, 0.0),
         }
+    else:
+        raise InvalidArgument(f"unknown scenario {scenario!r}; scenarios: {', '.join(SCENARIOS)}")
     if method == "rrtx":
-        planner, options, nav = "rrtx", dict(RRTX_OPTIONS), NavigatorConfig()
+        options = dict(RRTX_OPTIONS if rrtx_options is None else rrtx_options)
+        planner, nav = rrtx_planner, NavigatorConfig()
     elif method == "astar_people":
         planner, options = "astar", {"shortcut": True}
         nav = NavigatorConfig(people_as_obstacles=True, replan_period=0.2, min_replan_interval=0.2)
@@ -92,7 +115,7 @@ def run_config(
         planner, options = "rrtstar", {}
         nav = NavigatorConfig(replan_when_blocked=False, planner_max_iterations=rrtstar_iterations)
     else:
-        raise SystemExit(f"unknown method {method!r}; methods: {', '.join(METHODS)}")
+        raise InvalidArgument(f"unknown method {method!r}; methods: {', '.join(METHODS)}")
     return SimConfig(
         n_people=n_people,
         seed=seed,
@@ -102,7 +125,7 @@ def run_config(
         tracker="mpc",
         people_see_robot=True,
         time_limit=time_limit,
-        record_scans=False,
+        record_scans=record_scans,
         **where,
     )
 
