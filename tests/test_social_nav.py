@@ -254,13 +254,13 @@ def test_campaign_run_config_defaults_overrides_and_bad_names():
                                                                    (-2.5, 0.0, 0.0))  # fmt: skip
     assert small.map.resolution == 0.1 and small.record_scans and small.time_limit == 20.0
     assert social_nav.run_config("head_on", 5, 0, "rrtstar_static").map is None
-    for bad in (("hall", 5, 0, "rrtx"), ("crossing", 5, 0, "dwa")):
-        with pytest.raises(InvalidArgument, match=bad[0] if bad[0] == "hall" else "dwa"):
-            social_nav.run_config(*bad)
+    with pytest.raises(InvalidArgument, match="unknown scenario 'hall'"):
+        social_nav.run_config("hall", 5, 0, "rrtx")
+    with pytest.raises(InvalidArgument, match="unknown method 'dwa'"):
+        social_nav.run_config("crossing", 5, 0, "dwa")
 
 
 def test_campaign_summary_counts_and_medians_per_cell():
-
     def row(seed, method, outcome, **kw):
         base = dict(scenario="crossing", people=5, seed=seed, method=method, outcome=outcome,
                     success=outcome == "success", people_collisions=0, wall_collision=False,

@@ -773,8 +773,9 @@ class WheelchairMPC:
         nearest ``max_obstacles`` planes for P and as many for the axle;
         :meth:`LinearMPC.prepare`) and loads the compiled kernels of a
         tracking step (once per process).  Without it, the first steps that
-        meet a new plane count take a few ms more; with it, about 0.1-0.2 s
-        here, before the loop.  Commands do not change.  The
+        meet a new plane count take a few ms more; it takes 0.08-0.11 s here
+        for the default chair (about 0.35 s the first time in a process),
+        before the loop.  Commands do not change.  The
         :class:`crowdplan.navigation.Navigator` calls it when it is made.
 
         Examples
