@@ -10,9 +10,10 @@ Times are CPU seconds of this process (``time.process_time``; the planner is sin
 threaded), medians over updates; every ratio compares runs of the same process.
 
 ``--rules closed-loop`` (default) plans with the navigator's closed-loop settings
-(``crowdplan.navigation.RRTX_CLOSED_LOOP``: top speed 0.4 m/s, no fade of the people
-cost past the prediction horizon, spread capped at 0.5 m, commitment, joined path), what
-the simulator runs; ``--rules fade`` with ``RRTXConfig``'s defaults (people fade 1 s past
+(``crowdplan.navigation.RRTX_CLOSED_LOOP``: plan speed 0.5 m/s, no fade of the people
+cost past the prediction horizon, spread capped at 0.5 m, commitment, joined path,
+re-timing, cone sampling and pruning, widespread repairs recomputed), what the
+simulator runs; ``--rules fade`` with ``RRTXConfig``'s defaults (people fade 1 s past
 the horizon, top speed 0.55 m/s), the setting of the session-2 figures.
 
 1. **Space-time replanning** (``RRTXReplanner``, the simulator's default settings

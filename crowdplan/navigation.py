@@ -95,7 +95,8 @@ closed-loop rules of the RRTX module notes, "Closed loop among people"
 people's spread capped at 0.5 m, commitment to the previous path unless the new one
 is 1 s cheaper, the path joined from the pose with the turn from the chair's heading
 priced at 0.5 rad/s, the route also offered at 1.0 and 0.8 of the plan speed, half the
-samples on the robot's cone and the nodes out of its reach by more than 1 m deleted);
+samples on the robot's cone and the nodes out of its reach by more than 1 m deleted, a
+repair that would touch a tenth of the tree or more done as one shortest-path search);
 options given override them.
 
 ``valid == False`` (the replanner knows no path to the goal within its horizon,
@@ -191,6 +192,7 @@ RRTX_CLOSED_LOOP: dict[str, Any] = {
     "retime_speeds": (1.0, 0.8),
     "cone_bias": 0.5,
     "cone_prune": 1.0,
+    "recompute_fraction": 0.1,
 }
 
 

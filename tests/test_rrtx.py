@@ -2,7 +2,9 @@
 
 * Cost-to-goal: scipy's Dijkstra (``scipy.sparse.csgraph``) on the graph RRTX
   holds, with its current edge costs, after every obstacle / cost event:
-  ``|g(v_bot) - D(v_bot)| <= epsilon * hops`` (exact for epsilon = 0).
+  ``|g(v_bot) - D(v_bot)| <= epsilon * hops`` (exact for epsilon = 0), and, once
+  the queue is drained, every node's ``g`` within 1e-9 for epsilon = 0, with the
+  node-by-node repair and with the whole-graph recomputation of widespread changes.
 * Tree invariants: acyclic, every node with a parent has a finite parent edge,
   no orphan left between events.
 * Space-time: every edge has ``dt > 0`` and ``|dp| <= v_max dt``; after people
@@ -101,6 +103,25 @@ def check_bot(tree: RRTX) -> None:
     assert cost >= d[b] - 1e-9 * max(1.0, d[b])
 
 
+def drain(tree: RRTX) -> None:
+    """``reduceInconsistency`` until the queue is empty (the robot's early stop off)."""
+    bot, tree.v_bot = tree.v_bot, -1
+    tree.reduce_inconsistency()
+    tree.v_bot = bot
+
+
+def check_every_node(tree: RRTX) -> None:
+    """With the queue empty and epsilon = 0: every live node's g is its cost-to-goal."""
+    assert not tree._qkey
+    d = dijkstra_cost_to_goal(tree)
+    alive = np.flatnonzero(tree.alive[: tree.n])
+    g = tree.g[alive]
+    assert np.array_equal(np.isinf(g), np.isinf(d[alive]))
+    finite = np.isfinite(g)
+    assert np.allclose(g[finite], d[alive][finite], rtol=1e-9, atol=1e-9)
+    assert np.array_equal(tree.g[alive], tree.lmc[alive])
+
+
 def plane_tree(epsilon: float, seed: int = 1, samples: int = 350) -> RRTX:
     space = PlaneSpace(walls_grid(), RADIUS)
     cfg = RRTXConfig(epsilon=epsilon, delta=0.8)
@@ -169,14 +190,51 @@ def test_static_tree_matches_dijkstra(epsilon: float) -> None:
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(events=events, seed=st.integers(0, 2**16), epsilon=st.sampled_from([0.0, 0.05]))
-def test_events_keep_g_within_epsilon_of_dijkstra(events, seed, epsilon) -> None:
+@given(
+    events=events,
+    seed=st.integers(0, 2**16),
+    epsilon=st.sampled_from([0.0, 0.05]),
+    recompute=st.sampled_from([None, 0.0, 0.05]),
+)
+def test_events_keep_g_within_epsilon_of_dijkstra(events, seed, epsilon, recompute) -> None:
+    """Node by node (None), always recomputed (0), or recomputed above 5% of the nodes."""
     tree = cached_tree(epsilon)
+    tree.cfg = dataclasses.replace(tree.cfg, recompute_fraction=recompute)
     rng = np.random.default_rng(seed)
     for event in events:
         apply_event(tree, event, rng)
         check_tree(tree)
         check_bot(tree)
+    if epsilon == 0.0:
+        drain(tree)
+        check_every_node(tree)
+        check_tree(tree)
+
+
+def test_widespread_cost_change_is_recomputed_and_matches_the_repair() -> None:
+    """Every edge's cost changes: above the fraction the batch is one Dijkstra, below it
+    the node-by-node repair; both end at the same cost-to-goal (epsilon = 0)."""
+    rng = np.random.default_rng(4)
+    edges = sorted(e for e in cached_tree(0.0).base)
+    factors = rng.uniform(0.3, 3.0, len(edges))
+    trees = {}
+    for fraction in (0.2, None):
+        tree = cached_tree(0.0)
+        tree.cfg = dataclasses.replace(tree.cfg, recompute_fraction=fraction)
+        tree.change_edge_costs(edges, [tree.base[e] * f for e, f in zip(edges, factors)])
+        drain(tree)
+        check_tree(tree)
+        check_every_node(tree)
+        trees[fraction] = tree
+    assert trees[0.2].counters.recomputed == trees[0.2].n_alive
+    assert trees[None].counters.recomputed == 0
+    alive = trees[None].alive[: trees[None].n]
+    assert np.allclose(trees[0.2].g[: len(alive)][alive], trees[None].g[: len(alive)][alive])
+    # A change on one edge stays below the fraction: repaired node by node.
+    tree = trees[0.2]
+    e = next(iter(tree.base))
+    tree.change_edge_costs([e], [tree.base[e] * 1.01])
+    assert tree.counters.recomputed == tree.n_alive
 
 
 def test_blocking_the_path_orphans_and_repairs_and_removal_restores() -> None:

@@ -36,6 +36,25 @@ tree exact; the default, ``epsilon``, accepts a stale cost of at most epsilon
 per hop); a rise of a non-parent edge needs nothing. A batch ends with
 ``propagateDescendants``, ``verifyQueue(v_bot)`` and ``reduceInconsistency``.
 
+Widespread changes
+------------------
+When people turn, every refresh of their prediction changes the cost of nearly every
+edge (the proxemic reach covers the hall), and the node-by-node repair then touches
+every node of the tree: ``reduceInconsistency`` becomes a Dijkstra run in Python, one
+queue operation and one neighbour scan at a time. With ``recompute_fraction`` set, a
+batch that would queue or orphan at least that fraction of the live nodes is finished
+instead by :meth:`RRTX.recompute`: the costs are stored and one shortest-path search from
+the root over the current graph (scipy's compiled Dijkstra) sets ``g = lmc`` and the
+parents, exactly rather than within epsilon, and empties the queue. The decision is made
+twice: before the batch's cost loop, from the costs before it (falls that beat a node's
+``lmc`` by more than epsilon, parent rises past ``orphan_threshold``), so a widespread
+batch skips the loop; and after it, in ``_finish_batch``, once the orphans' subtrees are
+known (one orphaned trunk edge can orphan most of the tree). Everything else (obstacles,
+local cost changes, the robot's reconnection, pruning) keeps the paper's repair. Off by
+default; the navigator's closed-loop rules set 0.1 (measured, 2,000 nodes, 20 turning
+people: update CPU median 0.045 s against 0.07-0.09 s node by node; 0.5 left most
+batches to the repair, 0.07-0.08 s). The property tests run both ways against scipy.
+
 Deviation from the transcribed pseudo-code: ``cullNeighbors`` drops a
 running edge ``(v, u)`` from *both* ends (``Nr+(v)`` and ``u``'s in-set,
 where the edge was recorded as an original in-neighbour), so every edge is
@@ -368,11 +387,13 @@ import heapq
 import math
 import time
 from dataclasses import dataclass, field
-from itertools import chain
+from itertools import chain, compress, repeat
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from crowdplan.core import GoalOccupied, InvalidArgument, NoValidPathFound, PlannerTimedOut
 from crowdplan.humans.prediction import LinearHumanModel
@@ -412,6 +433,11 @@ class RRTXConfig:
         Consistency threshold (cost units: m in the plane, s in space-time).
     orphan_threshold : float or None
         Parent-edge rise that orphans a node (None: ``epsilon``).
+    recompute_fraction : float or None
+        A repair batch that leaves at least this fraction of the live nodes orphaned or
+        queued is finished by one shortest-path computation over the whole graph instead
+        of ``propagateDescendants`` and ``reduceInconsistency`` (module notes, "Widespread
+        changes"); None: always repaired node by node.
     delta : float
         Saturation (steer) distance and largest ball radius, key units (m).
     gamma : float or None
@@ -505,6 +531,7 @@ class RRTXConfig:
 
     epsilon: float = 0.05
     orphan_threshold: float | None = None
+    recompute_fraction: float | None = None
     delta: float = 1.5
     gamma: float | None = None
     max_nodes: int = 3000
@@ -605,6 +632,11 @@ class RRTXConfig:
             )
         if self.orphan_threshold is not None and not self.orphan_threshold >= 0:
             raise InvalidArgument(f"orphan_threshold must be >= 0, got {self.orphan_threshold!r}")
+        frac = self.recompute_fraction
+        if frac is not None and not (isinstance(frac, int | float) and 0 <= frac <= 1):
+            raise InvalidArgument(
+                f"RRTXConfig.recompute_fraction must be None or in [0, 1], got {frac!r}"
+            )
         if self.gamma is not None and not self.gamma > 0:
             raise InvalidArgument(f"gamma must be > 0, got {self.gamma!r}")
         for name in ("max_nodes", "initial_samples", "samples_per_update"):
@@ -622,6 +654,7 @@ class RRTXCounters:
     nodes_added: int = 0
     popped: int = 0
     orphaned: int = 0
+    recomputed: int = 0  # nodes set by whole-graph recomputations
     rewired: int = 0
     edges_recomputed: int = 0
     pruned: int = 0
@@ -909,10 +942,8 @@ class RRTX:
                 self.rewire_neighbors(v, r)
             self.g[v] = self.lmc[v]
 
-    def propagate_descendants(self) -> None:
-        """``propagateDescendants``: orphan whole subtrees and re-queue their boundary."""
-        if not self._orphans:
-            return
+    def _orphan_subtrees(self) -> None:
+        """First half of ``propagateDescendants``: orphan the subtrees of the orphans."""
         stack = list(self._orphans)
         while stack:  # transitive closure of the children sets
             v = stack.pop()
@@ -920,6 +951,12 @@ class RRTX:
                 if not self.orphan[c]:
                     self.verify_orphan(c)
                     stack.append(c)
+
+    def propagate_descendants(self) -> None:
+        """``propagateDescendants``: orphan whole subtrees and re-queue their boundary."""
+        if not self._orphans:
+            return
+        self._orphan_subtrees()
         orphans = self._orphans
         for v in orphans:  # boundary: non-orphan parent candidates re-offer themselves
             for u in chain(self.out(v), (int(self.parent[v]),)):
@@ -936,7 +973,41 @@ class RRTX:
         self.counters.orphaned += len(orphans)
         self._orphans = []
 
+    def recompute(self) -> None:
+        """Set ``g = lmc`` to the exact cost-to-goal over the current graph, and the tree to
+        shortest paths, by one Dijkstra (scipy) from the root; the queue and the orphan
+        list end empty. What a batch that touched most of the tree does instead of the
+        node-by-node repair (module notes, "Widespread changes")."""
+        m = len(self.cost)
+        vu = np.fromiter(chain.from_iterable(self.cost), np.int64, 2 * m).reshape(m, 2)
+        c = np.fromiter(self.cost.values(), float, m)
+        keep = np.isfinite(c)  # blocked edges are no edges
+        # From the goal side u to v: the distance from the root is v's cost-to-goal.
+        # Explicit zeros (the virtual root's edges) are edges in scipy's sparse graphs.
+        graph = csr_matrix((c[keep], (vu[keep, 1], vu[keep, 0])), shape=(self.n, self.n))
+        dist, pred = dijkstra(graph, indices=ROOT, return_predecessors=True)
+        live = self.alive[: self.n]
+        dist[~live] = INF
+        parent = np.where(live & (pred >= 0), pred, -1).astype(np.int64)
+        self.g[: self.n] = self.lmc[: self.n] = dist
+        self.parent[: self.n] = parent
+        self.children = [set() for _ in range(self.n)]
+        for v in np.flatnonzero(parent >= 0).tolist():
+            self.children[parent[v]].add(v)
+        self.orphan[: self.n] = False
+        self._orphans = []
+        self.in_queue[: self.n] = False
+        self._qkey.clear()
+        self._heap.clear()
+        self.counters.recomputed += int(live.sum())
+
     def _finish_batch(self) -> None:
+        frac = self.cfg.recompute_fraction
+        if frac is not None:
+            self._orphan_subtrees()
+            if len(self._orphans) + len(self._qkey) >= frac * self.n_alive:
+                self.recompute()
+                return
         self.propagate_descendants()
         if self.v_bot >= 0:
             self.verify_queue(self.v_bot)
@@ -1143,11 +1214,17 @@ class RRTX:
     def change_edge_costs(self, edges: list[Edge], new_base: ArrayLike) -> None:
         """General edge-cost changes (section 2.8): falls like removals, parent rises orphan.
 
-        ``new_base`` are the new finite costs; blocked edges stay infinite.
+        ``new_base`` are the new finite costs; blocked edges stay infinite. A batch that
+        would leave at least ``recompute_fraction`` of the nodes to repair is stored as a
+        whole and finished by :meth:`recompute`.
         """
-        costs = np.asarray(new_base, dtype=float).reshape(-1).tolist()
+        costs = np.asarray(new_base, dtype=float).reshape(-1)
+        if self._widespread(edges, costs):
+            self._store_costs(edges, costs)
+            self.recompute()
+            return
         base, blockers = self.base, self.blockers
-        for e, c in zip(edges, costs):
+        for e, c in zip(edges, costs.tolist()):
             old = base.get(e)
             if old is None or old == c:  # gone, or unchanged: nothing to repair
                 continue
@@ -1155,6 +1232,34 @@ class RRTX:
             if e not in blockers:
                 self._set_cost(e, c)
         self._finish_batch()
+
+    def _widespread(self, edges: list[Edge], costs: NDArray[np.float64]) -> bool:
+        """Whether the batch would queue or orphan at least ``recompute_fraction`` of the
+        live nodes, judged from the costs before it (falls that beat ``lmc`` by more than
+        epsilon, parent rises past the orphan threshold); subtrees are counted later, in
+        :meth:`_finish_batch`."""
+        frac = self.cfg.recompute_fraction
+        if frac is None or not len(edges):
+            return False
+        m = len(edges)
+        now = np.fromiter(map(self.cost.get, edges, repeat(np.nan)), float, m)
+        vu = np.fromiter(chain.from_iterable(edges), np.int64, 2 * m).reshape(m, 2)
+        v, u = vu[:, 0], vu[:, 1]
+        via, lmc_v = costs + self.lmc[u], self.lmc[v]
+        falls = (costs < now) & (via < lmc_v - self.eps)
+        rises = (costs > now) & (self.parent[v] == u) & (via > lmc_v + self.orphan_threshold)
+        live = now < INF  # neither blocked (inf) nor gone (NaN)
+        touched = np.unique(v[live & (falls | rises)])
+        return len(touched) >= frac * self.n_alive
+
+    def _store_costs(self, edges: list[Edge], costs: NDArray[np.float64]) -> None:
+        """Store new base costs (and current costs of unblocked edges), no repair."""
+        base, blockers, cost = self.base, self.blockers, self.cost
+        for e, c in zip(edges, costs.tolist()):
+            if e in base:
+                base[e] = c
+                if e not in blockers:
+                    cost[e] = c
 
     def _set_cost(self, e: Edge, new: float) -> None:
         v, u = e
@@ -1171,17 +1276,25 @@ class RRTX:
                 self.verify_orphan(v)
 
     def refresh_people_costs(self, boxes: list[tuple[NDArray, NDArray]]) -> int:
-        """Recompute the edges near people (in ``boxes``, or costed by people before)."""
-        edges = self.edges_at(self._nodes_in_boxes(boxes)) | self.people_edges
+        """Recompute the edges near people (an end in ``boxes``, or costed by people
+        before), in one pass over the edge list."""
+        edges = list(self.base)
+        m = len(edges)
+        if not m:
+            return 0
+        vu = np.fromiter(chain.from_iterable(edges), np.int64, 2 * m).reshape(m, 2)
+        near = np.zeros(self.n, dtype=bool)
+        near[list(self._nodes_in_boxes(boxes))] = True
+        pick = near[vu[:, 0]] | near[vu[:, 1]]
+        pick |= np.fromiter(map(self.people_edges.__contains__, edges), bool, m)
         if self.virtual_root:  # root edges cost 0 for ever
-            edges = [e for e in edges if e[0] != ROOT and e[1] != ROOT]
-        else:
-            edges = list(edges)
+            pick &= (vu[:, 0] != ROOT) & (vu[:, 1] != ROOT)
+        edges = list(compress(edges, pick.tolist()))
         if not edges:
             return 0
-        vu = np.array(edges, dtype=np.int64).reshape(-1, 2)
+        vu = vu[pick]
         costs, sensitive = self.space.edge_costs(self.X[vu[:, 0]], self.X[vu[:, 1]])
-        self.people_edges = {e for e, s in zip(edges, sensitive.tolist()) if s}
+        self.people_edges = set(compress(edges, sensitive.tolist()))
         self.counters.edges_recomputed += len(edges)
         self.change_edge_costs(edges, costs)
         return len(edges)
@@ -1950,7 +2063,7 @@ def _counts(tree: RRTX | None) -> dict[str, int]:
 
 def _diff(before: dict[str, int], after: dict[str, int]) -> dict[str, Any]:
     out: dict[str, Any] = {k: v - before.get(k, 0) for k, v in after.items()}
-    out["nodes_repaired"] = out.get("popped", 0) + out.get("orphaned", 0)
+    out["nodes_repaired"] = sum(out.get(k, 0) for k in ("popped", "orphaned", "recomputed"))
     return out
 
 
