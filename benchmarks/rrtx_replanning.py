@@ -39,7 +39,10 @@ the horizon, top speed 0.55 m/s), the setting of the session-2 figures.
    seconds scaled by that run's CPU/wall ratio). What differs: OMPL checks motions on the
    rasterised grid (the disc rounded out to whole cells), RRTX against exact discs; OMPL
    RRT* uses a goal bias of 0.05 and its range set to RRTX's ``delta``; RRTX's cost is the
-   path from the robot's actual position. Target: RRTX at least 10x faster.
+   path from the robot's actual position. RRTX finishes a batch that would repair a
+   tenth of its tree or more by one Dijkstra (``--recompute-fraction``, the closed-loop
+   rules' value; ``none``: the paper's node-by-node repair only). Target: RRTX at least
+   10x faster.
 3. **Static quality**: nothing moves; RRTX (x, y) and OMPL RRT* get the same number of
    samples (RRTX: iterations of its main loop; RRT*: ``numIterations``), several seeds,
    on the empty hall and on a hall with two offset walls; median ratio of path lengths
@@ -86,6 +89,7 @@ ROBOT_RADIUS = 0.35
 PERSON_RADIUS = 0.3
 HALL: OccupancyGrid  # the map of parts 1 and 2 (--map), set by main()
 RULES: dict = {}  # RRTXConfig fields of part 1 (--rules), set by main()
+PLANE_RECOMPUTE: float | None = None  # part 2's recompute_fraction, set by main()
 
 
 def hall(walls: bool = False) -> OccupancyGrid:
@@ -281,7 +285,13 @@ def plane_run(
     nodes: int, n: int, updates: int, seed: int, turn: float, compare_every: int, limit: float
 ) -> dict:
     grid = HALL
-    cfg = RRTXConfig(seed=seed, max_nodes=nodes, delta=1.5, samples_per_update=100)
+    cfg = RRTXConfig(
+        seed=seed,
+        max_nodes=nodes,
+        delta=1.5,
+        samples_per_update=100,
+        recompute_fraction=PLANE_RECOMPUTE,
+    )
     rng = np.random.default_rng(seed)
     tree = RRTX(PlaneSpace(grid, ROBOT_RADIUS), GOAL, cfg, rng)
     tree.grow(4 * nodes)
@@ -425,6 +435,12 @@ def main() -> None:
         default="closed-loop",
         help="part 1's settings: the navigator's RRTX_CLOSED_LOOP, or RRTXConfig defaults",
     )
+    parser.add_argument(
+        "--recompute-fraction",
+        type=lambda x: None if x == "none" else float(x),
+        default=RRTX_CLOSED_LOOP["recompute_fraction"],
+        help="part 2's RRTXConfig.recompute_fraction ('none': node-by-node repair only)",
+    )
     parser.add_argument("--nodes", type=int, nargs="+", default=[2000, 5000, 10000])
     parser.add_argument("--people", type=int, nargs="+", default=[10, 20])
     parser.add_argument("--updates", type=int, default=25)
@@ -443,7 +459,8 @@ def main() -> None:
     if args.quick:
         args.nodes, args.updates, args.seeds, args.samples = [2000], 8, 3, [1000]
         args.scratch_runs, args.scratch_limit = 1, 20.0
-    global HALL, RULES
+    global HALL, RULES, PLANE_RECOMPUTE
+    PLANE_RECOMPUTE = args.recompute_fraction
     HALL = hall(walls=args.map == "walls")
     RULES = dict(RRTX_CLOSED_LOOP) if args.rules == "closed-loop" else {}
     print(f"parts 1-2 on {HALL.name}; part 1 rules: {args.rules} {RULES}")

@@ -1552,7 +1552,7 @@ def _path_from_states(
 ) -> TimedPath:
     A, B = states[:-1], states[1:]
     parts = space.edge_parts(A, B) if len(A) else {}
-    cost = space.edge_costs(A, B)[0].sum() if len(A) else 0.0
+    cost = space.parts_cost(parts)[0].sum() if len(A) else 0.0  # integrated once
     times = states[:, 2] if space.dim == 3 else np.full(len(states), np.nan)
     return TimedPath(
         positions=states[:, :2].copy(),

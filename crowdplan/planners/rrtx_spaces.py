@@ -363,8 +363,11 @@ class PlaneSpace(_MapPart):
 
     def edge_costs(self, A: NDArray, B: NDArray) -> tuple[NDArray, NDArray[np.bool_]]:
         """Cost ``length + crowd``; no edge depends on people."""
-        parts = self.edge_parts(A, B)
-        return parts["length"] + parts["crowd"], np.zeros(len(A), dtype=bool)
+        return self.parts_cost(self.edge_parts(A, B))
+
+    def parts_cost(self, parts: dict[str, NDArray]) -> tuple[NDArray, NDArray[np.bool_]]:
+        """:meth:`edge_costs` from :meth:`edge_parts`' output."""
+        return parts["length"] + parts["crowd"], np.zeros(len(parts["length"]), dtype=bool)
 
     def measure(self) -> float:
         """Free area, m^2."""
@@ -788,7 +791,10 @@ class SpaceTimeSpace(_MapPart):
 
     def edge_costs(self, A: NDArray, B: NDArray) -> tuple[NDArray, NDArray[np.bool_]]:
         """Travel time plus the weighted people integrals; sensitive where those are > 0."""
-        parts = self.edge_parts(A, B)
+        return self.parts_cost(self.edge_parts(A, B))
+
+    def parts_cost(self, parts: dict[str, NDArray]) -> tuple[NDArray, NDArray[np.bool_]]:
+        """:meth:`edge_costs` from :meth:`edge_parts`' output."""
         people = self.prediction_weight * parts["prediction"] + (
             self.proxemic_weight * parts["proxemic"]
         )
