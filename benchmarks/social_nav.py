@@ -69,6 +69,7 @@ from crowdplan.bench.social_nav import (
     RRTX_OPTIONS,
     SCENARIOS,
     common_rows,
+    other_methods,
     print_table,
     run_key,
     run_one,
@@ -124,8 +125,21 @@ def main(argv: list[str] | None = None) -> int:
         help="run nothing: print --json's table and this campaign's, both on the runs "
         "(scenario, people, seed, method) they share",
     )
+    ap.add_argument(
+        "--merge",
+        type=Path,
+        help="run nothing: print the table of --json's runs and this campaign's runs of the "
+        "methods --json lacks (a rerun of some methods beside the rest)",
+    )
     args = ap.parse_args(argv)
     rows = _load(args.json)
+    if args.merge is not None:
+        merged = other_methods(rows, _load(args.merge))
+        mine = sorted({r["method"] for r in rows})
+        theirs = sorted({r["method"] for r in merged} - set(mine))
+        print(f"\n{', '.join(mine)} from {args.json}; {', '.join(theirs)} from {args.merge}\n")
+        print_table(summarise(merged))
+        return 0
     if args.compare is not None:
         ours, theirs = common_rows(rows, _load(args.compare))
         for name, part in ((args.json, ours), (args.compare, theirs)):

@@ -237,6 +237,29 @@ def test_widespread_cost_change_is_recomputed_and_matches_the_repair() -> None:
     assert tree.counters.recomputed == tree.n_alive
 
 
+def test_moving_obstacles_across_the_trunk_recompute_and_match_the_repair() -> None:
+    """Discs moved onto the tree path: above the fraction one Dijkstra, below it the
+    paper's order (restores, then blocks); the same cost-to-goal (epsilon = 0)."""
+    trees = {}
+    for fraction in (0.0, None):
+        tree = cached_tree(0.0)
+        tree.cfg = dataclasses.replace(tree.cfg, recompute_fraction=fraction)
+        path = tree.tree_path(tree.v_bot)
+        ids = [tree.add_obstacle(tree.X[path[k]] + 0.4, 0.2) for k in (1, len(path) // 2)]
+        before = tree.counters.recomputed
+        tree.move_obstacles({oid: (tree.X[path[k]], 0.25) for oid, k in zip(ids, (1, 3))})
+        drain(tree)
+        check_tree(tree)
+        check_every_node(tree)
+        trees[fraction] = (tree, tree.counters.recomputed - before)
+    (fast, recomputed), (slow, none) = trees[0.0], trees[None]
+    assert recomputed == fast.n_alive and none == 0
+    # The same costs (the repair also culls long running edges: a subset of the edges).
+    assert slow.cost.keys() <= fast.cost.keys()
+    assert all(fast.cost[e] == c for e, c in slow.cost.items())
+    assert fast.g[fast.v_bot] == pytest.approx(slow.g[slow.v_bot], rel=1e-12)
+
+
 def test_blocking_the_path_orphans_and_repairs_and_removal_restores() -> None:
     tree = cached_tree(0.0)
     before = tree.g[tree.v_bot]

@@ -285,6 +285,12 @@ def test_campaign_summary_counts_and_medians_per_cell():
     other = [row(1, "rrtx", "success"), row(9, "rrtx", "success")]
     ours, theirs = social_nav.common_rows(rows, other)
     assert [r["seed"] for r in ours] == [1] and [r["seed"] for r in theirs] == [1]
+    # A rerun of RRTX beside the other campaign's A*: its RRTX rows are ignored.
+    rerun = [row(5, "rrtx", "success")]
+    merged = social_nav.other_methods(rerun, rows)
+    assert [(r["method"], r["seed"]) for r in merged] == [
+        ("rrtx", 5), ("astar_people", 0), ("astar_people", 1)
+    ]  # fmt: skip
 
 
 @pytest.mark.slow

@@ -33,6 +33,7 @@ __all__ = [
     "RRTX_OPTIONS",
     "SCENARIOS",
     "common_rows",
+    "other_methods",
     "print_table",
     "room",
     "run_config",
@@ -249,3 +250,10 @@ def common_rows(
     """The rows of both campaigns whose (scenario, people, seed, method) both have."""
     both = {run_key(r) for r in rows} & {run_key(r) for r in other}
     return [r for r in rows if run_key(r) in both], [r for r in other if run_key(r) in both]
+
+
+def other_methods(rows: list[dict[str, Any]], other: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``rows`` plus ``other``'s rows of the methods ``rows`` lacks (a campaign that reran
+    some methods, beside the previous one's runs of the rest)."""
+    ours = {r["method"] for r in rows}
+    return [*rows, *(r for r in other if r["method"] not in ours)]

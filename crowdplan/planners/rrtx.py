@@ -49,11 +49,15 @@ parents, exactly rather than within epsilon, and empties the queue. The decision
 twice: before the batch's cost loop, from the costs before it (falls that beat a node's
 ``lmc`` by more than epsilon, parent rises past ``orphan_threshold``), so a widespread
 batch skips the loop; and after it, in ``_finish_batch``, once the orphans' subtrees are
-known (one orphaned trunk edge can orphan most of the tree). Everything else (obstacles,
-local cost changes, the robot's reconnection, pruning) keeps the paper's repair. Off by
-default; the navigator's closed-loop rules set 0.1 (measured, 2,000 nodes, 20 turning
-people: update CPU median 0.045 s against 0.07-0.09 s node by node; 0.5 left most
-batches to the repair, 0.07-0.08 s). The property tests run both ways against scipy.
+known (one orphaned trunk edge can orphan most of the tree). :meth:`RRTX.move_obstacles`
+decides once, before anything changes, from the subtrees below the newly blocked parent
+edges and the freed edges' starts; below the fraction it keeps Otte's order (restores,
+then blocks). Everything else (single obstacles, local cost changes, the robot's
+reconnection, pruning) keeps the paper's repair, and so does every batch below the
+fraction. Off by default; the navigator's closed-loop rules set 0.1 (measured, 2,000
+nodes, 20 turning people: update CPU median 0.045 s against 0.07-0.09 s node by node;
+0.5 left most batches to the repair, 0.07-0.08 s). The property tests run both ways
+against scipy.
 
 Deviation from the transcribed pseudo-code: ``cullNeighbors`` drops a
 running edge ``(v, u)`` from *both* ends (``Nr+(v)`` and ``u``'s in-set,
@@ -386,6 +390,7 @@ import dataclasses
 import heapq
 import math
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from itertools import chain, compress, repeat
 from typing import Any, Literal
@@ -1203,13 +1208,15 @@ class RRTX:
         # Dead nodes and the virtual root have NaN keys: never inside.
         return set(np.flatnonzero(points_in_boxes(self.K[: self.n], lo, hi)).tolist())
 
-    def edges_at(self, nodes: set[int]) -> set[Edge]:
+    def edges_at(self, nodes: Iterable[int]) -> set[Edge]:
         """Every edge with an end in ``nodes``."""
-        edges: set[Edge] = set()
-        for v in nodes:
-            edges.update((v, u) for u in self.out(v))
-            edges.update((u, v) for u in self.into(v))
-        return edges
+        nodes = list(nodes)
+        out0, outr, in0, inr = self.out0, self.outr, self.in0, self.inr
+        edges = [(v, u) for v in nodes for u in out0[v]]  # comprehensions: no generators
+        edges += [(v, u) for v in nodes for u in outr[v]]
+        edges += [(u, v) for v in nodes for u in in0[v]]
+        edges += [(u, v) for v in nodes for u in inr[v]]
+        return set(edges)
 
     def change_edge_costs(self, edges: list[Edge], new_base: ArrayLike) -> None:
         """General edge-cost changes (section 2.8): falls like removals, parent rises orphan.
@@ -1313,14 +1320,15 @@ class RRTX:
         ids = np.array(sorted(self._nodes_in_boxes([(lo, hi)])), dtype=np.int64)
         if len(ids):
             ids = ids[np.hypot(*(self.X[ids, :2] - c).T) <= reach]
-        candidates = [
-            e for e in self.edges_at(set(ids.tolist())) if not (self.virtual_root and ROOT in e)
-        ]
+        candidates = list(self.edges_at(ids.tolist()))
+        if self.virtual_root:
+            candidates = [e for e in candidates if ROOT not in e]
         if not candidates:
             return set()
-        vu = np.array(candidates, dtype=np.int64).reshape(-1, 2)
+        m = len(candidates)
+        vu = np.fromiter(chain.from_iterable(candidates), np.int64, 2 * m).reshape(m, 2)
         mask = self.space.hits_disc(self.X[vu[:, 0]], self.X[vu[:, 1]], c, float(radius))
-        return {e for e, m in zip(candidates, mask.tolist()) if m}
+        return set(compress(candidates, mask.tolist()))
 
     def _block(self, e: Edge) -> None:
         if e not in self.base:
@@ -1356,12 +1364,24 @@ class RRTX:
         blocked: list[Edge] = []
         for oid, (centre, radius) in moves.items():
             _, _, old = self.obstacles[oid]
-            old = {e for e in old if e in self.blockers}  # culled or pruned since
+            old = old & self.blockers.keys()  # culled or pruned since
             c = np.asarray(centre, dtype=float)[:2].copy()
             new = self._edges_hitting(c, float(radius))
             self.obstacles[oid] = (c, float(radius), new)
             freed.extend(old - new)
             blocked.extend(new - old)
+        if self._widespread_moves(freed, blocked):
+            for e in freed:
+                self.blockers[e] -= 1
+                if self.blockers[e] == 0:
+                    del self.blockers[e]
+                    self.cost[e] = self.base[e]
+            for e in blocked:
+                if e in self.base:
+                    self.blockers[e] = self.blockers.get(e, 0) + 1
+                    self.cost[e] = INF
+            self.recompute()
+            return
         starts: set[int] = set()
         for e in freed:
             self.blockers[e] -= 1
@@ -1373,6 +1393,23 @@ class RRTX:
         for e in blocked:
             self._block(e)
         self._finish_batch()
+
+    def _widespread_moves(self, freed: list[Edge], blocked: list[Edge]) -> bool:
+        """Whether moving obstacles would repair at least ``recompute_fraction`` of the live
+        nodes: the subtrees below newly blocked parent edges plus the freed edges' starts."""
+        frac = self.cfg.recompute_fraction
+        if frac is None:
+            return False
+        parent = self.parent
+        stack = list({v for v, u in blocked if parent[v] == u})
+        seen = set(stack)
+        while stack:  # the subtrees that would be orphaned
+            for c in self.children[stack.pop()]:
+                if c not in seen:
+                    seen.add(c)
+                    stack.append(c)
+        seen.update(e[0] for e in freed)
+        return len(seen) >= frac * self.n_alive
 
     def remove_obstacle(self, oid: int) -> None:
         """``removeObstacle``: restore the edges no other obstacle blocks, ``updateLMC``, reduce."""
