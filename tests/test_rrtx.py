@@ -115,6 +115,8 @@ def check_every_node(tree: RRTX) -> None:
     assert not tree._qkey
     d = dijkstra_cost_to_goal(tree)
     alive = np.flatnonzero(tree.alive[: tree.n])
+    if tree.virtual_root:  # the oracle's sources are the goal nodes, not the root
+        alive = alive[alive != ROOT]
     g = tree.g[alive]
     assert np.array_equal(np.isinf(g), np.isinf(d[alive]))
     finite = np.isfinite(g)
@@ -426,6 +428,21 @@ def test_space_time_tree_matches_dijkstra_after_people_moved(replanned) -> None:
     planner, _ = replanned
     check_tree(planner.tree)
     check_bot(planner.tree)
+
+
+def test_space_time_recomputed_tree_matches_dijkstra_after_people_moved() -> None:
+    """The virtual root's zero-cost edges through the whole-graph recomputation: every
+    batch recomputed (fraction 0); the tree and every node's cost-to-goal exact (after the
+    last growth's queue is drained)."""
+    planner, _ = run_replanner(cfg=dataclasses.replace(ST_CFG, recompute_fraction=0.0))
+    tree = planner.tree
+    assert tree.counters.recomputed > 0
+    check_tree(tree)
+    check_bot(tree)
+    drain(tree)
+    check_every_node(tree)
+    goals = [v for v in range(tree.n) if tree.alive[v] and (v, ROOT) in tree.cost]
+    assert goals and all(tree.parent[v] == ROOT and tree.g[v] == 0.0 for v in goals)
 
 
 def test_every_edge_cost_is_current_after_people_moved(replanned) -> None:
