@@ -423,6 +423,19 @@ def static_quality(samples: list[int], seeds: int) -> list[dict]:
     return out
 
 
+def _fraction_or_none(text: str) -> float | None:
+    """``--recompute-fraction``'s value: ``none``, or a number in [0, 1]."""
+    if text == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected 'none' or a fraction in [0, 1], got {text!r}")
+    return value
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--parts", type=int, nargs="+", default=[1, 2, 3])
@@ -437,7 +450,7 @@ def main() -> None:
     )
     parser.add_argument(
         "--recompute-fraction",
-        type=lambda x: None if x == "none" else float(x),
+        type=_fraction_or_none,
         default=RRTX_CLOSED_LOOP["recompute_fraction"],
         help="part 2's RRTXConfig.recompute_fraction ('none': node-by-node repair only)",
     )

@@ -959,9 +959,14 @@ class RRTX:
 
     def propagate_descendants(self) -> None:
         """``propagateDescendants``: orphan whole subtrees and re-queue their boundary."""
+        self._orphan_subtrees()
+        self._requeue_orphans()
+
+    def _requeue_orphans(self) -> None:
+        """Second half of ``propagateDescendants``: the orphans' non-orphan neighbours
+        re-offer themselves, the orphans leave the tree."""
         if not self._orphans:
             return
-        self._orphan_subtrees()
         orphans = self._orphans
         for v in orphans:  # boundary: non-orphan parent candidates re-offer themselves
             for u in chain(self.out(v), (int(self.parent[v]),)):
@@ -1007,13 +1012,12 @@ class RRTX:
         self.counters.recomputed += int(live.sum())
 
     def _finish_batch(self) -> None:
+        self._orphan_subtrees()
         frac = self.cfg.recompute_fraction
-        if frac is not None:
-            self._orphan_subtrees()
-            if len(self._orphans) + len(self._qkey) >= frac * self.n_alive:
-                self.recompute()
-                return
-        self.propagate_descendants()
+        if frac is not None and len(self._orphans) + len(self._qkey) >= frac * self.n_alive:
+            self.recompute()
+            return
+        self._requeue_orphans()
         if self.v_bot >= 0:
             self.verify_queue(self.v_bot)
         self.reduce_inconsistency()
@@ -1330,13 +1334,29 @@ class RRTX:
         mask = self.space.hits_disc(self.X[vu[:, 0]], self.X[vu[:, 1]], c, float(radius))
         return set(compress(candidates, mask.tolist()))
 
-    def _block(self, e: Edge) -> None:
+    def _block(self, e: Edge, orphan: bool = True) -> None:
+        """One more obstacle on ``e``; its start is orphaned if ``e`` was its parent edge
+        (``orphan=False``: before a :meth:`recompute`, which makes the tree anew)."""
         if e not in self.base:
             return  # culled since it was found (a repair in between can cull)
         self.blockers[e] = self.blockers.get(e, 0) + 1
         self.cost[e] = INF
-        if self.parent[e[0]] == e[1]:
+        if orphan and self.parent[e[0]] == e[1]:
             self.verify_orphan(e[0])
+
+    def _unblock(self, edges: Iterable[Edge]) -> set[int]:
+        """One obstacle fewer on each of ``edges``; the start nodes of the edges left
+        unblocked, with their costs restored."""
+        starts: set[int] = set()
+        for e in edges:
+            if e not in self.blockers:
+                continue  # culled or pruned since
+            self.blockers[e] -= 1
+            if self.blockers[e] == 0:
+                del self.blockers[e]
+                self.cost[e] = self.base[e]
+                starts.add(e[0])
+        return starts
 
     def add_obstacle(self, centre: ArrayLike, radius: float) -> int:
         """``addNewObstacle`` for a disc (x, y, radius); ``propagateDescendants``; reduce."""
@@ -1370,25 +1390,13 @@ class RRTX:
             self.obstacles[oid] = (c, float(radius), new)
             freed.extend(old - new)
             blocked.extend(new - old)
-        if self._widespread_moves(freed, blocked):
-            for e in freed:
-                self.blockers[e] -= 1
-                if self.blockers[e] == 0:
-                    del self.blockers[e]
-                    self.cost[e] = self.base[e]
+        widespread = self._widespread_moves(freed, blocked)
+        starts = self._unblock(freed)
+        if widespread:
             for e in blocked:
-                if e in self.base:
-                    self.blockers[e] = self.blockers.get(e, 0) + 1
-                    self.cost[e] = INF
+                self._block(e, orphan=False)
             self.recompute()
             return
-        starts: set[int] = set()
-        for e in freed:
-            self.blockers[e] -= 1
-            if self.blockers[e] == 0:
-                del self.blockers[e]
-                self.cost[e] = self.base[e]
-                starts.add(e[0])
         self._restore_starts(starts)
         for e in blocked:
             self._block(e)
@@ -1414,16 +1422,7 @@ class RRTX:
     def remove_obstacle(self, oid: int) -> None:
         """``removeObstacle``: restore the edges no other obstacle blocks, ``updateLMC``, reduce."""
         _, _, edges = self.obstacles.pop(oid)
-        starts: set[int] = set()
-        for e in edges:
-            if e not in self.blockers:
-                continue  # culled or pruned since
-            self.blockers[e] -= 1
-            if self.blockers[e] == 0:
-                del self.blockers[e]
-                self.cost[e] = self.base[e]
-                starts.add(e[0])
-        self._restore_starts(starts)
+        self._restore_starts(self._unblock(edges))
 
     def _restore_starts(self, starts: set[int]) -> None:
         """``removeObstacle``'s end: restored edges' start nodes look again, then reduce."""
