@@ -52,6 +52,14 @@ def walls_grid() -> OccupancyGrid:
 
 
 # ---------------------------------------------------------------- oracles
+def edge_values(tree: RRTX, column: str = "cost") -> dict[tuple[int, int], float]:
+    """``{(v, u): value}`` of one column of the tree's edge table, over the stored edges."""
+    E = tree.edges
+    rows = E.live_rows()
+    values = getattr(E, column)[rows].tolist()
+    return dict(zip(zip(E.v[rows].tolist(), E.u[rows].tolist()), values))
+
+
 def dijkstra_cost_to_goal(tree: RRTX) -> np.ndarray:
     """Cost-to-goal of every node by scipy, on the edges RRTX holds (finite current costs).
 
@@ -64,7 +72,7 @@ def dijkstra_cost_to_goal(tree: RRTX) -> np.ndarray:
     n = tree.n
     graph = csr_matrix((c[keep], (u[keep], v[keep])), shape=(n, n))
     if tree.virtual_root:
-        sources = [x for x in range(n) if tree.alive[x] and x != ROOT and (x, ROOT) in tree.cost]
+        sources = [x for x in range(n) if tree.alive[x] and x != ROOT and tree.row(x, ROOT) >= 0]
         return dijkstra(graph, directed=True, indices=sources, min_only=True)
     return dijkstra(graph, directed=True, indices=ROOT)
 
@@ -77,7 +85,7 @@ def check_tree(tree: RRTX) -> None:
         p = tree.parent[v]
         if p >= 0:
             assert tree.alive[p]
-            assert np.isfinite(tree.cost[(v, p)]), f"parent edge of {v} is blocked"
+            assert np.isfinite(tree.edge_cost(v, p)), f"parent edge of {v} is blocked"
             assert v in tree.children[p]
         seen, x = set(), v
         while x >= 0:
@@ -99,7 +107,7 @@ def check_bot(tree: RRTX) -> None:
     assert abs(tree.g[b] - d[b]) <= tree.eps * hops + 1e-9 * max(1.0, d[b])
     # The tree path's actual cost is a path in the same graph: never below the optimum.
     path = tree.tree_path(b)
-    cost = sum(tree.cost[(a, c)] for a, c in itertools.pairwise(path))
+    cost = sum(tree.edge_cost(a, c) for a, c in itertools.pairwise(path))
     assert cost >= d[b] - 1e-9 * max(1.0, d[b])
 
 
@@ -158,11 +166,12 @@ def apply_event(tree: RRTX, event: tuple, rng: np.random.Generator) -> None:
             }
         )
     elif kind == "cost":
-        edges = sorted(tree.base)
+        base = edge_values(tree, "base")
+        edges = sorted(base)
         pick = rng.choice(len(edges), size=min(event[1], len(edges)), replace=False)
         chosen = [edges[i] for i in pick]
         factors = rng.uniform(0.3, 3.0, size=len(chosen))
-        tree.change_edge_costs(chosen, [tree.base[e] * f for e, f in zip(chosen, factors)])
+        tree.change_edge_costs(chosen, [base[e] * f for e, f in zip(chosen, factors)])
 
 
 events = st.lists(
@@ -217,13 +226,14 @@ def test_widespread_cost_change_is_recomputed_and_matches_the_repair() -> None:
     """Every edge's cost changes: above the fraction the batch is one Dijkstra, below it
     the node-by-node repair; both end at the same cost-to-goal (epsilon = 0)."""
     rng = np.random.default_rng(4)
-    edges = sorted(e for e in cached_tree(0.0).base)
+    edges = sorted(edge_values(cached_tree(0.0)))
     factors = rng.uniform(0.3, 3.0, len(edges))
     trees = {}
     for fraction in (0.2, None):
         tree = cached_tree(0.0)
         tree.cfg = dataclasses.replace(tree.cfg, recompute_fraction=fraction)
-        tree.change_edge_costs(edges, [tree.base[e] * f for e, f in zip(edges, factors)])
+        base = edge_values(tree, "base")
+        tree.change_edge_costs(edges, [base[e] * f for e, f in zip(edges, factors)])
         drain(tree)
         check_tree(tree)
         check_every_node(tree)
@@ -234,8 +244,8 @@ def test_widespread_cost_change_is_recomputed_and_matches_the_repair() -> None:
     assert np.allclose(trees[0.2].g[: len(alive)][alive], trees[None].g[: len(alive)][alive])
     # A change on one edge stays below the fraction: repaired node by node.
     tree = trees[0.2]
-    e = next(iter(tree.base))
-    tree.change_edge_costs([e], [tree.base[e] * 1.01])
+    e, c = next(iter(edge_values(tree, "base").items()))
+    tree.change_edge_costs([e], [c * 1.01])
     assert tree.counters.recomputed == tree.n_alive
 
 
@@ -257,8 +267,9 @@ def test_moving_obstacles_across_the_trunk_recompute_and_match_the_repair() -> N
     (fast, recomputed), (slow, none) = trees[0.0], trees[None]
     assert recomputed == fast.n_alive and none == 0
     # The same costs (the repair also culls long running edges: a subset of the edges).
-    assert slow.cost.keys() <= fast.cost.keys()
-    assert all(fast.cost[e] == c for e, c in slow.cost.items())
+    slow_costs, fast_costs = edge_values(slow), edge_values(fast)
+    assert slow_costs.keys() <= fast_costs.keys()
+    assert all(fast_costs[e] == c for e, c in slow_costs.items())
     assert fast.g[fast.v_bot] == pytest.approx(slow.g[slow.v_bot], rel=1e-12)
 
 
@@ -295,7 +306,7 @@ def test_cull_keeps_the_parent_and_radius_shrinks() -> None:
     for v in np.flatnonzero(tree.alive[: tree.n]):
         tree.cull_neighbors(int(v), r)
         for u in tree.outr[v]:
-            assert tree.length[(v, u)] <= r or tree.parent[v] == u
+            assert tree.edges.length[tree.row(v, u)] <= r or tree.parent[v] == u
     check_tree(tree)
 
 
@@ -441,7 +452,7 @@ def test_space_time_recomputed_tree_matches_dijkstra_after_people_moved() -> Non
     check_bot(tree)
     drain(tree)
     check_every_node(tree)
-    goals = [v for v in range(tree.n) if tree.alive[v] and (v, ROOT) in tree.cost]
+    goals = [v for v in range(tree.n) if tree.alive[v] and tree.row(v, ROOT) >= 0]
     assert goals and all(tree.parent[v] == ROOT and tree.g[v] == 0.0 for v in goals)
 
 
@@ -449,11 +460,12 @@ def test_every_edge_cost_is_current_after_people_moved(replanned) -> None:
     """Only edges near people were recomputed; none that changed was missed."""
     planner, _ = replanned
     tree = planner.tree
-    edges = [e for e in tree.base if ROOT not in e]
+    base = edge_values(tree, "base")
+    edges = [e for e in base if ROOT not in e]
     v = np.array([e[0] for e in edges])
     u = np.array([e[1] for e in edges])
     fresh, _ = tree.space.edge_costs(tree.X[v], tree.X[u])
-    stored = np.array([tree.base[e] for e in edges])
+    stored = np.array([base[e] for e in edges])
     assert np.allclose(stored, fresh, rtol=1e-12, atol=1e-12)
     assert tree.counters.edges_recomputed < len(edges) * (len(replanned[1]) - 1)
 
@@ -752,10 +764,11 @@ def test_kept_prediction_stays_within_its_documented_bound() -> None:
         pose = np.array([*(np.interp(t, path.times, path.positions[:, k]) for k in (0, 1)), 0.0])
     assert any(kept) and not all(kept[1:])
     tree = planner.tree
-    edges = [e for e in tree.base if ROOT not in e]
+    base = edge_values(tree, "base")
+    edges = [e for e in base if ROOT not in e]
     vu = np.array(edges)
     fresh, _ = tree.space.edge_costs(tree.X[vu[:, 0]], tree.X[vu[:, 1]])
-    assert np.allclose([tree.base[e] for e in edges], fresh, rtol=1e-12, atol=1e-12)
+    assert np.allclose([base[e] for e in edges], fresh, rtol=1e-12, atol=1e-12)
     check_tree(tree)
     check_bot(tree)
 
@@ -795,8 +808,8 @@ def test_obstacles_block_exactly_the_edges_they_touch(events, seed) -> None:
     rng = np.random.default_rng(seed)
     for event in events:
         apply_event(tree, event, rng)
-    discs = [(Point(*c), r + RADIUS) for c, r, _ in tree.obstacles.values()]
-    for (v, u), cost in tree.cost.items():
+    discs = [(Point(*c), r + RADIUS) for c, r in tree.obstacles.values()]
+    for (v, u), cost in edge_values(tree).items():
         line = LineString([tree.X[v], tree.X[u]])
         touching = any(line.distance(p) < r for p, r in discs)
         assert np.isinf(cost) == touching, (v, u)

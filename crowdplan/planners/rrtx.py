@@ -23,9 +23,18 @@ infinite while blocked (blocked edges are kept, so removing the obstacle
 restores them: pitfall 4 of section 2.7). Edges are created only between
 states joined by a statically valid motion.
 
+The edges live in an edge table (:class:`~crowdplan.planners.rrtx_graph.EdgeTable`):
+one row of arrays per edge (ends, base and current cost, length, blocker count), so a
+batch of changes is one array operation or one compiled pass rather than a loop over
+Python objects; each node's four neighbour sets map a neighbour to the row of their
+edge, which the node-by-node procedures read. A grid over the edges' midpoints finds the
+edges a disc touches.
+
 Moving disc obstacles go through :meth:`RRTX.move_obstacles`, which repairs only
 the net change of the blocked edges (removals first, then additions, as Otte's
-main loop orders them).
+main loop orders them): the old and new discs are counted on the edges in one pass, and
+only edges whose count leaves or reaches zero are freed or blocked (an edge one disc
+leaves as another enters stays blocked, untouched).
 
 General cost changes (section 2.8) go through :meth:`RRTX.change_edge_costs`:
 a *fall* is handled like an obstacle removal (the start node may take the
@@ -390,14 +399,12 @@ import dataclasses
 import heapq
 import math
 import time
-from collections.abc import Iterable
 from dataclasses import dataclass, field
-from itertools import chain, compress, repeat
+from itertools import chain
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from crowdplan.core import GoalOccupied, InvalidArgument, NoValidPathFound, PlannerTimedOut
@@ -411,6 +418,7 @@ from crowdplan.planners.base import (
     Problem,
     register_planner,
 )
+from crowdplan.planners.rrtx_graph import EdgeTable, csr_by_target, segments_hit, subtree_mask
 from crowdplan.planners.rrtx_spaces import _FWALK as _PROX_WALK_COLUMN
 from crowdplan.planners.rrtx_spaces import _WALK as _WALK_COLUMN
 from crowdplan.planners.rrtx_spaces import (
@@ -425,7 +433,6 @@ __all__ = ["RRTX", "RRTXConfig", "RRTXPlanner", "RRTXReplanner", "TimedPath"]
 
 INF = math.inf
 ROOT = 0
-Edge = tuple[int, int]
 
 
 @dataclass(frozen=True)
@@ -715,16 +722,13 @@ class RRTX:
         self.orphan = np.zeros(cap, dtype=bool)
         self.in_queue = np.zeros(cap, dtype=bool)
         self.children: list[set[int]] = []
-        self.out0: list[set[int]] = []  # N0+(v): original out-neighbours
-        self.outr: list[set[int]] = []  # Nr+(v): running out-neighbours
-        self.in0: list[set[int]] = []  # N0-(v)
-        self.inr: list[set[int]] = []  # Nr-(v)
-        self.base: dict[Edge, float] = {}  # finite cost from the space
-        self.cost: dict[Edge, float] = {}  # current cost: inf while blocked
-        self.length: dict[Edge, float] = {}  # key-space length (culling)
-        self.blockers: dict[Edge, int] = {}
-        self.people_edges: set[Edge] = set()  # edges whose cost involves people
-        self.obstacles: dict[int, tuple[NDArray[np.float64], float, set[Edge]]] = {}
+        # Neighbour sets map each neighbour to the row of the edge in self.edges.
+        self.out0: list[dict[int, int]] = []  # N0+(v): original out-neighbours
+        self.outr: list[dict[int, int]] = []  # Nr+(v): running out-neighbours
+        self.in0: list[dict[int, int]] = []  # N0-(v)
+        self.inr: list[dict[int, int]] = []  # Nr-(v)
+        self.edges = EdgeTable(cell=config.delta)
+        self.obstacles: dict[int, tuple[NDArray[np.float64], float]] = {}  # centre, radius
         self._next_obstacle = 0
         self.n = 0
         self.n_alive = 0
@@ -778,8 +782,9 @@ class RRTX:
         self.X[v] = state
         self.alive[v] = True
         self.n_alive += 1
-        for sets in (self.children, self.out0, self.outr, self.in0, self.inr):
-            sets.append(set())
+        self.children.append(set())
+        for sets in (self.out0, self.outr, self.in0, self.inr):
+            sets.append({})
         if indexed:
             self.K[v] = self.space.key(state)
             self.index.insert(v, self.K[v])
@@ -793,51 +798,74 @@ class RRTX:
         """``N-(v)``: original and running in-neighbours."""
         return chain(self.in0[v], self.inr[v])
 
-    def _add_edge(self, v: int, u: int, cost: float, sensitive: bool, original_for: int) -> None:
-        """Record edge ``(v, u)``; ``original_for`` is the node being inserted (v or u)."""
-        e = (v, u)
-        if original_for == v:
-            self.out0[v].add(u)
-            self.inr[u].add(v)
-        else:
-            self.outr[v].add(u)
-            self.in0[u].add(v)
-        self.base[e] = cost
-        blocks = sum(1 for c, r, _ in self.obstacles.values() if self._hits(e, c, r))
-        for c, r, edges in self.obstacles.values():
-            if self._hits(e, c, r):
-                edges.add(e)
-        if blocks:
-            self.blockers[e] = blocks
-        self.cost[e] = INF if blocks else cost
-        if sensitive:
-            self.people_edges.add(e)
-        if (v != ROOT and u != ROOT) or not self.virtual_root:
-            ka, kb = self.K[v], self.K[u]
-            self.length[e] = float(np.linalg.norm(kb - ka))
-            self.max_edge_xy = max(
-                self.max_edge_xy, float(np.hypot(*(self.X[u, :2] - self.X[v, :2])))
-            )
-            if self.dim == 3:
-                self.max_edge_dt = max(self.max_edge_dt, float(self.X[u, 2] - self.X[v, 2]))
-        else:
-            self.length[e] = 0.0
+    def row(self, v: int, u: int) -> int:
+        """The row of edge ``(v, u)`` in :attr:`edges`, or -1 when there is none."""
+        r = self.out0[v].get(u)
+        return self.outr[v].get(u, -1) if r is None else r
 
-    def _hits(self, e: Edge, centre: NDArray, radius: float) -> bool:
-        v, u = e
-        if self.virtual_root and ROOT in e:
-            return False
-        return bool(self.space.hits_disc(self.X[[v]], self.X[[u]], centre, radius)[0])
+    def edge_cost(self, v: int, u: int) -> float:
+        """Current cost of edge ``(v, u)`` (inf while blocked); KeyError if there is none."""
+        r = self.row(v, u)
+        if r < 0:
+            raise KeyError((v, u))
+        return float(self.edges.cost[r])
+
+    def rows_of(self, pairs: ArrayLike) -> NDArray[np.int64]:
+        """Rows of the edges ``(v, u)`` in ``pairs`` (k, 2); -1 for those not stored."""
+        vu = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        return np.array([self.row(v, u) for v, u in vu.tolist()], dtype=np.int64)
+
+    def _add_edges(
+        self,
+        vs: NDArray[np.int64],
+        us: NDArray[np.int64],
+        costs: NDArray[np.float64],
+        sensitive: NDArray[np.bool_],
+        original_for: int,
+    ) -> None:
+        """Record edges ``(vs[k], us[k])``; ``original_for`` is the node being inserted
+        (each edge's v or u): the edges are its original neighbours, its neighbours'
+        running ones."""
+        if not len(vs):
+            return
+        virtual = (vs == ROOT) | (us == ROOT) if self.virtual_root else np.zeros(len(vs), bool)
+        length = np.where(virtual, 0.0, np.linalg.norm(self.K[us] - self.K[vs], axis=1))
+        a_xy, b_xy = self.X[vs, :2], self.X[us, :2]  # NaN for the virtual root
+        rows = self.edges.add(vs, us, costs, length, sensitive, a_xy, b_xy)
+        if self.obstacles:
+            blockers = self.edges.count_hits(rows, *self._discs())
+            self.edges.blockers[rows] = blockers
+            self.edges.cost[rows[blockers > 0]] = INF
+        real = ~virtual
+        if real.any():
+            xy = np.hypot(*(b_xy[real] - a_xy[real]).T)
+            self.max_edge_xy = max(self.max_edge_xy, float(xy.max()))
+            if self.dim == 3:
+                dt = self.X[us[real], 2] - self.X[vs[real], 2]
+                self.max_edge_dt = max(self.max_edge_dt, float(dt.max()))
+        out0, outr, in0, inr = self.out0, self.outr, self.in0, self.inr
+        for v, u, r in zip(vs.tolist(), us.tolist(), rows.tolist()):
+            if original_for == v:
+                out0[v][u] = r
+                inr[u][v] = r
+            else:
+                outr[v][u] = r
+                in0[u][v] = r
+
+    def _discs(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The obstacles' centres (k, 2) and reach (obstacle plus robot radius)."""
+        centres = np.array([c for c, _ in self.obstacles.values()], dtype=float).reshape(-1, 2)
+        radii = np.array([r for _, r in self.obstacles.values()], dtype=float)
+        return centres, radii + self.space.robot_radius
 
     def _drop_edge(self, v: int, u: int) -> None:
-        e = (v, u)
-        for s in (self.out0[v], self.outr[v]):
-            s.discard(u)
-        for s in (self.in0[u], self.inr[u]):
-            s.discard(v)
-        for d in (self.base, self.cost, self.length, self.blockers):
-            d.pop(e, None)
-        self.people_edges.discard(e)
+        r = self.out0[v].pop(u, None)
+        if r is None:
+            r = self.outr[v].pop(u)
+            self.in0[u].pop(v)
+        else:
+            self.inr[u].pop(v)
+        self.edges.drop([r])
 
     # ------------------------------------------------------------ queue
     def key(self, v: int) -> tuple[float, float]:
@@ -889,8 +917,12 @@ class RRTX:
 
     def cull_neighbors(self, v: int, r: float) -> None:
         """``cullNeighbors``: drop running out-edges longer than ``r``, except the parent edge."""
-        for u in list(self.outr[v]):  # copy: the set shrinks while we walk it
-            if self.length[(v, u)] > r and self.parent[v] != u:
+        outr = self.outr[v]
+        if not outr:
+            return
+        length, p = self.edges.length, self.parent[v]
+        for u, row in list(outr.items()):  # copy: the set shrinks while we walk it
+            if length[row] > r and p != u:
                 self._drop_edge(v, u)
 
     def rewire_neighbors(self, v: int, r: float) -> None:
@@ -899,10 +931,11 @@ class RRTX:
             return
         self.cull_neighbors(v, r)
         lmc_v = self.lmc[v]
-        for u in list(self.into(v)):
+        cost = self.edges.cost
+        for u, row in list(chain(self.in0[v].items(), self.inr[v].items())):
             if u == self.parent[v]:
                 continue
-            c = self.cost[(u, v)] + lmc_v
+            c = cost[row] + lmc_v
             if self.lmc[u] > c:
                 self.lmc[u] = c
                 self.make_parent_of(v, u)
@@ -914,10 +947,11 @@ class RRTX:
         """``updateLMC``: ``v`` takes the best parent among its non-orphan out-neighbours."""
         self.cull_neighbors(v, r)
         best, p = self.lmc[v], -1
-        for u in self.out(v):
+        cost = self.edges.cost
+        for u, row in chain(self.out0[v].items(), self.outr[v].items()):
             if self.orphan[u] or self.parent[u] == v:
                 continue
-            c = self.cost[(v, u)] + self.lmc[u]
+            c = cost[row] + self.lmc[u]
             if c < best:
                 best, p = c, u
         if p >= 0:
@@ -988,22 +1022,25 @@ class RRTX:
         shortest paths, by one Dijkstra (scipy) from the root; the queue and the orphan
         list end empty. What a batch that touched most of the tree does instead of the
         node-by-node repair (module notes, "Widespread changes")."""
-        m = len(self.cost)
-        vu = np.fromiter(chain.from_iterable(self.cost), np.int64, 2 * m).reshape(m, 2)
-        c = np.fromiter(self.cost.values(), float, m)
-        keep = np.isfinite(c)  # blocked edges are no edges
+        E = self.edges
+        rows = E.live_rows()
+        rows = rows[np.isfinite(E.cost[rows])]  # blocked edges are no edges
         # From the goal side u to v: the distance from the root is v's cost-to-goal.
         # Explicit zeros (the virtual root's edges) are edges in scipy's sparse graphs.
-        graph = csr_matrix((c[keep], (vu[keep, 1], vu[keep, 0])), shape=(self.n, self.n))
+        graph = csr_by_target(rows, E.v, E.u, E.cost, self.n)
         dist, pred = dijkstra(graph, indices=ROOT, return_predecessors=True)
         live = self.alive[: self.n]
         dist[~live] = INF
         parent = np.where(live & (pred >= 0), pred, -1).astype(np.int64)
         self.g[: self.n] = self.lmc[: self.n] = dist
+        moved = np.flatnonzero(parent != self.parent[: self.n])
+        children = self.children  # updated where the parent changed: usually a few nodes
+        for v, old, p in zip(moved.tolist(), self.parent[moved].tolist(), parent[moved].tolist()):
+            if old >= 0:
+                children[old].discard(v)
+            if p >= 0:
+                children[p].add(v)
         self.parent[: self.n] = parent
-        self.children = [set() for _ in range(self.n)]
-        for v in np.flatnonzero(parent >= 0).tolist():
-            self.children[parent[v]].add(v)
         self.orphan[: self.n] = False
         self._orphans = []
         self.in_queue[: self.n] = False
@@ -1069,20 +1106,19 @@ class RRTX:
         v = self._new_node(x)
         self.lmc[v] = float(total[best])
         self.make_parent_of(int(near[best]), v)
-        for j in np.flatnonzero(ok_out):
-            self._add_edge(v, int(near[j]), float(c_out[j]), bool(s_out[j]), original_for=v)
+        outs = near[ok_out]
+        self._add_edges(np.full(len(outs), v), outs, c_out[ok_out], s_out[ok_out], v)
         if ok_in.any():
-            c_in, s_in = self.space.edge_costs(self.X[near[ok_in]], xs[ok_in])
-            for j, c, s in zip(np.flatnonzero(ok_in), c_in, s_in):
-                self._add_edge(int(near[j]), v, float(c), bool(s), original_for=v)
+            ins = near[ok_in]
+            c_in, s_in = self.space.edge_costs(self.X[ins], xs[ok_in])
+            self._add_edges(ins, np.full(len(ins), v), c_in, s_in, v)
         self.counters.nodes_added += 1
         return v
 
     def _blocked_mask(self, A: NDArray, B: NDArray) -> NDArray[np.bool_]:
-        blocked = np.zeros(len(A), dtype=bool)
-        for c, rad, _ in self.obstacles.values():
-            blocked |= self.space.hits_disc(A, B, c, rad)
-        return blocked
+        if not self.obstacles:
+            return np.zeros(len(A), dtype=bool)
+        return segments_hit(A, B, *self._discs())
 
     def insert_goal_node(self, state: ArrayLike) -> int:
         """Add a goal node under the virtual root (zero-cost edge) and connect it to its ball."""
@@ -1092,7 +1128,8 @@ class RRTX:
         v = self._new_node(x)
         self.lmc[v] = 0.0
         self.make_parent_of(ROOT, v)
-        self._add_edge(v, ROOT, 0.0, False, original_for=v)
+        one = np.array([v])
+        self._add_edges(one, np.array([ROOT]), np.zeros(1), np.zeros(1, bool), v)
         if len(near):
             xs = np.repeat(x[None], len(near), 0)
             for A, B, incoming in ((xs, self.X[near], False), (self.X[near], xs, True)):
@@ -1100,10 +1137,9 @@ class RRTX:
                 if not ok.any():
                     continue
                 c, s = self.space.edge_costs(A[ok], B[ok])
-                for j, cj, sj in zip(np.flatnonzero(ok), c, s):
-                    u = int(near[j])
-                    a, b = (u, v) if incoming else (v, u)
-                    self._add_edge(a, b, float(cj), bool(sj), original_for=v)
+                mine = np.full(int(ok.sum()), v)
+                a, b = (near[ok], mine) if incoming else (mine, near[ok])
+                self._add_edges(a, b, c, s, v)
         self.rewire_neighbors(v, r)
         self.verify_queue(v)
         self.reduce_inconsistency()
@@ -1212,70 +1248,67 @@ class RRTX:
         # Dead nodes and the virtual root have NaN keys: never inside.
         return set(np.flatnonzero(points_in_boxes(self.K[: self.n], lo, hi)).tolist())
 
-    def edges_at(self, nodes: Iterable[int]) -> set[Edge]:
-        """Every edge with an end in ``nodes``."""
-        nodes = list(nodes)
-        out0, outr, in0, inr = self.out0, self.outr, self.in0, self.inr
-        edges = [(v, u) for v in nodes for u in out0[v]]  # comprehensions: no generators
-        edges += [(v, u) for v in nodes for u in outr[v]]
-        edges += [(u, v) for v in nodes for u in in0[v]]
-        edges += [(u, v) for v in nodes for u in inr[v]]
-        return set(edges)
-
-    def change_edge_costs(self, edges: list[Edge], new_base: ArrayLike) -> None:
+    def change_edge_costs(self, edges: ArrayLike, new_base: ArrayLike) -> None:
         """General edge-cost changes (section 2.8): falls like removals, parent rises orphan.
 
-        ``new_base`` are the new finite costs; blocked edges stay infinite. A batch that
-        would leave at least ``recompute_fraction`` of the nodes to repair is stored as a
-        whole and finished by :meth:`recompute`.
+        ``edges`` are ``(v, u)`` pairs (k, 2), ``new_base`` their new finite costs;
+        blocked edges stay infinite, pairs not stored are ignored. A batch that would
+        leave at least ``recompute_fraction`` of the nodes to repair is stored as a whole
+        and finished by :meth:`recompute`.
         """
+        rows = self.rows_of(edges)
         costs = np.asarray(new_base, dtype=float).reshape(-1)
-        if self._widespread(edges, costs):
-            self._store_costs(edges, costs)
+        if len(costs) != len(rows):
+            raise InvalidArgument(f"{len(rows)} edges but {len(costs)} costs")
+        stored = rows >= 0
+        self._change_costs(rows[stored], costs[stored])
+
+    def _change_costs(self, rows: NDArray[np.int64], costs: NDArray[np.float64]) -> None:
+        """:meth:`change_edge_costs` on rows of :attr:`edges`."""
+        E = self.edges
+        old = E.cost[rows]
+        if self._widespread(rows, costs, old):
+            self._store_costs(rows, costs)
             self.recompute()
             return
-        base, blockers = self.base, self.blockers
-        for e, c in zip(edges, costs.tolist()):
-            old = base.get(e)
-            if old is None or old == c:  # gone, or unchanged: nothing to repair
-                continue
-            base[e] = c
-            if e not in blockers:
-                self._set_cost(e, c)
+        changed = E.base[rows] != costs
+        E.base[rows] = costs
+        act = changed & (E.blockers[rows] == 0)  # blocked: the cost stays inf
+        E.cost[rows[act]] = costs[act]
+        for v, u, new, was in zip(
+            E.v[rows[act]].tolist(), E.u[rows[act]].tolist(), costs[act].tolist(),
+            old[act].tolist(),
+        ):  # fmt: skip
+            self._cost_changed(v, u, new, was)
         self._finish_batch()
 
-    def _widespread(self, edges: list[Edge], costs: NDArray[np.float64]) -> bool:
+    def _widespread(
+        self, rows: NDArray[np.int64], costs: NDArray[np.float64], now: NDArray[np.float64]
+    ) -> bool:
         """Whether the batch would queue or orphan at least ``recompute_fraction`` of the
-        live nodes, judged from the costs before it (falls that beat ``lmc`` by more than
-        epsilon, parent rises past the orphan threshold); subtrees are counted later, in
-        :meth:`_finish_batch`."""
+        live nodes, judged from the costs before it (``now``; falls that beat ``lmc`` by
+        more than epsilon, parent rises past the orphan threshold); subtrees are counted
+        later, in :meth:`_finish_batch`."""
         frac = self.cfg.recompute_fraction
-        if frac is None or not len(edges):
+        if frac is None or not len(rows):
             return False
-        m = len(edges)
-        now = np.fromiter(map(self.cost.get, edges, repeat(np.nan)), float, m)
-        vu = np.fromiter(chain.from_iterable(edges), np.int64, 2 * m).reshape(m, 2)
-        v, u = vu[:, 0], vu[:, 1]
+        v, u = self.edges.v[rows], self.edges.u[rows]
         via, lmc_v = costs + self.lmc[u], self.lmc[v]
         falls = (costs < now) & (via < lmc_v - self.eps)
         rises = (costs > now) & (self.parent[v] == u) & (via > lmc_v + self.orphan_threshold)
-        live = now < INF  # neither blocked (inf) nor gone (NaN)
+        live = now < INF  # not blocked
         touched = np.unique(v[live & (falls | rises)])
         return len(touched) >= frac * self.n_alive
 
-    def _store_costs(self, edges: list[Edge], costs: NDArray[np.float64]) -> None:
+    def _store_costs(self, rows: NDArray[np.int64], costs: NDArray[np.float64]) -> None:
         """Store new base costs (and current costs of unblocked edges), no repair."""
-        base, blockers, cost = self.base, self.blockers, self.cost
-        for e, c in zip(edges, costs.tolist()):
-            if e in base:
-                base[e] = c
-                if e not in blockers:
-                    cost[e] = c
+        E = self.edges
+        E.base[rows] = costs
+        free = E.blockers[rows] == 0
+        E.cost[rows[free]] = costs[free]
 
-    def _set_cost(self, e: Edge, new: float) -> None:
-        v, u = e
-        old = self.cost[e]
-        self.cost[e] = new
+    def _cost_changed(self, v: int, u: int, new: float, old: float) -> None:
+        """Repair after edge ``(v, u)``'s current cost went from ``old`` to ``new``."""
         if new < old:  # like removeObstacle, with updateLMC's guards
             if not self.orphan[u] and self.parent[u] != v and self.lmc[v] > new + self.lmc[u]:
                 self.lmc[v] = new + self.lmc[u]
@@ -1288,85 +1321,75 @@ class RRTX:
 
     def refresh_people_costs(self, boxes: list[tuple[NDArray, NDArray]]) -> int:
         """Recompute the edges near people (an end in ``boxes``, or costed by people
-        before), in one pass over the edge list."""
-        edges = list(self.base)
-        m = len(edges)
-        if not m:
+        before), in one pass over the edge table."""
+        E = self.edges
+        rows = E.live_rows()
+        if not len(rows):
             return 0
-        vu = np.fromiter(chain.from_iterable(edges), np.int64, 2 * m).reshape(m, 2)
+        v, u = E.v[rows], E.u[rows]
         near = np.zeros(self.n, dtype=bool)
         near[list(self._nodes_in_boxes(boxes))] = True
-        pick = near[vu[:, 0]] | near[vu[:, 1]]
-        pick |= np.fromiter(map(self.people_edges.__contains__, edges), bool, m)
+        pick = near[v] | near[u] | E.sensitive[rows]
         if self.virtual_root:  # root edges cost 0 for ever
-            pick &= (vu[:, 0] != ROOT) & (vu[:, 1] != ROOT)
-        edges = list(compress(edges, pick.tolist()))
-        if not edges:
+            pick &= (v != ROOT) & (u != ROOT)
+        rows, v, u = rows[pick], v[pick], u[pick]
+        if not len(rows):
             return 0
-        vu = vu[pick]
-        costs, sensitive = self.space.edge_costs(self.X[vu[:, 0]], self.X[vu[:, 1]])
-        self.people_edges = set(compress(edges, sensitive.tolist()))
-        self.counters.edges_recomputed += len(edges)
-        self.change_edge_costs(edges, costs)
-        return len(edges)
+        costs, sensitive = self.space.edge_costs(self.X[v], self.X[u])
+        E.sensitive[rows] = sensitive
+        self.counters.edges_recomputed += len(rows)
+        self._change_costs(rows, costs)
+        return len(rows)
 
-    def _edges_hitting(self, c: NDArray, radius: float) -> set[Edge]:
-        """The stored edges whose motion overlaps the disc (found through the node index).
+    def _disc_counts(self, discs: list[tuple[NDArray, float, int]]) -> NDArray[np.int64]:
+        """Per row of :attr:`edges`: the sum of ``sign`` over the discs ``(centre, radius,
+        sign)`` that touch it."""
+        counts = np.zeros(self.edges.m, np.int64)
+        for sign in (-1, 1):
+            mine = [(c, r) for c, r, s in discs if s == sign]
+            if mine:
+                centres = np.array([c for c, _ in mine], dtype=float).reshape(-1, 2)
+                reach = np.array([r for _, r in mine], dtype=float) + self.space.robot_radius
+                self.edges.disc_hits(centres, reach, sign, counts)
+        return counts
 
-        A segment of length ``L`` that comes within ``d`` of the centre has an end
-        within ``d + L / 2`` of it (the nearer end of the closest point), so only the
-        edges at nodes that near (in x, y) are tested.
-        """
-        reach = float(radius) + self.space.robot_radius + 0.5 * self.max_edge_xy
-        reach *= 1.0 + 1e-9
-        lo = np.array([c[0] - reach, c[1] - reach] + [-1e300] * (self.dim - 2))
-        hi = np.array([c[0] + reach, c[1] + reach] + [1e300] * (self.dim - 2))
-        ids = np.array(sorted(self._nodes_in_boxes([(lo, hi)])), dtype=np.int64)
-        if len(ids):
-            ids = ids[np.hypot(*(self.X[ids, :2] - c).T) <= reach]
-        candidates = list(self.edges_at(ids.tolist()))
-        if self.virtual_root:
-            candidates = [e for e in candidates if ROOT not in e]
-        if not candidates:
-            return set()
-        m = len(candidates)
-        vu = np.fromiter(chain.from_iterable(candidates), np.int64, 2 * m).reshape(m, 2)
-        mask = self.space.hits_disc(self.X[vu[:, 0]], self.X[vu[:, 1]], c, float(radius))
-        return set(compress(candidates, mask.tolist()))
+    def _recount(self, discs: list[tuple[NDArray, float, int]]) -> tuple[NDArray, NDArray]:
+        """Apply the discs' changes to the blocker counts; the rows they free and the rows
+        they newly block (costs not changed yet)."""
+        E = self.edges
+        counts = self._disc_counts(discs)
+        rows = np.flatnonzero(counts)
+        before = E.blockers[rows]
+        after = before + counts[rows]
+        E.blockers[rows] = after
+        return rows[(before > 0) & (after == 0)], rows[(before == 0) & (after > 0)]
 
-    def _block(self, e: Edge, orphan: bool = True) -> None:
-        """One more obstacle on ``e``; its start is orphaned if ``e`` was its parent edge
-        (``orphan=False``: before a :meth:`recompute`, which makes the tree anew)."""
-        if e not in self.base:
-            return  # culled since it was found (a repair in between can cull)
-        self.blockers[e] = self.blockers.get(e, 0) + 1
-        self.cost[e] = INF
-        if orphan and self.parent[e[0]] == e[1]:
-            self.verify_orphan(e[0])
+    def _block(self, rows: NDArray[np.int64], orphan: bool = True) -> None:
+        """Newly blocked edges: cost inf; an edge's start is orphaned if it was its parent
+        edge (``orphan=False``: before a :meth:`recompute`, which makes the tree anew)."""
+        E = self.edges
+        rows = rows[E.live[rows]]  # culled since they were found (a repair can cull)
+        E.cost[rows] = INF
+        if orphan:
+            v = E.v[rows]
+            for x in v[self.parent[v] == E.u[rows]].tolist():
+                self.verify_orphan(x)
 
-    def _unblock(self, edges: Iterable[Edge]) -> set[int]:
-        """One obstacle fewer on each of ``edges``; the start nodes of the edges left
-        unblocked, with their costs restored."""
-        starts: set[int] = set()
-        for e in edges:
-            if e not in self.blockers:
-                continue  # culled or pruned since
-            self.blockers[e] -= 1
-            if self.blockers[e] == 0:
-                del self.blockers[e]
-                self.cost[e] = self.base[e]
-                starts.add(e[0])
-        return starts
+    def _unblock(self, rows: NDArray[np.int64]) -> set[int]:
+        """Edges no obstacle blocks any more: costs restored; their start nodes."""
+        E = self.edges
+        rows = rows[E.live[rows]]
+        E.cost[rows] = E.base[rows]
+        return set(E.v[rows].tolist())
 
     def add_obstacle(self, centre: ArrayLike, radius: float) -> int:
         """``addNewObstacle`` for a disc (x, y, radius); ``propagateDescendants``; reduce."""
         c = np.asarray(centre, dtype=float)[:2].copy()
-        hit = self._edges_hitting(c, float(radius))
+        _, blocked = self._recount([(c, float(radius), 1)])
         oid = self._next_obstacle
         self._next_obstacle += 1
-        self.obstacles[oid] = (c, float(radius), hit)
-        for e in hit:
-            self._block(e)
+        self.obstacles[oid] = (c, float(radius))
+        self._block(blocked)
         self._finish_batch()
         return oid
 
@@ -1380,49 +1403,40 @@ class RRTX:
         Otte's order (removals first). The result equals removing and re-adding each
         obstacle, without repairing the shadow of the unchanged part twice.
         """
-        freed: list[Edge] = []
-        blocked: list[Edge] = []
+        discs = []
         for oid, (centre, radius) in moves.items():
-            _, _, old = self.obstacles[oid]
-            old = old & self.blockers.keys()  # culled or pruned since
+            old_c, old_r = self.obstacles[oid]
             c = np.asarray(centre, dtype=float)[:2].copy()
-            new = self._edges_hitting(c, float(radius))
-            self.obstacles[oid] = (c, float(radius), new)
-            freed.extend(old - new)
-            blocked.extend(new - old)
+            discs += [(old_c, old_r, -1), (c, float(radius), 1)]
+            self.obstacles[oid] = (c, float(radius))
+        freed, blocked = self._recount(discs)
         widespread = self._widespread_moves(freed, blocked)
         starts = self._unblock(freed)
         if widespread:
-            for e in blocked:
-                self._block(e, orphan=False)
+            self._block(blocked, orphan=False)
             self.recompute()
             return
         self._restore_starts(starts)
-        for e in blocked:
-            self._block(e)
+        self._block(blocked)
         self._finish_batch()
 
-    def _widespread_moves(self, freed: list[Edge], blocked: list[Edge]) -> bool:
+    def _widespread_moves(self, freed: NDArray[np.int64], blocked: NDArray[np.int64]) -> bool:
         """Whether moving obstacles would repair at least ``recompute_fraction`` of the live
         nodes: the subtrees below newly blocked parent edges plus the freed edges' starts."""
         frac = self.cfg.recompute_fraction
         if frac is None:
             return False
-        parent = self.parent
-        stack = list({v for v, u in blocked if parent[v] == u})
-        seen = set(stack)
-        while stack:  # the subtrees that would be orphaned
-            for c in self.children[stack.pop()]:
-                if c not in seen:
-                    seen.add(c)
-                    stack.append(c)
-        seen.update(e[0] for e in freed)
-        return len(seen) >= frac * self.n_alive
+        E = self.edges
+        v = E.v[blocked]
+        hit = subtree_mask(self.parent, self.n, v[self.parent[v] == E.u[blocked]])
+        hit[E.v[freed]] = True
+        return int(hit.sum()) >= frac * self.n_alive
 
     def remove_obstacle(self, oid: int) -> None:
         """``removeObstacle``: restore the edges no other obstacle blocks, ``updateLMC``, reduce."""
-        _, _, edges = self.obstacles.pop(oid)
-        self._restore_starts(self._unblock(edges))
+        c, r = self.obstacles.pop(oid)
+        freed, _ = self._recount([(c, r, -1)])
+        self._restore_starts(self._unblock(freed))
 
     def _restore_starts(self, starts: set[int]) -> None:
         """``removeObstacle``'s end: restored edges' start nodes look again, then reduce."""
@@ -1437,10 +1451,18 @@ class RRTX:
 
     def remove_node(self, v: int) -> None:
         """Delete ``v`` and its edges (pruning); its children become orphans."""
-        for u in list(self.out(v)):
-            self._drop_edge(v, u)
-        for u in list(self.into(v)):
-            self._drop_edge(u, v)
+        rows = []
+        for u, r in chain(self.out0[v].items(), self.outr[v].items()):
+            self.in0[u].pop(v, None)
+            self.inr[u].pop(v, None)
+            rows.append(r)
+        for u, r in chain(self.in0[v].items(), self.inr[v].items()):
+            self.out0[u].pop(v, None)
+            self.outr[u].pop(v, None)
+            rows.append(r)
+        for sets in (self.out0, self.outr, self.in0, self.inr):
+            sets[v] = {}
+        self.edges.drop(rows)
         for c in list(self.children[v]):
             self.verify_orphan(c)
         p = self.parent[v]
@@ -1546,11 +1568,9 @@ class RRTX:
 
     def graph_edges(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
         """All edges ``(v, u, current cost)`` (for independent checks)."""
-        es = list(self.cost.items())
-        v = np.array([e[0] for e, _ in es], dtype=np.int64)
-        u = np.array([e[1] for e, _ in es], dtype=np.int64)
-        c = np.array([c for _, c in es], dtype=float)
-        return v, u, c
+        E = self.edges
+        rows = E.live_rows()
+        return E.v[rows], E.u[rows], E.cost[rows]
 
 
 # ---------------------------------------------------------------- results

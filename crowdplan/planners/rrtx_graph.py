@@ -1,0 +1,314 @@
+"""RRTX's edge storage: edges as rows of parallel arrays, and a grid over them for disc queries.
+
+RRTX changes many edges at once (people move, their costs change), so its edges live
+in arrays, one row per edge, where a batch is one vectorised operation or one compiled
+pass; the neighbour sets of each node map a neighbour to the row of their edge. Rows of
+dropped edges are reused. A uniform grid over the edges' midpoints, rebuilt when many
+rows were added since, finds the edges a disc may touch without a scan over all rows.
+
+Examples
+--------
+>>> import numpy as np
+>>> table = EdgeTable()
+>>> # Two edges ending at the origin, from (1, 0) and from (2, 0).
+>>> rows = table.add([1, 2], [0, 0], [1.0, 2.0], [1.0, 2.0], [False, False],
+...                  np.array([[1.0, 0.0], [2.0, 0.0]]), np.zeros((2, 2)))
+>>> counts = np.zeros(table.m, np.int64)
+>>> table.disc_hits(np.array([[1.5, 0.1]]), np.array([0.2]), 1, counts)  # a disc at x = 1.5
+>>> counts[rows].tolist()
+[0, 1]
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import csr_matrix
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _segment_hits(ax, ay, bx, by, cx, cy, reach):
+    """Whether segment a -> b comes closer than ``reach`` to (cx, cy); the arithmetic of
+    ``rrtx_spaces._point_segment_distance``, so both agree bit for bit. NaN ends: never.
+    Most candidates are far: rejected when the segment's bounding box is clearly out of
+    reach (by a relative margin, so the exact test decides every close call)."""
+    far = reach * (1.0 + 1e-6)
+    if min(ax, bx) - cx > far or cx - max(ax, bx) > far:
+        return False
+    if min(ay, by) - cy > far or cy - max(ay, by) > far:
+        return False
+    dx = bx - ax
+    dy = by - ay
+    L2 = dx * dx + dy * dy
+    s = ((cx - ax) * dx + (cy - ay) * dy) / L2 if L2 > 0 else 0.0
+    s = min(max(s, 0.0), 1.0)
+    return math.hypot((ax + s * dx) - cx, (ay + s * dy) - cy) < reach
+
+
+@nb.njit(cache=True, nogil=True)
+def _count_rows(ends, rows, centres, reach, out):
+    """``out[k]``: how many discs touch row ``rows[k]``."""
+    for k in range(len(rows)):
+        i = rows[k]
+        n = 0
+        for j in range(len(centres)):
+            if _segment_hits(
+                ends[i, 0], ends[i, 1], ends[i, 2], ends[i, 3], centres[j, 0], centres[j, 1],
+                reach[j],
+            ):  # fmt: skip
+                n += 1
+        out[k] = n
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _clamp_cell(f, n):
+    """A cell index from a floored float, clamped to 0 .. n - 1 (no overflow far away)."""
+    return 0 if f < 0 else (n - 1 if f > n - 1 else int(f))
+
+
+@nb.njit(cache=True, nogil=True)
+def _grid_hits(ends, live, order, gends, start, nx, ny, x0, y0, cell, pad, fresh, tail,
+               centres, reach, sign, counts):  # fmt: skip
+    """``counts[row] += sign`` for every disc touching a live row: the indexed rows in the
+    cells within reach of each disc (midpoints; ``pad`` is the indexed rows' largest
+    half-length; ``gends``: their ends in grid order), then every row added since the grid
+    was built (``tail``)."""
+    for j in range(len(centres)):
+        cx, cy, r = centres[j, 0], centres[j, 1], reach[j]
+        far = r + pad
+        i0 = _clamp_cell((cx - far - x0) // cell, nx)
+        i1 = _clamp_cell((cx + far - x0) // cell, nx)
+        j0 = _clamp_cell((cy - far - y0) // cell, ny)
+        j1 = _clamp_cell((cy + far - y0) // cell, ny)
+        for gy in range(j0, j1 + 1):
+            for gx in range(i0, i1 + 1):
+                c = gy * nx + gx
+                for k in range(start[c], start[c + 1]):
+                    i = order[k]
+                    if live[i] and not fresh[i]:
+                        if _segment_hits(gends[k, 0], gends[k, 1], gends[k, 2], gends[k, 3],
+                                         cx, cy, r):  # fmt: skip
+                            counts[i] += sign
+        for k in range(len(tail)):
+            i = tail[k]
+            if live[i] and _segment_hits(ends[i, 0], ends[i, 1], ends[i, 2], ends[i, 3], cx,
+                                         cy, r):  # fmt: skip
+                counts[i] += sign
+
+
+@nb.njit(cache=True, nogil=True)
+def _segments_hit(A, B, centres, reach, out):
+    """``out[k]``: whether any disc touches segment ``A[k] -> B[k]``."""
+    for k in range(len(A)):
+        for j in range(len(centres)):
+            if _segment_hits(A[k, 0], A[k, 1], B[k, 0], B[k, 1], centres[j, 0], centres[j, 1],
+                             reach[j]):  # fmt: skip
+                out[k] = True
+                break
+
+
+def segments_hit(
+    A: NDArray[np.float64], B: NDArray[np.float64], centres: ArrayLike, reach: ArrayLike
+) -> NDArray[np.bool_]:
+    """Whether any disc (centres (k, 2), reach) touches each segment ``A[i] -> B[i]``
+    (only x and y are read): the edge table's test, for motions that are not edges."""
+    out = np.zeros(len(A), dtype=bool)
+    if len(A) and len(np.atleast_1d(reach)):
+        _segments_hit(_as_xy(A), _as_xy(B), _as_xy(centres), np.asarray(reach, float), out)
+    return out
+
+
+def csr_by_target(
+    rows: NDArray[np.int64], v: NDArray[np.int64], u: NDArray[np.int64],
+    cost: NDArray[np.float64], n: int,
+) -> csr_matrix:  # fmt: skip
+    """The sparse graph ``u -> v`` with weights ``cost`` over ``rows`` (no duplicate
+    pairs), built by one counting sort; explicit zeros stay edges."""
+    order, indptr = _bucket(u[rows], n)
+    picked = rows[order]
+    return csr_matrix((cost[picked], v[picked], indptr), shape=(n, n))
+
+
+@nb.njit(cache=True, nogil=True)
+def _bucket(cells, ncells):
+    """Counting sort of rows by cell: the order and each cell's start in it."""
+    start = np.zeros(ncells + 1, np.int64)
+    for c in cells:
+        start[c + 1] += 1
+    for c in range(ncells):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(len(cells), np.int64)
+    for k in range(len(cells)):
+        c = cells[k]
+        order[fill[c]] = k
+        fill[c] += 1
+    return order, start
+
+
+@nb.njit(cache=True, nogil=True)
+def subtree_mask(parent, n, roots):
+    """Nodes in the subtrees of ``roots`` (the roots included), from the parent array
+    (``-1``: none), in one pass: each walk up stops at the first node already decided."""
+    state = np.zeros(n, np.int8)  # 0 undecided, 1 below a root, 2 not
+    for r in roots:
+        state[r] = 1
+    stack = np.empty(n, np.int64)
+    for i in range(n):
+        k = 0
+        x = i
+        while x >= 0 and state[x] == 0 and k < n:
+            stack[k] = x
+            k += 1
+            x = parent[x]
+        verdict = state[x] if x >= 0 and state[x] != 0 else 2
+        for m in range(k):
+            state[stack[m]] = verdict
+    return state == 1
+
+
+class EdgeTable:
+    """Edges ``(v, u)`` as rows: ends, costs, blocker counts; dead rows are reused.
+
+    Attributes (arrays over rows ``0 .. m-1``): ``v``, ``u`` (int64 node ids), ``base``
+    (finite cost from the space), ``cost`` (current: inf while blocked), ``length``
+    (key-space length, for culling), ``blockers`` (disc obstacles touching the edge),
+    ``sensitive`` (cost involves people), ``live``, and ``ends`` (x_v, y_v, x_u, y_u:
+    the motion's projection on the floor, NaN for the virtual root's edges).
+    """
+
+    _COLUMNS = (
+        ("v", np.int64, -1),
+        ("u", np.int64, -1),
+        ("base", np.float64, np.nan),
+        ("cost", np.float64, np.nan),
+        ("length", np.float64, np.nan),
+        ("blockers", np.int64, 0),
+        ("sensitive", np.bool_, False),
+        ("live", np.bool_, False),
+        ("fresh", np.bool_, False),  # added since the grid was built: in the tail
+    )
+
+    def __init__(self, capacity: int = 1024, cell: float = 1.5) -> None:
+        for name, dtype, fill in self._COLUMNS:
+            setattr(self, name, np.full(capacity, fill, dtype=dtype))
+        self.ends = np.full((capacity, 4), np.nan)
+        self.m = 0  # rows ever used
+        self.n_live = 0
+        self._free: list[int] = []
+        self.cell = float(cell)
+        self._tail: list[int] = []
+        self._grid: tuple | None = None  # (rows, their ends, start, nx, ny, x0, y0, pad)
+        self._indexed = 0
+
+    def _grow(self, need: int) -> None:
+        cap = len(self.v)
+        while cap < need:
+            cap *= 2
+        if cap == len(self.v):
+            return
+        for name, dtype, fill in self._COLUMNS:
+            old = getattr(self, name)
+            new = np.full(cap, fill, dtype=dtype)
+            new[: len(old)] = old
+            setattr(self, name, new)
+        ends = np.full((cap, 4), np.nan)
+        ends[: len(self.ends)] = self.ends
+        self.ends = ends
+
+    def add(
+        self,
+        v: ArrayLike,
+        u: ArrayLike,
+        base: ArrayLike,
+        length: ArrayLike,
+        sensitive: ArrayLike,
+        a_xy: NDArray[np.float64],
+        b_xy: NDArray[np.float64],
+    ) -> NDArray[np.int64]:
+        """Store edges (unblocked: ``cost = base``); returns their rows."""
+        k = len(np.atleast_1d(v))
+        reuse = [self._free.pop() for _ in range(min(k, len(self._free)))]
+        rows = np.array(reuse + list(range(self.m, self.m + k - len(reuse))), dtype=np.int64)
+        self.m += k - len(reuse)
+        self._grow(self.m)
+        self.v[rows], self.u[rows] = v, u
+        self.base[rows] = self.cost[rows] = base
+        self.length[rows], self.sensitive[rows] = length, sensitive
+        self.blockers[rows] = 0
+        self.live[rows] = True
+        self.ends[rows, :2], self.ends[rows, 2:] = a_xy, b_xy
+        new = rows[~self.fresh[rows]]
+        self.fresh[new] = True
+        self._tail.extend(new.tolist())
+        self.n_live += k
+        return rows
+
+    def drop(self, rows: ArrayLike) -> None:
+        """Delete edges; their rows are reused by later additions."""
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        self.live[rows] = False
+        self.n_live -= len(rows)
+        self._free.extend(rows.tolist())
+
+    def live_rows(self) -> NDArray[np.int64]:
+        """The rows of the stored edges, ascending."""
+        return np.flatnonzero(self.live[: self.m])
+
+    def count_hits(
+        self, rows: NDArray[np.int64], centres: NDArray[np.float64], reach: NDArray[np.float64]
+    ) -> NDArray[np.int64]:
+        """How many of the discs (centres (k, 2), reach = obstacle + robot radius) touch each
+        of ``rows``."""
+        out = np.zeros(len(rows), np.int64)
+        if len(rows) and len(centres):
+            _count_rows(self.ends, rows, _as_xy(centres), np.asarray(reach, float), out)
+        return out
+
+    def disc_hits(
+        self,
+        centres: NDArray[np.float64],
+        reach: NDArray[np.float64],
+        sign: int,
+        counts: NDArray[np.int64],
+    ) -> None:
+        """``counts[row] += sign`` for each disc touching each live row (``counts`` has at
+        least ``m`` entries); the same test as :meth:`count_hits`."""
+        if not len(centres):
+            return
+        if self._grid is None or len(self._tail) > max(1024, self._indexed // 4):
+            self._build_grid()
+        order, gends, start, nx, ny, x0, y0, pad = self._grid
+        tail = np.array(self._tail, dtype=np.int64)
+        _grid_hits(self.ends, self.live, order, gends, start, nx, ny, x0, y0, self.cell, pad,
+                   self.fresh, tail, _as_xy(centres), np.asarray(reach, float), int(sign),
+                   counts)  # fmt: skip
+
+    def _build_grid(self) -> None:
+        rows = self.live_rows()
+        mid = 0.5 * (self.ends[rows, :2] + self.ends[rows, 2:])
+        ok = np.isfinite(mid).all(axis=1)  # the virtual root's edges touch nothing
+        rows, mid = rows[ok], mid[ok]
+        self.fresh[: self.m] = False
+        self._tail = []
+        self._indexed = len(rows)
+        if not len(rows):
+            self._grid = (rows, np.zeros((0, 4)), np.zeros(2, np.int64), 1, 1, 0.0, 0.0, 0.0)
+            return
+        lo = mid.min(axis=0)
+        span = mid.max(axis=0) - lo
+        nx, ny = (np.floor(span / self.cell).astype(np.int64) + 1).tolist()
+        ij = np.minimum(np.floor((mid - lo) / self.cell).astype(np.int64), [nx - 1, ny - 1])
+        order, start = _bucket(ij[:, 1] * nx + ij[:, 0], nx * ny)
+        ends = self.ends[rows]
+        pad = 0.5 * float(np.hypot(ends[:, 2] - ends[:, 0], ends[:, 3] - ends[:, 1]).max())
+        pad = pad * (1 + 1e-9) + 1e-12  # the closest point's cell is within pad of the midpoint
+        rows = rows[order]
+        self._grid = (rows, self.ends[rows], start, nx, ny, float(lo[0]), float(lo[1]), pad)
+
+
+def _as_xy(centres: ArrayLike) -> NDArray[np.float64]:
+    return np.ascontiguousarray(np.asarray(centres, dtype=float)[:, :2])

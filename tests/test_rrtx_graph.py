@@ -1,0 +1,130 @@
+"""RRTX's edge table: the grid's disc queries against a brute-force numpy check, row reuse,
+the subtree mask against a walk over children, the sparse graph against scipy's own."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.sparse import csr_matrix
+
+from crowdplan.planners.rrtx_graph import EdgeTable, csr_by_target, segments_hit, subtree_mask
+from crowdplan.planners.rrtx_spaces import _point_segment_distance
+
+
+def touching(table: EdgeTable, centres: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """Per row: how many discs the numpy distance (the spaces' own) puts within reach."""
+    counts = np.zeros(table.m, np.int64)
+    rows = table.live_rows()
+    a, b = table.ends[rows, :2], table.ends[rows, 2:]
+    for c, r in zip(centres, reach):
+        counts[rows] += _point_segment_distance(a, b, c) < r
+    return counts
+
+
+def random_edges(rng: np.random.Generator, k: int, size: float = 20.0, step: float = 1.5):
+    a = rng.uniform(0.0, size, (k, 2))
+    b = a + rng.uniform(-step, step, (k, 2))
+    v = rng.integers(0, 500, k)
+    return v, v + 1, rng.uniform(0.1, 2.0, k), a, b
+
+
+def add(table: EdgeTable, rng: np.random.Generator, k: int, **kw) -> np.ndarray:
+    v, u, cost, a, b = random_edges(rng, k, **kw)
+    return table.add(v, u, cost, cost, np.zeros(k, bool), a, b)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_disc_queries_match_a_brute_force_check_through_growth_drops_and_reuse(seed) -> None:
+    rng = np.random.default_rng(seed)
+    table = EdgeTable(capacity=16, cell=1.5)
+    add(table, rng, 3000)
+    nan_rows = table.add([7], [0], [0.0], [0.0], [False], np.full((1, 2), np.nan), np.zeros((1, 2)))
+    for _ in range(6):
+        centres = rng.uniform(-1.0, 21.0, (12, 2))
+        reach = rng.uniform(0.1, 1.2, 12)
+        counts = np.zeros(table.m, np.int64)
+        table.disc_hits(centres, reach, 1, counts)
+        expected = touching(table, centres, reach)
+        assert np.array_equal(counts, expected)
+        assert expected.sum() > 0
+        assert counts[nan_rows[0]] == 0  # the virtual root's edges touch nothing
+        rows = table.live_rows()
+        assert np.array_equal(table.count_hits(rows, centres, reach), expected[rows])
+        # Subtracting the same discs undoes them exactly.
+        table.disc_hits(centres, reach, -1, counts)
+        assert not counts.any()
+        # Drop some rows, add more (reusing them, some longer than any before), so the
+        # grid sees stale, reused and unindexed rows before its next rebuild.
+        live = table.live_rows()
+        table.drop(rng.choice(live, size=len(live) // 5, replace=False))
+        add(table, rng, int(rng.integers(100, 1500)), step=3.0)
+
+
+def test_dropped_rows_are_reused_and_counted() -> None:
+    rng = np.random.default_rng(0)
+    table = EdgeTable(capacity=4)
+    rows = add(table, rng, 10)
+    assert table.m == 10 and table.n_live == 10
+    table.drop(rows[[2, 5]])
+    assert table.n_live == 8 and not table.live[rows[[2, 5]]].any()
+    again = add(table, rng, 3)
+    assert sorted(again.tolist())[:2] == [2, 5] and table.m == 11
+    assert table.live[again].all() and table.n_live == 11
+    assert np.array_equal(table.cost[again], table.base[again])
+    assert not table.blockers[again].any()
+
+
+def test_segments_hit_agrees_with_the_numpy_distance() -> None:
+    rng = np.random.default_rng(3)
+    _, _, _, a, b = random_edges(rng, 2000)
+    centres = rng.uniform(0.0, 20.0, (5, 2))
+    reach = rng.uniform(0.2, 1.0, 5)
+    expected = np.zeros(len(a), bool)
+    for c, r in zip(centres, reach):
+        expected |= _point_segment_distance(a, b, c) < r
+    assert expected.any() and not expected.all()
+    assert np.array_equal(segments_hit(a, b, centres, reach), expected)
+
+
+def test_subtree_mask_matches_a_walk_over_the_children() -> None:
+    rng = np.random.default_rng(1)
+    n = 400
+    parent = np.array([-1] + [int(rng.integers(0, v)) for v in range(1, n)], dtype=np.int64)
+    parent[rng.choice(np.arange(1, n), 20, replace=False)] = -1  # a forest, dead nodes too
+    children = [[] for _ in range(n)]
+    for v, p in enumerate(parent):
+        if p >= 0:
+            children[p].append(v)
+    roots = rng.choice(n, 6, replace=False)
+    expected = np.zeros(n, bool)
+    stack = list(roots)
+    while stack:
+        v = stack.pop()
+        expected[v] = True
+        stack += children[v]
+    assert 6 < expected.sum() < n
+    assert np.array_equal(subtree_mask(parent, n, roots.astype(np.int64)), expected)
+    assert not subtree_mask(parent, n, np.zeros(0, np.int64)).any()
+
+
+def test_csr_by_target_is_scipys_graph_with_its_zeros() -> None:
+    rng = np.random.default_rng(2)
+    n, k = 60, 500
+    pairs = np.unique(rng.integers(0, n, (k, 2)), axis=0)
+    v, u = pairs[:, 0], pairs[:, 1]
+    cost = rng.uniform(0.0, 3.0, len(v))
+    cost[::7] = 0.0  # zero-cost edges (the virtual root's) must stay edges
+    rows = rng.permutation(len(v))[: len(v) - 10]
+    graph = csr_by_target(rows, v, u, cost, n)
+    expected = csr_matrix((cost[rows], (u[rows], v[rows])), shape=(n, n))
+    assert graph.nnz == len(rows)
+    assert np.array_equal(graph.toarray(), expected.toarray())
+    assert np.array_equal(_mask(graph), _mask(expected))
+
+
+def _mask(graph: csr_matrix) -> np.ndarray:
+    """Where the sparse graph stores an entry (explicit zeros included)."""
+    out = np.zeros(graph.shape, bool)
+    coo = graph.tocoo()
+    out[coo.row, coo.col] = True
+    return out
