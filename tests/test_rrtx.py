@@ -273,6 +273,24 @@ def test_moving_obstacles_across_the_trunk_recompute_and_match_the_repair() -> N
     assert fast.g[fast.v_bot] == pytest.approx(slow.g[slow.v_bot], rel=1e-12)
 
 
+def test_discs_swapping_places_change_nothing() -> None:
+    """Two equal discs on the tree path trade places in one move: every edge keeps its
+    blocker count, so nothing is freed, blocked, orphaned or re-costed."""
+    tree = cached_tree(0.0)
+    path = tree.tree_path(tree.v_bot)
+    spots = [tree.X[path[1]].copy(), tree.X[path[len(path) // 2]].copy()]
+    ids = [tree.add_obstacle(c, 0.2) for c in spots]
+    check_bot(tree)
+    costs, g = edge_values(tree), tree.g[: tree.n].copy()
+    blockers = tree.edges.blockers[tree.edges.live_rows()].copy()
+    orphaned, rewired = tree.counters.orphaned, tree.counters.rewired
+    tree.move_obstacles({ids[0]: (spots[1], 0.2), ids[1]: (spots[0], 0.2)})
+    assert edge_values(tree) == costs and np.array_equal(tree.g[: tree.n], g)
+    assert np.array_equal(tree.edges.blockers[tree.edges.live_rows()], blockers)
+    assert (tree.counters.orphaned, tree.counters.rewired) == (orphaned, rewired)
+    assert blockers.max() >= 1  # the discs do block edges
+
+
 def test_blocking_the_path_orphans_and_repairs_and_removal_restores() -> None:
     tree = cached_tree(0.0)
     before = tree.g[tree.v_bot]
