@@ -36,7 +36,7 @@ def add(table: EdgeTable, rng: np.random.Generator, k: int, **kw) -> np.ndarray:
 @pytest.mark.parametrize("seed", range(4))
 def test_disc_queries_match_a_brute_force_check_through_growth_drops_and_reuse(seed) -> None:
     rng = np.random.default_rng(seed)
-    table = EdgeTable(capacity=16, cell=1.5)
+    table = EdgeTable(capacity=16)
     add(table, rng, 3000)
     nan_rows = table.add([7], [0], [0.0], [0.0], [False], np.full((1, 2), np.nan), np.zeros((1, 2)))
     for _ in range(6):

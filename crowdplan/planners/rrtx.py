@@ -727,7 +727,7 @@ class RRTX:
         self.outr: list[dict[int, int]] = []  # Nr+(v): running out-neighbours
         self.in0: list[dict[int, int]] = []  # N0-(v)
         self.inr: list[dict[int, int]] = []  # Nr-(v)
-        self.edges = EdgeTable(cell=config.delta)
+        self.edges = EdgeTable()
         self.obstacles: dict[int, tuple[NDArray[np.float64], float]] = {}  # centre, radius
         self._next_obstacle = 0
         self.n = 0

@@ -87,10 +87,12 @@ def _grid_hits(ends, live, order, gends, start, nx, ny, x0, y0, cell, pad, fresh
             for gx in range(i0, i1 + 1):
                 c = gy * nx + gx
                 for k in range(start[c], start[c + 1]):
-                    i = order[k]
-                    if live[i] and not fresh[i]:
-                        if _segment_hits(gends[k, 0], gends[k, 1], gends[k, 2], gends[k, 3],
-                                         cx, cy, r):  # fmt: skip
+                    # Geometry first: it reads the grid's own (sequential) copy of the
+                    # ends; the row's flags are looked up only for the few close ones.
+                    if _segment_hits(gends[k, 0], gends[k, 1], gends[k, 2], gends[k, 3], cx,
+                                     cy, r):  # fmt: skip
+                        i = order[k]
+                        if live[i] and not fresh[i]:
                             counts[i] += sign
         for k in range(len(tail)):
             i = tail[k]
@@ -192,16 +194,22 @@ class EdgeTable:
         ("fresh", np.bool_, False),  # added since the grid was built: in the tail
     )
 
-    def __init__(self, capacity: int = 1024, cell: float = 1.5) -> None:
+    # Rows are indexed in classes by length (quantiles of the half-lengths), each with its
+    # own grid: a disc's window widens by the longest half-length of a class, so short
+    # edges (most of a grown tree) are not scanned as widely as the few long early ones.
+    _CLASS_QUANTILES = (0.5, 0.9)
+    _MIN_CELL = 0.25
+
+    def __init__(self, capacity: int = 1024) -> None:
         for name, dtype, fill in self._COLUMNS:
             setattr(self, name, np.full(capacity, fill, dtype=dtype))
         self.ends = np.full((capacity, 4), np.nan)
         self.m = 0  # rows ever used
         self.n_live = 0
         self._free: list[int] = []
-        self.cell = float(cell)
         self._tail: list[int] = []
-        self._grid: tuple | None = None  # (rows, their ends, start, nx, ny, x0, y0, pad)
+        # One grid per length class: (rows, their ends, start, nx, ny, x0, y0, cell, pad).
+        self._grids: list[tuple] | None = None
         self._indexed = 0
 
     def _grow(self, need: int) -> None:
@@ -279,35 +287,48 @@ class EdgeTable:
         least ``m`` entries); the same test as :meth:`count_hits`."""
         if not len(centres):
             return
-        if self._grid is None or len(self._tail) > max(1024, self._indexed // 4):
-            self._build_grid()
-        order, gends, start, nx, ny, x0, y0, pad = self._grid
+        if self._grids is None or len(self._tail) > max(1024, self._indexed // 4):
+            self._build_grids()
+        assert self._grids is not None
+        centres, reach = _as_xy(centres), np.asarray(reach, float)
         tail = np.array(self._tail, dtype=np.int64)
-        _grid_hits(self.ends, self.live, order, gends, start, nx, ny, x0, y0, self.cell, pad,
-                   self.fresh, tail, _as_xy(centres), np.asarray(reach, float), int(sign),
-                   counts)  # fmt: skip
+        for grid in self._grids:
+            _grid_hits(self.ends, self.live, *grid, self.fresh, tail, centres, reach,
+                       int(sign), counts)  # fmt: skip
+            tail = tail[:0]  # the unindexed rows once
 
-    def _build_grid(self) -> None:
+    def _build_grids(self) -> None:
         rows = self.live_rows()
-        mid = 0.5 * (self.ends[rows, :2] + self.ends[rows, 2:])
-        ok = np.isfinite(mid).all(axis=1)  # the virtual root's edges touch nothing
-        rows, mid = rows[ok], mid[ok]
+        ends = self.ends[rows]
+        ok = np.isfinite(ends).all(axis=1)  # the virtual root's edges touch nothing
+        rows, ends = rows[ok], ends[ok]
         self.fresh[: self.m] = False
         self._tail = []
         self._indexed = len(rows)
+        half = 0.5 * np.hypot(ends[:, 2] - ends[:, 0], ends[:, 3] - ends[:, 1])
         if not len(rows):
-            self._grid = (rows, np.zeros((0, 4)), np.zeros(2, np.int64), 1, 1, 0.0, 0.0, 0.0)
+            self._grids = []
             return
+        bounds = np.quantile(half, self._CLASS_QUANTILES)
+        cls = np.searchsorted(bounds, half)  # class k: half-lengths up to bounds[k]
+        self._grids = [
+            self._grid(rows[cls == k], ends[cls == k], half[cls == k])
+            for k in range(len(bounds) + 1)
+            if np.any(cls == k)
+        ]
+
+    def _grid(self, rows: NDArray[np.int64], ends: NDArray, half: NDArray) -> tuple:
+        """A uniform grid over the rows' midpoints, cells about the class's longest edge."""
+        # Every point of a segment is within its half-length of its midpoint.
+        pad = float(half.max()) * (1 + 1e-9) + 1e-12
+        cell = max(2.0 * pad, self._MIN_CELL)
+        mid = 0.5 * (ends[:, :2] + ends[:, 2:])
         lo = mid.min(axis=0)
-        span = mid.max(axis=0) - lo
-        nx, ny = (np.floor(span / self.cell).astype(np.int64) + 1).tolist()
-        ij = np.minimum(np.floor((mid - lo) / self.cell).astype(np.int64), [nx - 1, ny - 1])
+        nx, ny = (np.floor((mid.max(axis=0) - lo) / cell).astype(np.int64) + 1).tolist()
+        ij = np.minimum(np.floor((mid - lo) / cell).astype(np.int64), [nx - 1, ny - 1])
         order, start = _bucket(ij[:, 1] * nx + ij[:, 0], nx * ny)
-        ends = self.ends[rows]
-        pad = 0.5 * float(np.hypot(ends[:, 2] - ends[:, 0], ends[:, 3] - ends[:, 1]).max())
-        pad = pad * (1 + 1e-9) + 1e-12  # the closest point's cell is within pad of the midpoint
         rows = rows[order]
-        self._grid = (rows, self.ends[rows], start, nx, ny, float(lo[0]), float(lo[1]), pad)
+        return (rows, self.ends[rows], start, nx, ny, float(lo[0]), float(lo[1]), cell, pad)
 
 
 def _as_xy(centres: ArrayLike) -> NDArray[np.float64]:
