@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
-from crowdplan.planners.rrtx_graph import EdgeTable, csr_by_target, segments_hit, subtree_mask
+from crowdplan.planners.rrtx_graph import EdgeTable, segments_hit, subtree_mask
 from crowdplan.planners.rrtx_spaces import _point_segment_distance
 
 
@@ -107,19 +108,41 @@ def test_subtree_mask_matches_a_walk_over_the_children() -> None:
     assert not subtree_mask(parent, n, np.zeros(0, np.int64)).any()
 
 
-def test_csr_by_target_is_scipys_graph_with_its_zeros() -> None:
+def test_reversed_graph_is_scipys_graph_with_its_zeros_after_drops_and_adds() -> None:
+    """Against scipy's graph from the live edges' (u, v, cost), blocked (inf) and dropped
+    edges weighted inf, zero-cost edges kept; and the shortest paths agree."""
     rng = np.random.default_rng(2)
-    n, k = 60, 500
-    pairs = np.unique(rng.integers(0, n, (k, 2)), axis=0)
-    v, u = pairs[:, 0], pairs[:, 1]
-    cost = rng.uniform(0.0, 3.0, len(v))
+    n = 60
+    pairs = np.unique(rng.integers(0, n, (600, 2)), axis=0)
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    table = EdgeTable(capacity=8)
+    k = len(pairs) - 40
+    ends = np.zeros((len(pairs), 2))
+    cost = rng.uniform(0.0, 3.0, len(pairs))
     cost[::7] = 0.0  # zero-cost edges (the virtual root's) must stay edges
-    rows = rng.permutation(len(v))[: len(v) - 10]
-    graph = csr_by_target(rows, v, u, cost, n)
-    expected = csr_matrix((cost[rows], (u[rows], v[rows])), shape=(n, n))
-    assert graph.nnz == len(rows)
-    assert np.array_equal(graph.toarray(), expected.toarray())
-    assert np.array_equal(_mask(graph), _mask(expected))
+    table.add(pairs[:k, 0], pairs[:k, 1], cost[:k], cost[:k], np.zeros(k, bool), ends[:k], ends[:k])
+    for step in range(3):
+        if step == 1:  # weights only: blocked edges and a drop
+            table.cost[rng.choice(table.live_rows(), 30, replace=False)] = np.inf
+            table.drop(rng.choice(table.live_rows(), 25, replace=False))
+        if step == 2:  # new edges (reusing the dropped rows): the structure changes
+            rest = slice(k, None)
+            table.add(pairs[rest, 0], pairs[rest, 1], cost[rest], cost[rest],
+                      np.zeros(len(pairs) - k, bool), ends[rest], ends[rest])  # fmt: skip
+        graph = table.reversed_graph(n)
+        rows = table.live_rows()
+        c = table.cost[rows]
+        expected = csr_matrix((c, (table.u[rows], table.v[rows])), shape=(n, n))
+        assert np.array_equal(
+            _mask(graph) & np.isfinite(graph.toarray()),
+            _mask(expected) & np.isfinite(expected.toarray()),
+        )
+        finite = np.isfinite(c)
+        oracle = csr_matrix(
+            (c[finite], (table.u[rows][finite], table.v[rows][finite])), shape=(n, n)
+        )
+        assert np.array_equal(dijkstra(graph, indices=0), dijkstra(oracle, indices=0))
+    assert table.live[rows].all() and len(rows) == len(pairs) - 25
 
 
 def _mask(graph: csr_matrix) -> np.ndarray:

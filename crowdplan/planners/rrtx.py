@@ -418,7 +418,7 @@ from crowdplan.planners.base import (
     Problem,
     register_planner,
 )
-from crowdplan.planners.rrtx_graph import EdgeTable, csr_by_target, segments_hit, subtree_mask
+from crowdplan.planners.rrtx_graph import EdgeTable, segments_hit, subtree_mask
 from crowdplan.planners.rrtx_spaces import _FWALK as _PROX_WALK_COLUMN
 from crowdplan.planners.rrtx_spaces import _WALK as _WALK_COLUMN
 from crowdplan.planners.rrtx_spaces import (
@@ -1022,12 +1022,9 @@ class RRTX:
         shortest paths, by one Dijkstra (scipy) from the root; the queue and the orphan
         list end empty. What a batch that touched most of the tree does instead of the
         node-by-node repair (module notes, "Widespread changes")."""
-        E = self.edges
-        rows = E.live_rows()
-        rows = rows[np.isfinite(E.cost[rows])]  # blocked edges are no edges
         # From the goal side u to v: the distance from the root is v's cost-to-goal.
         # Explicit zeros (the virtual root's edges) are edges in scipy's sparse graphs.
-        graph = csr_by_target(rows, E.v, E.u, E.cost, self.n)
+        graph = self.edges.reversed_graph(self.n)
         dist, pred = dijkstra(graph, indices=ROOT, return_predecessors=True)
         live = self.alive[: self.n]
         dist[~live] = INF

@@ -123,17 +123,6 @@ def segments_hit(
     return out
 
 
-def csr_by_target(
-    rows: NDArray[np.int64], v: NDArray[np.int64], u: NDArray[np.int64],
-    cost: NDArray[np.float64], n: int,
-) -> csr_matrix:  # fmt: skip
-    """The sparse graph ``u -> v`` with weights ``cost`` over ``rows`` (no duplicate
-    pairs), built by one counting sort; explicit zeros stay edges."""
-    order, indptr = _bucket(u[rows], n)
-    picked = rows[order]
-    return csr_matrix((cost[picked], v[picked], indptr), shape=(n, n))
-
-
 @nb.njit(cache=True, nogil=True)
 def _bucket(cells, ncells):
     """Counting sort of rows by cell: the order and each cell's start in it."""
@@ -211,6 +200,8 @@ class EdgeTable:
         # One grid per length class: (rows, their ends, start, nx, ny, x0, y0, cell, pad).
         self._grids: list[tuple] | None = None
         self._indexed = 0
+        self._adds = 0  # additions so far: the sparse graph's structure changes with them
+        self._structure: tuple | None = None  # (adds, n), rows, indices, indptr
 
     def _grow(self, need: int) -> None:
         cap = len(self.v)
@@ -253,6 +244,7 @@ class EdgeTable:
         self.fresh[new] = True
         self._tail.extend(new.tolist())
         self.n_live += k
+        self._adds += 1
         return rows
 
     def drop(self, rows: ArrayLike) -> None:
@@ -261,6 +253,23 @@ class EdgeTable:
         self.live[rows] = False
         self.n_live -= len(rows)
         self._free.extend(rows.tolist())
+
+    def reversed_graph(self, n: int) -> csr_matrix:
+        """The graph from each edge's goal side ``u`` to ``v`` over nodes ``0 .. n-1``,
+        weighted by the current costs (blocked and dropped edges: inf, which no shortest
+        path takes; explicit zeros stay edges): a Dijkstra from the goal over it gives
+        cost-to-goal. Its structure, one counting sort of the rows, is kept until an
+        edge is added; drops and cost changes only refill the weights."""
+        if self._structure is None or self._structure[0] != (self._adds, n):
+            rows = self.live_rows()
+            order, indptr = _bucket(self.u[rows], n)
+            rows = rows[order]
+            index = np.int32 if max(n, len(rows)) < 2**31 else np.int64  # scipy's own dtype
+            self._structure = ((self._adds, n), rows, self.v[rows].astype(index),
+                               indptr.astype(index))  # fmt: skip
+        _, rows, indices, indptr = self._structure
+        weights = np.where(self.live[rows], self.cost[rows], np.inf)
+        return csr_matrix((weights, indices, indptr), shape=(n, n))
 
     def live_rows(self) -> NDArray[np.int64]:
         """The rows of the stored edges, ascending."""
