@@ -291,6 +291,21 @@ def test_discs_swapping_places_change_nothing() -> None:
     assert blockers.max() >= 1  # the discs do block edges
 
 
+def test_change_edge_costs_ignores_pairs_not_stored_and_refuses_mismatched_costs() -> None:
+    tree = cached_tree(0.0)
+    (v, u), c = next(iter(edge_values(tree, "base").items()))
+    missing = (v, v)  # no self-loops are stored
+    assert tree.row(*missing) == -1
+    tree.change_edge_costs([missing, (v, u)], [1.0, 2.0 * c])
+    assert tree.edges.base[tree.row(v, u)] == 2.0 * c
+    with pytest.raises(InvalidArgument, match="2 edges but 1 costs"):
+        tree.change_edge_costs([missing, (v, u)], [1.0])
+    with pytest.raises(KeyError):
+        tree.edge_cost(*missing)
+    check_tree(tree)
+    check_bot(tree)
+
+
 def test_blocking_the_path_orphans_and_repairs_and_removal_restores() -> None:
     tree = cached_tree(0.0)
     before = tree.g[tree.v_bot]
