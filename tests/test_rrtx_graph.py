@@ -54,6 +54,17 @@ def test_disc_queries_match_a_brute_force_check_through_growth_drops_and_reuse(s
         # Subtracting the same discs undoes them exactly.
         table.disc_hits(centres, reach, -1, counts)
         assert not counts.any()
+        # Moves in one pass: the new discs' contacts minus the old ones' (some discs only
+        # appear, some only vanish: reach -1 on the other side).
+        moved = centres + rng.normal(0.0, 0.4, centres.shape)
+        new_reach = reach * rng.uniform(0.8, 1.2, len(reach))
+        old_reach = reach.copy()
+        old_reach[:2], new_reach[2:4] = -1.0, -1.0
+        table.disc_changes(centres, old_reach, moved, new_reach, counts)
+        expected = touching(table, moved[new_reach > 0], new_reach[new_reach > 0])
+        expected -= touching(table, centres[old_reach > 0], old_reach[old_reach > 0])
+        assert np.array_equal(counts, expected) and expected.any()
+        counts[:] = 0
         # Drop some rows, add more (reusing them, some longer than any before), so the
         # grid sees stale, reused and unindexed rows before its next rebuild.
         live = table.live_rows()

@@ -433,6 +433,7 @@ __all__ = ["RRTX", "RRTXConfig", "RRTXPlanner", "RRTXReplanner", "TimedPath"]
 
 INF = math.inf
 ROOT = 0
+Disc = tuple[NDArray[np.float64], float]  # an obstacle's centre (x, y) and radius
 
 
 @dataclass(frozen=True)
@@ -728,7 +729,7 @@ class RRTX:
         self.in0: list[dict[int, int]] = []  # N0-(v)
         self.inr: list[dict[int, int]] = []  # Nr-(v)
         self.edges = EdgeTable()
-        self.obstacles: dict[int, tuple[NDArray[np.float64], float]] = {}  # centre, radius
+        self.obstacles: dict[int, Disc] = {}
         self._next_obstacle = 0
         self.n = 0
         self.n_alive = 0
@@ -1338,23 +1339,22 @@ class RRTX:
         self._change_costs(rows, costs)
         return len(rows)
 
-    def _disc_counts(self, discs: list[tuple[NDArray, float, int]]) -> NDArray[np.int64]:
-        """Per row of :attr:`edges`: the sum of ``sign`` over the discs ``(centre, radius,
-        sign)`` that touch it."""
-        counts = np.zeros(self.edges.m, np.int64)
-        for sign in (-1, 1):
-            mine = [(c, r) for c, r, s in discs if s == sign]
-            if mine:
-                centres = np.array([c for c, _ in mine], dtype=float).reshape(-1, 2)
-                reach = np.array([r for _, r in mine], dtype=float) + self.space.robot_radius
-                self.edges.disc_hits(centres, reach, sign, counts)
-        return counts
-
-    def _recount(self, discs: list[tuple[NDArray, float, int]]) -> tuple[NDArray, NDArray]:
-        """Apply the discs' changes to the blocker counts; the rows they free and the rows
-        they newly block (costs not changed yet)."""
+    def _recount(self, changes: list[tuple[Disc | None, Disc | None]]) -> tuple[NDArray, NDArray]:
+        """Apply disc changes ``(old, new)`` (``(centre, radius)`` or None: an added or a
+        removed disc) to the blocker counts, in one pass over the edges near each; the
+        rows they free and the rows they newly block (costs not changed yet)."""
         E = self.edges
-        counts = self._disc_counts(discs)
+        k = len(changes)
+        old, new = np.zeros((k, 2)), np.zeros((k, 2))
+        old_r, new_r = np.full(k, -1.0), np.full(k, -1.0)  # -1: no disc on that side
+        robot = self.space.robot_radius
+        for j, (a, b) in enumerate(changes):
+            if a is not None:
+                old[j], old_r[j] = a[0], a[1] + robot
+            if b is not None:
+                new[j], new_r[j] = b[0], b[1] + robot
+        counts = np.zeros(E.m, np.int64)
+        E.disc_changes(old, old_r, new, new_r, counts)
         rows = np.flatnonzero(counts)
         before = E.blockers[rows]
         after = before + counts[rows]
@@ -1382,7 +1382,7 @@ class RRTX:
     def add_obstacle(self, centre: ArrayLike, radius: float) -> int:
         """``addNewObstacle`` for a disc (x, y, radius); ``propagateDescendants``; reduce."""
         c = np.asarray(centre, dtype=float)[:2].copy()
-        _, blocked = self._recount([(c, float(radius), 1)])
+        _, blocked = self._recount([(None, (c, float(radius)))])
         oid = self._next_obstacle
         self._next_obstacle += 1
         self.obstacles[oid] = (c, float(radius))
@@ -1400,13 +1400,12 @@ class RRTX:
         Otte's order (removals first). The result equals removing and re-adding each
         obstacle, without repairing the shadow of the unchanged part twice.
         """
-        discs = []
+        changes: list[tuple[Disc | None, Disc | None]] = []
         for oid, (centre, radius) in moves.items():
-            old_c, old_r = self.obstacles[oid]
-            c = np.asarray(centre, dtype=float)[:2].copy()
-            discs += [(old_c, old_r, -1), (c, float(radius), 1)]
-            self.obstacles[oid] = (c, float(radius))
-        freed, blocked = self._recount(discs)
+            new = (np.asarray(centre, dtype=float)[:2].copy(), float(radius))
+            changes.append((self.obstacles[oid], new))
+            self.obstacles[oid] = new
+        freed, blocked = self._recount(changes)
         widespread = self._widespread_moves(freed, blocked)
         starts = self._unblock(freed)
         if widespread:
@@ -1431,8 +1430,7 @@ class RRTX:
 
     def remove_obstacle(self, oid: int) -> None:
         """``removeObstacle``: restore the edges no other obstacle blocks, ``updateLMC``, reduce."""
-        c, r = self.obstacles.pop(oid)
-        freed, _ = self._recount([(c, r, -1)])
+        freed, _ = self._recount([(self.obstacles.pop(oid), None)])
         self._restore_starts(self._unblock(freed))
 
     def _restore_starts(self, starts: set[int]) -> None:

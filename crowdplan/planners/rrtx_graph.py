@@ -3,8 +3,10 @@
 RRTX changes many edges at once (people move, their costs change), so its edges live
 in arrays, one row per edge, where a batch is one vectorised operation or one compiled
 pass; the neighbour sets of each node map a neighbour to the row of their edge. Rows of
-dropped edges are reused. A uniform grid over the edges' midpoints, rebuilt when many
-rows were added since, finds the edges a disc may touch without a scan over all rows.
+dropped edges are reused. Uniform grids over the edges' midpoints, one per class of edge
+length and rebuilt when many rows were added since, find the edges a disc may touch
+without a scan over all rows; the reversed graph for a Dijkstra from the goal keeps its
+structure until an edge is added.
 
 Examples
 --------
@@ -27,6 +29,8 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse import csr_matrix
+
+__all__ = ["EdgeTable", "segments_hit", "subtree_mask"]
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -69,36 +73,52 @@ def _clamp_cell(f, n):
     return 0 if f < 0 else (n - 1 if f > n - 1 else int(f))
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _change(ax, ay, bx, by, ox, oy, o_reach, nx_, ny_, n_reach):
+    """+1 if only the new disc touches segment a -> b, -1 if only the old one, else 0
+    (a reach <= 0: no disc on that side)."""
+    was = o_reach > 0 and _segment_hits(ax, ay, bx, by, ox, oy, o_reach)
+    now = n_reach > 0 and _segment_hits(ax, ay, bx, by, nx_, ny_, n_reach)
+    return int(now) - int(was)
+
+
 @nb.njit(cache=True, nogil=True)
-def _grid_hits(ends, live, order, gends, start, nx, ny, x0, y0, cell, pad, fresh, tail,
-               centres, reach, sign, counts):  # fmt: skip
-    """``counts[row] += sign`` for every disc touching a live row: the indexed rows in the
-    cells within reach of each disc (midpoints; ``pad`` is the indexed rows' largest
-    half-length; ``gends``: their ends in grid order), then every row added since the grid
-    was built (``tail``)."""
-    for j in range(len(centres)):
-        cx, cy, r = centres[j, 0], centres[j, 1], reach[j]
-        far = r + pad
-        i0 = _clamp_cell((cx - far - x0) // cell, nx)
-        i1 = _clamp_cell((cx + far - x0) // cell, nx)
-        j0 = _clamp_cell((cy - far - y0) // cell, ny)
-        j1 = _clamp_cell((cy + far - y0) // cell, ny)
+def _grid_changes(ends, live, order, gends, start, nx, ny, x0, y0, cell, pad, fresh, tail,
+                  old, old_reach, new, new_reach, counts):  # fmt: skip
+    """For each disc change ``j`` (old disc -> new disc, a reach <= 0 for none):
+    ``counts[row] += [new touches row] - [old touches row]`` over the live rows: the
+    indexed rows in the cells within reach of either disc (midpoints; ``pad`` is the
+    indexed rows' largest half-length; ``gends``: their ends in grid order), then every row
+    added since the grid was built (``tail``). One pass serves both discs of a move."""
+    for j in range(len(new)):
+        ox, oy, o_r = old[j, 0], old[j, 1], old_reach[j]
+        qx, qy, q_r = new[j, 0], new[j, 1], new_reach[j]
+        ro, rq = max(o_r, 0.0), max(q_r, 0.0)
+        if o_r <= 0:  # the window from the new disc alone
+            ox, oy = qx, qy
+        if q_r <= 0:
+            qx, qy = ox, oy
+        i0 = _clamp_cell((min(ox - ro, qx - rq) - pad - x0) // cell, nx)
+        i1 = _clamp_cell((max(ox + ro, qx + rq) + pad - x0) // cell, nx)
+        j0 = _clamp_cell((min(oy - ro, qy - rq) - pad - y0) // cell, ny)
+        j1 = _clamp_cell((max(oy + ro, qy + rq) + pad - y0) // cell, ny)
         for gy in range(j0, j1 + 1):
             for gx in range(i0, i1 + 1):
                 c = gy * nx + gx
                 for k in range(start[c], start[c + 1]):
                     # Geometry first: it reads the grid's own (sequential) copy of the
-                    # ends; the row's flags are looked up only for the few close ones.
-                    if _segment_hits(gends[k, 0], gends[k, 1], gends[k, 2], gends[k, 3], cx,
-                                     cy, r):  # fmt: skip
+                    # ends; the row's flags are looked up only for the few that change.
+                    d = _change(gends[k, 0], gends[k, 1], gends[k, 2], gends[k, 3], ox, oy,
+                                o_r, qx, qy, q_r)  # fmt: skip
+                    if d != 0:
                         i = order[k]
                         if live[i] and not fresh[i]:
-                            counts[i] += sign
+                            counts[i] += d
         for k in range(len(tail)):
             i = tail[k]
-            if live[i] and _segment_hits(ends[i, 0], ends[i, 1], ends[i, 2], ends[i, 3], cx,
-                                         cy, r):  # fmt: skip
-                counts[i] += sign
+            if live[i]:
+                counts[i] += _change(ends[i, 0], ends[i, 1], ends[i, 2], ends[i, 3], ox, oy,
+                                     o_r, qx, qy, q_r)  # fmt: skip
 
 
 @nb.njit(cache=True, nogil=True)
@@ -294,16 +314,34 @@ class EdgeTable:
     ) -> None:
         """``counts[row] += sign`` for each disc touching each live row (``counts`` has at
         least ``m`` entries); the same test as :meth:`count_hits`."""
-        if not len(centres):
+        none = np.full(len(reach), -1.0)
+        if sign > 0:
+            self.disc_changes(centres, none, centres, reach, counts)
+        else:
+            self.disc_changes(centres, reach, centres, none, counts)
+
+    def disc_changes(
+        self,
+        old: NDArray[np.float64],
+        old_reach: NDArray[np.float64],
+        new: NDArray[np.float64],
+        new_reach: NDArray[np.float64],
+        counts: NDArray[np.int64],
+    ) -> None:
+        """For discs moving from ``old`` to ``new`` (centres (k, 2), reach = obstacle plus
+        robot radius, <= 0 for no disc on that side): ``counts[row] +=`` 1 for a live row
+        only the new disc touches, -1 for one only the old disc touches. One pass over the
+        candidates of both discs; the same test as :meth:`count_hits`."""
+        if not len(new):
             return
         if self._grids is None or len(self._tail) > max(1024, self._indexed // 4):
             self._build_grids()
         assert self._grids is not None
-        centres, reach = _as_xy(centres), np.asarray(reach, float)
+        args = (_as_xy(old), np.asarray(old_reach, float), _as_xy(new),
+                np.asarray(new_reach, float))  # fmt: skip
         tail = np.array(self._tail, dtype=np.int64)
         for grid in self._grids:
-            _grid_hits(self.ends, self.live, *grid, self.fresh, tail, centres, reach,
-                       int(sign), counts)  # fmt: skip
+            _grid_changes(self.ends, self.live, *grid, self.fresh, tail, *args, counts)
             tail = tail[:0]  # the unindexed rows once
 
     def _build_grids(self) -> None:
