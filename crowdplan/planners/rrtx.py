@@ -1237,14 +1237,15 @@ class RRTX:
         bound(best)
 
     # ------------------------------------------------------------ changes
-    def _nodes_in_boxes(self, boxes: list[tuple[NDArray, NDArray]]) -> set[int]:
-        """Live indexed nodes inside any of the boxes (state coordinates), one compiled pass."""
+    def _in_boxes(self, boxes: list[tuple[NDArray, NDArray]]) -> NDArray[np.bool_]:
+        """Per node: live, indexed and inside any of the boxes (state coordinates); one
+        compiled pass."""
         if not boxes:
-            return set()
+            return np.zeros(self.n, dtype=bool)
         lo = self.space.key(np.array([b[0] for b in boxes]))
         hi = self.space.key(np.array([b[1] for b in boxes]))
         # Dead nodes and the virtual root have NaN keys: never inside.
-        return set(np.flatnonzero(points_in_boxes(self.K[: self.n], lo, hi)).tolist())
+        return points_in_boxes(self.K[: self.n], lo, hi)
 
     def change_edge_costs(self, edges: ArrayLike, new_base: ArrayLike) -> None:
         """General edge-cost changes (section 2.8): falls like removals, parent rises orphan.
@@ -1325,8 +1326,7 @@ class RRTX:
         if not len(rows):
             return 0
         v, u = E.v[rows], E.u[rows]
-        near = np.zeros(self.n, dtype=bool)
-        near[list(self._nodes_in_boxes(boxes))] = True
+        near = self._in_boxes(boxes)
         pick = near[v] | near[u] | E.sensitive[rows]
         if self.virtual_root:  # root edges cost 0 for ever
             pick &= (v != ROOT) & (u != ROOT)
