@@ -203,6 +203,17 @@ class EdgeTable:
         ("fresh", np.bool_, False),  # added since the grid was built: in the tail
     )
 
+    v: NDArray[np.int64]
+    u: NDArray[np.int64]
+    base: NDArray[np.float64]
+    cost: NDArray[np.float64]
+    length: NDArray[np.float64]
+    blockers: NDArray[np.int64]
+    sensitive: NDArray[np.bool_]
+    live: NDArray[np.bool_]
+    fresh: NDArray[np.bool_]
+    ends: NDArray[np.float64]
+
     # Rows are indexed in classes by length (quantiles of the half-lengths), each with its
     # own grid: a disc's window widens by the longest half-length of a class, so short
     # edges (most of a grown tree) are not scanned as widely as the few long early ones.
