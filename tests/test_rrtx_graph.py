@@ -9,16 +9,33 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from crowdplan.planners.rrtx_graph import EdgeTable, segments_hit, subtree_mask
-from crowdplan.planners.rrtx_spaces import _point_segment_distance
+
+
+def distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distance from point ``c`` to each segment ``a[i] -> b[i]``, plain numpy."""
+    ab = b - a
+    L2 = np.sum(ab * ab, axis=1)
+    s = np.clip(np.sum((c - a) * ab, axis=1) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    closest = a + s[:, None] * ab
+    return np.hypot(closest[:, 0] - c[0], closest[:, 1] - c[1])
+
+
+def hits(table: EdgeTable, centres: np.ndarray, reach: np.ndarray, sign: int, counts) -> None:
+    """Discs appearing (sign 1) or vanishing (-1), through the table's one-pass query."""
+    none = np.full(len(reach), -1.0)
+    if sign > 0:
+        table.disc_changes(centres, none, centres, reach, counts)
+    else:
+        table.disc_changes(centres, reach, centres, none, counts)
 
 
 def touching(table: EdgeTable, centres: np.ndarray, reach: np.ndarray) -> np.ndarray:
-    """Per row: how many discs the numpy distance (the spaces' own) puts within reach."""
+    """Per row: how many discs the plain numpy distance puts within reach."""
     counts = np.zeros(table.m, np.int64)
     rows = table.live_rows()
     a, b = table.ends[rows, :2], table.ends[rows, 2:]
     for c, r in zip(centres, reach):
-        counts[rows] += _point_segment_distance(a, b, c) < r
+        counts[rows] += distance(a, b, c) < r
     return counts
 
 
@@ -44,7 +61,7 @@ def test_disc_queries_match_a_brute_force_check_through_growth_drops_and_reuse(s
         centres = rng.uniform(-1.0, 21.0, (12, 2))
         reach = rng.uniform(0.1, 1.2, 12)
         counts = np.zeros(table.m, np.int64)
-        table.disc_hits(centres, reach, 1, counts)
+        hits(table, centres, reach, 1, counts)
         expected = touching(table, centres, reach)
         assert np.array_equal(counts, expected)
         assert expected.sum() > 0
@@ -52,7 +69,7 @@ def test_disc_queries_match_a_brute_force_check_through_growth_drops_and_reuse(s
         rows = table.live_rows()
         assert np.array_equal(table.count_hits(rows, centres, reach), expected[rows])
         # Subtracting the same discs undoes them exactly.
-        table.disc_hits(centres, reach, -1, counts)
+        hits(table, centres, reach, -1, counts)
         assert not counts.any()
         # Moves in one pass: the new discs' contacts minus the old ones' (some discs only
         # appear, some only vanish: reach -1 on the other side).
@@ -93,7 +110,7 @@ def test_segments_hit_agrees_with_the_numpy_distance() -> None:
     reach = rng.uniform(0.2, 1.0, 5)
     expected = np.zeros(len(a), bool)
     for c, r in zip(centres, reach):
-        expected |= _point_segment_distance(a, b, c) < r
+        expected |= distance(a, b, c) < r
     assert expected.any() and not expected.all()
     assert np.array_equal(segments_hit(a, b, centres, reach), expected)
 

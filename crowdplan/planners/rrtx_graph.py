@@ -16,7 +16,8 @@ Examples
 >>> rows = table.add([1, 2], [0, 0], [1.0, 2.0], [1.0, 2.0], [False, False],
 ...                  np.array([[1.0, 0.0], [2.0, 0.0]]), np.zeros((2, 2)))
 >>> counts = np.zeros(table.m, np.int64)
->>> table.disc_hits(np.array([[1.5, 0.1]]), np.array([0.2]), 1, counts)  # a disc at x = 1.5
+>>> disc, none = np.array([[1.5, 0.1]]), np.array([-1.0])  # a disc of reach 0.2 at x = 1.5
+>>> table.disc_changes(disc, none, disc, np.array([0.2]), counts)  # it appears
 >>> counts[rows].tolist()
 [0, 1]
 """
@@ -35,10 +36,10 @@ __all__ = ["EdgeTable", "segments_hit", "subtree_mask"]
 
 @nb.njit(cache=True, nogil=True, inline="always")
 def _segment_hits(ax, ay, bx, by, cx, cy, reach):
-    """Whether segment a -> b comes closer than ``reach`` to (cx, cy); the arithmetic of
-    ``rrtx_spaces._point_segment_distance``, so both agree bit for bit. NaN ends: never.
-    Most candidates are far: rejected when the segment's bounding box is clearly out of
-    reach (by a relative margin, so the exact test decides every close call)."""
+    """Whether segment a -> b comes closer than ``reach`` to (cx, cy): the distance to the
+    closest point (the projection clamped to the segment). NaN ends: never. Most
+    candidates are far: rejected when the segment's bounding box is clearly out of reach
+    (by a relative margin, so the exact test decides every close call)."""
     far = reach * (1.0 + 1e-6)
     if min(ax, bx) - cx > far or cx - max(ax, bx) > far:
         return False
@@ -53,18 +54,23 @@ def _segment_hits(ax, ay, bx, by, cx, cy, reach):
 
 
 @nb.njit(cache=True, nogil=True)
-def _count_rows(ends, rows, centres, reach, out):
-    """``out[k]``: how many discs touch row ``rows[k]``."""
-    for k in range(len(rows)):
-        i = rows[k]
+def _count_touching(ends, centres, reach, out):
+    """``out[k]``: how many discs touch segment ``ends[k]`` (x_a, y_a, x_b, y_b)."""
+    for k in range(len(ends)):
         n = 0
         for j in range(len(centres)):
-            if _segment_hits(
-                ends[i, 0], ends[i, 1], ends[i, 2], ends[i, 3], centres[j, 0], centres[j, 1],
-                reach[j],
-            ):  # fmt: skip
+            if _segment_hits(ends[k, 0], ends[k, 1], ends[k, 2], ends[k, 3], centres[j, 0],
+                             centres[j, 1], reach[j]):  # fmt: skip
                 n += 1
         out[k] = n
+
+
+def _touching(ends: NDArray[np.float64], centres: ArrayLike, reach: ArrayLike) -> NDArray:
+    out = np.zeros(len(ends), np.int64)
+    reach = np.asarray(reach, float).reshape(-1)
+    if len(ends) and len(reach):
+        _count_touching(np.ascontiguousarray(ends, float), _as_xy(centres), reach, out)
+    return out
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -121,26 +127,12 @@ def _grid_changes(ends, live, order, gends, start, nx, ny, x0, y0, cell, pad, fr
                                      o_r, qx, qy, q_r)  # fmt: skip
 
 
-@nb.njit(cache=True, nogil=True)
-def _segments_hit(A, B, centres, reach, out):
-    """``out[k]``: whether any disc touches segment ``A[k] -> B[k]``."""
-    for k in range(len(A)):
-        for j in range(len(centres)):
-            if _segment_hits(A[k, 0], A[k, 1], B[k, 0], B[k, 1], centres[j, 0], centres[j, 1],
-                             reach[j]):  # fmt: skip
-                out[k] = True
-                break
-
-
 def segments_hit(
     A: NDArray[np.float64], B: NDArray[np.float64], centres: ArrayLike, reach: ArrayLike
 ) -> NDArray[np.bool_]:
     """Whether any disc (centres (k, 2), reach) touches each segment ``A[i] -> B[i]``
     (only x and y are read): the edge table's test, for motions that are not edges."""
-    out = np.zeros(len(A), dtype=bool)
-    if len(A) and len(np.atleast_1d(reach)):
-        _segments_hit(_as_xy(A), _as_xy(B), _as_xy(centres), np.asarray(reach, float), out)
-    return out
+    return _touching(np.hstack([A[:, :2], B[:, :2]]), centres, reach) > 0
 
 
 @nb.njit(cache=True, nogil=True)
@@ -311,25 +303,7 @@ class EdgeTable:
     ) -> NDArray[np.int64]:
         """How many of the discs (centres (k, 2), reach = obstacle + robot radius) touch each
         of ``rows``."""
-        out = np.zeros(len(rows), np.int64)
-        if len(rows) and len(centres):
-            _count_rows(self.ends, rows, _as_xy(centres), np.asarray(reach, float), out)
-        return out
-
-    def disc_hits(
-        self,
-        centres: NDArray[np.float64],
-        reach: NDArray[np.float64],
-        sign: int,
-        counts: NDArray[np.int64],
-    ) -> None:
-        """``counts[row] += sign`` for each disc touching each live row (``counts`` has at
-        least ``m`` entries); the same test as :meth:`count_hits`."""
-        none = np.full(len(reach), -1.0)
-        if sign > 0:
-            self.disc_changes(centres, none, centres, reach, counts)
-        else:
-            self.disc_changes(centres, reach, centres, none, counts)
+        return _touching(self.ends[rows], centres, reach)
 
     def disc_changes(
         self,
@@ -341,8 +315,9 @@ class EdgeTable:
     ) -> None:
         """For discs moving from ``old`` to ``new`` (centres (k, 2), reach = obstacle plus
         robot radius, <= 0 for no disc on that side): ``counts[row] +=`` 1 for a live row
-        only the new disc touches, -1 for one only the old disc touches. One pass over the
-        candidates of both discs; the same test as :meth:`count_hits`."""
+        only the new disc touches, -1 for one only the old disc touches (an added disc: old
+        reach -1; a removed one: new reach -1). One pass over the candidates of both discs;
+        the same test as :meth:`count_hits`."""
         if not len(new):
             return
         if self._grids is None or len(self._tail) > max(1024, self._indexed // 4):

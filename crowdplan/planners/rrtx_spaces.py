@@ -13,7 +13,6 @@ that depends on what a state *is* lives in a small space object,
 ``edges_valid(A,B)`` admissible and collision-free on the static map
 ``edge_costs(A,B)``  ``(cost, people_sensitive)``, vectorised over edges
 ``edge_parts(A,B)``  the cost split into its parts (for reporting)
-``hits_disc``        whether edges pass through a disc obstacle
 ``measure()``        volume of the key space (for the radius constant gamma)
 ===================  ==========================================================
 
@@ -260,18 +259,6 @@ def points_in_boxes(keys: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> NDArray[np
     return out
 
 
-def _point_segment_distance(
-    a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """Distance from point ``c`` (2,) to each segment ``a[i] -> b[i]`` (n, 2)."""
-    ab = b - a
-    L2 = np.sum(ab * ab, axis=1)
-    s = np.where(L2 > 0, np.sum((c - a) * ab, axis=1) / np.where(L2 > 0, L2, 1.0), 0.0)
-    s = np.clip(s, 0.0, 1.0)
-    closest = a + s[:, None] * ab
-    return np.hypot(closest[:, 0] - c[0], closest[:, 1] - c[1])
-
-
 @dataclass(eq=False)
 class _MapPart:
     """What both spaces share: the map, the disc checker, uniform free-space sampling."""
@@ -297,14 +284,6 @@ class _MapPart:
         """Area of the cells where the robot's centre may be, m^2."""
         w, h = self.grid.size_m
         return max(w * h * self._free_fraction, 1e-9)
-
-    def hits_disc(
-        self, A: NDArray, B: NDArray, centre: ArrayLike, radius: float
-    ) -> NDArray[np.bool_]:
-        """Whether the robot's disc along each edge overlaps the disc obstacle (x, y, radius)."""
-        c = np.asarray(centre, dtype=float)[:2]
-        d = _point_segment_distance(A[:, :2], B[:, :2], c)
-        return d < radius + self.robot_radius
 
 
 @dataclass(eq=False)
