@@ -1,5 +1,5 @@
 """RRTX's edge table: the grid's disc queries against a brute-force numpy check, row reuse,
-the subtree mask against a walk over children, the sparse graph against scipy's own."""
+the subtree mask against a walk over children, the shortest paths against scipy's."""
 
 from __future__ import annotations
 
@@ -42,22 +42,29 @@ def touching(table: EdgeTable, centres: np.ndarray, reach: np.ndarray) -> np.nda
 def random_edges(rng: np.random.Generator, k: int, size: float = 20.0, step: float = 1.5):
     a = rng.uniform(0.0, size, (k, 2))
     b = a + rng.uniform(-step, step, (k, 2))
-    v = rng.integers(0, 500, k)
+    v = 2 * rng.choice(10**7, k, replace=False)  # node pairs (v, v + 1), most unique
     return v, v + 1, rng.uniform(0.1, 2.0, k), a, b
 
 
-def add(table: EdgeTable, rng: np.random.Generator, k: int, **kw) -> np.ndarray:
+def add(table: EdgeTable, rng: np.random.Generator, k: int, twins: float = 0.0, **kw) -> np.ndarray:
+    """``k`` random edges, and the reverse edge (the same segment) of a share ``twins``
+    of them, as the plane's trees have: their rows share one grid entry."""
     v, u, cost, a, b = random_edges(rng, k, **kw)
-    return table.add(v, u, cost, cost, np.zeros(k, bool), a, b)
+    rows = table.add(v, u, cost, cost, np.zeros(k, bool), a, b)
+    back = rng.random(k) < twins
+    if back.any():
+        rows = np.r_[rows, table.add(u[back], v[back], cost[back], cost[back],
+                                     np.zeros(back.sum(), bool), b[back], a[back])]  # fmt: skip
+    return rows
 
 
 @pytest.mark.parametrize("seed", range(4))
 def test_disc_queries_match_a_brute_force_check_through_growth_drops_and_reuse(seed) -> None:
     rng = np.random.default_rng(seed)
     table = EdgeTable(capacity=16)
-    add(table, rng, 3000)
+    add(table, rng, 3000, twins=0.7)
     nan_rows = table.add([7], [0], [0.0], [0.0], [False], np.full((1, 2), np.nan), np.zeros((1, 2)))
-    for _ in range(6):
+    for step in range(6):
         centres = rng.uniform(-1.0, 21.0, (12, 2))
         reach = rng.uniform(0.1, 1.2, 12)
         counts = np.zeros(table.m, np.int64)
@@ -65,6 +72,9 @@ def test_disc_queries_match_a_brute_force_check_through_growth_drops_and_reuse(s
         expected = touching(table, centres, reach)
         assert np.array_equal(counts, expected)
         assert expected.sum() > 0
+        # An edge and its reverse are one grid entry, tested once (most, before the drops).
+        entries = sum(len(grid[0]) for grid in table._grids)
+        assert entries < (0.65 if step == 0 else 1.0) * table._indexed
         assert counts[nan_rows[0]] == 0  # the virtual root's edges touch nothing
         rows = table.live_rows()
         assert np.array_equal(table.count_hits(rows, centres, reach), expected[rows])
@@ -84,9 +94,9 @@ def test_disc_queries_match_a_brute_force_check_through_growth_drops_and_reuse(s
         counts[:] = 0
         # Drop some rows, add more (reusing them, some longer than any before), so the
         # grid sees stale, reused and unindexed rows before its next rebuild.
-        live = table.live_rows()
+        live = np.setdiff1d(table.live_rows(), nan_rows)  # the virtual root's edge stays
         table.drop(rng.choice(live, size=len(live) // 5, replace=False))
-        add(table, rng, int(rng.integers(100, 1500)), step=3.0)
+        add(table, rng, int(rng.integers(100, 1500)), twins=0.5, step=3.0)
 
 
 def test_dropped_rows_are_reused_and_counted() -> None:
@@ -115,6 +125,26 @@ def test_segments_hit_agrees_with_the_numpy_distance() -> None:
     assert np.array_equal(segments_hit(a, b, centres, reach), expected)
 
 
+def test_a_segment_and_its_reverse_get_the_same_answer_at_the_boundary() -> None:
+    """Discs whose reach is the segment's distance up to rounding: the answer must not
+    depend on the direction, as an edge and its reverse share one grid entry (and rows
+    added since the grid was built are tested each its own way round)."""
+    rng = np.random.default_rng(4)
+    _, _, _, a, b = random_edges(rng, 3000)
+    along = rng.uniform(-0.3, 1.3, (len(a), 1))  # beside the segment or past an end
+    normal = np.c_[a[:, 1] - b[:, 1], b[:, 0] - a[:, 0]]
+    centres = a + along * (b - a) + rng.uniform(-1.0, 1.0, (len(a), 1)) * normal
+    reach = [distance(a[i : i + 1], b[i : i + 1], centres[i])[0] for i in range(len(a))]
+
+    def each(p: np.ndarray, q: np.ndarray) -> list[bool]:
+        return [bool(segments_hit(p[i : i + 1], q[i : i + 1], centres[i : i + 1], reach[i])[0])
+                for i in range(len(p))]  # fmt: skip
+
+    forward, backward = each(a, b), each(b, a)
+    assert forward == backward
+    assert 0 < sum(forward) < len(forward)  # rounding goes both ways at the boundary
+
+
 def test_subtree_mask_matches_a_walk_over_the_children() -> None:
     rng = np.random.default_rng(1)
     n = 400
@@ -136,9 +166,10 @@ def test_subtree_mask_matches_a_walk_over_the_children() -> None:
     assert not subtree_mask(parent, n, np.zeros(0, np.int64)).any()
 
 
-def test_reversed_graph_is_scipys_graph_with_its_zeros_after_drops_and_adds() -> None:
-    """Against scipy's graph from the live edges' (u, v, cost), blocked (inf) and dropped
-    edges weighted inf, zero-cost edges kept; and the shortest paths agree."""
+def test_shortest_paths_match_scipy_with_zero_edges_after_blocks_drops_and_adds() -> None:
+    """Cost-to-root against scipy's Dijkstra over the live, unblocked edges (zero-cost
+    ones kept), exactly; every successor is a stored edge that gives the distance, and
+    they form a tree into the root."""
     rng = np.random.default_rng(2)
     n = 60
     pairs = np.unique(rng.integers(0, n, (600, 2)), axis=0)
@@ -149,7 +180,8 @@ def test_reversed_graph_is_scipys_graph_with_its_zeros_after_drops_and_adds() ->
     cost = rng.uniform(0.0, 3.0, len(pairs))
     cost[::7] = 0.0  # zero-cost edges (the virtual root's) must stay edges
     table.add(pairs[:k, 0], pairs[:k, 1], cost[:k], cost[:k], np.zeros(k, bool), ends[:k], ends[:k])
-    for step in range(3):
+    unreachable = 0
+    for step in range(4):
         if step == 1:  # weights only: blocked edges and a drop
             table.cost[rng.choice(table.live_rows(), 30, replace=False)] = np.inf
             table.drop(rng.choice(table.live_rows(), 25, replace=False))
@@ -157,25 +189,26 @@ def test_reversed_graph_is_scipys_graph_with_its_zeros_after_drops_and_adds() ->
             rest = slice(k, None)
             table.add(pairs[rest, 0], pairs[rest, 1], cost[rest], cost[rest],
                       np.zeros(len(pairs) - k, bool), ends[rest], ends[rest])  # fmt: skip
-        graph = table.reversed_graph(n)
+        if step == 3:  # cut node 5 off: every edge out of it blocked
+            table.cost[table.live_rows()[table.v[table.live_rows()] == 5]] = np.inf
+        dist, succ = table.shortest_paths(n, 0)
         rows = table.live_rows()
-        c = table.cost[rows]
-        expected = csr_matrix((c, (table.u[rows], table.v[rows])), shape=(n, n))
-        assert np.array_equal(
-            _mask(graph) & np.isfinite(graph.toarray()),
-            _mask(expected) & np.isfinite(expected.toarray()),
-        )
+        c, v, u = table.cost[rows], table.v[rows], table.u[rows]
         finite = np.isfinite(c)
-        oracle = csr_matrix(
-            (c[finite], (table.u[rows][finite], table.v[rows][finite])), shape=(n, n)
-        )
-        assert np.array_equal(dijkstra(graph, indices=0), dijkstra(oracle, indices=0))
+        oracle = csr_matrix((c[finite], (u[finite], v[finite])), shape=(n, n))
+        assert oracle.nnz == finite.sum()  # the zeros are stored, so they are edges
+        assert np.array_equal(dist, dijkstra(oracle, indices=0))
+        edge = {(a, b): w for a, b, w in zip(v.tolist(), u.tolist(), c.tolist())}
+        for x in range(1, n):
+            if np.isinf(dist[x]):
+                assert succ[x] == -1
+                unreachable += 1
+                continue
+            assert dist[x] == dist[succ[x]] + edge[(x, int(succ[x]))]
+            walk, y = 0, x
+            while y != 0 and walk <= n:
+                y, walk = int(succ[y]), walk + 1
+            assert y == 0
+        assert succ[0] == -1 and dist[0] == 0.0
+    assert unreachable > 0  # the cut-off node (step 3) at least
     assert table.live[rows].all() and len(rows) == len(pairs) - 25
-
-
-def _mask(graph: csr_matrix) -> np.ndarray:
-    """Where the sparse graph stores an entry (explicit zeros included)."""
-    out = np.zeros(graph.shape, bool)
-    coo = graph.tocoo()
-    out[coo.row, coo.col] = True
-    return out

@@ -53,7 +53,8 @@ every node of the tree: ``reduceInconsistency`` becomes a Dijkstra run in Python
 queue operation and one neighbour scan at a time. With ``recompute_fraction`` set, a
 batch that would queue or orphan at least that fraction of the live nodes is finished
 instead by :meth:`RRTX.recompute`: the costs are stored and one shortest-path search from
-the root over the current graph (scipy's compiled Dijkstra) sets ``g = lmc`` and the
+the root over the current graph (a compiled Dijkstra over the edge table,
+:meth:`~crowdplan.planners.rrtx_graph.EdgeTable.shortest_paths`) sets ``g = lmc`` and the
 parents, exactly rather than within epsilon, and empties the queue. The decision is made
 twice: before the batch's cost loop, from the costs before it (falls that beat a node's
 ``lmc`` by more than epsilon, parent rises past ``orphan_threshold``), so a widespread
@@ -405,7 +406,6 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse.csgraph import dijkstra
 
 from crowdplan.core import GoalOccupied, InvalidArgument, NoValidPathFound, PlannerTimedOut
 from crowdplan.humans.prediction import LinearHumanModel
@@ -1020,16 +1020,13 @@ class RRTX:
 
     def recompute(self) -> None:
         """Set ``g = lmc`` to the exact cost-to-goal over the current graph, and the tree to
-        shortest paths, by one Dijkstra (scipy) from the root; the queue and the orphan
-        list end empty. What a batch that touched most of the tree does instead of the
-        node-by-node repair (module notes, "Widespread changes")."""
-        # From the goal side u to v: the distance from the root is v's cost-to-goal.
-        # Explicit zeros (the virtual root's edges) are edges in scipy's sparse graphs.
-        graph = self.edges.reversed_graph(self.n)
-        dist, pred = dijkstra(graph, indices=ROOT, return_predecessors=True)
+        shortest paths, by one Dijkstra from the root (compiled, over the edge table); the
+        queue and the orphan list end empty. What a batch that touched most of the tree
+        does instead of the node-by-node repair (module notes, "Widespread changes")."""
+        dist, succ = self.edges.shortest_paths(self.n, ROOT)
         live = self.alive[: self.n]
         dist[~live] = INF
-        parent = np.where(live & (pred >= 0), pred, -1).astype(np.int64)
+        parent = np.where(live, succ, -1)
         self.g[: self.n] = self.lmc[: self.n] = dist
         moved = np.flatnonzero(parent != self.parent[: self.n])
         children = self.children  # updated where the parent changed: usually a few nodes

@@ -5,8 +5,8 @@ in arrays, one row per edge, where a batch is one vectorised operation or one co
 pass; the neighbour sets of each node map a neighbour to the row of their edge. Rows of
 dropped edges are reused. Uniform grids over the edges' midpoints, one per class of edge
 length and rebuilt when many rows were added since, find the edges a disc may touch
-without a scan over all rows; the reversed graph for a Dijkstra from the goal keeps its
-structure until an edge is added.
+without a scan over all rows; a compiled Dijkstra from the goal reads the costs in place,
+over a structure kept until an edge is added.
 
 Examples
 --------
@@ -29,7 +29,6 @@ import math
 import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse import csr_matrix
 
 __all__ = ["EdgeTable", "segments_hit", "subtree_mask"]
 
@@ -39,7 +38,11 @@ def _segment_hits(ax, ay, bx, by, cx, cy, reach):
     """Whether segment a -> b comes closer than ``reach`` to (cx, cy): the distance to the
     closest point (the projection clamped to the segment). NaN ends: never. Most
     candidates are far: rejected when the segment's bounding box is clearly out of reach
-    (by a relative margin, so the exact test decides every close call)."""
+    (by a relative margin, so the exact test decides every close call). The ends are
+    ordered first, so a -> b and b -> a get the same answer to the last bit: the two
+    directions of an edge share one grid entry."""
+    if bx < ax or (bx == ax and by < ay):
+        ax, ay, bx, by = bx, by, ax, ay
     far = reach * (1.0 + 1e-6)
     if min(ax, bx) - cx > far or cx - max(ax, bx) > far:
         return False
@@ -88,14 +91,31 @@ def _change(ax, ay, bx, by, ox, oy, o_reach, nx_, ny_, n_reach):
     return int(now) - int(was)
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _count_change(i, d, live, fresh, counts):
+    if i >= 0 and live[i] and not fresh[i]:
+        counts[i] += d
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _near_cell(xa, ya, cell, cx, cy, r):
+    """Whether the cell [xa, xa + cell] x [ya, ya + cell] comes within ``r`` of (cx, cy)
+    (a relative margin, as the segment test's box)."""
+    dx = max(xa - cx, 0.0, cx - (xa + cell))
+    dy = max(ya - cy, 0.0, cy - (ya + cell))
+    far = r * (1.0 + 1e-6)
+    return dx * dx + dy * dy <= far * far
+
+
 @nb.njit(cache=True, nogil=True)
-def _grid_changes(ends, live, order, gends, start, nx, ny, x0, y0, cell, pad, fresh, tail,
-                  old, old_reach, new, new_reach, counts):  # fmt: skip
+def _grid_changes(ends, live, order, twin, gends, start, nx, ny, x0, y0, cell, pad, fresh,
+                  tail, old, old_reach, new, new_reach, counts):  # fmt: skip
     """For each disc change ``j`` (old disc -> new disc, a reach <= 0 for none):
     ``counts[row] += [new touches row] - [old touches row]`` over the live rows: the
     indexed rows in the cells within reach of either disc (midpoints; ``pad`` is the
-    indexed rows' largest half-length; ``gends``: their ends in grid order), then every row
-    added since the grid was built (``tail``). One pass serves both discs of a move."""
+    indexed rows' largest half-length; ``gends``: their ends in grid order; ``twin``: the
+    row of the same segment the other way, or -1), then every row added since the grid
+    was built (``tail``). One pass serves both discs of a move."""
     for j in range(len(new)):
         ox, oy, o_r = old[j, 0], old[j, 1], old_reach[j]
         qx, qy, q_r = new[j, 0], new[j, 1], new_reach[j]
@@ -109,7 +129,15 @@ def _grid_changes(ends, live, order, gends, start, nx, ny, x0, y0, cell, pad, fr
         j0 = _clamp_cell((min(oy - ro, qy - rq) - pad - y0) // cell, ny)
         j1 = _clamp_cell((max(oy + ro, qy + rq) + pad - y0) // cell, ny)
         for gy in range(j0, j1 + 1):
+            ya = y0 + gy * cell
             for gx in range(i0, i1 + 1):
+                xa = x0 + gx * cell
+                # A segment within reach has its midpoint within reach + pad: skip the
+                # cells (of midpoints) farther than that from both discs.
+                if not (_near_cell(xa, ya, cell, ox, oy, o_r + pad) if o_r > 0 else False) and not (
+                    _near_cell(xa, ya, cell, qx, qy, q_r + pad) if q_r > 0 else False
+                ):
+                    continue
                 c = gy * nx + gx
                 for k in range(start[c], start[c + 1]):
                     # Geometry first: it reads the grid's own (sequential) copy of the
@@ -117,9 +145,8 @@ def _grid_changes(ends, live, order, gends, start, nx, ny, x0, y0, cell, pad, fr
                     d = _change(gends[k, 0], gends[k, 1], gends[k, 2], gends[k, 3], ox, oy,
                                 o_r, qx, qy, q_r)  # fmt: skip
                     if d != 0:
-                        i = order[k]
-                        if live[i] and not fresh[i]:
-                            counts[i] += d
+                        _count_change(order[k], d, live, fresh, counts)
+                        _count_change(twin[k], d, live, fresh, counts)
         for k in range(len(tail)):
             i = tail[k]
             if live[i]:
@@ -150,6 +177,69 @@ def _bucket(cells, ncells):
         order[fill[c]] = k
         fill[c] += 1
     return order, start
+
+
+@nb.njit(cache=True, nogil=True)
+def _dijkstra_to_root(indptr, rows, tails, live, cost, n, root):
+    """Dijkstra from ``root`` over edges ``tails[k] -> u`` for ``k`` in ``indptr[u] ..
+    indptr[u + 1]`` (row ``rows[k]``: its live flag and cost), with a binary heap of
+    (distance, node) entries; stale entries are skipped when popped. A node's distance
+    and successor change only on a strictly shorter path (the first found wins a tie)."""
+    dist = np.full(n, np.inf)
+    succ = np.full(n, -1, np.int64)
+    done = np.zeros(n, np.bool_)
+    heap_d = np.empty(len(rows) + 1)
+    heap_v = np.empty(len(rows) + 1, np.int64)
+    dist[root] = 0.0
+    heap_d[0], heap_v[0], size = 0.0, root, 1
+    while size:
+        d, u = heap_d[0], heap_v[0]
+        size -= 1
+        _sift_down(heap_d, heap_v, size, heap_d[size], heap_v[size])
+        if done[u]:
+            continue
+        done[u] = True
+        for k in range(indptr[u], indptr[u + 1]):
+            i = rows[k]
+            x = tails[k]
+            if live[i] and d + cost[i] < dist[x]:
+                dist[x] = d + cost[i]
+                succ[x] = u
+                _sift_up(heap_d, heap_v, size, dist[x], x)
+                size += 1
+    return dist, succ
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _sift_up(heap_d, heap_v, pos, d, v):
+    """Insert (d, v) at the heap's end ``pos`` and move it up."""
+    while pos > 0:
+        up = (pos - 1) >> 1
+        if heap_d[up] <= d:
+            break
+        heap_d[pos], heap_v[pos] = heap_d[up], heap_v[up]
+        pos = up
+    heap_d[pos], heap_v[pos] = d, v
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _sift_down(heap_d, heap_v, size, d, v):
+    """Put (d, v), the heap's former last entry, at the root of a heap of ``size`` and move
+    it down."""
+    if size == 0:
+        return
+    pos = 0
+    while True:
+        child = 2 * pos + 1
+        if child >= size:
+            break
+        if child + 1 < size and heap_d[child + 1] < heap_d[child]:
+            child += 1
+        if heap_d[child] >= d:
+            break
+        heap_d[pos], heap_v[pos] = heap_d[child], heap_v[child]
+        pos = child
+    heap_d[pos], heap_v[pos] = d, v
 
 
 @nb.njit(cache=True, nogil=True)
@@ -277,22 +367,22 @@ class EdgeTable:
         self.n_live -= len(rows)
         self._free.extend(rows.tolist())
 
-    def reversed_graph(self, n: int) -> csr_matrix:
-        """The graph from each edge's goal side ``u`` to ``v`` over nodes ``0 .. n-1``,
-        weighted by the current costs (blocked and dropped edges: inf, which no shortest
-        path takes; explicit zeros stay edges): a Dijkstra from the goal over it gives
-        cost-to-goal. Its structure, one counting sort of the rows, is kept until an
-        edge is added; drops and cost changes only refill the weights."""
+    def shortest_paths(self, n: int, root: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Cost-to-root of nodes ``0 .. n-1`` over the stored edges (a Dijkstra from
+        ``root`` against the edges' direction), and each node's next node on its shortest
+        path (-1: the root, or no path; unreachable: inf). Blocked edges (cost inf) are
+        never taken; zero-cost edges are. The graph's structure (the rows grouped by their
+        goal side, one counting sort) is kept until an edge is added; the Dijkstra reads
+        the costs and live flags in place."""
         if self._structure is None or self._structure[0] != (self._adds, n):
             rows = self.live_rows()
             order, indptr = _bucket(self.u[rows], n)
             rows = rows[order]
-            index = np.int32 if max(n, len(rows)) < 2**31 else np.int64  # scipy's own dtype
-            self._structure = ((self._adds, n), rows, self.v[rows].astype(index),
+            index = np.int32 if max(n, len(rows)) < 2**31 else np.int64  # less to read
+            self._structure = ((self._adds, n), rows.astype(index), self.v[rows].astype(index),
                                indptr.astype(index))  # fmt: skip
-        _, rows, indices, indptr = self._structure
-        weights = np.where(self.live[rows], self.cost[rows], np.inf)
-        return csr_matrix((weights, indices, indptr), shape=(n, n))
+        _, rows, tails, indptr = self._structure
+        return _dijkstra_to_root(indptr, rows, tails, self.live, self.cost, n, root)
 
     def live_rows(self) -> NDArray[np.int64]:
         """The rows of the stored edges, ascending."""
@@ -351,7 +441,10 @@ class EdgeTable:
         ]
 
     def _grid(self, rows: NDArray[np.int64], ends: NDArray, half: NDArray) -> tuple:
-        """A uniform grid over the rows' midpoints, cells about the class's longest edge."""
+        """A uniform grid over the rows' midpoints, cells about the class's longest edge;
+        the two directions of a segment (edges (v, u) and (u, v): the plane) share one
+        entry, so its geometry is tested once."""
+        rows, twin, ends, half = self._pair_twins(rows, ends, half)
         # Every point of a segment is within its half-length of its midpoint.
         pad = float(half.max()) * (1 + 1e-9) + 1e-12
         cell = max(2.0 * pad, self._MIN_CELL)
@@ -360,8 +453,29 @@ class EdgeTable:
         nx, ny = (np.floor((mid.max(axis=0) - lo) / cell).astype(np.int64) + 1).tolist()
         ij = np.minimum(np.floor((mid - lo) / cell).astype(np.int64), [nx - 1, ny - 1])
         order, start = _bucket(ij[:, 1] * nx + ij[:, 0], nx * ny)
-        rows = rows[order]
-        return (rows, self.ends[rows], start, nx, ny, float(lo[0]), float(lo[1]), cell, pad)
+        rows, twin = rows[order], twin[order]
+        return (rows, twin, self.ends[rows], start, nx, ny, float(lo[0]), float(lo[1]), cell,
+                pad)  # fmt: skip
+
+    def _pair_twins(
+        self, rows: NDArray[np.int64], ends: NDArray, half: NDArray
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray, NDArray]:
+        """One entry per segment: every row, except that of an edge and its reverse (the
+        first two rows of a node pair, if they are the same segment either way round) only
+        the first stays, with the other's row as its twin (-1: none)."""
+        a, b = np.minimum(self.v[rows], self.u[rows]), np.maximum(self.v[rows], self.u[rows])
+        order = np.lexsort((rows, b, a))
+        a, b = a[order], b[order]
+        first = np.flatnonzero(np.r_[True, (a[1:-1] != a[:-2]) | (b[1:-1] != b[:-2])]
+                               & (a[1:] == a[:-1]) & (b[1:] == b[:-1]))  # fmt: skip
+        p, q = order[first], order[first + 1]
+        same = np.all(ends[p] == ends[q][:, [2, 3, 0, 1]], axis=1)  # always, in the plane
+        p, q = p[same], q[same]
+        twin = np.full(len(rows), -1, dtype=np.int64)
+        twin[p] = rows[q]
+        keep = np.ones(len(rows), dtype=bool)
+        keep[q] = False
+        return rows[keep], twin[keep], ends[keep], half[keep]
 
 
 def _as_xy(centres: ArrayLike) -> NDArray[np.float64]:
