@@ -24,9 +24,16 @@ def hits(table: EdgeTable, centres: np.ndarray, reach: np.ndarray, sign: int, co
     """Discs appearing (sign 1) or vanishing (-1), through the table's one-pass query."""
     none = np.full(len(reach), -1.0)
     if sign > 0:
-        table.disc_changes(centres, none, centres, reach, counts)
+        move(table, centres, none, centres, reach, counts)
     else:
-        table.disc_changes(centres, reach, centres, none, counts)
+        move(table, centres, reach, centres, none, counts)
+
+
+def move(table: EdgeTable, old, old_reach, new, new_reach, counts: np.ndarray) -> None:
+    """``counts += `` the table's changes, which name each row once, ascending, nonzero."""
+    rows, change = table.disc_changes(old, old_reach, new, new_reach)
+    assert np.all(np.diff(rows) > 0) and np.all(change != 0)
+    counts[rows] += change
 
 
 def touching(table: EdgeTable, centres: np.ndarray, reach: np.ndarray) -> np.ndarray:
@@ -87,7 +94,7 @@ def test_disc_queries_match_a_brute_force_check_through_growth_drops_and_reuse(s
         new_reach = reach * rng.uniform(0.8, 1.2, len(reach))
         old_reach = reach.copy()
         old_reach[:2], new_reach[2:4] = -1.0, -1.0
-        table.disc_changes(centres, old_reach, moved, new_reach, counts)
+        move(table, centres, old_reach, moved, new_reach, counts)
         expected = touching(table, moved[new_reach > 0], new_reach[new_reach > 0])
         expected -= touching(table, centres[old_reach > 0], old_reach[old_reach > 0])
         assert np.array_equal(counts, expected) and expected.any()

@@ -1350,11 +1350,9 @@ class RRTX:
                 old[j], old_r[j] = a[0], a[1] + robot
             if b is not None:
                 new[j], new_r[j] = b[0], b[1] + robot
-        counts = np.zeros(E.m, np.int64)
-        E.disc_changes(old, old_r, new, new_r, counts)
-        rows = np.flatnonzero(counts)
+        rows, change = E.disc_changes(old, old_r, new, new_r)
         before = E.blockers[rows]
-        after = before + counts[rows]
+        after = before + change
         E.blockers[rows] = after
         return rows[(before > 0) & (after == 0)], rows[(before == 0) & (after > 0)]
 
@@ -1369,12 +1367,12 @@ class RRTX:
             for x in v[self.parent[v] == E.u[rows]].tolist():
                 self.verify_orphan(x)
 
-    def _unblock(self, rows: NDArray[np.int64]) -> set[int]:
+    def _unblock(self, rows: NDArray[np.int64]) -> NDArray[np.int64]:
         """Edges no obstacle blocks any more: costs restored; their start nodes."""
         E = self.edges
         rows = rows[E.live[rows]]
         E.cost[rows] = E.base[rows]
-        return set(E.v[rows].tolist())
+        return E.v[rows]
 
     def add_obstacle(self, centre: ArrayLike, radius: float) -> int:
         """``addNewObstacle`` for a disc (x, y, radius); ``propagateDescendants``; reduce."""
@@ -1430,10 +1428,10 @@ class RRTX:
         freed, _ = self._recount([(self.obstacles.pop(oid), None)])
         self._restore_starts(self._unblock(freed))
 
-    def _restore_starts(self, starts: set[int]) -> None:
+    def _restore_starts(self, starts: NDArray[np.int64]) -> None:
         """``removeObstacle``'s end: restored edges' start nodes look again, then reduce."""
         r = self.radius()
-        for v in starts:
+        for v in set(starts.tolist()):
             if not self.alive[v]:
                 continue
             self.update_lmc(v, r)

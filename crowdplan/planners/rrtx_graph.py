@@ -15,11 +15,10 @@ Examples
 >>> # Two edges ending at the origin, from (1, 0) and from (2, 0).
 >>> rows = table.add([1, 2], [0, 0], [1.0, 2.0], [1.0, 2.0], [False, False],
 ...                  np.array([[1.0, 0.0], [2.0, 0.0]]), np.zeros((2, 2)))
->>> counts = np.zeros(table.m, np.int64)
 >>> disc, none = np.array([[1.5, 0.1]]), np.array([-1.0])  # a disc of reach 0.2 at x = 1.5
->>> table.disc_changes(disc, none, disc, np.array([0.2]), counts)  # it appears
->>> counts[rows].tolist()
-[0, 1]
+>>> changed, change = table.disc_changes(disc, none, disc, np.array([0.2]))  # it appears
+>>> changed.tolist() == [rows[1]], change.tolist()
+(True, [1])
 """
 
 from __future__ import annotations
@@ -92,9 +91,13 @@ def _change(ax, ay, bx, by, ox, oy, o_reach, nx_, ny_, n_reach):
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _count_change(i, d, live, fresh, counts):
-    if i >= 0 and live[i] and not fresh[i]:
-        counts[i] += d
+def _count_change(i, d, counts, seen, touched, n_touched):
+    """``counts[i] += d``, and ``i`` listed in ``touched`` the first time."""
+    counts[i] += d
+    if not seen[i]:
+        seen[i] = True
+        touched[n_touched[0]] = i
+        n_touched[0] += 1
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -109,13 +112,15 @@ def _near_cell(xa, ya, cell, cx, cy, r):
 
 @nb.njit(cache=True, nogil=True)
 def _grid_changes(ends, live, order, twin, gends, start, nx, ny, x0, y0, cell, pad, fresh,
-                  tail, old, old_reach, new, new_reach, counts):  # fmt: skip
+                  tail, old, old_reach, new, new_reach, counts, seen, touched,
+                  n_touched):  # fmt: skip
     """For each disc change ``j`` (old disc -> new disc, a reach <= 0 for none):
     ``counts[row] += [new touches row] - [old touches row]`` over the live rows: the
     indexed rows in the cells within reach of either disc (midpoints; ``pad`` is the
     indexed rows' largest half-length; ``gends``: their ends in grid order; ``twin``: the
     row of the same segment the other way, or -1), then every row added since the grid
-    was built (``tail``). One pass serves both discs of a move."""
+    was built (``tail``). One pass serves both discs of a move. The rows counted are
+    listed once each in ``touched[:n_touched[0]]`` (``seen`` marks them)."""
     for j in range(len(new)):
         ox, oy, o_r = old[j, 0], old[j, 1], old_reach[j]
         qx, qy, q_r = new[j, 0], new[j, 1], new_reach[j]
@@ -145,13 +150,16 @@ def _grid_changes(ends, live, order, twin, gends, start, nx, ny, x0, y0, cell, p
                     d = _change(gends[k, 0], gends[k, 1], gends[k, 2], gends[k, 3], ox, oy,
                                 o_r, qx, qy, q_r)  # fmt: skip
                     if d != 0:
-                        _count_change(order[k], d, live, fresh, counts)
-                        _count_change(twin[k], d, live, fresh, counts)
+                        for i in (order[k], twin[k]):
+                            if i >= 0 and live[i] and not fresh[i]:
+                                _count_change(i, d, counts, seen, touched, n_touched)
         for k in range(len(tail)):
             i = tail[k]
             if live[i]:
-                counts[i] += _change(ends[i, 0], ends[i, 1], ends[i, 2], ends[i, 3], ox, oy,
-                                     o_r, qx, qy, q_r)  # fmt: skip
+                d = _change(ends[i, 0], ends[i, 1], ends[i, 2], ends[i, 3], ox, oy, o_r, qx,
+                            qy, q_r)  # fmt: skip
+                if d != 0:
+                    _count_change(i, d, counts, seen, touched, n_touched)
 
 
 def segments_hit(
@@ -180,11 +188,12 @@ def _bucket(cells, ncells):
 
 
 @nb.njit(cache=True, nogil=True)
-def _dijkstra_to_root(indptr, rows, tails, live, cost, n, root):
+def _dijkstra_to_root(indptr, rows, tails, cost, n, root):
     """Dijkstra from ``root`` over edges ``tails[k] -> u`` for ``k`` in ``indptr[u] ..
-    indptr[u + 1]`` (row ``rows[k]``: its live flag and cost), with a binary heap of
-    (distance, node) entries; stale entries are skipped when popped. A node's distance
-    and successor change only on a strictly shorter path (the first found wins a tie)."""
+    indptr[u + 1]`` (row ``rows[k]``: its cost, inf for blocked and dropped edges), with
+    a binary heap of (distance, node) entries; stale entries are skipped when popped. A
+    node's distance and successor change only on a strictly shorter path (the first
+    found wins a tie)."""
     dist = np.full(n, np.inf)
     succ = np.full(n, -1, np.int64)
     done = np.zeros(n, np.bool_)
@@ -202,7 +211,7 @@ def _dijkstra_to_root(indptr, rows, tails, live, cost, n, root):
         for k in range(indptr[u], indptr[u + 1]):
             i = rows[k]
             x = tails[k]
-            if live[i] and d + cost[i] < dist[x]:
+            if d + cost[i] < dist[x]:
                 dist[x] = d + cost[i]
                 succ[x] = u
                 _sift_up(heap_d, heap_v, size, dist[x], x)
@@ -267,10 +276,11 @@ class EdgeTable:
     """Edges ``(v, u)`` as rows: ends, costs, blocker counts; dead rows are reused.
 
     Attributes (arrays over rows ``0 .. m-1``): ``v``, ``u`` (int64 node ids), ``base``
-    (finite cost from the space), ``cost`` (current: inf while blocked), ``length``
-    (key-space length, for culling), ``blockers`` (disc obstacles touching the edge),
-    ``sensitive`` (cost involves people), ``live``, and ``ends`` (x_v, y_v, x_u, y_u:
-    the motion's projection on the floor, NaN for the virtual root's edges).
+    (finite cost from the space), ``cost`` (current: inf while blocked, and for dead
+    rows), ``length`` (key-space length, for culling), ``blockers`` (disc obstacles
+    touching the edge), ``sensitive`` (cost involves people), ``live``, and ``ends``
+    (x_v, y_v, x_u, y_u: the motion's projection on the floor, NaN for the virtual
+    root's edges).
     """
 
     _COLUMNS = (
@@ -306,6 +316,8 @@ class EdgeTable:
         for name, dtype, fill in self._COLUMNS:
             setattr(self, name, np.full(capacity, fill, dtype=dtype))
         self.ends = np.full((capacity, 4), np.nan)
+        self._counts = np.zeros(capacity, np.int64)  # disc_changes' scratch
+        self._seen = np.zeros(capacity, np.bool_)
         self.m = 0  # rows ever used
         self.n_live = 0
         self._free: list[int] = []
@@ -330,6 +342,8 @@ class EdgeTable:
         ends = np.full((cap, 4), np.nan)
         ends[: len(self.ends)] = self.ends
         self.ends = ends
+        self._counts = np.zeros(cap, np.int64)
+        self._seen = np.zeros(cap, np.bool_)
 
     def add(
         self,
@@ -364,6 +378,7 @@ class EdgeTable:
         """Delete edges; their rows are reused by later additions."""
         rows = np.asarray(rows, dtype=np.int64).reshape(-1)
         self.live[rows] = False
+        self.cost[rows] = np.inf  # so the Dijkstra need not read the live flags
         self.n_live -= len(rows)
         self._free.extend(rows.tolist())
 
@@ -382,7 +397,7 @@ class EdgeTable:
             self._structure = ((self._adds, n), rows.astype(index), self.v[rows].astype(index),
                                indptr.astype(index))  # fmt: skip
         _, rows, tails, indptr = self._structure
-        return _dijkstra_to_root(indptr, rows, tails, self.live, self.cost, n, root)
+        return _dijkstra_to_root(indptr, rows, tails, self.cost, n, root)
 
     def live_rows(self) -> NDArray[np.int64]:
         """The rows of the stored edges, ascending."""
@@ -401,24 +416,33 @@ class EdgeTable:
         old_reach: NDArray[np.float64],
         new: NDArray[np.float64],
         new_reach: NDArray[np.float64],
-        counts: NDArray[np.int64],
-    ) -> None:
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """For discs moving from ``old`` to ``new`` (centres (k, 2), reach = obstacle plus
-        robot radius, <= 0 for no disc on that side): ``counts[row] +=`` 1 for a live row
-        only the new disc touches, -1 for one only the old disc touches (an added disc: old
-        reach -1; a removed one: new reach -1). One pass over the candidates of both discs;
-        the same test as :meth:`count_hits`."""
+        robot radius, <= 0 for no disc on that side): the live rows whose number of
+        touching discs changes (ascending) and the change, the discs only the new position
+        touches minus those only the old touches (an added disc: old reach -1; a removed
+        one: new reach -1). One pass over the candidates of both discs; the same test as
+        :meth:`count_hits`."""
+        none = np.zeros(0, np.int64)
         if not len(new):
-            return
+            return none, none
         if self._grids is None or len(self._tail) > max(1024, self._indexed // 4):
             self._build_grids()
         assert self._grids is not None
         args = (_as_xy(old), np.asarray(old_reach, float), _as_xy(new),
                 np.asarray(new_reach, float))  # fmt: skip
         tail = np.array(self._tail, dtype=np.int64)
+        counts, seen = self._counts, self._seen  # all zero between calls
+        touched, n_touched = np.empty(self.m, np.int64), np.zeros(1, np.int64)
         for grid in self._grids:
-            _grid_changes(self.ends, self.live, *grid, self.fresh, tail, *args, counts)
+            _grid_changes(self.ends, self.live, *grid, self.fresh, tail, *args, counts, seen,
+                          touched, n_touched)  # fmt: skip
             tail = tail[:0]  # the unindexed rows once
+        rows = np.sort(touched[: n_touched[0]])
+        change = counts[rows]
+        counts[rows], seen[rows] = 0, False
+        moved = change != 0
+        return rows[moved], change[moved]
 
     def _build_grids(self) -> None:
         rows = self.live_rows()
