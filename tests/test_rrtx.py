@@ -241,7 +241,8 @@ def test_widespread_cost_change_is_recomputed_and_matches_the_repair() -> None:
     assert trees[0.2].counters.recomputed == trees[0.2].n_alive
     assert trees[None].counters.recomputed == 0
     alive = trees[None].alive[: trees[None].n]
-    assert np.allclose(trees[0.2].g[: len(alive)][alive], trees[None].g[: len(alive)][alive])
+    g_recomputed, g_repaired = trees[0.2].g[: len(alive)][alive], trees[None].g[: len(alive)][alive]
+    assert np.allclose(g_recomputed, g_repaired, rtol=1e-9, atol=1e-12)
     # A change on one edge stays below the fraction: repaired node by node.
     tree = trees[0.2]
     e, c = next(iter(edge_values(tree, "base").items()))
