@@ -140,9 +140,8 @@ def _grid_changes(ends, live, order, twin, gends, start, nx, ny, x0, y0, cell, p
                 xa = x0 + gx * cell
                 # A segment within reach has its midpoint within reach + pad: skip the
                 # cells (of midpoints) farther than that from both discs.
-                if not (_near_cell(xa, ya, cell, ox, oy, o_r + pad) if o_r > 0 else False) and not (
-                    _near_cell(xa, ya, cell, qx, qy, q_r + pad) if q_r > 0 else False
-                ):
+                near_old = o_r > 0 and _near_cell(xa, ya, cell, ox, oy, o_r + pad)
+                if not near_old and not (q_r > 0 and _near_cell(xa, ya, cell, qx, qy, q_r + pad)):
                     continue
                 c = gy * nx + gx
                 for k in range(start[c], start[c + 1]):
@@ -389,7 +388,7 @@ class EdgeTable:
         path (-1: the root, or no path; unreachable: inf). Blocked edges (cost inf) are
         never taken; zero-cost edges are. The graph's structure (the rows grouped by their
         goal side, one counting sort) is kept until an edge is added; the Dijkstra reads
-        the costs and live flags in place."""
+        the costs in place."""
         if self._structure is None or self._structure[0] != (self._adds, n):
             rows = self.live_rows()
             order, indptr = _bucket(self.u[rows], n)
