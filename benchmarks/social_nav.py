@@ -49,6 +49,11 @@ Usage::
 
     python benchmarks/social_nav.py --seeds 50 --jobs 1 --json social_nav.json
     python benchmarks/social_nav.py --seeds 2 --people 5 --scenarios circle --methods rrtx
+    python benchmarks/social_nav.py --fallback-radius 0.1 --json social_nav_fallback.json
+
+``--fallback-radius`` gives every method's MPC its fallback QP for people
+(``WheelchairParams.fallback_robot_radius``, off by default): the campaign file
+records it, and a resume with another setting is refused.
 """
 
 from __future__ import annotations
@@ -97,6 +102,13 @@ def _load(path: Path | None) -> list[dict[str, Any]]:
     return list(json.loads(path.read_text()).get("runs", []))
 
 
+def _saved_tracker_params(path: Path | None) -> dict[str, Any] | None:
+    """The tracker parameters a campaign file was run with (None: the defaults)."""
+    if path is None or not path.exists():
+        return None
+    return json.loads(path.read_text()).get("meta", {}).get("tracker_params")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=50, help="seeds per cell (0 .. N-1)")
@@ -108,6 +120,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="runs and summary, written after every run; resumes")
     ap.add_argument("--time-limit", type=float, default=60.0, help="simulated seconds per run")
     ap.add_argument("--rrtstar-iterations", type=int, default=3000)
+    ap.add_argument(
+        "--fallback-radius",
+        type=float,
+        help="every method's MPC with its fallback QP for people at this margin of P, m "
+        "(WheelchairParams.fallback_robot_radius; default: off)",
+    )
     ap.add_argument(
         "--order",
         choices=("seed", "cell"),
@@ -146,6 +164,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"\n{name}: {len(part)} runs shared\n")
             print_table(summarise(part))
         return 0
+    tracker_params = None
+    if args.fallback_radius is not None:
+        tracker_params = {"fallback_robot_radius": args.fallback_radius}
+    if rows and _saved_tracker_params(args.json) != tracker_params:
+        raise SystemExit(
+            f"{args.json} was run with tracker parameters {_saved_tracker_params(args.json)}, "
+            f"not {tracker_params}: resume it with the same --fallback-radius or use a new file"
+        )
     done = {run_key(r) for r in rows}
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     cells = [(sc, n, m) for sc in args.scenarios for n in args.people for m in args.methods]
@@ -162,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
         "commit": args.commit or _git_head(),
         "time_limit": args.time_limit,
         "rrtstar_iterations": args.rrtstar_iterations,
+        "tracker_params": tracker_params,
     }
 
     def save() -> None:
@@ -172,13 +199,16 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.jobs <= 1:
             for key in todo:
-                rows.append(run_one(key, args.time_limit, args.rrtstar_iterations))
+                rows.append(run_one(key, args.time_limit, args.rrtstar_iterations, tracker_params))
                 save()
                 bar.update()
         else:
             with ProcessPoolExecutor(args.jobs) as pool:
                 futures = [
-                    pool.submit(run_one, k, args.time_limit, args.rrtstar_iterations) for k in todo
+                    pool.submit(
+                        run_one, k, args.time_limit, args.rrtstar_iterations, tracker_params
+                    )
+                    for k in todo
                 ]
                 for fut in as_completed(futures):
                     rows.append(fut.result())

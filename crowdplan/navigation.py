@@ -294,7 +294,8 @@ class NavigatorConfig:
         the map's own walls, m.
     people_margin : float
         Scan points within a tracked person's radius plus this are that
-        person, not an obstacle, m.
+        person, not an obstacle, m; a tracker with ``set_people`` (the
+        wheelchair MPC's fallback QP) gets the people's discs grown by it.
     start_snap : float
         Farthest a start inside the inflated obstacles is moved to free space, m.
     unknown : {"occupied", "free"}
@@ -647,6 +648,7 @@ class Navigator:
             if reason is not None:
                 error = self._replan(state, t, people, reason)
             replanned = reason is not None and error is None
+        self._hand_people_to_tracker(people)
         command = self.tracker.step(state, t, obstacles)
         assert self._path is not None and self._waypoints is not None
         return NavigatorOutput(
@@ -662,6 +664,19 @@ class Navigator:
             times=self._times,
             timed_path=self._timed,
         )
+
+    def _hand_people_to_tracker(self, people: Pedestrians | None) -> None:
+        """A tracker with ``set_people`` (the wheelchair MPC's fallback QP) gets the
+        people's discs grown by ``people_margin``: the points the memory takes for
+        people's, not unmapped obstacles."""
+        set_people = getattr(self.tracker, "set_people", None)
+        if set_people is None:
+            return
+        if people is None or not len(people):
+            set_people(None)
+            return
+        grown = people.radii + self.config.people_margin
+        set_people(np.column_stack((people.positions, grown)))
 
     # ------------------------------------------------------- replanners
     def _update_reason(self, state: NDArray, t: float) -> str | None:

@@ -96,6 +96,25 @@ def test_the_trackers_prepare_is_called_once_when_made_and_is_optional():
     _nav()  # RecordingTracker has no prepare(): accepted
 
 
+def test_a_tracker_with_set_people_gets_the_grown_discs_every_step():
+    handed: list = []
+
+    class PeopleAware(RecordingTracker):
+        def set_people(self, discs) -> None:
+            handed.append(None if discs is None else np.array(discs))
+
+    tracker = PeopleAware()
+    nav = Navigator(_room(), tracker, "astar", NavigatorConfig(robot_radius=0.5))
+    nav.set_goal((10.0, 3.0, 0.0))
+    crowd = Pedestrians([0, 1], [[5.0, 3.0], [6.0, 2.0]], [[0.0, 0.0], [0.0, 0.0]], [0.3, 0.25])
+    nav.step((1.0, 3.0, 0.0), 0.0, people=crowd)
+    nav.step((1.0, 3.0, 0.0), 0.2)
+    margin = nav.config.people_margin
+    assert np.array_equal(handed[0], [[5.0, 3.0, 0.3 + margin], [6.0, 2.0, 0.25 + margin]])
+    assert handed[1] is None  # nobody tracked this step: nobody handed over
+    _nav()[0].step((1.0, 3.0, 0.0), 0.0, people=crowd)  # no set_people: nothing to hand
+
+
 def test_replans_every_period():
     nav, tracker = _nav(replan_period=1.0)
     reasons = [nav.step((1.0 + 0.1 * k, 3.0, 0.0), 0.2 * k).replan_reason for k in range(12)]

@@ -14,8 +14,10 @@
 
 from __future__ import annotations
 
+import importlib.util
 import itertools
 import json
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -254,10 +256,29 @@ def test_campaign_run_config_defaults_overrides_and_bad_names():
                                                                    (-2.5, 0.0, 0.0))  # fmt: skip
     assert small.map.resolution == 0.1 and small.record_scans and small.time_limit == 20.0
     assert social_nav.run_config("head_on", 5, 0, "rrtstar_static").map is None
+    assert cfg.tracker == "mpc"  # the defaults; tracker parameters make a picklable factory
+    relaxing = social_nav.run_config("head_on", 5, 0, "astar_people",
+                                     tracker_params={"fallback_robot_radius": 0.1})  # fmt: skip
+    made = pickle.loads(pickle.dumps(relaxing.tracker))()
+    assert made.params.fallback_robot_radius == 0.1
     with pytest.raises(InvalidArgument, match="unknown scenario 'hall'"):
         social_nav.run_config("hall", 5, 0, "rrtx")
     with pytest.raises(InvalidArgument, match="unknown method 'dwa'"):
         social_nav.run_config("crossing", 5, 0, "dwa")
+
+
+def test_campaign_script_refuses_to_resume_with_other_tracker_parameters(tmp_path: Path):
+    path = Path(__file__).parents[1] / "benchmarks" / "social_nav.py"
+    spec = importlib.util.spec_from_file_location("social_nav_script", path)
+    assert spec is not None and spec.loader is not None
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    out = tmp_path / "campaign.json"
+    row = {"scenario": "crossing", "people": 5, "seed": 0, "method": "rrtx", "outcome": "success"}
+    out.write_text(json.dumps({"meta": {"tracker_params": None}, "runs": [row]}))
+    with pytest.raises(SystemExit, match="resume it with the same --fallback-radius"):
+        script.main(["--fallback-radius", "0.1", "--json", str(out), "--seeds", "1"])
+    assert json.loads(out.read_text())["runs"] == [row]  # untouched
 
 
 def test_campaign_summary_counts_and_medians_per_cell():

@@ -16,6 +16,8 @@ from crowdplan.tracking import (
     WheelchairParams,
     velocity_to_joystick,
 )
+from crowdplan.tracking.base import as_obstacles
+from crowdplan.tracking.obstacles import pack_polygons
 from crowdplan.tracking.wheelchair import speed_polygon
 
 EPS, TAU, V_MAX, DU = 0.5, 0.2, 0.55, 0.2 * 0.2
@@ -172,6 +174,81 @@ def test_infeasible_qp_brakes_within_the_comfort_limit():
     assert cmds[0].info["mpc"].status == "infeasible"
 
 
+def _people_beside_p():
+    """Two standing people (discs of 0.3 m, as segments of their front arcs) either
+    side of the line just ahead of P: P is 0.34 m from both (inside its 0.4 m
+    margin), the body (0.4 m about the axle) 0.2 m clear of both; and their discs
+    grown by 0.05 m, as the navigator hands them over."""
+    arcs, discs = [], []
+    for cy in (0.62, -0.62):
+        a = np.linspace(-0.6, 0.6, 5) + (-math.pi / 2 if cy > 0 else math.pi / 2)
+        arcs.append(np.column_stack((0.65 + 0.3 * np.cos(a), cy + 0.3 * np.sin(a))))
+        discs.append((0.65, cy, 0.35))
+    return arcs, np.array(discs)
+
+
+def test_fallback_qp_frees_p_between_people_and_keeps_the_body_clear():
+    arcs, discs = _people_beside_p()
+    relaxing = WheelchairParams(fallback_robot_radius=0.1)
+    # The trap: with the fallback off, or with the same obstacles not people's
+    # (walls: no people given, or discs elsewhere), the chair brakes.
+    for params, people in ((WheelchairParams(), discs), (relaxing, None),
+                           (relaxing, discs + np.array([5.0, 0.0, 0.0]))):  # fmt: skip
+        stuck = WheelchairMPC(params)
+        stuck.set_path([[0.0, 0.0], [5.0, 0.0]])
+        stuck.set_people(people)
+        assert stuck.step((0.0, 0.0, 0.0), 0.0, arcs).is_braking
+    tracker = WheelchairMPC(relaxing)
+    tracker.set_path([[0.0, 0.0], [5.0, 0.0]])
+    tracker.set_people(discs)
+    _, log = run(tracker, (0.0, 0.0, 0.0), 40, arcs)
+    assert log[0][1].status == "tracking_relaxed"
+    pts = np.vstack(arcs)
+    prm = tracker.params
+    for s, cmd in log:
+        axle_gap = np.hypot(*(pts - s[:2]).T).min() - prm.body_radius
+        p_gap = np.hypot(*(pts - p_of(s)).T).min()
+        assert axle_gap >= prm.body_hard_margin - 5e-3  # the body's hard planes hold
+        if cmd.status.startswith("tracking"):  # (the recovery turn does not check P)
+            assert p_gap >= prm.fallback_robot_radius - 5e-3
+        assert cmd.v >= -1e-9
+        if cmd.status == "tracking_relaxed":
+            assert np.hypot(*cmd.info["u_p"]) <= prm.fallback_speed + 1e-3
+    assert log[-1][0][0] > 0.1  # it moved up between them (the gap is narrower than the body)
+
+
+def test_fallback_keeps_walls_at_the_full_margin():
+    """A wall inside P's margin beside one person: only the person's plane relaxes."""
+    arcs, discs = _people_beside_p()
+    wall = np.array([[0.2, -0.3], [1.5, -0.3]])  # 0.3 m beside P, on the lower person's side
+    tracker = WheelchairMPC(WheelchairParams(fallback_robot_radius=0.1))
+    tracker.set_path([[0.0, 0.0], [5.0, 0.0]])
+    tracker.set_people(discs[:1])
+    obstacles = [arcs[0], wall]
+    person = tracker._person_obstacles(pack_polygons(as_obstacles(obstacles)))
+    assert person.tolist() == [True, False]
+    p = p_of(np.zeros(3))
+    full = tracker._obstacle_planes(pack_polygons(as_obstacles(obstacles)), p, 0.4)
+    relaxed = tracker._obstacle_planes(
+        pack_polygons(as_obstacles(obstacles)), p, 0.4, 0.0, np.array(person)
+    )
+    gap_full = full[1] - full[0] @ p
+    gap_relaxed = relaxed[1] - relaxed[0] @ p
+    # The wall's plane (through P, as P is inside its margin) is the same in both; the
+    # person's moves out to 0.1 m from the person.
+    assert np.isclose(np.sort(gap_full)[0], 0.0) and np.isclose(np.sort(gap_relaxed)[0], 0.0)
+    assert np.sort(gap_relaxed)[1] > np.sort(gap_full)[1] + 0.2
+
+
+def test_set_people_validates_the_discs():
+    tracker = WheelchairMPC()
+    for bad in ([[0.0, 0.0]], [[0.0, np.nan, 0.3]], [[0.0, 0.0, -0.1]]):
+        with pytest.raises(InvalidArgument, match="people discs"):
+            tracker.set_people(bad)
+    tracker.set_people([[1.0, 2.0, 0.5]])
+    tracker.set_people(None)
+
+
 def test_solver_failure_brakes_and_is_visible():
     tracker = WheelchairMPC()
     cfg = dataclasses.replace(tracker.mpc.config, max_iter=1, eps_retry=1e-12,
@@ -189,7 +266,7 @@ def test_stopped_chair_brakes_to_zero():
     around = [np.array([[0.9, -2], [1.2, -2], [1.2, 2], [0.9, 2]]),
               np.array([[-0.5, -0.2], [-0.2, -0.2], [-0.2, 0.2], [-0.5, 0.2]])]  # fmt: skip
     cmd = tracker.step((0.0, 0.0, 0.0), 0.0, around)
-    assert cmd.status in ("tracking", "braking_infeasible")
+    assert cmd.status in ("tracking", "tracking_relaxed", "braking_infeasible")
     if cmd.is_braking:
         assert cmd.v == 0.0 and cmd.w == 0.0
 
@@ -320,6 +397,11 @@ def test_params_validation():
             WheelchairParams(solver_eps=eps)
     cfg = WheelchairMPC(WheelchairParams(solver_eps=3e-4)).mpc.config
     assert cfg.eps_abs == cfg.eps_rel == 3e-4 and cfg.max_violation == 1e-4
+    for fb in (0.4, -0.1, float("nan")):
+        with pytest.raises(InvalidArgument, match="fallback_robot_radius"):
+            WheelchairParams(fallback_robot_radius=fb)
+    with pytest.raises(InvalidArgument, match="fallback_speed"):
+        WheelchairParams(fallback_speed=0.6)
 
 
 def test_stall_recovery_turns_in_place_parallel_to_the_touched_wall(monkeypatch):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import sys
 import time
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -26,6 +27,7 @@ from crowdplan.core import InvalidArgument
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.navigation import NavigatorConfig
 from crowdplan.sim import SimConfig, simulate
+from crowdplan.tracking import WheelchairMPC, WheelchairParams
 
 __all__ = [
     "METHODS",
@@ -83,12 +85,15 @@ def run_config(
     rrtx_options: dict[str, Any] | None = None,
     rrtx_planner: str = "rrtx",
     record_scans: bool = False,
+    tracker_params: dict[str, Any] | None = None,
 ) -> SimConfig:
     """The :class:`SimConfig` of one run (the run is a function of it).
 
     The keyword arguments default to the campaign's settings; notebook 02's
     fast mode shrinks them (room, start and goal at ``-robot_x`` and
     ``robot_x``, RRTX options) and logs RRTX through its own registered name.
+    ``tracker_params``: :class:`~crowdplan.tracking.WheelchairParams` fields for
+    every method's MPC (None: the defaults), e.g. ``{"fallback_robot_radius": 0.1}``.
 
     Raises
     ------
@@ -123,12 +128,16 @@ def run_config(
         planner=planner,
         planner_options=options,
         navigator=nav,
-        tracker="mpc",
+        tracker="mpc" if tracker_params is None else partial(_mpc, dict(tracker_params)),
         people_see_robot=True,
         time_limit=time_limit,
         record_scans=record_scans,
         **where,
     )
+
+
+def _mpc(params: dict[str, Any]) -> WheelchairMPC:
+    return WheelchairMPC(WheelchairParams(**params))
 
 
 _KEEP = (
@@ -148,15 +157,29 @@ _KEEP = (
 )
 
 
-def run_one(key: tuple[str, int, int, str], time_limit: float, iterations: int) -> dict[str, Any]:
-    """One closed-loop run; errors are recorded (outcome ``error``), not raised."""
+def run_one(
+    key: tuple[str, int, int, str],
+    time_limit: float,
+    iterations: int,
+    tracker_params: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """One closed-loop run; errors are recorded (outcome ``error``), not raised.
+
+    Besides the metrics, the share of control steps the tracker braked
+    (``braking_fraction``) and tracked on its fallback QP (``relaxed_fraction``).
+    """
     scenario, n, seed, method = key
     tic = time.perf_counter()
     row: dict[str, Any] = {"scenario": scenario, "people": n, "seed": seed, "method": method}
     try:
-        result = simulate(run_config(scenario, n, seed, method, time_limit, iterations), False)
+        cfg = run_config(scenario, n, seed, method, time_limit, iterations,
+                         tracker_params=tracker_params)  # fmt: skip
+        result = simulate(cfg, False)
         row.update({k: result.metrics.get(k) for k in _KEEP})
         row["final_distance"] = float(np.hypot(*(result.states[-1, :2] - result.goal[:2])))
+        status = np.asarray(result.control["status"])
+        row["braking_fraction"] = float(np.char.startswith(status.astype(str), "braking").mean())
+        row["relaxed_fraction"] = float((status == "tracking_relaxed").mean())
     except Exception as exc:  # a planning error of the first plan, or a bug: keep going
         row.update(outcome="error", success=False, error=f"{type(exc).__name__}: {exc}")
     row["wall_s"] = time.perf_counter() - tic

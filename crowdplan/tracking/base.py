@@ -50,6 +50,11 @@ __all__ = [
 #:
 #: ``"tracking"``
 #:     following the path (MPC solved, or the baseline's pursuit law).
+#: ``"tracking_relaxed"``
+#:     following the path on the wheelchair MPC's fallback QP: P was inside its
+#:     obstacle margin, the QP had no solution, the one with P's smaller
+#:     fallback margin had (``WheelchairParams.fallback_robot_radius``; the
+#:     body's planes unchanged).
 #: ``"aligning"``
 #:     at the start of a path, turning in place towards it (the initial
 #:     heading was far off; see :class:`crowdplan.tracking.WheelchairParams`).
@@ -72,6 +77,7 @@ __all__ = [
 #:     no path has been set; the command is zero.
 STATUSES: tuple[str, ...] = (
     "tracking",
+    "tracking_relaxed",
     "aligning",
     "recovering",
     "final_heading",
@@ -157,7 +163,9 @@ class Tracker(Protocol):
     A tracker may also have ``prepare()``, not part of the protocol: the
     one-off work its first steps would do (solver set-ups, compiled code),
     done before the control loop.  :class:`crowdplan.navigation.Navigator`
-    calls it when present.
+    calls it when present; and ``set_people(discs)``, the tracked people's
+    discs for the next steps (the wheelchair MPC's fallback QP), which the
+    navigator calls before every step.
     """
 
     def set_path(

@@ -166,8 +166,38 @@ can never reach: the chair stops short of it by the margin).  Then ``v = 0``,
 most ``a_max tau / epsilon`` per step (the comfort limit of P) until the error
 is below ``yaw_tolerance``.  Without a path yaw there is no heading phase.
 
+Fallback QP (a deviation).  P's margin ``robot_radius`` (0.4 m about a point
+0.5 m ahead of the axle) reaches 0.5 m beyond the body's disc.  In a crowd
+standing round the chair (the campaign's head_on cell with 20 people), 1-3
+people (2 in most steps) stood within that margin on both sides of P while
+the body was 0.1 m (median) clear of everyone.  The planes through P then
+forbid every move of P towards them -- forward, and the turn in place (P
+moves on a circle about the axle) -- and the reverse limit forbids backing,
+so the only plan left is P standing exactly still, which the solver's
+back-off (3e-4, :mod:`crowdplan.tracking.mpc`) makes infeasible: the chair
+"braked" (stood) on 57-90 % of the steps and never got out.  So, with
+``fallback_robot_radius`` and ``body_radius`` set, people given
+(:meth:`WheelchairMPC.set_people`) and P already inside its margin of some
+obstacle, a QP without a solution is solved once more with P's half-planes
+of the obstacles that are people at ``fallback_robot_radius`` (0.1 m), P's
+speed limit at ``fallback_speed`` (0.2 m/s), and every other plane (P's of
+walls and boxes, the body's hard and soft ones) as it was (status
+``"tracking_relaxed"``): the body keeps its hard clearance from everything;
+only the virtual point's extra reach gives way to people, and the chair
+creeps.  An obstacle is a person's when all its points lie within one
+person's disc as given.  A chair that cannot stop outside P's margin in time
+(P not yet inside it), or moves faster than ``fallback_speed``, still brakes,
+below.  Measured (session 9 helper, one run per key, a relaxation of P's
+planes of *every* obstacle): the 30 head_on-20 failures of the three methods
+all succeeded, 0 collisions in 166 runs, while without the speed cap a person
+walked into the creeping chair at 0.3 m/s (1 of 127 runs); relaxing walls too
+let the chair touch an unmapped box (1 of 50 runs of the slow box test),
+hence people only.  Off by default (``fallback_robot_radius=None``) until the
+campaigns are rerun with it.
+
 Safe behaviour.  When the QP is infeasible (``"braking_infeasible"``) or the
-solver fails (``"braking_solver_failed"``), the command is P's current
+solver fails (``"braking_solver_failed"``), and the fallback QP (above) does
+not apply or has no solution either, the command is P's current
 velocity scaled down along its own direction so that no axis changes by
 more than ``a_max tau``: ``u = u(-1) max(0, 1 - a_max tau / |u(-1)|_inf)``.
 Repeated, it stops P in a straight line at the comfort deceleration, the
@@ -366,6 +396,19 @@ class WheelchairParams:
         Model the turn of P's velocity over a step in the comfort limit's
         later stages (module notes, "Turn drift"); False: the source's
         ``|u_k - u_{k-1}| <= a_max tau``.
+    fallback_robot_radius : float or None
+        P's margin from people in the fallback QP, m (module notes,
+        "Fallback QP"), in ``[0, robot_radius)``: when the QP has no solution
+        and P is inside its ``robot_radius`` margin of some obstacle, the
+        tracker solves it once more with P's half-planes of the obstacles
+        that are people (:meth:`WheelchairMPC.set_people`) at this margin,
+        every other plane unchanged (status ``"tracking_relaxed"``), before
+        it brakes.  ``body_radius`` set only; ``None`` (default): brake at
+        once.
+    fallback_speed : float
+        Speed limit of P in the fallback QP, m/s (``<= v_max``): the chair
+        creeps out of a crowd; faster than this (beyond one step's comfort
+        change) the fallback has no solution and the chair brakes.
     """
 
     epsilon: float = 0.5
@@ -404,6 +447,8 @@ class WheelchairParams:
     stall_move: float = 0.1
     v_reverse_max: float | None = 0.0
     turn_drift: bool = True
+    fallback_robot_radius: float | None = None
+    fallback_speed: float = 0.2
 
     def __post_init__(self) -> None:
         positive = (
@@ -428,6 +473,16 @@ class WheelchairParams:
         )
         if not (self.robot_radius >= 0 and self.N >= 1 and self.max_obstacles >= 0):
             raise InvalidArgument("need robot_radius >= 0, N >= 1, max_obstacles >= 0")
+        fb = self.fallback_robot_radius
+        if fb is not None and not (math.isfinite(fb) and 0 <= fb < self.robot_radius):
+            raise InvalidArgument(
+                f"WheelchairParams.fallback_robot_radius must be in [0, robot_radius) or None,"
+                f" got {fb}"
+            )
+        if not 0 < self.fallback_speed <= self.v_max:
+            raise InvalidArgument(
+                f"WheelchairParams.fallback_speed must be in (0, v_max], got {self.fallback_speed}"
+            )
         if self.body_hard_margin > self.body_margin:
             raise InvalidArgument("WheelchairParams.body_hard_margin must be <= body_margin")
         if self.align_angle is not None and not self.align_tolerance < self.align_angle <= math.pi:
@@ -748,6 +803,30 @@ class WheelchairMPC:
         self._watch_stall(s, p, u_now, cmd)
         return cmd
 
+    def set_people(self, discs: ArrayLike | None) -> None:
+        """The tracked people for the next steps: discs ``(k, 3)`` of ``x, y, r``,
+        within which every point of an obstacle makes it that person's (the
+        fallback QP, module notes); None: nobody.  Not part of the Tracker
+        protocol; :class:`crowdplan.navigation.Navigator` calls it every step."""
+        if discs is None:
+            self._people = None
+            return
+        d = np.asarray(discs, dtype=np.float64)
+        if d.ndim != 2 or d.shape[1] != 3 or not np.all(np.isfinite(d)) or np.any(d[:, 2] < 0):
+            raise InvalidArgument(
+                f"people discs must be finite (k, 3) rows of x, y, r >= 0, got shape {d.shape}"
+            )
+        self._people = d.copy()
+
+    def _person_obstacles(self, obs) -> NDArray[np.bool_] | None:
+        """Which packed obstacles lie wholly within one person's disc (None: no people)."""
+        if self._people is None or not len(self._people) or not len(obs):
+            return None
+        c, r = self._people[:, :2], self._people[:, 2]
+        inside = np.hypot(*(obs.verts[:, None, :] - c[None]).transpose(2, 0, 1)) <= r  # (V, k)
+        per_polygon = np.logical_and.reduceat(inside, obs.starts[:-1], axis=0)  # (M, k)
+        return per_polygon.any(axis=1)
+
     @property
     def done(self) -> bool:
         """Whether the final position and heading are reached."""
@@ -814,6 +893,7 @@ class WheelchairMPC:
         self._u_cmd = np.zeros(2)  # last commanded velocity of P, world frame
         self._w_cmd = 0.0
         self._u_plan: NDArray[np.float64] | None = None
+        self._people: NDArray[np.float64] | None = None
         self.mpc.reset()
 
     # -- references and switching -----------------------------------------
@@ -900,6 +980,7 @@ class WheelchairMPC:
     # -- the MPC step -------------------------------------------------------
     def _track(self, s, p, t: float, u_now, obs) -> Command:
         prm = self.params
+        status = "tracking"
         ref = self._reference(p, t)
         normals, offsets = self._obstacle_planes(obs, p, prm.robot_radius)
         info: dict = {"half_planes": (normals, offsets)}
@@ -924,6 +1005,24 @@ class WheelchairMPC:
             sol, centre = self._solve_with_body(
                 s, p, t, ref, u_now, obs, (G, g), normals, offsets, info, headings, drift
             )
+            # The fallback QP (module notes, "Fallback QP"), only once P is inside its
+            # margin (a chair that cannot stop outside it in time brakes, as below):
+            # P's planes of people at the smaller margin, every other plane as it was.
+            fallback = prm.fallback_robot_radius is not None and not sol.ok
+            person = self._person_obstacles(obs) if fallback else None
+            if person is not None and person.any() and bool(np.any(offsets - normals @ p <= 1e-9)):
+                relaxed = self._obstacle_planes(obs, p, prm.robot_radius, 0.0, person)
+                info_r: dict = {"half_planes": relaxed, "main_qp": sol}
+                g_slow = g.copy()  # the speed faces at fallback_speed, the reverse row kept
+                g_slow[:, : prm.speed_polygon_sides] *= prm.fallback_speed / prm.v_max
+                sol_r, centre_r = self._solve_with_body(
+                    s, p, t, ref, u_now, obs, (G, g_slow), *relaxed, info_r, headings, drift
+                )
+                spent = sol.solve_time_s + sol_r.solve_time_s  # the step's time: both QPs
+                if sol_r.ok:
+                    sol, centre, status = sol_r, centre_r, "tracking_relaxed"
+                    info.update(info_r)
+                sol = dataclasses.replace(sol, solve_time_s=spent)
         if sol.ok:
             assert sol.x is not None
             sol = dataclasses.replace(sol, x=sol.x + centre)
@@ -937,7 +1036,7 @@ class WheelchairMPC:
         extra = {"prediction": sol.x[:, :2]}
         if prm.body_radius is not None:
             extra["body_prediction"] = sol.x[:, 2:]
-        return self._emit(s, sol.u[0], "tracking", sol.solve_time_s, dict(info, **extra))
+        return self._emit(s, sol.u[0], status, sol.solve_time_s, dict(info, **extra))
 
     def _solve_with_body(
         self, s, p, t, ref, u_now, obs, input_planes, normals, offsets, info, headings, drift
@@ -968,9 +1067,10 @@ class WheelchairMPC:
         info["predicted_headings"] = headings
         return sol, np.concatenate((p, axle))
 
-    def _obstacle_planes(self, obs, point, margin: float, extra: float = 0.0):
+    def _obstacle_planes(self, obs, point, margin: float, extra: float = 0.0, person=None):
         """Half-planes between ``point`` and each obstacle that can bind, the nearest
-        ``max_obstacles``.
+        ``max_obstacles``; ``person`` (a mask over the obstacles): those at
+        ``fallback_robot_radius`` instead of ``margin`` (the fallback QP).
 
         A plane farther from ``point`` than ``extra`` plus the whole horizon at
         ``v_max`` cannot bind on any stage (P and the axle both move at most at
@@ -978,6 +1078,10 @@ class WheelchairMPC:
         """
         prm = self.params
         normals, offsets = planes_unchecked(obs, point, margin)
+        if person is not None:  # the same normals, nearer the obstacle
+            assert prm.fallback_robot_radius is not None
+            near_people = planes_unchecked(obs, point, prm.fallback_robot_radius)[1]
+            offsets = np.where(person, near_people, offsets)
         gap = offsets - normals @ point
         reach = prm.v_max * prm.N * prm.tau + extra + 1e-6
         if len(gap) and float(gap.max()) > reach:
