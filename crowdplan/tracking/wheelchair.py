@@ -187,13 +187,14 @@ only the virtual point's extra reach gives way to people, and the chair
 creeps.  An obstacle is a person's when all its points lie within one
 person's disc as given.  A chair that cannot stop outside P's margin in time
 (P not yet inside it), or moves faster than ``fallback_speed``, still brakes,
-below.  Measured (session 9 helper, one run per key, a relaxation of P's
-planes of *every* obstacle): the 30 head_on-20 failures of the three methods
-all succeeded, 0 collisions in 166 runs, while without the speed cap a person
-walked into the creeping chair at 0.3 m/s (1 of 127 runs); relaxing walls too
-let the chair touch an unmapped box (1 of 50 runs of the slow box test),
-hence people only.  Off by default (``fallback_robot_radius=None``) until the
-campaigns are rerun with it.
+below.  Measured on the social-navigation campaign's runs (one run per key):
+the 30 head_on-20 failures of its three methods all succeed with it, with no
+collision; relaxing P's planes of *every* obstacle did as well there but let
+the chair touch an unmapped box in 1 of 50 runs of the slow box test, and
+without the speed cap a person walked into the creeping chair (1 of 127
+runs): hence people only, and the cap.  Off by default
+(``fallback_robot_radius=None``) until every campaign cell is rerun with it
+(``benchmarks/social_nav.py --fallback-radius``).
 
 Safe behaviour.  When the QP is infeasible (``"braking_infeasible"``) or the
 solver fails (``"braking_solver_failed"``), and the fallback QP (above) does
