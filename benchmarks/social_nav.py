@@ -50,10 +50,13 @@ Usage::
     python benchmarks/social_nav.py --seeds 50 --jobs 1 --json social_nav.json
     python benchmarks/social_nav.py --seeds 2 --people 5 --scenarios circle --methods rrtx
     python benchmarks/social_nav.py --fallback-radius 0.1 --json social_nav_fallback.json
+    python benchmarks/social_nav.py --fallback-radius 0.1 --fallback-person-speed 0.2 ...
 
 ``--fallback-radius`` gives every method's MPC its fallback QP for people
-(``WheelchairParams.fallback_robot_radius``, off by default): the campaign file
-records it, and a resume with another setting is refused.
+(``WheelchairParams.fallback_robot_radius``, off by default), and
+``--fallback-person-speed`` limits it to people slower than that
+(``fallback_person_speed``): the campaign file records both, and a resume with
+other settings is refused.
 """
 
 from __future__ import annotations
@@ -80,8 +83,10 @@ from crowdplan.bench.social_nav import (
     run_one,
     summarise,
 )
+from crowdplan.core import InvalidArgument
 from crowdplan.fileio import write_json
 from crowdplan.navigation import RRTX_CLOSED_LOOP
+from crowdplan.tracking import WheelchairParams
 
 
 def _git_head() -> str | None:
@@ -96,17 +101,28 @@ def _git_head() -> str | None:
     return out.stdout.strip()
 
 
-def _load(path: Path | None) -> list[dict[str, Any]]:
+def _load(path: Path | None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """A campaign file's runs and meta (none yet: empty)."""
     if path is None or not path.exists():
-        return []
-    return list(json.loads(path.read_text()).get("runs", []))
+        return [], {}
+    doc = json.loads(path.read_text())
+    return list(doc.get("runs", [])), dict(doc.get("meta", {}))
 
 
-def _saved_tracker_params(path: Path | None) -> dict[str, Any] | None:
-    """The tracker parameters a campaign file was run with (None: the defaults)."""
-    if path is None or not path.exists():
+def _tracker_params(radius: float | None, person_speed: float | None) -> dict[str, Any] | None:
+    """The MPC's parameters of the --fallback-* options, checked before any run."""
+    if radius is None:
+        if person_speed is not None:
+            raise SystemExit("--fallback-person-speed needs --fallback-radius")
         return None
-    return json.loads(path.read_text()).get("meta", {}).get("tracker_params")
+    params: dict[str, Any] = {"fallback_robot_radius": radius}
+    if person_speed is not None:
+        params["fallback_person_speed"] = person_speed
+    try:
+        WheelchairParams(**params)
+    except InvalidArgument as err:
+        raise SystemExit(f"--fallback-* options: {err}") from None
+    return params
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -125,6 +141,12 @@ def main(argv: list[str] | None = None) -> int:
         type=float,
         help="every method's MPC with its fallback QP for people at this margin of P, m "
         "(WheelchairParams.fallback_robot_radius; default: off)",
+    )
+    ap.add_argument(
+        "--fallback-person-speed",
+        type=float,
+        help="with --fallback-radius: only people slower than this, m/s, give way in the "
+        "fallback QP (WheelchairParams.fallback_person_speed; default: everyone)",
     )
     ap.add_argument(
         "--order",
@@ -150,27 +172,25 @@ def main(argv: list[str] | None = None) -> int:
         "methods --json lacks (a rerun of some methods beside the rest)",
     )
     args = ap.parse_args(argv)
-    rows = _load(args.json)
+    rows, saved_meta = _load(args.json)
     if args.merge is not None:
-        merged = other_methods(rows, _load(args.merge))
+        merged = other_methods(rows, _load(args.merge)[0])
         mine = sorted({r["method"] for r in rows})
         theirs = sorted({r["method"] for r in merged} - set(mine))
         print(f"\n{', '.join(mine)} from {args.json}; {', '.join(theirs)} from {args.merge}\n")
         print_table(summarise(merged))
         return 0
     if args.compare is not None:
-        ours, theirs = common_rows(rows, _load(args.compare))
+        ours, theirs = common_rows(rows, _load(args.compare)[0])
         for name, part in ((args.json, ours), (args.compare, theirs)):
             print(f"\n{name}: {len(part)} runs shared\n")
             print_table(summarise(part))
         return 0
-    tracker_params = None
-    if args.fallback_radius is not None:
-        tracker_params = {"fallback_robot_radius": args.fallback_radius}
-    if rows and _saved_tracker_params(args.json) != tracker_params:
+    tracker_params = _tracker_params(args.fallback_radius, args.fallback_person_speed)
+    if rows and saved_meta.get("tracker_params") != tracker_params:
         raise SystemExit(
-            f"{args.json} was run with tracker parameters {_saved_tracker_params(args.json)}, "
-            f"not {tracker_params}: resume it with the same --fallback-radius or use a new file"
+            f"{args.json} was run with tracker parameters {saved_meta.get('tracker_params')}, "
+            f"not {tracker_params}: resume it with the same --fallback-* options or use a new file"
         )
     done = {run_key(r) for r in rows}
     seeds = range(args.first_seed, args.first_seed + args.seeds)

@@ -667,8 +667,8 @@ class Navigator:
 
     def _hand_people_to_tracker(self, people: Pedestrians | None) -> None:
         """A tracker with ``set_people`` (the wheelchair MPC's fallback QP) gets the
-        people's discs grown by ``people_margin``: the points the memory takes for
-        people's, not unmapped obstacles."""
+        people's discs grown by ``people_margin`` (the points the memory takes for
+        people's, not unmapped obstacles) and their speeds."""
         set_people = getattr(self.tracker, "set_people", None)
         if set_people is None:
             return
@@ -676,7 +676,7 @@ class Navigator:
             set_people(None)
             return
         grown = people.radii + self.config.people_margin
-        set_people(np.column_stack((people.positions, grown)))
+        set_people(np.column_stack((people.positions, grown)), speeds=people.speeds)
 
     # ------------------------------------------------------- replanners
     def _update_reason(self, state: NDArray, t: float) -> str | None:

@@ -100,17 +100,19 @@ def test_a_tracker_with_set_people_gets_the_grown_discs_every_step():
     handed: list = []
 
     class PeopleAware(RecordingTracker):
-        def set_people(self, discs) -> None:
-            handed.append(None if discs is None else np.array(discs))
+        def set_people(self, discs, speeds=None) -> None:
+            handed.append(None if discs is None else (np.array(discs), np.array(speeds)))
 
     tracker = PeopleAware()
     nav = Navigator(_room(), tracker, "astar", NavigatorConfig(robot_radius=0.5))
     nav.set_goal((10.0, 3.0, 0.0))
-    crowd = Pedestrians([0, 1], [[5.0, 3.0], [6.0, 2.0]], [[0.0, 0.0], [0.0, 0.0]], [0.3, 0.25])
+    crowd = Pedestrians([0, 1], [[5.0, 3.0], [6.0, 2.0]], [[0.0, 0.0], [0.3, 0.4]], [0.3, 0.25])
     nav.step((1.0, 3.0, 0.0), 0.0, people=crowd)
     nav.step((1.0, 3.0, 0.0), 0.2)
     margin = nav.config.people_margin
-    assert np.array_equal(handed[0], [[5.0, 3.0, 0.3 + margin], [6.0, 2.0, 0.25 + margin]])
+    discs, speeds = handed[0]
+    assert np.array_equal(discs, [[5.0, 3.0, 0.3 + margin], [6.0, 2.0, 0.25 + margin]])
+    np.testing.assert_allclose(speeds, [0.0, 0.5])
     assert handed[1] is None  # nobody tracked this step: nobody handed over
     _nav()[0].step((1.0, 3.0, 0.0), 0.0, people=crowd)  # no set_people: nothing to hand
 

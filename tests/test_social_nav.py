@@ -276,9 +276,17 @@ def test_campaign_script_refuses_to_resume_with_other_tracker_parameters(tmp_pat
     out = tmp_path / "campaign.json"
     row = {"scenario": "crossing", "people": 5, "seed": 0, "method": "rrtx", "outcome": "success"}
     out.write_text(json.dumps({"meta": {"tracker_params": None}, "runs": [row]}))
-    with pytest.raises(SystemExit, match="resume it with the same --fallback-radius"):
+    with pytest.raises(SystemExit, match="resume it with the same --fallback-"):
         script.main(["--fallback-radius", "0.1", "--json", str(out), "--seeds", "1"])
     assert json.loads(out.read_text())["runs"] == [row]  # untouched
+    bad = (
+        (["--fallback-person-speed", "0.2"], "needs --fallback-radius"),
+        (["--fallback-radius", "0.1", "--fallback-person-speed", "-1"], "fallback_person_speed"),
+    )
+    for options, message in bad:
+        with pytest.raises(SystemExit, match=message):
+            script.main([*options, "--json", str(out), "--seeds", "1"])
+    assert json.loads(out.read_text())["runs"] == [row]
 
 
 def test_campaign_summary_counts_and_medians_per_cell():

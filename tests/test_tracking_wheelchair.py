@@ -240,13 +240,37 @@ def test_fallback_keeps_walls_at_the_full_margin():
     assert np.sort(gap_relaxed)[1] > np.sort(gap_full)[1] + 0.2
 
 
-def test_set_people_validates_the_discs():
+def test_fallback_person_speed_keeps_walkers_at_the_full_margin():
+    """The same trap as above: people given as walking keep P's planes (brake);
+    standing, or with no speed limit, they give way."""
+    arcs, discs = _people_beside_p()
+    cases = ((0.2, [0.5, 0.6], True), (0.2, [0.1, 0.0], False), (None, [0.5, 0.6], False))
+    for limit, speeds, brakes in cases:
+        params = WheelchairParams(fallback_robot_radius=0.1, fallback_person_speed=limit)
+        tracker = WheelchairMPC(params)
+        tracker.set_path([[0.0, 0.0], [5.0, 0.0]])
+        tracker.set_people(discs, speeds=speeds)
+        cmd = tracker.step((0.0, 0.0, 0.0), 0.0, arcs)
+        assert cmd.is_braking == brakes, (limit, speeds)
+        assert brakes or cmd.status == "tracking_relaxed"
+
+
+def test_set_people_validates_the_discs_and_speeds():
     tracker = WheelchairMPC()
     for bad in ([[0.0, 0.0]], [[0.0, np.nan, 0.3]], [[0.0, 0.0, -0.1]]):
         with pytest.raises(InvalidArgument, match="people discs"):
             tracker.set_people(bad)
+    for bad_speeds in ([0.1, 0.2], [np.nan], [-0.1]):
+        with pytest.raises(InvalidArgument, match="people speeds"):
+            tracker.set_people([[1.0, 2.0, 0.5]], speeds=bad_speeds)
     tracker.set_people([[1.0, 2.0, 0.5]])
     tracker.set_people(None)
+    limited = WheelchairMPC(WheelchairParams(fallback_robot_radius=0.1, fallback_person_speed=0.2))
+    with pytest.raises(InvalidArgument, match="fallback_person_speed"):
+        limited.set_people([[1.0, 2.0, 0.5]])
+    limited.set_people([[1.0, 2.0, 0.5]], speeds=[0.0])
+    with pytest.raises(InvalidArgument, match="fallback_person_speed"):
+        WheelchairParams(fallback_person_speed=-1.0)
 
 
 def test_solver_failure_brakes_and_is_visible():

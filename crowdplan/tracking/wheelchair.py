@@ -410,6 +410,12 @@ class WheelchairParams:
         Speed limit of P in the fallback QP, m/s (``<= v_max``): the chair
         creeps out of a crowd; faster than this (beyond one step's comfort
         change) the fallback has no solution and the chair brakes.
+    fallback_person_speed : float or None
+        Only people slower than this, m/s, give way in the fallback QP
+        (module notes, "Fallback QP"): a walker keeps P's full margin, since
+        braking lets them pass where creeping keeps the chair in their way;
+        :meth:`WheelchairMPC.set_people` then needs the people's speeds.
+        ``None`` (default): every person given.
     """
 
     epsilon: float = 0.5
@@ -450,6 +456,7 @@ class WheelchairParams:
     turn_drift: bool = True
     fallback_robot_radius: float | None = None
     fallback_speed: float = 0.2
+    fallback_person_speed: float | None = None
 
     def __post_init__(self) -> None:
         positive = (
@@ -470,7 +477,7 @@ class WheelchairParams:
             self,
             positive,
             nonnegative=("body_margin", "body_hard_margin", "axle_weight"),
-            positive_or_none=("approach_speed", "body_radius"),
+            positive_or_none=("approach_speed", "body_radius", "fallback_person_speed"),
         )
         if not (self.robot_radius >= 0 and self.N >= 1 and self.max_obstacles >= 0):
             raise InvalidArgument("need robot_radius >= 0, N >= 1, max_obstacles >= 0")
@@ -804,11 +811,21 @@ class WheelchairMPC:
         self._watch_stall(s, p, u_now, cmd)
         return cmd
 
-    def set_people(self, discs: ArrayLike | None) -> None:
+    def set_people(self, discs: ArrayLike | None, speeds: ArrayLike | None = None) -> None:
         """The tracked people for the next steps: discs ``(k, 3)`` of ``x, y, r``,
         within which every point of an obstacle makes it that person's (the
-        fallback QP, module notes); None: nobody.  Not part of the Tracker
-        protocol; :class:`crowdplan.navigation.Navigator` calls it every step."""
+        fallback QP, module notes); None: nobody.  ``speeds`` ``(k,)``, m/s: with
+        ``fallback_person_speed`` set (then required), only the discs of people
+        slower than it count.  Not part of the Tracker protocol;
+        :class:`crowdplan.navigation.Navigator` calls it every step.
+
+        Raises
+        ------
+        InvalidArgument
+            Discs not finite ``(k, 3)`` rows with ``r >= 0``; speeds not finite
+            ``(k,)`` values ``>= 0``, or missing while ``fallback_person_speed``
+            is set.
+        """
         if discs is None:
             self._people = None
             return
@@ -816,6 +833,20 @@ class WheelchairMPC:
         if d.ndim != 2 or d.shape[1] != 3 or not np.all(np.isfinite(d)) or np.any(d[:, 2] < 0):
             raise InvalidArgument(
                 f"people discs must be finite (k, 3) rows of x, y, r >= 0, got shape {d.shape}"
+            )
+        limit = self.params.fallback_person_speed
+        if speeds is not None:
+            v = np.asarray(speeds, dtype=np.float64)
+            if v.shape != (len(d),) or not np.all(np.isfinite(v)) or np.any(v < 0):
+                raise InvalidArgument(
+                    f"people speeds must be {len(d)} finite values >= 0, got shape {v.shape}"
+                )
+            if limit is not None:
+                d = d[v < limit]
+        elif limit is not None:
+            raise InvalidArgument(
+                "WheelchairMPC.set_people needs the people's speeds: "
+                f"WheelchairParams.fallback_person_speed is {limit}"
             )
         self._people = d.copy()
 
