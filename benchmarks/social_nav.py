@@ -78,6 +78,8 @@ from crowdplan.bench.social_nav import (
     SCENARIOS,
     common_rows,
     other_methods,
+    paired_changes,
+    print_paired,
     print_table,
     run_key,
     run_one,
@@ -185,6 +187,8 @@ def main(argv: list[str] | None = None) -> int:
         for name, part in ((args.json, ours), (args.compare, theirs)):
             print(f"\n{name}: {len(part)} runs shared\n")
             print_table(summarise(part))
+        print(f"\n{args.json} against {args.compare}, run by run\n")
+        print_paired(paired_changes(ours, theirs))
         return 0
     tracker_params = _tracker_params(args.fallback_radius, args.fallback_person_speed)
     if rows and saved_meta.get("tracker_params") != tracker_params:

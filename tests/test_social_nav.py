@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import importlib.util
+import io
 import itertools
 import json
 import pickle
@@ -287,6 +288,34 @@ def test_campaign_script_refuses_to_resume_with_other_tracker_parameters(tmp_pat
         with pytest.raises(SystemExit, match=message):
             script.main([*options, "--json", str(out), "--seeds", "1"])
     assert json.loads(out.read_text())["runs"] == [row]
+
+
+def test_paired_changes_count_run_by_run_on_shared_runs_only():
+    def row(seed, method, success, t=None, people=5):
+        return {"scenario": "head_on", "people": people, "seed": seed, "method": method,
+                "success": success, "time_to_goal": t}  # fmt: skip
+
+    ours = [row(0, "rrtx", True, 30.0), row(1, "rrtx", True, 31.0), row(2, "rrtx", False),
+            row(3, "rrtx", True, 40.0), row(0, "astar_people", False),
+            row(9, "rrtx", True, 1.0)]  # fmt: skip
+    theirs = [row(0, "rrtx", True, 33.0), row(1, "rrtx", False), row(2, "rrtx", True, 35.0),
+              row(3, "rrtx", False), row(0, "astar_people", False),
+              row(0, "rrtx", True, people=10)]  # fmt: skip
+    changes = social_nav.paired_changes(ours, theirs)
+    # Seed 9 and the 10-person run are not in both: left out.
+    assert [(c["method"], c["runs"], c["gained"], c["lost"]) for c in changes] == [
+        ("rrtx", 4, 2, 1), ("astar_people", 1, 0, 0)
+    ]  # fmt: skip
+    rrtx, astar = changes
+    assert rrtx["time_to_goal_change_median"] == -3.0  # seed 0 only: both finished
+    assert rrtx["p_value"] == 1.0 and astar["p_value"] == 1.0  # 2 against 1; nothing changed
+    assert astar["time_to_goal_change_median"] is None
+    many = [row(s, "rrtx", True, 20.0) for s in range(12)]
+    none = [row(s, "rrtx", False) for s in range(12)]
+    assert social_nav.paired_changes(many, none)[0]["p_value"] == pytest.approx(2 * 0.5**12)
+    out = io.StringIO()
+    social_nav.print_paired(changes, out)
+    assert "| head_on | 5 | rrtx | 4 | 2 | 1 | 1.000 | -3.0 |" in out.getvalue()
 
 
 def test_campaign_summary_counts_and_medians_per_cell():

@@ -36,6 +36,8 @@ __all__ = [
     "SCENARIOS",
     "common_rows",
     "other_methods",
+    "paired_changes",
+    "print_paired",
     "print_table",
     "room",
     "run_config",
@@ -273,6 +275,74 @@ def common_rows(
     """The rows of both campaigns whose (scenario, people, seed, method) both have."""
     both = {run_key(r) for r in rows} & {run_key(r) for r in other}
     return [r for r in rows if run_key(r) in both], [r for r in other if run_key(r) in both]
+
+
+def paired_changes(rows: list[dict[str, Any]], other: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Run by run, per (scenario, people, method): how ``rows`` changed ``other``'s outcomes.
+
+    On the runs both campaigns have: successes ``gained`` (a success here, not
+    there) and ``lost``; the two-sided sign test's p-value of gained against
+    lost (``scipy.stats.binomtest``; 1.0 when nothing changed), which says
+    whether the change could be the closed loop's chaos alone; and the median
+    of the runs' time-to-goal differences (here minus there) over the runs
+    both finished.
+
+    Examples
+    --------
+    >>> a = [{"scenario": "circle", "people": 5, "seed": s, "method": "rrtx",
+    ...       "success": s < 9, "time_to_goal": 30.0 if s < 9 else None} for s in range(10)]
+    >>> b = [dict(r, success=s < 2, time_to_goal=32.0 if s < 2 else None)
+    ...      for s, r in enumerate(a)]
+    >>> c = paired_changes(a, b)[0]
+    >>> c["gained"], c["lost"], round(c["p_value"], 3), c["time_to_goal_change_median"]
+    (7, 0, 0.016, -2.0)
+    """
+    from scipy.stats import binomtest
+
+    theirs = {run_key(r): r for r in other}
+    cells: dict[tuple[str, int, str], list[tuple[dict[str, Any], dict[str, Any]]]] = {}
+    for r in rows:
+        o = theirs.get(run_key(r))
+        if o is not None:
+            cells.setdefault((r["scenario"], int(r["people"]), r["method"]), []).append((r, o))
+    out = []
+    for (sc, n, method), pairs in sorted(
+        cells.items(), key=lambda kv: (SCENARIOS.index(kv[0][0]), kv[0][1], METHODS.index(kv[0][2]))
+    ):
+        gained = sum(bool(a.get("success")) and not b.get("success") for a, b in pairs)
+        lost = sum(bool(b.get("success")) and not a.get("success") for a, b in pairs)
+        dt = [a["time_to_goal"] - b["time_to_goal"] for a, b in pairs
+              if a.get("success") and b.get("success")]  # fmt: skip
+        out.append(
+            {
+                "scenario": sc,
+                "people": n,
+                "method": method,
+                "runs": len(pairs),
+                "gained": gained,
+                "lost": lost,
+                "p_value": float(binomtest(gained, gained + lost).pvalue) if gained + lost else 1.0,
+                "time_to_goal_change_median": float(np.median(dt)) if dt else None,
+            }
+        )
+    return out
+
+
+def print_paired(changes: list[dict[str, Any]], file: Any = None) -> None:
+    """:func:`paired_changes` as a Markdown table (on ``file``, default stdout)."""
+    file = sys.stdout if file is None else file
+    head = (
+        "| scenario | people | method | runs | gained | lost | sign test p | "
+        "time to goal change median [s] |"
+    )
+    print(head, file=file)
+    print("|" + "---|" * (head.count("|") - 1), file=file)
+    for c in changes:
+        print(
+            f"| {c['scenario']} | {c['people']} | {c['method']} | {c['runs']} | {c['gained']} | "
+            f"{c['lost']} | {c['p_value']:.3f} | {_fmt(c['time_to_goal_change_median'], '+.1f')} |",
+            file=file,
+        )
 
 
 def other_methods(rows: list[dict[str, Any]], other: list[dict[str, Any]]) -> list[dict[str, Any]]:

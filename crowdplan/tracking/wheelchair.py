@@ -192,7 +192,12 @@ the 30 head_on-20 failures of its three methods all succeed with it, with no
 collision; relaxing P's planes of *every* obstacle did as well there but let
 the chair touch an unmapped box in 1 of 50 runs of the slow box test, and
 without the speed cap a person walked into the creeping chair (1 of 127
-runs): hence people only, and the cap.  Off by default
+runs): hence people only, and the cap.  With ``fallback_person_speed`` only
+people slower than it give way: a walker passes a braking chair, while a
+chair creeping into a walker's way stays in the conflict (two crossing-20 runs
+of RRTX that the fallback for everyone lost timed out with the chair at rest
+twice as often; with the rule at 0.5 m/s both succeed again, and the 27
+head_on-20 failures the fallback freed still succeed).  Off by default
 (``fallback_robot_radius=None``) until every campaign cell is rerun with it
 (``benchmarks/social_nav.py --fallback-radius``).
 
