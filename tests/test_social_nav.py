@@ -315,7 +315,7 @@ def test_paired_changes_count_run_by_run_on_shared_runs_only():
     assert social_nav.paired_changes(many, none)[0]["p_value"] == pytest.approx(2 * 0.5**12)
     out = io.StringIO()
     social_nav.print_paired(changes, out)
-    assert "| head_on | 5 | rrtx | 4 | 2 | 1 | 1.000 | -3.0 |" in out.getvalue()
+    assert "| head_on | 5 | rrtx | 4 | 2 | 1 | 1 | -3.0 |" in out.getvalue()
 
 
 def test_campaign_summary_counts_and_medians_per_cell():

@@ -340,7 +340,7 @@ def print_paired(changes: list[dict[str, Any]], file: Any = None) -> None:
     for c in changes:
         print(
             f"| {c['scenario']} | {c['people']} | {c['method']} | {c['runs']} | {c['gained']} | "
-            f"{c['lost']} | {c['p_value']:.3f} | {_fmt(c['time_to_goal_change_median'], '+.1f')} |",
+            f"{c['lost']} | {c['p_value']:.2g} | {_fmt(c['time_to_goal_change_median'], '+.1f')} |",
             file=file,
         )
 
