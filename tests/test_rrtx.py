@@ -333,6 +333,72 @@ def test_robot_reconnects_when_its_target_is_blocked() -> None:
     assert tree.counters.reconnections >= 2
 
 
+def _target_costing_everything(tree: RRTX, pose: np.ndarray) -> int:
+    """``findNewTarget`` as written: every candidate of every ball costed, doubling
+    until the ball is wider than the tree."""
+    radius = tree.radius()
+    if tree.v_bot >= 0 and tree.alive[tree.v_bot]:
+        reach = float(np.linalg.norm(tree.space.key(pose) - tree.K[tree.v_bot]))
+        radius = max(radius, min(reach, tree.cfg.delta))
+    live = np.flatnonzero(tree.alive[: tree.n] & ~np.isnan(tree.K[: tree.n, 0]))
+    extent = float(np.linalg.norm(tree.K[live].max(0) - tree.K[live].min(0)))
+    while True:
+        ids = tree.near(pose, radius)
+        ids = ids[np.isfinite(tree.lmc[ids])]
+        if len(ids):
+            total = tree._robot_edge(pose, ids) + tree.lmc[ids]
+            j = int(np.argmin(total))
+            if np.isfinite(total[j]):
+                return int(ids[j])
+        if radius > extent + tree.cfg.delta:
+            return -1
+        radius *= 2.0
+
+
+def test_new_target_is_the_one_costing_every_candidate_gives() -> None:
+    """The search costs robot edges lazily (lower bound first, rings of the doubled
+    balls only, the tree's extent only once a ball fails); the answer is the same."""
+    tree = cached_tree(0.0)
+    rng = np.random.default_rng(4)
+    for c in rng.uniform(0.3, 1.7, (6, 2)):
+        tree.add_obstacle(c, 0.12)
+    poses = rng.uniform(0.0, 2.0, (80, 2))
+    poses[:3] = [[0.1, 0.1], [1.0, 1.0], tree.obstacles[0][0]]  # the last one blocked
+    found = [tree.find_new_target(p) for p in poses]
+    assert found == [_target_costing_everything(tree, p) for p in poses]
+    assert -1 in found and len(set(found)) > 10  # unreachable poses and many targets
+    # No node within 1.2 m leads to the goal: the first balls hold nothing finite.
+    near = np.flatnonzero(np.hypot(*(tree.X[: tree.n] - poses[1]).T) < 1.2)
+    tree.lmc[near[near != ROOT]] = np.inf
+    far = tree.find_new_target(poses[1])
+    assert far == _target_costing_everything(tree, poses[1]) >= 0
+    assert np.hypot(*(tree.X[far] - poses[1])) >= 1.2
+    tree.lmc[:] = np.inf  # nothing leads to the goal: none, without doubling for ever
+    assert tree.find_new_target(poses[1]) == -1
+
+
+def test_cost_lower_bounds_never_exceed_the_costs() -> None:
+    rng = np.random.default_rng(0)
+    A = rng.uniform(0.1, 1.9, (200, 2))
+    B = A + rng.normal(0.0, 0.3, (200, 2))
+    layer = rng.uniform(0.0, 2.0, walls_grid().data.shape)
+    crowded = PlaneSpace(walls_grid(), RADIUS, cost_layer=layer)
+    assert np.any(crowded.edge_costs(A, B)[0] > np.hypot(*(B - A).T))
+    for space in (PlaneSpace(walls_grid(), RADIUS), crowded):
+        assert np.all(space.cost_lower_bound(A, B) <= space.edge_costs(A, B)[0])
+    negative = PlaneSpace(walls_grid(), RADIUS, cost_layer=layer - 1.0)
+    assert np.all(negative.cost_lower_bound(A, B) == -np.inf)
+    crowd = Pedestrians([1, 2], [[1.0, 1.0], [0.5, 1.5]], [[0.3, 0.0], [0.0, 0.0]])
+    st_space = SpaceTimeSpace(walls_grid(), v_max=0.5,
+                              people_cost=PeopleCost(crowd, 0.0, RADIUS))  # fmt: skip
+    At = np.column_stack([A, rng.uniform(0.0, 5.0, 200)])
+    Bt = np.column_stack([B, At[:, 2] + np.hypot(*(B - A).T) / 0.5 + rng.uniform(0, 1, 200)])
+    cost = st_space.edge_costs(At, Bt)[0]
+    assert np.all(st_space.cost_lower_bound(At, Bt) <= cost) and np.any(cost > Bt[:, 2] - At[:, 2])
+    st_space.proxemic_weight = -1.0
+    assert np.all(st_space.cost_lower_bound(At, Bt) == -np.inf)
+
+
 def test_cull_keeps_the_parent_and_radius_shrinks() -> None:
     tree = cached_tree(0.05)
     r = tree.radius()

@@ -71,6 +71,7 @@ def _fast(c1: float, c2: float, s1: float, s2: float, r: float, cache=None) -> f
 @example(c1=0.0, c2=0.0, s1=0.5, ratio=0.1, r=0.65)  # the closed-loop cap (0.5 m / 0.05 m)
 @example(c1=0.4, c2=0.62, s1=0.5, ratio=0.1, r=0.65)  # the band's edge near a node
 @example(c1=0.046875, c2=0.0, s1=0.05078125, ratio=1.0, r=0.4375)  # 1.6e-14 from numpy's sum
+@example(c1=0.015625, c2=0.0, s1=0.05, ratio=1.0, r=0.375)  # 1 + 9.7e-13 before the clip
 def test_full_window_quadrature_equals_the_node_by_node_sum(c1, c2, s1, ratio, r) -> None:
     s2 = max(s1 * ratio, 0.05)
     s1 = max(s1, s2)
@@ -88,11 +89,13 @@ def test_full_window_quadrature_equals_the_node_by_node_sum(c1, c2, s1, ratio, r
     # (numpy's pairwise sum) and another factoring of each node's exponent. Each result
     # is within (nodes - 1 + ~8 roundings per node) eps of the exact sum of its terms
     # (all positive, total <= ~1), so they may differ by twice that: a probability near
-    # 1 differed by 1.6e-14.
+    # 1 differed by 1.6e-14. The library clips to [0, 1], as the kernel does where it
+    # uses the value (the 48-node rule overshot 1 by 9.7e-13 in the pinned case: a narrow
+    # spread well inside the disc).
     cov = np.diag([s1 * s1, s2 * s2])
     lib = disc_overlap_probability([c1, c2], cov, [0.0, 0.0], r, method="quadrature")
     bound = 2 * (_QUAD.shape[1] + 8) * np.finfo(float).eps * max(1.0, float(lib))
-    assert abs(fast - float(lib)) <= bound
+    assert abs(min(max(fast, 0.0), 1.0) - float(lib)) <= bound
 
 
 def _adaptive(c1: float, c2: float, s1: float, s2: float, r: float) -> float:

@@ -1501,21 +1501,48 @@ class RRTX:
         if self.v_bot >= 0 and self.alive[self.v_bot]:
             dist = float(np.linalg.norm(self.space.key(pose) - self.K[self.v_bot]))
             radius = max(radius, min(dist, self.cfg.delta))
-        live = np.flatnonzero(self.alive[: self.n] & ~np.isnan(self.K[: self.n, 0]))
-        if len(live) == 0:
-            return -1
-        extent = float(np.linalg.norm(self.K[live].max(0) - self.K[live].min(0)))
+        tried = np.zeros(0, dtype=np.int64)  # costed at a smaller radius: all infinite
+        reachable, extent = -1, math.inf  # of the whole tree: found once the first ball fails
         while True:
             ids = self.near(pose, radius)
             ids = ids[np.isfinite(self.lmc[ids])]
-            if len(ids):
-                total = self._robot_edge(pose, ids) + self.lmc[ids]
-                j = int(np.argmin(total))
-                if np.isfinite(total[j]):
-                    return int(ids[j])
-            if radius > extent + self.cfg.delta:
-                return -1
+            best = self._best_target(pose, ids[~np.isin(ids, tried)])
+            if best >= 0:
+                return best
+            if reachable < 0:
+                live = np.flatnonzero(self.alive[: self.n] & ~np.isnan(self.K[: self.n, 0]))
+                reachable = int(np.count_nonzero(np.isfinite(self.lmc[live])))
+                if reachable:
+                    extent = float(np.linalg.norm(self.K[live].max(0) - self.K[live].min(0)))
+            if len(ids) == reachable or radius > extent + self.cfg.delta:
+                return -1  # a larger ball holds no other candidate
+            tried = ids
             radius *= 2.0
+
+    def _best_target(self, pose: NDArray, ids: NDArray[np.int64]) -> int:
+        """The first of ``ids`` minimising robot-edge cost plus ``lmc`` (-1: none finite).
+
+        The robot's edges (a collision check each) are costed in order of
+        ``space.cost_lower_bound + lmc``, in doubling chunks, until no candidate
+        left can beat or tie the best: the answer of costing them all.
+        """
+        if len(ids) == 0:
+            return -1
+        lmc = self.lmc[ids]
+        bound = self.space.cost_lower_bound(np.repeat(pose[None], len(ids), 0), self.X[ids]) + lmc
+        order = np.argsort(bound, kind="stable")
+        best, best_at, start, chunk = INF, -1, 0, 8
+        while start < len(order) and bound[order[start]] <= best:
+            at = order[start : start + chunk]
+            total = self._robot_edge(pose, ids[at]) + lmc[at]
+            low = float(total.min())
+            if low < best or (low == best and low < INF):
+                ties = at[total == low]
+                best_at = int(ties.min()) if low < best else min(best_at, int(ties.min()))
+                best = low
+            start += len(at)
+            chunk *= 2
+        return int(ids[best_at]) if best_at >= 0 else -1
 
     def set_robot(self, pose: ArrayLike) -> None:
         """``updateRobot``: move ``v_bot`` along the tree as the robot reaches it; reconnect

@@ -13,6 +13,7 @@ that depends on what a state *is* lives in a small space object,
 ``edges_valid(A,B)`` admissible and collision-free on the static map
 ``edge_costs(A,B)``  ``(cost, people_sensitive)``, vectorised over edges
 ``edge_parts(A,B)``  the cost split into its parts (for reporting)
+``cost_lower_bound`` a cheap ``(A, B)`` bound at most ``edge_costs``' cost (``-inf``: none)
 ``measure()``        volume of the key space (for the radius constant gamma)
 ===================  ==========================================================
 
@@ -347,6 +348,17 @@ class PlaneSpace(_MapPart):
     def parts_cost(self, parts: dict[str, NDArray]) -> tuple[NDArray, NDArray[np.bool_]]:
         """:meth:`edge_costs` from :meth:`edge_parts`' output."""
         return parts["length"] + parts["crowd"], np.zeros(len(parts["length"]), dtype=bool)
+
+    def cost_lower_bound(self, A: NDArray, B: NDArray) -> NDArray[np.float64]:
+        """The length, computed as :meth:`edge_parts` does: no edge costs less while the
+        cost layer is nowhere negative (else ``-inf``, no bound)."""
+        if self._layer_negative:
+            return np.full(len(A), -np.inf)
+        return np.hypot(*(B[:, :2] - A[:, :2]).T)
+
+    @functools.cached_property
+    def _layer_negative(self) -> bool:
+        return self.cost_layer is not None and bool(np.any(self.cost_layer < 0))
 
     def measure(self) -> float:
         """Free area, m^2."""
@@ -778,6 +790,12 @@ class SpaceTimeSpace(_MapPart):
             self.proxemic_weight * parts["proxemic"]
         )
         return parts["duration"] + people, people > 0
+
+    def cost_lower_bound(self, A: NDArray, B: NDArray) -> NDArray[np.float64]:
+        """The duration: no edge costs less while both weights are >= 0 (else ``-inf``)."""
+        if self.prediction_weight < 0 or self.proxemic_weight < 0:
+            return np.full(len(A), -np.inf)
+        return B[:, 2] - A[:, 2]
 
     def measure(self) -> float:
         """Free area times the scaled time window, m^3."""
