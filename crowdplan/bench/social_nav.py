@@ -193,15 +193,18 @@ def run_key(row: dict[str, Any]) -> tuple[str, int, int, str]:
     return (row["scenario"], int(row["people"]), int(row["seed"]), row["method"])
 
 
+def _cell_order(cell: tuple[str, int, str]) -> tuple[int, int, int]:
+    """Cells (scenario, people, method) in the campaign's order."""
+    return SCENARIOS.index(cell[0]), cell[1], METHODS.index(cell[2])
+
+
 def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One summary per (scenario, people, method): counts and medians."""
     cells: dict[tuple[str, int, str], list[dict[str, Any]]] = {}
     for r in rows:
         cells.setdefault((r["scenario"], int(r["people"]), r["method"]), []).append(r)
     out = []
-    for (sc, n, method), rs in sorted(
-        cells.items(), key=lambda kv: (SCENARIOS.index(kv[0][0]), kv[0][1], METHODS.index(kv[0][2]))
-    ):
+    for (sc, n, method), rs in sorted(cells.items(), key=lambda kv: _cell_order(kv[0])):
 
         def med(name: str, among: list[dict[str, Any]] = rs) -> float | None:
             vals = [r[name] for r in among if r.get(name) is not None]
@@ -247,26 +250,32 @@ def _fmt(v: Any, spec: str = ".2f") -> str:
 
 def print_table(summary: list[dict[str, Any]], file: Any = None) -> None:
     """The summary as a Markdown table (on ``file``, default stdout)."""
-    file = sys.stdout if file is None else file
     head = (
         "| scenario | people | method | runs | success | collisions (people) | timeouts | "
         "min dist median / min [m] | personal space median [s] | time to goal median [s] | "
         "final distance to goal median [m] | plan call median / p95 [s] |"
     )
+    rows = (
+        f"| {s['scenario']} | {s['people']} | {s['method']} | {s['runs']} | {s['success']} | "
+        f"{s['collision_runs']} ({s['people_collision_runs']}) | {s['timeouts']} | "
+        f"{_fmt(s['min_distance_median'])} / {_fmt(s['min_distance_min'])} | "
+        f"{_fmt(s['personal_space_median'], '.1f')} | "
+        f"{_fmt(s['time_to_goal_median'], '.1f')} | "
+        f"{_fmt(s['final_distance_median'])} | "
+        f"{_fmt(s['planning_time_median'], '.3f')} / "
+        f"{_fmt(s.get('planning_time_p95_median'), '.3f')} |"
+        for s in summary
+    )
+    _print_markdown(head, rows, file)
+
+
+def _print_markdown(head: str, rows: Any, file: Any) -> None:
+    """A Markdown table: the header line, its rule, then the rows (on ``file``, default stdout)."""
+    file = sys.stdout if file is None else file
     print(head, file=file)
     print("|" + "---|" * (head.count("|") - 1), file=file)
-    for s in summary:
-        print(
-            f"| {s['scenario']} | {s['people']} | {s['method']} | {s['runs']} | {s['success']} | "
-            f"{s['collision_runs']} ({s['people_collision_runs']}) | {s['timeouts']} | "
-            f"{_fmt(s['min_distance_median'])} / {_fmt(s['min_distance_min'])} | "
-            f"{_fmt(s['personal_space_median'], '.1f')} | "
-            f"{_fmt(s['time_to_goal_median'], '.1f')} | "
-            f"{_fmt(s['final_distance_median'])} | "
-            f"{_fmt(s['planning_time_median'], '.3f')} / "
-            f"{_fmt(s.get('planning_time_p95_median'), '.3f')} |",
-            file=file,
-        )
+    for row in rows:
+        print(row, file=file)
 
 
 def common_rows(
@@ -306,9 +315,7 @@ def paired_changes(rows: list[dict[str, Any]], other: list[dict[str, Any]]) -> l
         if o is not None:
             cells.setdefault((r["scenario"], int(r["people"]), r["method"]), []).append((r, o))
     out = []
-    for (sc, n, method), pairs in sorted(
-        cells.items(), key=lambda kv: (SCENARIOS.index(kv[0][0]), kv[0][1], METHODS.index(kv[0][2]))
-    ):
+    for (sc, n, method), pairs in sorted(cells.items(), key=lambda kv: _cell_order(kv[0])):
         gained = sum(bool(a.get("success")) and not b.get("success") for a, b in pairs)
         lost = sum(bool(b.get("success")) and not a.get("success") for a, b in pairs)
         dt = [a["time_to_goal"] - b["time_to_goal"] for a, b in pairs
@@ -330,19 +337,16 @@ def paired_changes(rows: list[dict[str, Any]], other: list[dict[str, Any]]) -> l
 
 def print_paired(changes: list[dict[str, Any]], file: Any = None) -> None:
     """:func:`paired_changes` as a Markdown table (on ``file``, default stdout)."""
-    file = sys.stdout if file is None else file
     head = (
         "| scenario | people | method | runs | gained | lost | sign test p | "
         "time to goal change median [s] |"
     )
-    print(head, file=file)
-    print("|" + "---|" * (head.count("|") - 1), file=file)
-    for c in changes:
-        print(
-            f"| {c['scenario']} | {c['people']} | {c['method']} | {c['runs']} | {c['gained']} | "
-            f"{c['lost']} | {c['p_value']:.2g} | {_fmt(c['time_to_goal_change_median'], '+.1f')} |",
-            file=file,
-        )
+    rows = (
+        f"| {c['scenario']} | {c['people']} | {c['method']} | {c['runs']} | {c['gained']} | "
+        f"{c['lost']} | {c['p_value']:.2g} | {_fmt(c['time_to_goal_change_median'], '+.1f')} |"
+        for c in changes
+    )
+    _print_markdown(head, rows, file)
 
 
 def other_methods(rows: list[dict[str, Any]], other: list[dict[str, Any]]) -> list[dict[str, Any]]:
