@@ -49,14 +49,16 @@ Usage::
 
     python benchmarks/social_nav.py --seeds 50 --jobs 1 --json social_nav.json
     python benchmarks/social_nav.py --seeds 2 --people 5 --scenarios circle --methods rrtx
-    python benchmarks/social_nav.py --fallback-radius 0.1 --json social_nav_fallback.json
-    python benchmarks/social_nav.py --fallback-radius 0.1 --fallback-person-speed 0.2 ...
+    python benchmarks/social_nav.py --no-fallback --json social_nav_no_fallback.json
+    python benchmarks/social_nav.py --fallback-radius 0.1 --fallback-person-speed none ...
 
-``--fallback-radius`` gives every method's MPC its fallback QP for people
-(``WheelchairParams.fallback_robot_radius``, off by default), and
-``--fallback-person-speed`` limits it to people slower than that
-(``fallback_person_speed``): the campaign file records both, and a resume with
-other settings is refused.
+Every method's MPC has its fallback QP for people, as the library's default
+(``WheelchairParams.fallback_robot_radius`` 0.1 m, for people slower than
+``fallback_person_speed`` 0.5 m/s); ``--fallback-radius`` and
+``--fallback-person-speed`` change them (``none``: every person), ``--no-fallback``
+turns it off. The campaign file records both values, and a resume with other
+settings is refused (files from before session 10 ran without the fallback
+unless their meta says otherwise).
 """
 
 from __future__ import annotations
@@ -111,20 +113,41 @@ def _load(path: Path | None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     return list(doc.get("runs", [])), dict(doc.get("meta", {}))
 
 
-def _tracker_params(radius: float | None, person_speed: float | None) -> dict[str, Any] | None:
-    """The MPC's parameters of the --fallback-* options, checked before any run."""
-    if radius is None:
-        if person_speed is not None:
-            raise SystemExit("--fallback-person-speed needs --fallback-radius")
-        return None
-    params: dict[str, Any] = {"fallback_robot_radius": radius}
+def _tracker_params(
+    radius: float | None, person_speed: str | None, off: bool
+) -> dict[str, float | None]:
+    """The MPC's fallback settings of the options, every value explicit (the file
+    records them, whatever later defaults), checked before any run."""
+    if off:
+        if radius is not None or person_speed is not None:
+            raise SystemExit("--no-fallback contradicts the --fallback-* options")
+        return {"fallback_robot_radius": None, "fallback_person_speed": None}
+    default = WheelchairParams()
+    speed = default.fallback_person_speed
     if person_speed is not None:
-        params["fallback_person_speed"] = person_speed
+        try:
+            speed = None if person_speed.lower() == "none" else float(person_speed)
+        except ValueError:
+            msg = f"--fallback-person-speed: not a number or 'none': {person_speed!r}"
+            raise SystemExit(msg) from None
+    params = {
+        "fallback_robot_radius": default.fallback_robot_radius if radius is None else radius,
+        "fallback_person_speed": speed,
+    }
     try:
         WheelchairParams(**params)
     except InvalidArgument as err:
         raise SystemExit(f"--fallback-* options: {err}") from None
     return params
+
+
+def _saved_tracker_params(meta: dict[str, Any]) -> dict[str, float | None]:
+    """A campaign file's fallback settings. Before session 10 the meta held only what
+    differed from that era's defaults: no fallback, and every person when it was on."""
+    saved = meta.get("tracker_params") or {}
+    radius = saved.get("fallback_robot_radius")
+    speed = saved.get("fallback_person_speed") if radius is not None else None
+    return {"fallback_robot_radius": radius, "fallback_person_speed": speed}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -141,14 +164,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--fallback-radius",
         type=float,
-        help="every method's MPC with its fallback QP for people at this margin of P, m "
-        "(WheelchairParams.fallback_robot_radius; default: off)",
+        help="P's margin from people in every method's fallback QP, m "
+        "(WheelchairParams.fallback_robot_radius; default: the library's, 0.1)",
     )
     ap.add_argument(
         "--fallback-person-speed",
-        type=float,
-        help="with --fallback-radius: only people slower than this, m/s, give way in the "
-        "fallback QP (WheelchairParams.fallback_person_speed; default: everyone)",
+        help="only people slower than this, m/s, give way in the fallback QP "
+        "(WheelchairParams.fallback_person_speed; default: the library's, 0.5; none: everyone)",
+    )
+    ap.add_argument(
+        "--no-fallback",
+        action="store_true",
+        help="every method's MPC brakes instead (fallback_robot_radius None)",
     )
     ap.add_argument(
         "--order",
@@ -190,10 +217,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n{args.json} against {args.compare}, run by run\n")
         print_paired(paired_changes(ours, theirs))
         return 0
-    tracker_params = _tracker_params(args.fallback_radius, args.fallback_person_speed)
-    if rows and saved_meta.get("tracker_params") != tracker_params:
+    tracker_params = _tracker_params(
+        args.fallback_radius, args.fallback_person_speed, args.no_fallback
+    )
+    if rows and _saved_tracker_params(saved_meta) != tracker_params:
         raise SystemExit(
-            f"{args.json} was run with tracker parameters {saved_meta.get('tracker_params')}, "
+            f"{args.json} was run with tracker parameters {_saved_tracker_params(saved_meta)}, "
             f"not {tracker_params}: resume it with the same --fallback-* options or use a new file"
         )
     done = {run_key(r) for r in rows}

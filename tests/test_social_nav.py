@@ -280,14 +280,31 @@ def test_campaign_script_refuses_to_resume_with_other_tracker_parameters(tmp_pat
     with pytest.raises(SystemExit, match="resume it with the same --fallback-"):
         script.main(["--fallback-radius", "0.1", "--json", str(out), "--seeds", "1"])
     assert json.loads(out.read_text())["runs"] == [row]  # untouched
+    with pytest.raises(SystemExit, match="resume it with the same --fallback-"):
+        script.main(["--json", str(out), "--seeds", "1"])  # the default: with the fallback
     bad = (
-        (["--fallback-person-speed", "0.2"], "needs --fallback-radius"),
+        (["--no-fallback", "--fallback-radius", "0.1"], "contradicts"),
+        (["--fallback-person-speed", "fast"], "not a number or 'none'"),
         (["--fallback-radius", "0.1", "--fallback-person-speed", "-1"], "fallback_person_speed"),
     )
     for options, message in bad:
         with pytest.raises(SystemExit, match=message):
             script.main([*options, "--json", str(out), "--seeds", "1"])
     assert json.loads(out.read_text())["runs"] == [row]
+    # A file from before session 10 (no fallback) resumes with --no-fallback (its one
+    # run is done: nothing runs, the file stays as it was).
+    only = ["--seeds", "1", "--scenarios", "crossing", "--people", "5", "--methods", "rrtx"]
+    assert script.main(["--no-fallback", "--json", str(out), *only]) == 0
+    assert json.loads(out.read_text())["runs"] == [row]
+    # What a new file records: every value, whatever later defaults.
+    assert script._tracker_params(None, None, False) == {
+        "fallback_robot_radius": 0.1, "fallback_person_speed": 0.5
+    }  # fmt: skip
+    assert script._tracker_params(0.2, "none", False) == {
+        "fallback_robot_radius": 0.2, "fallback_person_speed": None
+    }  # fmt: skip
+    v7 = {"tracker_params": {"fallback_robot_radius": 0.1}}  # session 9: everyone
+    assert script._saved_tracker_params(v7) == script._tracker_params(0.1, "none", False)
 
 
 def test_paired_changes_count_run_by_run_on_shared_runs_only():

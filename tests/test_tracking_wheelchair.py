@@ -189,18 +189,21 @@ def _people_beside_p():
 
 def test_fallback_qp_frees_p_between_people_and_keeps_the_body_clear():
     arcs, discs = _people_beside_p()
-    relaxing = WheelchairParams(fallback_robot_radius=0.1)
+    relaxing = WheelchairParams()  # the default: at 0.1 m, for people slower than 0.5 m/s
+    assert (relaxing.fallback_robot_radius, relaxing.fallback_person_speed) == (0.1, 0.5)
+    standing = np.zeros(len(discs))
     # The trap: with the fallback off, or with the same obstacles not people's
     # (walls: no people given, or discs elsewhere), the chair brakes.
-    for params, people in ((WheelchairParams(), discs), (relaxing, None),
-                           (relaxing, discs + np.array([5.0, 0.0, 0.0]))):  # fmt: skip
+    off = WheelchairParams(fallback_robot_radius=None)
+    elsewhere = discs + np.array([5.0, 0.0, 0.0])
+    for params, people in ((off, discs), (relaxing, None), (relaxing, elsewhere)):
         stuck = WheelchairMPC(params)
         stuck.set_path([[0.0, 0.0], [5.0, 0.0]])
-        stuck.set_people(people)
+        stuck.set_people(people, speeds=None if people is None else standing)
         assert stuck.step((0.0, 0.0, 0.0), 0.0, arcs).is_braking
     tracker = WheelchairMPC(relaxing)
     tracker.set_path([[0.0, 0.0], [5.0, 0.0]])
-    tracker.set_people(discs)
+    tracker.set_people(discs, speeds=standing)
     _, log = run(tracker, (0.0, 0.0, 0.0), 40, arcs)
     assert log[0][1].status == "tracking_relaxed"
     pts = np.vstack(arcs)
@@ -221,9 +224,9 @@ def test_fallback_keeps_walls_at_the_full_margin():
     """A wall inside P's margin beside one person: only the person's plane relaxes."""
     arcs, discs = _people_beside_p()
     wall = np.array([[0.2, -0.3], [1.5, -0.3]])  # 0.3 m beside P, on the lower person's side
-    tracker = WheelchairMPC(WheelchairParams(fallback_robot_radius=0.1))
+    tracker = WheelchairMPC()
     tracker.set_path([[0.0, 0.0], [5.0, 0.0]])
-    tracker.set_people(discs[:1])
+    tracker.set_people(discs[:1], speeds=[0.0])
     obstacles = [arcs[0], wall]
     person = tracker._person_obstacles(pack_polygons(as_obstacles(obstacles)))
     assert person.tolist() == [True, False]
@@ -256,7 +259,7 @@ def test_fallback_person_speed_keeps_walkers_at_the_full_margin():
 
 
 def test_set_people_validates_the_discs_and_speeds():
-    tracker = WheelchairMPC()
+    tracker = WheelchairMPC(WheelchairParams(fallback_person_speed=None))
     for bad in ([[0.0, 0.0]], [[0.0, np.nan, 0.3]], [[0.0, 0.0, -0.1]]):
         with pytest.raises(InvalidArgument, match="people discs"):
             tracker.set_people(bad)
@@ -265,7 +268,7 @@ def test_set_people_validates_the_discs_and_speeds():
             tracker.set_people([[1.0, 2.0, 0.5]], speeds=bad_speeds)
     tracker.set_people([[1.0, 2.0, 0.5]])
     tracker.set_people(None)
-    limited = WheelchairMPC(WheelchairParams(fallback_robot_radius=0.1, fallback_person_speed=0.2))
+    limited = WheelchairMPC()  # the default speed limit needs the speeds
     with pytest.raises(InvalidArgument, match="fallback_person_speed"):
         limited.set_people([[1.0, 2.0, 0.5]])
     limited.set_people([[1.0, 2.0, 0.5]], speeds=[0.0])

@@ -193,13 +193,22 @@ collision; relaxing P's planes of *every* obstacle did as well there but let
 the chair touch an unmapped box in 1 of 50 runs of the slow box test, and
 without the speed cap a person walked into the creeping chair (1 of 127
 runs): hence people only, and the cap.  With ``fallback_person_speed`` only
-people slower than it give way: a walker passes a braking chair, while a
-chair creeping into a walker's way stays in the conflict (two crossing-20 runs
-of RRTX that the fallback for everyone lost timed out with the chair at rest
-twice as often; with the rule at 0.5 m/s both succeed again, and the 27
-head_on-20 failures the fallback freed still succeed).  Off by default
-(``fallback_robot_radius=None``) until every campaign cell is rerun with it
-(``benchmarks/social_nav.py --fallback-radius``).
+people slower than it give way, and walkers keep P's full margin: the idea is
+that a walker passes a braking chair, while a chair creeping into a walker's
+way stays in the conflict.  The two crossing-20 runs of RRTX that the fallback
+for everyone lost (the chair at rest twice as often) succeed with the rule at
+0.5 m/s, and the 27 head_on-20 failures it freed still succeed; over the whole
+cell, though, the rule lost two other late runs (below).  On by default, at
+0.1 m for people slower than 0.5 m/s, since the campaign's 1,350 runs with it
+(``benchmarks/results/social_nav_v8_fallback_standing.json``, every cell, 50
+seeds) against the same runs without it: in the head_on-20 cell RRTX, A* and the
+static RRT* plan reached the goal in 50, 50 and 50 runs instead of 37, 44 and
+42, 2-3 s sooner; elsewhere 5 runs were gained and 4 lost, besides A*'s chaotic
+crossing cells (11 and 11); no run collided, and the minimum distances to
+people did not change.  With the fallback for every person instead (the
+20-person cells) the results were the same but for single runs; the speed rule
+is kept as the cautious choice.  ``fallback_robot_radius=None`` turns it off
+(``benchmarks/social_nav.py --no-fallback``).
 
 Safe behaviour.  When the QP is infeasible (``"braking_infeasible"``) or the
 solver fails (``"braking_solver_failed"``), and the fallback QP (above) does
@@ -409,8 +418,8 @@ class WheelchairParams:
         tracker solves it once more with P's half-planes of the obstacles
         that are people (:meth:`WheelchairMPC.set_people`) at this margin,
         every other plane unchanged (status ``"tracking_relaxed"``), before
-        it brakes.  ``body_radius`` set only; ``None`` (default): brake at
-        once.
+        it brakes.  ``body_radius`` set only; default 0.1; ``None``: brake
+        at once.
     fallback_speed : float
         Speed limit of P in the fallback QP, m/s (``<= v_max``): the chair
         creeps out of a crowd; faster than this (beyond one step's comfort
@@ -420,7 +429,7 @@ class WheelchairParams:
         (module notes, "Fallback QP"): a walker keeps P's full margin, since
         braking lets them pass where creeping keeps the chair in their way;
         :meth:`WheelchairMPC.set_people` then needs the people's speeds.
-        ``None`` (default): every person given.
+        Default 0.5; ``None``: every person given.
     """
 
     epsilon: float = 0.5
@@ -459,9 +468,9 @@ class WheelchairParams:
     stall_move: float = 0.1
     v_reverse_max: float | None = 0.0
     turn_drift: bool = True
-    fallback_robot_radius: float | None = None
+    fallback_robot_radius: float | None = 0.1
     fallback_speed: float = 0.2
-    fallback_person_speed: float | None = None
+    fallback_person_speed: float | None = 0.5
 
     def __post_init__(self) -> None:
         positive = (
