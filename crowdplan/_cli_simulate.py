@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,16 @@ def run_simulate(args: argparse.Namespace) -> int:
     if args.planner in replanner_names() and args.rrtx_samples is not None:
         first, per_update = args.rrtx_samples
         options.update(initial_samples=first, samples_per_update=per_update)
+    tracker: Any = args.tracker
+    if args.no_fallback:
+        if args.tracker != "mpc":
+            raise InvalidArgument(
+                f"--no-fallback turns off the wheelchair MPC's fallback QP: it needs --tracker mpc,"
+                f" got {args.tracker}"
+            )
+        from crowdplan.tracking import WheelchairMPC, WheelchairParams
+
+        tracker = functools.partial(WheelchairMPC, WheelchairParams(fallback_robot_radius=None))
     config = SimConfig(
         map=None if args.map == "none" else args.map,
         scenario=None if args.scenario == "none" else args.scenario,
@@ -50,7 +61,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         planner=args.planner,
         planner_options=options,
         navigator=NavigatorConfig(**nav_options),
-        tracker=args.tracker,
+        tracker=tracker,
         time_limit=args.time_limit,
         record_scans=bool(args.animate or args.out),
     )
@@ -95,6 +106,12 @@ def add_parser(sub: Any) -> None:
         "updated at 5 Hz with the people tracks",
     )
     p.add_argument("--tracker", default="mpc", choices=("mpc", "pure_pursuit"))
+    p.add_argument(
+        "--no-fallback",
+        action="store_true",
+        help="the MPC brakes whenever its QP has no solution, instead of letting P's margin "
+        "give way to people slower than 0.5 m/s (WheelchairParams.fallback_robot_radius None)",
+    )
     p.add_argument(
         "--people-as-obstacles",
         action="store_true",

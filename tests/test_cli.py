@@ -400,3 +400,21 @@ def test_simulate_runs_the_closed_loop_and_writes_outputs(capsys, tmp_path):
     assert len(rows) > 10 and (tmp_path / "run.png").read_bytes()[:4] == b"\x89PNG"
     code, _, err = run(capsys, "simulate", "--scenario", "stampede", "--time-limit", "1")
     assert code == 14 and "stampede" in err
+
+
+def test_simulate_no_fallback_gives_the_mpc_without_its_fallback_qp(capsys, monkeypatch):
+    import crowdplan.sim
+
+    made = []
+
+    def record(config, progress):
+        made.append(config.tracker if isinstance(config.tracker, str) else config.tracker())
+        raise KeyboardInterrupt  # stop before any simulation
+
+    monkeypatch.setattr(crowdplan.sim, "simulate", record)
+    for options in ([], ["--no-fallback"]):
+        run(capsys, "-q", "simulate", "--scenario", "none", *options)  # interrupted: no run
+    assert made[0] == "mpc"  # the default tracker: the fallback on (its default)
+    assert made[1].params.fallback_robot_radius is None
+    code, _, err = run(capsys, "simulate", "--tracker", "pure_pursuit", "--no-fallback")
+    assert code == 14 and "--tracker mpc" in err
