@@ -272,6 +272,7 @@ def test_set_people_validates_the_discs_and_speeds():
     with pytest.raises(InvalidArgument, match="fallback_person_speed"):
         limited.set_people([[1.0, 2.0, 0.5]])
     limited.set_people([[1.0, 2.0, 0.5]], speeds=[0.0])
+    WheelchairMPC(WheelchairParams(fallback_robot_radius=None)).set_people([[1.0, 2.0, 0.5]])
     with pytest.raises(InvalidArgument, match="fallback_person_speed"):
         WheelchairParams(fallback_person_speed=-1.0)
 

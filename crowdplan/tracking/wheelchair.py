@@ -829,16 +829,16 @@ class WheelchairMPC:
         """The tracked people for the next steps: discs ``(k, 3)`` of ``x, y, r``,
         within which every point of an obstacle makes it that person's (the
         fallback QP, module notes); None: nobody.  ``speeds`` ``(k,)``, m/s: with
-        ``fallback_person_speed`` set (then required), only the discs of people
-        slower than it count.  Not part of the Tracker protocol;
+        the fallback on and ``fallback_person_speed`` set (then required), only
+        the discs of people slower than it count.  Not part of the Tracker protocol;
         :class:`crowdplan.navigation.Navigator` calls it every step.
 
         Raises
         ------
         InvalidArgument
             Discs not finite ``(k, 3)`` rows with ``r >= 0``; speeds not finite
-            ``(k,)`` values ``>= 0``, or missing while ``fallback_person_speed``
-            is set.
+            ``(k,)`` values ``>= 0``, or missing while the fallback and its
+            ``fallback_person_speed`` are on.
         """
         if discs is None:
             self._people = None
@@ -848,7 +848,8 @@ class WheelchairMPC:
             raise InvalidArgument(
                 f"people discs must be finite (k, 3) rows of x, y, r >= 0, got shape {d.shape}"
             )
-        limit = self.params.fallback_person_speed
+        prm = self.params
+        limit = prm.fallback_person_speed if prm.fallback_robot_radius is not None else None
         if speeds is not None:
             v = np.asarray(speeds, dtype=np.float64)
             if v.shape != (len(d),) or not np.all(np.isfinite(v)) or np.any(v < 0):
