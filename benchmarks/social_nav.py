@@ -192,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
         "--compare",
         type=Path,
         help="run nothing: print --json's table and this campaign's, both on the runs "
-        "(scenario, people, seed, method) they share",
+        "(scenario, people, seed, method) they share, then per cell the successes --json "
+        "gained and lost run by run, with a sign test",
     )
     ap.add_argument(
         "--merge",
