@@ -221,9 +221,10 @@ def main(argv: list[str] | None = None) -> int:
     tracker_params = _tracker_params(
         args.fallback_radius, args.fallback_person_speed, args.no_fallback
     )
-    if rows and _saved_tracker_params(saved_meta) != tracker_params:
+    saved_params = _saved_tracker_params(saved_meta)
+    if rows and saved_params != tracker_params:
         raise SystemExit(
-            f"{args.json} was run with tracker parameters {_saved_tracker_params(saved_meta)}, "
+            f"{args.json} was run with tracker parameters {saved_params}, "
             f"not {tracker_params}: resume it with the same --fallback-* options or use a new file"
         )
     done = {run_key(r) for r in rows}

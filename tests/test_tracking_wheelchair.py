@@ -227,14 +227,12 @@ def test_fallback_keeps_walls_at_the_full_margin():
     tracker = WheelchairMPC()
     tracker.set_path([[0.0, 0.0], [5.0, 0.0]])
     tracker.set_people(discs[:1], speeds=[0.0])
-    obstacles = [arcs[0], wall]
-    person = tracker._person_obstacles(pack_polygons(as_obstacles(obstacles)))
+    packed = pack_polygons(as_obstacles([arcs[0], wall]))
+    person = tracker._person_obstacles(packed)
     assert person.tolist() == [True, False]
     p = p_of(np.zeros(3))
-    full = tracker._obstacle_planes(pack_polygons(as_obstacles(obstacles)), p, 0.4)
-    relaxed = tracker._obstacle_planes(
-        pack_polygons(as_obstacles(obstacles)), p, 0.4, 0.0, np.array(person)
-    )
+    full = tracker._obstacle_planes(packed, p, 0.4)
+    relaxed = tracker._obstacle_planes(packed, p, 0.4, 0.0, np.array(person))
     gap_full = full[1] - full[0] @ p
     gap_relaxed = relaxed[1] - relaxed[0] @ p
     # The wall's plane (through P, as P is inside its margin) is the same in both; the

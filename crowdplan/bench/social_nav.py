@@ -193,6 +193,11 @@ def run_key(row: dict[str, Any]) -> tuple[str, int, int, str]:
     return (row["scenario"], int(row["people"]), int(row["seed"]), row["method"])
 
 
+def _cell_of(row: dict[str, Any]) -> tuple[str, int, str]:
+    """A run's cell ``(scenario, people, method)``."""
+    return row["scenario"], int(row["people"]), row["method"]
+
+
 def _cell_order(cell: tuple[str, int, str]) -> tuple[int, int, int]:
     """Cells (scenario, people, method) in the campaign's order."""
     return SCENARIOS.index(cell[0]), cell[1], METHODS.index(cell[2])
@@ -202,7 +207,7 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One summary per (scenario, people, method): counts and medians."""
     cells: dict[tuple[str, int, str], list[dict[str, Any]]] = {}
     for r in rows:
-        cells.setdefault((r["scenario"], int(r["people"]), r["method"]), []).append(r)
+        cells.setdefault(_cell_of(r), []).append(r)
     out = []
     for (sc, n, method), rs in sorted(cells.items(), key=lambda kv: _cell_order(kv[0])):
 
@@ -313,7 +318,7 @@ def paired_changes(rows: list[dict[str, Any]], other: list[dict[str, Any]]) -> l
     for r in rows:
         o = theirs.get(run_key(r))
         if o is not None:
-            cells.setdefault((r["scenario"], int(r["people"]), r["method"]), []).append((r, o))
+            cells.setdefault(_cell_of(r), []).append((r, o))
     out = []
     for (sc, n, method), pairs in sorted(cells.items(), key=lambda kv: _cell_order(kv[0])):
         gained = sum(bool(a.get("success")) and not b.get("success") for a, b in pairs)

@@ -163,9 +163,9 @@ class Tracker(Protocol):
     A tracker may also have ``prepare()``, not part of the protocol: the
     one-off work its first steps would do (solver set-ups, compiled code),
     done before the control loop.  :class:`crowdplan.navigation.Navigator`
-    calls it when present; and ``set_people(discs)``, the tracked people's
-    discs for the next steps (the wheelchair MPC's fallback QP), which the
-    navigator calls before every step.
+    calls it when present; and ``set_people(discs, speeds=...)``, the tracked
+    people's discs and speeds for the next steps (the wheelchair MPC's fallback
+    QP), which the navigator calls before every step.
     """
 
     def set_path(

@@ -1055,9 +1055,13 @@ class WheelchairMPC:
             # The fallback QP (module notes, "Fallback QP"), only once P is inside its
             # margin (a chair that cannot stop outside it in time brakes, as below):
             # P's planes of people at the smaller margin, every other plane as it was.
-            fallback = prm.fallback_robot_radius is not None and not sol.ok
+            fallback = (
+                prm.fallback_robot_radius is not None
+                and not sol.ok
+                and bool(np.any(offsets - normals @ p <= 1e-9))  # P inside its margin
+            )
             person = self._person_obstacles(obs) if fallback else None
-            if person is not None and person.any() and bool(np.any(offsets - normals @ p <= 1e-9)):
+            if person is not None and person.any():
                 relaxed = self._obstacle_planes(obs, p, prm.robot_radius, 0.0, person)
                 info_r: dict = {"half_planes": relaxed, "main_qp": sol}
                 g_slow = g.copy()  # the speed faces at fallback_speed, the reverse row kept
