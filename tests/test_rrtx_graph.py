@@ -120,6 +120,17 @@ def test_dropped_rows_are_reused_and_counted() -> None:
     assert not table.blockers[again].any()
 
 
+def test_costs_are_written_only_through_set_cost() -> None:
+    """A direct write would leave the Dijkstra's copy of the costs stale: it raises."""
+    rng = np.random.default_rng(1)
+    table = EdgeTable()
+    rows = add(table, rng, 5)
+    with pytest.raises(ValueError, match="read-only"):
+        table.cost[rows[0]] = np.inf
+    table.set_cost(rows[:2], [np.inf, 7.0])
+    assert table.cost[rows[0]] == np.inf and table.cost[rows[1]] == 7.0
+
+
 def test_segments_hit_agrees_with_the_numpy_distance() -> None:
     rng = np.random.default_rng(3)
     _, _, _, a, b = random_edges(rng, 2000)
@@ -190,14 +201,14 @@ def test_shortest_paths_match_scipy_with_zero_edges_after_blocks_drops_and_adds(
     unreachable = 0
     for step in range(4):
         if step == 1:  # weights only: blocked edges and a drop
-            table.cost[rng.choice(table.live_rows(), 30, replace=False)] = np.inf
+            table.set_cost(rng.choice(table.live_rows(), 30, replace=False), np.inf)
             table.drop(rng.choice(table.live_rows(), 25, replace=False))
         if step == 2:  # new edges (reusing the dropped rows): the structure changes
             rest = slice(k, None)
             table.add(pairs[rest, 0], pairs[rest, 1], cost[rest], cost[rest],
                       np.zeros(len(pairs) - k, bool), ends[rest], ends[rest])  # fmt: skip
         if step == 3:  # cut node 5 off: every edge out of it blocked
-            table.cost[table.live_rows()[table.v[table.live_rows()] == 5]] = np.inf
+            table.set_cost(table.live_rows()[table.v[table.live_rows()] == 5], np.inf)
         dist, succ = table.shortest_paths(n, 0)
         rows = table.live_rows()
         c, v, u = table.cost[rows], table.v[rows], table.u[rows]

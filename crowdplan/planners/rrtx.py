@@ -836,7 +836,7 @@ class RRTX:
         if self.obstacles:
             blockers = self.edges.count_hits(rows, *self._discs())
             self.edges.blockers[rows] = blockers
-            self.edges.cost[rows[blockers > 0]] = INF
+            self.edges.set_cost(rows[blockers > 0], INF)
         real = ~virtual
         if real.any():
             xy = np.hypot(*(b_xy[real] - a_xy[real]).T)
@@ -1270,7 +1270,7 @@ class RRTX:
         changed = E.base[rows] != costs
         E.base[rows] = costs
         act = changed & (E.blockers[rows] == 0)  # blocked: the cost stays inf
-        E.cost[rows[act]] = costs[act]
+        E.set_cost(rows[act], costs[act])
         for v, u, new, was in zip(
             E.v[rows[act]].tolist(), E.u[rows[act]].tolist(), costs[act].tolist(),
             old[act].tolist(),
@@ -1301,7 +1301,7 @@ class RRTX:
         E = self.edges
         E.base[rows] = costs
         free = E.blockers[rows] == 0
-        E.cost[rows[free]] = costs[free]
+        E.set_cost(rows[free], costs[free])
 
     def _cost_changed(self, v: int, u: int, new: float, old: float) -> None:
         """Repair after edge ``(v, u)``'s current cost went from ``old`` to ``new``."""
@@ -1361,7 +1361,7 @@ class RRTX:
         edge (``orphan=False``: before a :meth:`recompute`, which makes the tree anew)."""
         E = self.edges
         rows = rows[E.live[rows]]  # culled since they were found (a repair can cull)
-        E.cost[rows] = INF
+        E.set_cost(rows, INF)
         if orphan:
             v = E.v[rows]
             for x in v[self.parent[v] == E.u[rows]].tolist():
@@ -1371,7 +1371,7 @@ class RRTX:
         """Edges no obstacle blocks any more: costs restored; their start nodes."""
         E = self.edges
         rows = rows[E.live[rows]]
-        E.cost[rows] = E.base[rows]
+        E.set_cost(rows, E.base[rows])
         return E.v[rows]
 
     def add_obstacle(self, centre: ArrayLike, radius: float) -> int:

@@ -5,8 +5,10 @@ in arrays, one row per edge, where a batch is one vectorised operation or one co
 pass; the neighbour sets of each node map a neighbour to the row of their edge. Rows of
 dropped edges are reused. Uniform grids over the edges' midpoints, one per class of edge
 length and rebuilt when many rows were added since, find the edges a disc may touch
-without a scan over all rows; a compiled Dijkstra from the goal reads the costs in place,
-over a structure kept until an edge is added.
+without a scan over all rows; a compiled Dijkstra from the goal runs over a structure
+kept until an edge is added: the rows grouped by their goal side, with a copy of their
+costs in that order (so the search streams through them), which every cost write keeps
+up to date (:meth:`EdgeTable.set_cost`).
 
 Examples
 --------
@@ -22,6 +24,8 @@ Examples
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
@@ -188,17 +192,17 @@ def _bucket(cells, ncells):
 
 
 @nb.njit(cache=True, nogil=True)
-def _dijkstra_to_root(indptr, rows, tails, cost, n, root):
-    """Dijkstra from ``root`` over edges ``tails[k] -> u`` for ``k`` in ``indptr[u] ..
-    indptr[u + 1]`` (row ``rows[k]``: its cost, inf for blocked and dropped edges), with
-    a binary heap of (distance, node) entries; stale entries are skipped when popped. A
-    node's distance and successor change only on a strictly shorter path (the first
-    found wins a tie)."""
+def _dijkstra_to_root(indptr, tails, cost, n, root):
+    """Dijkstra from ``root`` over edges ``tails[k] -> u`` of cost ``cost[k]`` (inf for
+    blocked and dropped edges) for ``k`` in ``indptr[u] .. indptr[u + 1]``, with a binary
+    heap of (distance, node) entries; stale entries are skipped when popped. A node's
+    distance and successor change only on a strictly shorter path (the first found wins a
+    tie)."""
     dist = np.full(n, np.inf)
     succ = np.full(n, -1, np.int64)
     done = np.zeros(n, np.bool_)
-    heap_d = np.empty(len(rows) + 1)
-    heap_v = np.empty(len(rows) + 1, np.int64)
+    heap_d = np.empty(len(tails) + 1)
+    heap_v = np.empty(len(tails) + 1, np.int64)
     dist[root] = 0.0
     heap_d[0], heap_v[0], size = 0.0, root, 1
     while size:
@@ -209,12 +213,12 @@ def _dijkstra_to_root(indptr, rows, tails, cost, n, root):
             continue
         done[u] = True
         for k in range(indptr[u], indptr[u + 1]):
-            i = rows[k]
             x = tails[k]
-            if d + cost[i] < dist[x]:
-                dist[x] = d + cost[i]
+            c = d + cost[k]
+            if c < dist[x]:
+                dist[x] = c
                 succ[x] = u
-                _sift_up(heap_d, heap_v, size, dist[x], x)
+                _sift_up(heap_d, heap_v, size, c, x)
                 size += 1
     return dist, succ
 
@@ -272,13 +276,42 @@ def subtree_mask(parent, n, roots):
     return state == 1
 
 
+@dataclass(eq=False)
+class _Structure:
+    """The Dijkstra's view of the graph: rows grouped by their goal side ``u`` (node
+    ``u``'s rows at ``indptr[u] .. indptr[u + 1]``), each row's other end (``tails``),
+    its cost in the same order, and where each row of the table sits (-1: not in it)."""
+
+    n: int
+    indptr: NDArray
+    tails: NDArray
+    cost: NDArray[np.float64]
+    position: NDArray[np.int64]
+
+    @classmethod
+    def build(cls, rows: NDArray[np.int64], u: NDArray, v: NDArray, cost: NDArray,
+              n: int, m: int) -> _Structure:  # fmt: skip
+        order, indptr = _bucket(u[rows], n)
+        rows = rows[order]
+        position = np.full(m, -1, dtype=np.int64)
+        position[rows] = np.arange(len(rows))
+        index = np.int32 if max(n, len(rows)) < 2**31 else np.int64  # less to read
+        return cls(n, indptr.astype(index), v[rows].astype(index), cost[rows], position)
+
+    def set_cost(self, rows: NDArray[np.int64], values: NDArray[np.float64]) -> None:
+        k = self.position[rows]
+        inside = k >= 0
+        self.cost[k[inside]] = values[inside]
+
+
 class EdgeTable:
     """Edges ``(v, u)`` as rows: ends, costs, blocker counts; dead rows are reused.
 
     Attributes (arrays over rows ``0 .. m-1``): ``v``, ``u`` (int64 node ids), ``base``
     (finite cost from the space), ``cost`` (current: inf while blocked, and for dead
-    rows), ``length`` (key-space length, for culling), ``blockers`` (disc obstacles
-    touching the edge), ``sensitive`` (cost involves people), ``live``, and ``ends``
+    rows; read-only, written through :meth:`set_cost`), ``length`` (key-space length,
+    for culling), ``blockers`` (disc obstacles touching the edge), ``sensitive`` (cost
+    involves people), ``live``, and ``ends``
     (x_v, y_v, x_u, y_u: the motion's projection on the floor, NaN for the virtual
     root's edges).
     """
@@ -287,7 +320,7 @@ class EdgeTable:
         ("v", np.int64, -1),
         ("u", np.int64, -1),
         ("base", np.float64, np.nan),
-        ("cost", np.float64, np.nan),
+        ("_cost", np.float64, np.nan),
         ("length", np.float64, np.nan),
         ("blockers", np.int64, 0),
         ("sensitive", np.bool_, False),
@@ -298,7 +331,7 @@ class EdgeTable:
     v: NDArray[np.int64]
     u: NDArray[np.int64]
     base: NDArray[np.float64]
-    cost: NDArray[np.float64]
+    _cost: NDArray[np.float64]
     length: NDArray[np.float64]
     blockers: NDArray[np.int64]
     sensitive: NDArray[np.bool_]
@@ -325,8 +358,7 @@ class EdgeTable:
         # One grid per length class: (rows, their ends, start, nx, ny, x0, y0, cell, pad).
         self._grids: list[tuple] | None = None
         self._indexed = 0
-        self._adds = 0  # additions so far: the sparse graph's structure changes with them
-        self._structure: tuple | None = None  # (adds, n), rows, indices, indptr
+        self._structure: _Structure | None = None  # dropped when an edge is added
 
     def _grow(self, need: int) -> None:
         cap = len(self.v)
@@ -362,7 +394,8 @@ class EdgeTable:
         self.m += k - len(reuse)
         self._grow(self.m)
         self.v[rows], self.u[rows] = v, u
-        self.base[rows] = self.cost[rows] = base
+        self._structure = None  # the graph changes
+        self.base[rows] = self._cost[rows] = base
         self.length[rows], self.sensitive[rows] = length, sensitive
         self.blockers[rows] = 0
         self.live[rows] = True
@@ -371,33 +404,41 @@ class EdgeTable:
         self.fresh[new] = True
         self._tail.extend(new.tolist())
         self.n_live += k
-        self._adds += 1
         return rows
 
     def drop(self, rows: ArrayLike) -> None:
         """Delete edges; their rows are reused by later additions."""
         rows = np.asarray(rows, dtype=np.int64).reshape(-1)
         self.live[rows] = False
-        self.cost[rows] = np.inf  # so the Dijkstra need not read the live flags
+        self.set_cost(rows, np.inf)  # so the Dijkstra need not read the live flags
         self.n_live -= len(rows)
         self._free.extend(rows.tolist())
+
+    @property
+    def cost(self) -> NDArray[np.float64]:
+        """The current costs (a read-only view: :meth:`set_cost` writes them)."""
+        view = self._cost.view()
+        view.flags.writeable = False
+        return view
+
+    def set_cost(self, rows: ArrayLike, values: ArrayLike) -> None:
+        """Set the current costs of ``rows`` (and the Dijkstra's copy of them)."""
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        self._cost[rows] = values
+        if self._structure is not None:
+            self._structure.set_cost(rows, self._cost[rows])
 
     def shortest_paths(self, n: int, root: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Cost-to-root of nodes ``0 .. n-1`` over the stored edges (a Dijkstra from
         ``root`` against the edges' direction), and each node's next node on its shortest
         path (-1: the root, or no path; unreachable: inf). Blocked edges (cost inf) are
-        never taken; zero-cost edges are. The graph's structure (the rows grouped by their
-        goal side, one counting sort) is kept until an edge is added; the Dijkstra reads
-        the costs in place."""
-        if self._structure is None or self._structure[0] != (self._adds, n):
-            rows = self.live_rows()
-            order, indptr = _bucket(self.u[rows], n)
-            rows = rows[order]
-            index = np.int32 if max(n, len(rows)) < 2**31 else np.int64  # less to read
-            self._structure = ((self._adds, n), rows.astype(index), self.v[rows].astype(index),
-                               indptr.astype(index))  # fmt: skip
-        _, rows, tails, indptr = self._structure
-        return _dijkstra_to_root(indptr, rows, tails, self.cost, n, root)
+        never taken; zero-cost edges are. The graph's structure is kept until an edge is
+        added (or ``n`` changes)."""
+        if self._structure is None or self._structure.n != n:
+            self._structure = _Structure.build(self.live_rows(), self.u, self.v, self._cost,
+                                               n, self.m)  # fmt: skip
+        st = self._structure
+        return _dijkstra_to_root(st.indptr, st.tails, st.cost, n, root)
 
     def live_rows(self) -> NDArray[np.int64]:
         """The rows of the stored edges, ascending."""
