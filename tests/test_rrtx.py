@@ -35,6 +35,7 @@ from crowdplan.costmaps.predicted import PredictedOccupancy
 from crowdplan.costmaps.proxemics import proxemic_cost
 from crowdplan.humans import LinearHumanModel, Pedestrians
 from crowdplan.maps.grid import OccupancyGrid
+from crowdplan.planners import rrtx as rrtx_module
 from crowdplan.planners.base import Problem
 from crowdplan.planners.rrtx import ROOT, RRTX, RRTXConfig, RRTXPlanner, RRTXReplanner
 from crowdplan.planners.rrtx_plot import plot_rrtx_frame
@@ -568,6 +569,23 @@ def test_every_edge_cost_is_current_after_people_moved(replanned) -> None:
     stored = np.array([base[e] for e in edges])
     assert np.allclose(stored, fresh, rtol=1e-12, atol=1e-12)
     assert tree.counters.edges_recomputed < len(edges) * (len(replanned[1]) - 1)
+
+
+def test_path_parts_are_integrated_on_first_access_only(monkeypatch) -> None:
+    """The report's fine integration runs when a path's parts are read, once, not during
+    the update (what the tracker calls at 5 Hz)."""
+    calls = []
+    evaluate = rrtx_module._path_parts
+    monkeypatch.setattr(rrtx_module, "_path_parts", lambda *a: calls.append(1) or evaluate(*a))
+    planner = RRTXReplanner(
+        OccupancyGrid(np.zeros((40, 80), np.int8), 0.1), goal=(7.3, 2.0), robot_radius=0.3,
+        config=ST_CFG,
+    )  # fmt: skip
+    path = planner.update([0.5, 2.0, 0.0], crowd(0.0), 0.0)
+    assert calls == []
+    first = path.cost
+    assert calls == [1] and path.prediction + path.proxemic > 0 and path.cost == first
+    assert calls == [1] and path.parts is path.parts
 
 
 def test_states_in_the_past_are_pruned(replanned) -> None:

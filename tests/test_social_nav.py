@@ -38,7 +38,7 @@ from crowdplan.navigation import (
     register_replanner,
     replanner_names,
 )
-from crowdplan.planners.rrtx import RRTXReplanner, TimedPath
+from crowdplan.planners.rrtx import PathParts, RRTXReplanner, TimedPath
 from crowdplan.sim import SimConfig, simulate
 from crowdplan.tracking.base import Command
 from tests.oracles import path_is_collision_free
@@ -87,9 +87,11 @@ class ScriptedReplanner:
         ok = self.valid.pop(0) if self.valid else True
         xy = np.asarray(robot_state, float)[:2]
         if not ok:
-            return TimedPath(np.array([xy, xy]), np.array([t, t + 10]), 0, 10, 0, 0, 10, False)
+            hold = PathParts(0, 10, 0, 0, 10)
+            return TimedPath(np.array([xy, xy]), np.array([t, t + 10]), hold, False)
         d = float(np.hypot(*(self.goal - xy)))
-        return TimedPath(np.array([xy, self.goal]), np.array([t, t + d / 0.5]), d, d, 0, 0, d)
+        parts = PathParts(d, d, 0, 0, d)
+        return TimedPath(np.array([xy, self.goal]), np.array([t, t + d / 0.5]), parts)
 
 
 # ---------------------------------------------------------- the protocol

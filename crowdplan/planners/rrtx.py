@@ -396,10 +396,13 @@ Examples
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import heapq
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from itertools import chain
 from typing import Any, Literal
@@ -429,7 +432,7 @@ from crowdplan.planners.rrtx_spaces import (
     points_in_boxes,
 )
 
-__all__ = ["RRTX", "RRTXConfig", "RRTXPlanner", "RRTXReplanner", "TimedPath"]
+__all__ = ["RRTX", "PathParts", "RRTXConfig", "RRTXPlanner", "RRTXReplanner", "TimedPath"]
 
 INF = math.inf
 ROOT = 0
@@ -1591,24 +1594,67 @@ class RRTX:
 
 
 # ---------------------------------------------------------------- results
+@dataclass(frozen=True)
+class PathParts:
+    """A timed path's cost and its parts: ``length`` (m), ``duration`` (s), the
+    unweighted ``prediction`` and ``proxemic`` integrals (s), and the ``cost`` the
+    planner minimises (its edge costs summed)."""
+
+    length: float
+    duration: float
+    prediction: float
+    proxemic: float
+    cost: float
+
+
 @dataclass(frozen=True, eq=False)
 class TimedPath:
     """A timed path for the tracker, with its cost parts.
 
     ``positions`` (N, 2) m and ``times`` (N,) s on the caller's clock, the first
     row the robot's pose at the call. ``valid`` is False when no path to the
-    goal is known: then the path holds the robot where it is.
+    goal is known: then the path holds the robot where it is. ``parts_of`` is the
+    :class:`PathParts` or a function that computes them: the replanner hands a function
+    (the report integrates the people terms at a fine step, and the tracker never reads
+    them), which :attr:`parts` calls once, on first access.
     """
 
     positions: NDArray[np.float64]
     times: NDArray[np.float64]
-    length: float
-    duration: float
-    prediction: float
-    proxemic: float
-    cost: float
+    parts_of: PathParts | Callable[[], PathParts] = field(repr=False)
     valid: bool = True
     stats: dict[str, Any] = field(default_factory=dict)
+
+    @functools.cached_property
+    def parts(self) -> PathParts:
+        """The cost parts (computed on first access)."""
+        parts = self.parts_of
+        return parts if isinstance(parts, PathParts) else parts()
+
+    @property
+    def length(self) -> float:
+        """Length in the plane, m."""
+        return self.parts.length
+
+    @property
+    def duration(self) -> float:
+        """Last time minus first, s (0 in the plane)."""
+        return self.parts.duration
+
+    @property
+    def prediction(self) -> float:
+        """Integral of the predicted probability of meeting someone, s (unweighted)."""
+        return self.parts.prediction
+
+    @property
+    def proxemic(self) -> float:
+        """Integral of the proxemic cost, s (unweighted)."""
+        return self.parts.proxemic
+
+    @property
+    def cost(self) -> float:
+        """The cost the planner minimises, summed over the path's edges."""
+        return self.parts.cost
 
     def cost_breakdown(self, prediction_weight: float, proxemic_weight: float) -> CostBreakdown:
         """The parts as :class:`CostBreakdown` (weighted people parts; total in seconds)."""
@@ -1620,21 +1666,33 @@ class TimedPath:
         )
 
 
+def _path_parts(space: PlaneSpace | SpaceTimeSpace, states: NDArray) -> PathParts:
+    """The parts of the path through ``states`` under ``space``'s edge costs."""
+    A, B = states[:-1], states[1:]
+    if not len(A):
+        return PathParts(0.0, 0.0, 0.0, 0.0, 0.0)
+    parts = space.edge_parts(A, B)
+    zero = np.zeros(1)
+    return PathParts(
+        length=float(parts["length"].sum()),
+        duration=float(states[-1, 2] - states[0, 2]) if space.dim == 3 else 0.0,
+        prediction=float(parts.get("prediction", zero).sum()),
+        proxemic=float(parts.get("proxemic", zero).sum()),
+        cost=float(space.parts_cost(parts)[0].sum()),  # integrated once
+    )
+
+
 def _path_from_states(
     space: PlaneSpace | SpaceTimeSpace, states: NDArray, valid: bool, stats: dict
 ) -> TimedPath:
-    A, B = states[:-1], states[1:]
-    parts = space.edge_parts(A, B) if len(A) else {}
-    cost = space.parts_cost(parts)[0].sum() if len(A) else 0.0  # integrated once
+    """A :class:`TimedPath` through ``states`` whose parts ``space`` (not changed after
+    this call: the parts are computed later) computes on first access."""
     times = states[:, 2] if space.dim == 3 else np.full(len(states), np.nan)
+    states = states.copy()
     return TimedPath(
         positions=states[:, :2].copy(),
         times=times.copy(),
-        length=float(parts["length"].sum()) if parts else 0.0,
-        duration=float(times[-1] - times[0]) if space.dim == 3 else 0.0,
-        prediction=float(parts.get("prediction", np.zeros(1)).sum()) if parts else 0.0,
-        proxemic=float(parts.get("proxemic", np.zeros(1)).sum()) if parts else 0.0,
-        cost=float(cost),
+        parts_of=functools.partial(_path_parts, space, states),
         valid=valid,
         stats=stats,
     )
@@ -2097,35 +2155,39 @@ class RRTXReplanner:
         start: NDArray | None = None,
         states: NDArray | None = None,
     ) -> TimedPath:
+        space = self._report_space()
+        if states is not None:
+            if self.tree is not None and self.tree.v_bot >= 0:
+                stats["tree_cost"] = float(self.tree.lmc[self.tree.v_bot])
+            return _path_from_states(space, states, True, stats)
+        return self._path(pose, stats, pose if start is None else start, space)
+
+    def _report_space(self) -> SpaceTimeSpace:
+        """A shallow copy of the space whose people cost integrates at the report's fine
+        step, without truncation (the planning space keeps changing; this one does not)."""
+        report = copy.copy(self.space)
         planning = self.space.people_cost
-        if planning is not None:  # report the parts at the fine step, without truncation
-            self.space.people_cost = dataclasses.replace(
+        if planning is not None:
+            report.people_cost = dataclasses.replace(
                 planning, cost_dt=self.cfg.report_dt, probability_floor=0.0
             )
-        try:
-            if states is not None:
-                if self.tree is not None and self.tree.v_bot >= 0:
-                    stats["tree_cost"] = float(self.tree.lmc[self.tree.v_bot])
-                return _path_from_states(self.space, states, True, stats)
-            return self._path(pose, stats, pose if start is None else start)
-        finally:
-            self.space.people_cost = planning
+        return report
 
-    def _path(self, pose: NDArray, stats: dict, start: NDArray) -> TimedPath:
+    def _path(self, pose: NDArray, stats: dict, start: NDArray, space: SpaceTimeSpace) -> TimedPath:
         tree = self.tree
         assert tree is not None
         if np.hypot(*(pose[:2] - self.goal)) <= self.cfg.goal_tolerance:
             dt = max(float(np.hypot(*(pose[:2] - self.goal))) / self.cfg.v_max, 1e-3)
             states = np.array([pose, [*self.goal, pose[2] + dt]])
-            return _path_from_states(self.space, states, True, stats)
+            return _path_from_states(space, states, True, stats)
         if tree.v_bot < 0:
             hold = np.array([pose, [pose[0], pose[1], pose[2] + self.cfg.time_horizon]])
-            return _path_from_states(self.space, hold, False, stats)
+            return _path_from_states(space, hold, False, stats)
         nodes = tree.tree_path(tree.v_bot)
         head = pose[None] if start is pose else np.vstack([pose, start])
         states = np.vstack([head, tree.X[nodes]])
         stats["tree_cost"] = float(tree.lmc[tree.v_bot])
-        return _path_from_states(self.space, states, True, stats)
+        return _path_from_states(space, states, True, stats)
 
 
 def _counts(tree: RRTX | None) -> dict[str, int]:
