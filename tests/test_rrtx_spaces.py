@@ -21,6 +21,7 @@ from scipy.special import ndtr
 from crowdplan.costmaps.proxemics import proxemic_cost
 from crowdplan.humans import LinearHumanModel, Pedestrians
 from crowdplan.humans.occupancy import disc_overlap_probability
+from crowdplan.planners import rrtx_spaces
 from crowdplan.planners.rrtx_spaces import _QUAD, PeopleCost, _quadrature
 
 MODEL = LinearHumanModel(speed="observed", noise="continuous")
@@ -157,6 +158,26 @@ def test_integrals_equal_the_plain_kernel_on_random_instances(config, seed) -> N
     assert np.all(np.abs(cost - cost0) <= 1e-12 * cost0)
     assert np.max(np.abs(pred - pred0)) <= 1e-13
     assert np.allclose(prox, prox0, rtol=1e-15, atol=0.0)
+
+
+def test_isotropic_pairs_beyond_the_first_pass_room_give_the_same_integrals(
+    monkeypatch,
+) -> None:
+    """Standing people's pairs: written by the first pass, or, past its room, by the
+    second pass over the edges that have them: the same integrals to the bit."""
+    rng = np.random.default_rng(4)
+    people = _crowd(rng, 20, standing=4)
+    pc = PeopleCost(people, t0=1.0, robot_radius=0.3, cost_dt=0.2)
+    A, B = _edges(rng, 400, t0=1.0)
+    one_pass = pc.integrals(A, B)
+    monkeypatch.setattr(rrtx_spaces, "_ISO_ROWS", 5)
+    calls = []
+    second = rrtx_spaces._iso_pairs
+    monkeypatch.setattr(rrtx_spaces, "_iso_pairs", lambda *a: calls.append(1) or second(*a))
+    two_passes = pc.integrals(A, B)
+    assert calls == [1]  # the room was too small
+    assert np.array_equal(one_pass[0], two_passes[0]) and one_pass[0].max() > 0
+    assert np.array_equal(one_pass[1], two_passes[1])
 
 
 def test_closed_loop_pairs_take_the_whole_disc_shortcut() -> None:

@@ -105,6 +105,10 @@ __all__ = ["GridIndex", "PeopleCost", "PlaneSpace", "SpaceTimeSpace", "points_in
 # Below this bound a pair's overlap probability is rounding noise (Phi_c(8) ~ 6e-16).
 _NEGLIGIBLE = 1e-15
 
+# Rows (32 bytes each) the kernel's first pass may write isotropic pairs to; a call that
+# could have more and does runs a second pass over the edges that have them.
+_ISO_ROWS = 1 << 21
+
 
 # Up to this many points a query compares all stored keys at once (about 20 us for
 # 4000 points in 3-D), faster than reading 27 buckets from Python; beyond it the
@@ -623,12 +627,18 @@ class PeopleCost:
         )  # fmt: skip
         P = self._kernel_people
         iso_count = np.zeros(E, np.int64)
-        _integrals_kernel(A, B, k, first, P, par, _QUAD, seg, w, log_free, best, iso_count)
-        if iso_count.any():  # standing people: a second pass writes their pairs out
+        # Room for every pair the first pass can write (at most one per sample and person;
+        # np.empty only reserves it), up to a cap past which a second pass writes them.
+        iso = np.empty((min(S * len(P), _ISO_ROWS), 4))
+        n_iso = _integrals_kernel(A, B, k, first, P, par, _QUAD, seg, w, log_free, best, iso,
+                                  iso_count)  # fmt: skip
+        if n_iso > len(iso):  # beyond the cap: the edges with such pairs again, writing all
             edges = np.flatnonzero(iso_count)
             offsets = np.cumsum(iso_count[edges]) - iso_count[edges]
-            iso = np.empty((int(iso_count.sum()), 4))
+            iso = np.empty((n_iso, 4))
             _iso_pairs(edges, offsets, A, B, k, first, P, par, _QUAD, seg, w, log_free, best, iso)
+        if n_iso:  # isotropic pairs: their probabilities from scipy's non-central chi-square
+            iso = iso[:n_iso]
             s_i, i_i = iso[:, 0].astype(np.int64), iso[:, 1].astype(np.int64)
             d2, var = iso[:, 2], iso[:, 3]
             R = self.robot_radius + self.people.radii[i_i]
@@ -964,7 +974,8 @@ def _edge_pass(
     """Samples of edge ``j``: weights, ``sum log(1 - P_i)`` and the proxemic maximum.
 
     Isotropic pairs are counted; with ``iso_at >= 0`` they are also written to
-    ``iso`` rows ``iso_at, iso_at + 1, ...`` (sample, person, |offset|^2, variance).
+    ``iso`` rows ``iso_at, iso_at + 1, ...`` (sample, person, |offset|^2, variance), as
+    far as ``iso`` has rows.
     Returns the count. ``work`` (2, N) holds the per-person flags and ``cache``
     :func:`_quadrature_full`'s node factors (empty: the plain sum), both reused
     from edge to edge (three fewer allocations per edge: 1-13% of the kernel, noisy A/B).
@@ -1070,8 +1081,8 @@ def _edge_pass(
                 elif _tail_bound(g1, s1) * _tail_bound(g2, s2) < thr_p:
                     pass
                 elif isotropic:
-                    if iso_at >= 0:
-                        r = iso_at + n_iso
+                    r = iso_at + n_iso
+                    if iso_at >= 0 and r < iso.shape[0]:
                         iso[r, 0], iso[r, 1], iso[r, 2], iso[r, 3] = s, i, d2, var
                     n_iso += 1
                 elif math.sqrt(d2) - R < _WINDOW_SIGMAS * s1:
@@ -1112,18 +1123,21 @@ def _scratch(n, par, quad):
 
 
 @nb.njit(cache=True, nogil=True)
-def _integrals_kernel(A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso_count):
-    """All edges (each writes only its own samples); isotropic pairs only counted.
+def _integrals_kernel(A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, iso_count):
+    """All edges (each writes only its own samples); the isotropic pairs counted per edge
+    and written to ``iso``, edge after edge, as far as it has rows. Returns their number.
 
     Serial on purpose: the planner calls this hundreds of times per update on a
     few dozen edges (``extend``), where starting threads costs more than it saves.
     """
-    empty = np.empty((0, 4))
     work, cache = _scratch(P.shape[0], par, quad)
+    at = 0
     for j in range(A.shape[0]):
         iso_count[j] = _edge_pass(
-            j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, empty, -1, work, cache
+            j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, at, work, cache
         )
+        at += iso_count[j]
+    return at
 
 
 @nb.njit(cache=True, nogil=True)
