@@ -418,3 +418,14 @@ def test_simulate_no_fallback_gives_the_mpc_without_its_fallback_qp(capsys, monk
     assert made[1].params.fallback_robot_radius is None
     code, _, err = run(capsys, "simulate", "--tracker", "pure_pursuit", "--no-fallback")
     assert code == 14 and "--tracker mpc" in err
+
+
+def test_simulate_help_states_the_fallback_default(capsys):
+    """The help names the fallback's person speed literally (the parser does not import
+    the tracker): it must be the default's."""
+    from crowdplan.tracking import WheelchairParams
+
+    with pytest.raises(SystemExit):
+        main(["simulate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"slower than {WheelchairParams().fallback_person_speed:g} m/s" in text
