@@ -110,9 +110,9 @@ _NEGLIGIBLE = 1e-15
 _ISO_ROWS = 1 << 21
 
 
-# Up to this many points a query compares all stored keys at once (about 20 us for
-# 4000 points in 3-D), faster than reading 27 buckets from Python; beyond it the
-# buckets keep queries O(1) in the number of points.
+# Up to this many points a query compares all stored keys in one compiled pass (a few
+# microseconds for 4000 points in 3-D), faster than reading 27 buckets from Python;
+# beyond it the buckets keep queries O(1) in the number of points.
 _SCAN_BELOW = 4096
 
 
@@ -123,7 +123,7 @@ class GridIndex:
     look-ups on integer cell tuples); a query box spanning more cells than
     there are occupied buckets (the people's reach boxes, obstacle boxes open
     in time), or any query while the index holds at most ``scan_below``
-    points (default 4096), is answered by one vectorised comparison over the stored keys
+    points (default 4096), is answered by one compiled pass over the stored keys
     instead, which is exact and costs O(n) array work rather than Python loops.
 
     Parameters
@@ -188,30 +188,13 @@ class GridIndex:
         self._keys[int(i)] = np.nan
 
     def box(self, lo: ArrayLike, hi: ArrayLike) -> NDArray[np.int64]:
-        """Ids in every bucket overlapping the box ``[lo, hi]`` (a superset of the points in it)."""
-        inv = 1.0 / self.cell
-        lo_c = [math.floor(max(float(c), -1e300) * inv) for c in np.asarray(lo, dtype=float)]
-        hi_c = [math.floor(min(float(c), 1e300) * inv) for c in np.asarray(hi, dtype=float)]
-        span = 1.0
-        for a, b in zip(lo_c, hi_c):
-            span *= max(b - a + 1, 0)
-        if span == 0:
-            return np.zeros(0, dtype=np.int64)
-        if span > len(self._buckets) or self._count <= self.scan_below:
-            # A huge box, or few points: one comparison over the stored keys (NaN rows
-            # compare False) is cheaper than a Python walk over buckets.
-            k = self._keys
-            inside = np.all(
-                (k >= np.asarray(lo, dtype=float)) & (k <= np.asarray(hi, dtype=float)), axis=1
-            )
-            return np.flatnonzero(inside).astype(np.int64)
-        ids: list[int] = []
-        get = self._buckets.get
-        for cell in itertools.product(*(range(a, b + 1) for a, b in zip(lo_c, hi_c))):
-            bucket = get(cell)
-            if bucket:
-                ids.extend(bucket)
-        return np.fromiter(ids, dtype=np.int64, count=len(ids))
+        """Ids in every bucket overlapping the box ``[lo, hi]`` (a superset of the points in
+        it; exactly the points in it when the stored keys are scanned)."""
+        lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+        cells = self._cells(lo, hi)
+        if cells is None:
+            return _keys_in_box(self._keys, lo, hi)
+        return self._walk(cells)
 
     def ball(
         self, centre: ArrayLike, radius: float, keys: NDArray[np.float64]
@@ -221,14 +204,81 @@ class GridIndex:
         # c - radius rounds: a point on the sphere (d2 == r^2 below) can fall just outside
         # the unpadded box. Padding only adds candidates; the distance test decides.
         pad = radius * 1e-9 + 1e-12 * (np.abs(c) + 1.0)
-        ids = self.box(c - radius - pad, c + radius + pad)
+        lo, hi = c - radius - pad, c + radius + pad
+        cells = self._cells(lo, hi)
+        if cells is None:
+            return _keys_in_ball(self._keys, keys, c, lo, hi, radius * radius)
+        ids = self._walk(cells)
         if len(ids) == 0:
             return ids
         d2 = np.sum((keys[ids] - c) ** 2, axis=1)
         return ids[d2 <= radius * radius]
 
+    def _cells(self, lo: NDArray, hi: NDArray) -> list[tuple[int, int]] | None:
+        """The first and last bucket per axis that the box ``[lo, hi]`` overlaps, or None
+        where one compiled pass over the stored keys is cheaper than a Python walk over
+        buckets: a huge box, or few points."""
+        inv = 1.0 / self.cell
+        cells = [
+            (math.floor(max(float(a), -1e300) * inv), math.floor(min(float(b), 1e300) * inv))
+            for a, b in zip(lo, hi)
+        ]
+        span = math.prod(max(b - a + 1, 0) for a, b in cells)  # Python ints: no overflow
+        if span and (span > len(self._buckets) or self._count <= self.scan_below):
+            return None
+        return cells
+
+    def _walk(self, cells: list[tuple[int, int]]) -> NDArray[np.int64]:
+        """Ids in the buckets of the ``cells`` ranges (the empty ones skipped)."""
+        ids: list[int] = []
+        get = self._buckets.get
+        for cell in itertools.product(*(range(a, b + 1) for a, b in cells)):
+            bucket = get(cell)
+            if bucket:
+                ids.extend(bucket)
+        return np.fromiter(ids, dtype=np.int64, count=len(ids))
+
     def __len__(self) -> int:
         return self._count
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _inside(keys, i, lo, hi):
+    for d in range(keys.shape[1]):
+        c = keys[i, d]
+        if not (c >= lo[d] and c <= hi[d]):  # NaN (absent) is never inside
+            return False
+    return True
+
+
+@nb.njit(cache=True, nogil=True)
+def _keys_in_box(stored, lo, hi):
+    """Rows of ``stored`` inside the closed box ``[lo, hi]``, ascending."""
+    out = np.empty(stored.shape[0], np.int64)
+    n = 0
+    for i in range(stored.shape[0]):
+        if _inside(stored, i, lo, hi):
+            out[n] = i
+            n += 1
+    return out[:n]
+
+
+@nb.njit(cache=True, nogil=True)
+def _keys_in_ball(stored, keys, c, lo, hi, r2):
+    """Rows of ``stored`` inside the box ``[lo, hi]`` whose ``keys`` row is within squared
+    distance ``r2`` of ``c`` (summed in numpy's order), ascending."""
+    out = np.empty(stored.shape[0], np.int64)
+    n = 0
+    for i in range(stored.shape[0]):
+        if _inside(stored, i, lo, hi):
+            d2 = 0.0
+            for d in range(keys.shape[1]):
+                diff = keys[i, d] - c[d]
+                d2 += diff * diff
+            if d2 <= r2:
+                out[n] = i
+                n += 1
+    return out[:n]
 
 
 @nb.njit(cache=True, nogil=True)
