@@ -1631,6 +1631,7 @@ class TimedPath:
         parts = self.parts_of
         return parts if isinstance(parts, PathParts) else parts()
 
+    # Typed forwards to the parts (the attributes TimedPath had before they were lazy).
     @property
     def length(self) -> float:
         """Length in the plane, m."""
@@ -1685,8 +1686,8 @@ def _path_parts(space: PlaneSpace | SpaceTimeSpace, states: NDArray) -> PathPart
 def _path_from_states(
     space: PlaneSpace | SpaceTimeSpace, states: NDArray, valid: bool, stats: dict
 ) -> TimedPath:
-    """A :class:`TimedPath` through ``states`` whose parts ``space`` (not changed after
-    this call: the parts are computed later) computes on first access."""
+    """A :class:`TimedPath` through ``states``. Its parts are computed from ``space`` on
+    first access, so ``space`` must not change afterwards (the replanner hands a copy)."""
     times = states[:, 2] if space.dim == 3 else np.full(len(states), np.nan)
     states = states.copy()
     return TimedPath(
