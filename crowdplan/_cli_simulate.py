@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -37,9 +38,16 @@ def run_simulate(args: argparse.Namespace) -> int:
         nav_options.update(planner_max_iterations=args.planner_iterations)
     # A* shortcuts by default; other planners and replanners take their own defaults.
     options: dict[str, Any] = {"shortcut": True} if args.planner == "astar" else {}
-    if args.planner in replanner_names() and args.rrtx_samples is not None:
+    replanner = args.planner in replanner_names()
+    rrtx_flags = (("--rrtx-samples", args.rrtx_samples), ("--rrtx-horizon", args.rrtx_horizon))
+    for flag, given in rrtx_flags:
+        if given is not None and not replanner:
+            raise InvalidArgument(f"{flag} sets the RRTX replanner: it needs --planner rrtx")
+    if args.rrtx_samples is not None:
         first, per_update = args.rrtx_samples
         options.update(initial_samples=first, samples_per_update=per_update)
+    if args.rrtx_horizon is not None:
+        options.update(time_horizon=args.rrtx_horizon)
     tracker: Any = args.tracker
     if args.no_fallback:
         if args.tracker != "mpc":
@@ -66,7 +74,17 @@ def run_simulate(args: argparse.Namespace) -> int:
         record_scans=bool(args.animate or args.out),
     )
     result = simulate(config, progress=not args.quiet)
-    summary = {"status": "ok", "outcome": result.outcome, "metrics": result.metrics}
+    summary: dict[str, Any] = {"status": "ok", "outcome": result.outcome, "metrics": result.metrics}
+    if result.replan_errors:  # the run is valid, but the user should know why it stood
+        t_first, first = result.replan_errors[0]
+        warning = (
+            f"{len(result.replan_errors)} replanner updates had no valid path, the first at "
+            f"t = {t_first:.1f} s: {first}"
+        )
+        if "beyond the horizon's reach" in first:
+            warning += " (--rrtx-horizon S)"
+        summary["warnings"] = [warning]
+        print(f"warning: {warning}", file=sys.stderr)
     if args.out:  # a stem: STEM.json, STEM.csv, STEM.png
         paths = write_outputs(result, args.out, animate=False)
         summary["outputs"] = {k: str(v) for k, v in paths.items()}
@@ -138,6 +156,14 @@ def add_parser(sub: Any) -> None:
         nargs=2,
         metavar=("FIRST", "PER_UPDATE"),
         help="RRTX samples of the first and of each later update",
+    )
+    p.add_argument(
+        "--rrtx-horizon",
+        type=float,
+        metavar="S",
+        help="RRTX's time window, s (RRTXConfig.time_horizon): the goal must be reachable "
+        "within it at the plan speed (navigation.RRTX_PLAN_SPEED), else the chair holds and "
+        "a warning says why",
     )
     p.add_argument(
         "--start",

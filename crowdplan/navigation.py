@@ -727,8 +727,11 @@ class Navigator:
             self._invalid_since = t
         stats = getattr(result, "stats", None) or {}
         why = f"replanner has no valid path at t = {t:.2f} s"
-        if stats.get("tree_size") is not None:
-            why += f" (tree of {stats['tree_size']} nodes)"
+        notes = [] if stats.get("tree_size") is None else [f"tree of {stats['tree_size']} nodes"]
+        if stats.get("reason"):  # e.g. RRTXReplanner.no_path_reason
+            notes.append(str(stats["reason"]))
+        if notes:
+            why += f" ({'; '.join(notes)})"
         if self._path is not None and not self._holding:
             if t - self._invalid_since < self.config.invalid_hold - 1e-9:
                 return f"{why}: kept the previous path"

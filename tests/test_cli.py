@@ -420,6 +420,21 @@ def test_simulate_no_fallback_gives_the_mpc_without_its_fallback_qp(capsys, monk
     assert code == 14 and "--tracker mpc" in err
 
 
+def test_simulate_warns_when_rrtx_cannot_reach_the_goal_within_its_horizon(capsys):
+    """The bundled map's demo goal is 30 m of path away; a 10 s window at 0.5 m/s reaches 5
+    m: the chair holds, and the run says why (stderr and the JSON), naming the option."""
+    code, summary, err = run(
+        capsys, "-q", "simulate", "--planner", "rrtx", "--scenario", "none",
+        "--rrtx-samples", "100", "10", "--rrtx-horizon", "10", "--time-limit", "0.4",
+    )  # fmt: skip
+    assert code == 0 and summary["metrics"]["invalid_updates"] >= 1
+    (warning,) = summary["warnings"]
+    assert "beyond the horizon's reach of 5.0 m (10 s at 0.5 m/s)" in warning
+    assert warning.endswith("(--rrtx-horizon S)") and f"warning: {warning}" in err
+    code, _, err = run(capsys, "simulate", "--rrtx-horizon", "90")  # the default planner: A*
+    assert code == 14 and "--planner rrtx" in err
+
+
 def test_simulate_help_states_the_fallback_default(capsys):
     """The help names the fallback's person speed literally (the parser does not import
     the tracker): it must be the default's."""

@@ -788,6 +788,25 @@ def test_goal_unreachable_within_the_horizon_holds_the_robot() -> None:
     assert path.positions.tolist() == [[0.5, 2.0], [0.5, 2.0]]
     assert path.times.tolist() == [0.0, 5.0]
     assert planner.tree.v_bot < 0  # no node with a finite cost to the goal in reach
+    # Why, for the user: the static map's shortest path (round the wall, longer than the
+    # 7 m straight line) against the reach of the window, 5 s at 0.55 m/s.
+    reason = path.stats["reason"]
+    length = float(reason.split(" is ")[1].split(" m")[0])
+    assert length > 7.0 and "beyond the horizon's reach of 2.8 m (5 s at 0.55 m/s)" in reason
+
+
+def test_no_path_reason_names_a_goal_cut_off_on_the_static_map() -> None:
+    data = np.zeros((40, 80), np.int8)
+    data[:, 40:42] = 100  # a wall across the whole room
+    planner = RRTXReplanner(OccupancyGrid(data, 0.1), goal=(7.5, 2.0), robot_radius=0.3,
+                            config=SMALL_CFG)  # fmt: skip
+    path = planner.update((0.5, 2.0, 0.0), None, 0.0)
+    assert not path.valid
+    assert path.stats["reason"].startswith("no path to the goal on the static map")
+    # Within a metre of the pose the diagnosis is reused, farther away it is made again.
+    assert planner.no_path_reason([1.0, 2.0]) is path.stats["reason"]
+    again = planner.no_path_reason([3.0, 2.0])
+    assert again.startswith("no path to the goal") and "start (3, 2)" in again
 
 
 def test_robot_state_off_the_tree_is_not_valid_then_reconnects() -> None:

@@ -410,7 +410,13 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from crowdplan.core import GoalOccupied, InvalidArgument, NoValidPathFound, PlannerTimedOut
+from crowdplan.core import (
+    GoalOccupied,
+    InvalidArgument,
+    NoValidPathFound,
+    PlannerTimedOut,
+    PlanningError,
+)
 from crowdplan.humans.prediction import LinearHumanModel
 from crowdplan.humans.state import Pedestrians
 from crowdplan.maps.grid import OccupancyGrid
@@ -1781,6 +1787,7 @@ class RRTXReplanner:
         self.updates = 0
         self._committed: NDArray[np.float64] | None = None  # states of the last path
         self._heading: float | None = None  # the chair's yaw at the last update
+        self._reason: tuple[NDArray[np.float64], str] | None = None  # no_path_reason's
 
     def _people_cost(self, people: Pedestrians | None, t: float) -> PeopleCost | None:
         if people is None or len(people) == 0:
@@ -2174,6 +2181,51 @@ class RRTXReplanner:
             )
         return report
 
+    def no_path_reason(self, pose: ArrayLike) -> str:
+        """Why no path from ``pose`` (x, y[, ...]) may be known, for the user: the static map
+        is checked by grid A* (shortest path, the same robot radius; once per pose within
+        a metre): no path there at all, or one longer than the horizon's reach
+        (``v_max * time_horizon``), which no update can get round; else the people or
+        the tree's size are the cause.
+
+        Examples
+        --------
+        >>> grid = OccupancyGrid(np.zeros((10, 200), np.int8), 0.1)   # 20 m x 1 m
+        >>> cfg = RRTXConfig(space="xyt", v_max=0.5, time_horizon=20.0)
+        >>> RRTXReplanner(grid, (19.5, 0.5), 0.3, cfg).no_path_reason([0.5, 0.5])[:60]
+        'the shortest path to the goal on the static map is 19.0 m, b'
+        """
+        xy = np.asarray(pose, dtype=float).reshape(-1)[:2]
+        cached = self._reason
+        if cached is not None and float(np.hypot(*(cached[0] - xy))) <= 1.0:
+            return cached[1]
+        reason = self._diagnose(xy)
+        self._reason = (xy.copy(), reason)
+        return reason
+
+    def _diagnose(self, xy: NDArray) -> str:
+        from crowdplan.planners.astar import AStar
+
+        cfg = self.cfg
+        reach = cfg.v_max * cfg.time_horizon
+        problem = Problem(self.grid, tuple(xy), tuple(self.goal), robot_radius=self.robot_radius,
+                          unknown=self.space.unknown)  # fmt: skip
+        try:
+            length = AStar().plan(problem).length
+        except PlanningError as exc:
+            return f"no path to the goal on the static map: {exc}"
+        if length > reach:
+            return (
+                f"the shortest path to the goal on the static map is {length:.1f} m, beyond the "
+                f"horizon's reach of {reach:.1f} m ({cfg.time_horizon:g} s at {cfg.v_max:g} m/s):"
+                f" raise time_horizon"
+            )
+        return (
+            f"no path within the {cfg.time_horizon:g} s horizon yet (the static map's shortest "
+            f"path is {length:.1f} m of the {reach:.1f} m reach): the people's cost or too few "
+            f"samples"
+        )
+
     def _path(self, pose: NDArray, stats: dict, start: NDArray, space: SpaceTimeSpace) -> TimedPath:
         tree = self.tree
         assert tree is not None
@@ -2182,6 +2234,7 @@ class RRTXReplanner:
             states = np.array([pose, [*self.goal, pose[2] + dt]])
             return _path_from_states(space, states, True, stats)
         if tree.v_bot < 0:
+            stats["reason"] = self.no_path_reason(pose)
             hold = np.array([pose, [pose[0], pose[1], pose[2] + self.cfg.time_horizon]])
             return _path_from_states(space, hold, False, stats)
         nodes = tree.tree_path(tree.v_bot)

@@ -277,6 +277,9 @@ class SimResult:
         The navigator's crowd-density layer (H, W) at the end of the run
         (occupancy probability per cell of the planner's map, from the camera
         counts); None without cameras.
+    replan_errors : list of (float, str)
+        With a replanner: the time and the navigator's message of every update
+        without a valid path (``metrics["invalid_updates"]`` counts them).
     frames : list of dict
         Per control step, if recorded: ``scan_points``, ``obstacles``,
         ``prediction``, ``half_planes``, ``waypoints``; with a replanner also
@@ -300,6 +303,7 @@ class SimResult:
     frames: list[dict[str, Any]]
     plans: list[Any] = field(default_factory=list)
     density: NDArray[np.float64] | None = None
+    replan_errors: list[tuple[float, str]] = field(default_factory=list)
 
 
 # ---------------------------------------------------------------- setting up
@@ -381,6 +385,7 @@ class _Log:
     frames: list = field(default_factory=list)
     planning_times: list = field(default_factory=list)
     invalid_updates: int = 0
+    replan_errors: list = field(default_factory=list)
 
 
 # ------------------------------------------------------------------ the loop
@@ -538,7 +543,9 @@ def _control_step(
     if out.replan_reason is not None:
         # The call's wall time less the tracker's solve: the planning (or update) time.
         log.planning_times.append(time.perf_counter() - tic - float(out.command.solve_time_s or 0))
-        log.invalid_updates += int(nav.is_replanner and out.replan_error is not None)
+        if nav.is_replanner and out.replan_error is not None:
+            log.invalid_updates += 1
+            log.replan_errors.append((t, out.replan_error))
     cmd = out.command
     c = log.ctrl
     c["t"].append(t)
@@ -705,4 +712,5 @@ def _result(
         frames=log.frames,
         plans=log.plans,
         density=nav.density.probabilities() if nav.density is not None else None,
+        replan_errors=log.replan_errors,
     )
