@@ -384,8 +384,7 @@ class _Log:
     plans: list = field(default_factory=list)
     frames: list = field(default_factory=list)
     planning_times: list = field(default_factory=list)
-    invalid_updates: int = 0
-    replan_errors: list = field(default_factory=list)
+    replan_errors: list = field(default_factory=list)  # (t, message) of invalid updates
 
 
 # ------------------------------------------------------------------ the loop
@@ -544,7 +543,6 @@ def _control_step(
         # The call's wall time less the tracker's solve: the planning (or update) time.
         log.planning_times.append(time.perf_counter() - tic - float(out.command.solve_time_s or 0))
         if nav.is_replanner and out.replan_error is not None:
-            log.invalid_updates += 1
             log.replan_errors.append((t, out.replan_error))
     cmd = out.command
     c = log.ctrl
@@ -694,7 +692,7 @@ def _result(
         ("max", np.max),
     ):
         metrics[f"planning_time_{key}"] = float(value(plan_t)) if plan_t.size else None
-    metrics["invalid_updates"] = log.invalid_updates
+    metrics["invalid_updates"] = len(log.replan_errors)
     return SimResult(
         config=cfg,
         outcome=outcome,
