@@ -13,8 +13,9 @@ threaded), medians over updates; every ratio compares runs of the same process.
 (``crowdplan.navigation.RRTX_CLOSED_LOOP``: plan speed 0.5 m/s, no fade of the people
 cost past the prediction horizon, spread capped at 0.5 m, commitment, joined path,
 re-timing, cone sampling and pruning, widespread repairs recomputed), what the
-simulator runs; ``--rules fade`` with ``RRTXConfig``'s defaults (people fade 1 s past
-the horizon, top speed 0.55 m/s), the setting of the session-2 figures.
+simulator runs, but with the window fixed at 60 s; ``--rules fade`` with
+``RRTXConfig``'s defaults (people fade 1 s past the horizon, top speed 0.55 m/s), the
+setting of the session-2 figures.
 
 1. **Space-time replanning** (``RRTXReplanner``, the simulator's default settings
    except ``max_nodes``/``initial_samples``): the tree is first grown to 2,000,
@@ -475,7 +476,9 @@ def main() -> None:
     global HALL, RULES, PLANE_RECOMPUTE
     PLANE_RECOMPUTE = args.recompute_fraction
     HALL = hall(walls=args.map == "walls")
-    RULES = dict(RRTX_CLOSED_LOOP) if args.rules == "closed-loop" else {}
+    # The fixed 60 s window of the v3-v6 figures: the closed-loop rules' horizon_slack
+    # would widen it to 63.3 s on the walled hall (1.5 x 21.1 m at 0.5 m/s).
+    RULES = {**RRTX_CLOSED_LOOP, "horizon_slack": None} if args.rules == "closed-loop" else {}
     print(f"parts 1-2 on {HALL.name}; part 1 rules: {args.rules} {RULES}")
     warm_up()
     results: dict[str, list[dict]] = {}

@@ -47,7 +47,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         first, per_update = args.rrtx_samples
         options.update(initial_samples=first, samples_per_update=per_update)
     if args.rrtx_horizon is not None:
-        options.update(time_horizon=args.rrtx_horizon)
+        options.update(time_horizon=args.rrtx_horizon, horizon_slack=None)
     tracker: Any = args.tracker
     if args.no_fallback:
         if args.tracker != "mpc":
@@ -161,9 +161,10 @@ def add_parser(sub: Any) -> None:
         "--rrtx-horizon",
         type=float,
         metavar="S",
-        help="RRTX's time window, s (RRTXConfig.time_horizon): the goal must be reachable "
-        "within it at the plan speed (navigation.RRTX_PLAN_SPEED), else the chair holds and "
-        "a warning says why",
+        help="RRTX's time window, s (RRTXConfig.time_horizon), fixed: the goal must be "
+        "reachable within it at the plan speed (navigation.RRTX_PLAN_SPEED), else the chair "
+        "holds and a warning says why (default: 60 s, widened to 1.5 times the static map's "
+        "shortest path at the plan speed when that is longer)",
     )
     p.add_argument(
         "--start",

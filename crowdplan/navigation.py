@@ -96,7 +96,8 @@ people's spread capped at 0.5 m, commitment to the previous path unless the new 
 is 1 s cheaper, the path joined from the pose with the turn from the chair's heading
 priced at 0.5 rad/s, the route also offered at 1.0 and 0.8 of the plan speed, half the
 samples on the robot's cone and the nodes out of its reach by more than 1 m deleted, a
-repair that would touch a tenth of the tree or more done as one shortest-path search);
+repair that would touch a tenth of the tree or more done as one shortest-path search, the
+time window widened to 1.5 times the static shortest path at the plan speed when longer);
 options given override them.
 
 ``valid == False`` (the replanner knows no path to the goal within its horizon,
@@ -193,6 +194,7 @@ RRTX_CLOSED_LOOP: dict[str, Any] = {
     "cone_bias": 0.5,
     "cone_prune": 1.0,
     "recompute_fraction": 0.1,
+    "horizon_slack": 1.5,
 }
 
 

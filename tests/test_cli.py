@@ -435,6 +435,16 @@ def test_simulate_warns_when_rrtx_cannot_reach_the_goal_within_its_horizon(capsy
     assert code == 14 and "--planner rrtx" in err
 
 
+@pytest.mark.slow
+def test_simulate_rrtx_reaches_the_bundled_goal_with_its_default_window(capsys):
+    """The demo goal is 32 m of path away: a fixed 60 s window at 0.5 m/s held the chair
+    still for the whole run; the closed-loop rules' ``horizon_slack`` widens it to reach."""
+    code, summary, _ = run(capsys, "-q", "simulate", "--planner", "rrtx", "--seed", "1")
+    assert code == 0 and summary["metrics"]["outcome"] == "success"
+    assert summary["metrics"]["people_collisions"] == 0
+    assert not any("beyond the horizon's reach" in w for w in summary.get("warnings", []))
+
+
 def test_simulate_help_states_the_fallback_default(capsys):
     """The help names the fallback's person speed literally (the parser does not import
     the tracker): it must be the default's."""

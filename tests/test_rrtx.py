@@ -483,6 +483,9 @@ def test_config_is_validated() -> None:
         RRTXConfig(delta=0.0)
     with pytest.raises(InvalidArgument, match="space"):
         RRTXConfig(space="xyz")
+    for slack in (0.9, math.inf, "2"):
+        with pytest.raises(InvalidArgument, match="horizon_slack"):
+            RRTXConfig(horizon_slack=slack)
 
 
 # -------------------------------------------------------------- space-time
@@ -795,18 +798,56 @@ def test_goal_unreachable_within_the_horizon_holds_the_robot() -> None:
     assert length > 7.0 and "beyond the horizon's reach of 2.8 m (5 s at 0.55 m/s)" in reason
 
 
-def test_no_path_reason_names_a_goal_cut_off_on_the_static_map() -> None:
+def test_horizon_slack_fits_the_window_to_the_goal() -> None:
+    """The 5 s window of the test above, with ``horizon_slack``: the first update widens it
+    to 1.5 times the static shortest path's time at v_max (A*'s path round the wall), and
+    the goal is reached in it; the goal nodes span the widened window."""
+    cfg = dataclasses.replace(SMALL_CFG, time_horizon=5.0, horizon_slack=1.5)
+    grid = wall_grid()
+    planner = RRTXReplanner(grid, goal=(7.5, 2.0), robot_radius=0.3, config=cfg)
+    assert planner.time_horizon == 5.0  # until the first update
+    path = planner.update((0.5, 2.0, 0.0), None, 0.0)
+    length = rrtx_module._static_length(grid, np.array([0.5, 2.0]), planner.goal, 0.3, "occupied")
+    assert length > 7.0
+    window = 1.5 * length / cfg.v_max
+    assert planner.time_horizon == pytest.approx(window, rel=1e-12)
+    assert path.stats["time_horizon"] == planner.time_horizon
+    assert path.valid and path.positions[-1].tolist() == [7.5, 2.0]
+    assert length / cfg.v_max <= path.times[-1] <= window
+    goal_times = planner.tree.X[sorted(planner.tree.children[ROOT]), 2]
+    assert goal_times.max() == pytest.approx(np.floor(window / cfg.goal_dt) * cfg.goal_dt)
+    # Later updates keep the window; a window already long enough is not changed.
+    assert planner.update(path.positions[1], None, 0.2).stats["time_horizon"] == window
+    roomy = RRTXReplanner(grid, (7.5, 2.0), 0.3, dataclasses.replace(cfg, time_horizon=60.0))
+    assert roomy.update((0.5, 2.0, 0.0), None, 0.0).stats["time_horizon"] == 60.0
+
+
+def test_one_shot_xyt_plan_fits_its_window_with_horizon_slack() -> None:
+    problem = Problem(wall_grid(), (0.5, 2.0), (7.5, 2.0), robot_radius=0.3, seed=1)
+    fixed = RRTXConfig(space="xyt", time_horizon=5.0, initial_samples=300)
+    with pytest.raises(NoValidPathFound):
+        RRTXPlanner(fixed).plan(problem)
+    result = RRTXPlanner(dataclasses.replace(fixed, horizon_slack=1.5)).plan(problem)
+    assert result.time is not None and result.time[-1] > 5.0
+    assert result.positions[-1].tolist() == [7.5, 2.0]
+
+
+def test_no_path_reason_names_a_goal_cut_off_on_the_static_map(monkeypatch) -> None:
     data = np.zeros((40, 80), np.int8)
     data[:, 40:42] = 100  # a wall across the whole room
     planner = RRTXReplanner(OccupancyGrid(data, 0.1), goal=(7.5, 2.0), robot_radius=0.3,
                             config=SMALL_CFG)  # fmt: skip
+    calls = []
+    search = rrtx_module._static_length
+    monkeypatch.setattr(rrtx_module, "_static_length", lambda *a: calls.append(a) or search(*a))
     path = planner.update((0.5, 2.0, 0.0), None, 0.0)
     assert not path.valid
     assert path.stats["reason"].startswith("no path to the goal on the static map")
-    # Within a metre of the pose the diagnosis is reused, farther away it is made again.
-    assert planner.no_path_reason([1.0, 2.0]) is path.stats["reason"]
+    # Within a metre of the pose the A* search is reused, farther away it is made again.
+    assert planner.no_path_reason([1.0, 2.0]) == path.stats["reason"] and len(calls) == 1
     again = planner.no_path_reason([3.0, 2.0])
     assert again.startswith("no path to the goal") and "start (3, 2)" in again
+    assert len(calls) == 2
 
 
 def test_robot_state_off_the_tree_is_not_valid_then_reconnects() -> None:

@@ -471,14 +471,15 @@ def test_static_rrtstar_plans_once():
 
 # ---------------------------------------------------------- bad input
 def test_goal_unreachable_within_the_horizon_brakes_and_holds():
-    # 8 m at 0.55 m/s takes 14.5 s: a 5 s horizon has no path to the goal.
+    # 8 m at 0.5 m/s takes 16 s: a fixed 5 s horizon has no path to the goal (the
+    # closed-loop rules' horizon_slack would widen it to 24 s).
     cfg = SimConfig(
         map=_room(),
         scenario=None,
         start=(-4.0, 0.0, 0.0),
         goal=(4.0, 0.0),
         planner="rrtx",
-        planner_options={**SMALL_RRTX, "time_horizon": 5.0},
+        planner_options={**SMALL_RRTX, "time_horizon": 5.0, "horizon_slack": None},
         time_limit=3.0,
         record_scans=True,
     )

@@ -93,6 +93,13 @@ Space-time
 * **Pruning**: states earlier than the current time are deleted at each
   update (their parents are later, so no live node loses its parent); new
   goal nodes are added as the window ``[t, t + time_horizon]`` slides.
+* **Window fitted to the goal** (``horizon_slack``, on in the closed-loop rules):
+  at the first update the window is widened to ``horizon_slack`` times the time
+  the static map's shortest path (grid A*, the robot's radius) takes at ``v_max``,
+  when that is longer than ``time_horizon``. A goal farther than
+  ``v_max * time_horizon`` has no path in a fixed window, and the chair would hold
+  where it is; the slack leaves time for detours round people and for waiting.
+  The window then stays as it is (the remaining path only shrinks).
 * **People moving**: at each update that refreshes the prediction, only edges
   whose end lies in a box that a person can affect (:meth:`PeopleCost.reach_boxes`,
   one compiled pass over the node keys) or whose cost involved people before are
@@ -419,7 +426,7 @@ from crowdplan.core import (
 )
 from crowdplan.humans.prediction import LinearHumanModel
 from crowdplan.humans.state import Pedestrians
-from crowdplan.maps.grid import OccupancyGrid
+from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 from crowdplan.planners.base import (
     CostBreakdown,
     PlanResult,
@@ -469,7 +476,13 @@ class RRTXConfig:
     v_max : float
         Top speed, m/s (space-time).
     time_horizon : float
-        Time window of space-time planning, s: the goal must be reached by ``t + time_horizon``.
+        Time window of space-time planning, s: the goal must be reached by ``t + time_horizon``
+        (at least; see ``horizon_slack``).
+    horizon_slack : float or None
+        :class:`RRTXReplanner` (and the one-shot ``"xyt"`` plan) widens the window at the
+        first update to ``horizon_slack * L / v_max`` when that is longer, ``L`` the static
+        map's shortest path from the robot to the goal (grid A*); None (default): the
+        window is ``time_horizon``. See "Window fitted to the goal" in the module notes.
     goal_dt : float
         Spacing of the goal nodes in time, s.
     prediction_horizon : float
@@ -559,6 +572,7 @@ class RRTXConfig:
     max_nodes: int = 3000
     v_max: float = 0.55
     time_horizon: float = 60.0
+    horizon_slack: float | None = None
     goal_dt: float = 1.0
     prediction_horizon: float = 5.0
     prediction_fade: float = 1.0
@@ -658,6 +672,11 @@ class RRTXConfig:
         if frac is not None and not (isinstance(frac, int | float) and 0 <= frac <= 1):
             raise InvalidArgument(
                 f"RRTXConfig.recompute_fraction must be None or in [0, 1], got {frac!r}"
+            )
+        slack = self.horizon_slack
+        if slack is not None and not (isinstance(slack, int | float) and 1 <= slack < math.inf):
+            raise InvalidArgument(
+                f"RRTXConfig.horizon_slack must be None or finite and >= 1, got {slack!r}"
             )
         if self.gamma is not None and not self.gamma > 0:
             raise InvalidArgument(f"gamma must be > 0, got {self.gamma!r}")
@@ -1787,7 +1806,11 @@ class RRTXReplanner:
         self.updates = 0
         self._committed: NDArray[np.float64] | None = None  # states of the last path
         self._heading: float | None = None  # the chair's yaw at the last update
-        self._reason: tuple[NDArray[np.float64], str] | None = None  # no_path_reason's
+        #: The time window in use, s: ``config.time_horizon``, or wider from the first
+        #: update on with ``config.horizon_slack``.
+        self.time_horizon = self.cfg.time_horizon
+        # The static map's shortest path from a pose: (pose, length or None, why none).
+        self._static: tuple[NDArray[np.float64], float | None, str] | None = None
 
     def _people_cost(self, people: Pedestrians | None, t: float) -> PeopleCost | None:
         if people is None or len(people) == 0:
@@ -1810,7 +1833,7 @@ class RRTXReplanner:
         assert self.tree is not None
         step = self.cfg.goal_dt
         first = max(self._last_goal_t + step, math.ceil(t / step) * step)
-        for tk in np.arange(first, t + self.cfg.time_horizon + 1e-9, step):
+        for tk in np.arange(first, t + self.time_horizon + 1e-9, step):
             self.tree.insert_goal_node([self.goal[0], self.goal[1], float(tk)])
             self._last_goal_t = float(tk)
 
@@ -1855,8 +1878,6 @@ class RRTXReplanner:
         pose = np.array([state[0], state[1], float(t)])
         heading = float(state[2]) if len(state) > 2 and math.isfinite(state[2]) else None
         self._heading = heading
-        sp = self.space
-        sp.t_now, sp.t_max, sp.start_xy = float(t), float(t) + self.cfg.time_horizon, pose[:2]
         if t < self._last_t:
             raise InvalidArgument(
                 f"time went backwards: update at t = {t:g} s after t = {self._last_t:g} s"
@@ -1865,6 +1886,10 @@ class RRTXReplanner:
             raise InvalidArgument(
                 f"people must be a Pedestrians (or None), got {type(people).__name__}"
             )
+        if self.tree is None and self.cfg.horizon_slack is not None:
+            self.time_horizon = _window(self.cfg, self._static_path(pose[:2])[0])
+        sp = self.space
+        sp.t_now, sp.t_max, sp.start_xy = float(t), float(t) + self.time_horizon, pose[:2]
         before = _counts(self.tree)
         fresh = self._people_cost(people, t)
         refreshed = True
@@ -1913,6 +1938,7 @@ class RRTXReplanner:
             radius=tree.radius(),
             prediction_refreshed=refreshed,
             prediction_age=0.0 if kept is None else float(t) - kept.t0,
+            time_horizon=self.time_horizon,
         )
         states = self._states(pose, start)
         cost = None
@@ -2184,7 +2210,7 @@ class RRTXReplanner:
     def no_path_reason(self, pose: ArrayLike) -> str:
         """Why no path from ``pose`` (x, y[, ...]) may be known, for the user: the static map
         is checked by grid A* (shortest path, the same robot radius; once per pose within
-        a metre): no path there at all, or one longer than the horizon's reach
+        a metre): no path there at all, or one longer than the window's reach
         (``v_max * time_horizon``), which no update can get round; else the people or
         the tree's size are the cause.
 
@@ -2196,35 +2222,38 @@ class RRTXReplanner:
         'the shortest path to the goal on the static map is 19.0 m, b'
         """
         xy = np.asarray(pose, dtype=float).reshape(-1)[:2]
-        cached = self._reason
-        if cached is not None and float(np.hypot(*(cached[0] - xy))) <= 1.0:
-            return cached[1]
-        reason = self._diagnose(xy)
-        self._reason = (xy.copy(), reason)
-        return reason
-
-    def _diagnose(self, xy: NDArray) -> str:
-        from crowdplan.planners.astar import AStar
-
-        cfg = self.cfg
-        reach = cfg.v_max * cfg.time_horizon
-        problem = Problem(self.grid, tuple(xy), tuple(self.goal), robot_radius=self.robot_radius,
-                          unknown=self.space.unknown)  # fmt: skip
-        try:
-            length = AStar().plan(problem).length
-        except PlanningError as exc:
-            return f"no path to the goal on the static map: {exc}"
+        length, why = self._static_path(xy)
+        if length is None:
+            return f"no path to the goal on the static map: {why}"
+        cfg, window = self.cfg, self.time_horizon
+        reach = cfg.v_max * window
         if length > reach:
             return (
                 f"the shortest path to the goal on the static map is {length:.1f} m, beyond the "
-                f"horizon's reach of {reach:.1f} m ({cfg.time_horizon:g} s at {cfg.v_max:g} m/s):"
-                f" raise time_horizon"
+                f"horizon's reach of {reach:.1f} m ({window:g} s at {cfg.v_max:g} m/s):"
+                f" raise time_horizon (or set horizon_slack)"
             )
         return (
-            f"no path within the {cfg.time_horizon:g} s horizon yet (the static map's shortest "
+            f"no path within the {window:g} s horizon yet (the static map's shortest "
             f"path is {length:.1f} m of the {reach:.1f} m reach): the people's cost or too few "
             f"samples"
         )
+
+    def _static_path(self, xy: NDArray) -> tuple[float | None, str]:
+        """The static map's shortest path length from ``xy`` to the goal, or None and why
+        there is none (grid A*; kept for poses within a metre)."""
+        cached = self._static
+        if cached is not None and float(np.hypot(*(cached[0] - xy))) <= 1.0:
+            return cached[1], cached[2]
+        try:
+            length: float | None = _static_length(
+                self.grid, xy, self.goal, self.robot_radius, self.space.unknown
+            )
+            why = ""
+        except PlanningError as exc:
+            length, why = None, str(exc)
+        self._static = (xy.copy(), length, why)
+        return length, why
 
     def _path(self, pose: NDArray, stats: dict, start: NDArray, space: SpaceTimeSpace) -> TimedPath:
         tree = self.tree
@@ -2235,13 +2264,31 @@ class RRTXReplanner:
             return _path_from_states(space, states, True, stats)
         if tree.v_bot < 0:
             stats["reason"] = self.no_path_reason(pose)
-            hold = np.array([pose, [pose[0], pose[1], pose[2] + self.cfg.time_horizon]])
+            hold = np.array([pose, [pose[0], pose[1], pose[2] + self.time_horizon]])
             return _path_from_states(space, hold, False, stats)
         nodes = tree.tree_path(tree.v_bot)
         head = pose[None] if start is pose else np.vstack([pose, start])
         states = np.vstack([head, tree.X[nodes]])
         stats["tree_cost"] = float(tree.lmc[tree.v_bot])
         return _path_from_states(space, states, True, stats)
+
+
+def _static_length(
+    grid: OccupancyGrid, start: NDArray, goal: NDArray, robot_radius: float, unknown: UnknownPolicy
+) -> float:
+    """Length of grid A*'s path from ``start`` to ``goal`` (raises :class:`PlanningError`)."""
+    from crowdplan.planners.astar import AStar
+
+    problem = Problem(grid, tuple(start[:2]), tuple(goal[:2]), robot_radius=robot_radius,
+                      unknown=unknown)  # fmt: skip
+    return AStar().plan(problem).length
+
+
+def _window(cfg: RRTXConfig, length: float | None) -> float:
+    """The time window for a static shortest path of ``length`` m (None: no path)."""
+    if cfg.horizon_slack is None or length is None:
+        return cfg.time_horizon
+    return max(cfg.time_horizon, cfg.horizon_slack * length / cfg.v_max)
 
 
 def _counts(tree: RRTX | None) -> dict[str, int]:
@@ -2290,18 +2337,27 @@ class RRTXPlanner:
             tree = RRTX(space, goal, cfg, rng)
             pose = start.copy()
         else:
+            window = cfg.time_horizon
+            if cfg.horizon_slack is not None:
+                try:
+                    length: float | None = _static_length(
+                        problem.grid, start, goal, problem.robot_radius, problem.unknown
+                    )
+                except PlanningError:  # RRTX finds none either and says so below
+                    length = None
+                window = _window(cfg, length)
             space = SpaceTimeSpace(
                 problem.grid,
                 problem.robot_radius,
                 problem.unknown,
                 v_max=cfg.v_max,
                 t_now=0.0,
-                t_max=cfg.time_horizon,
+                t_max=window,
                 start_xy=start,
                 goal_xy=goal,
             )
             tree = RRTX(space, None, cfg, rng)
-            for tk in np.arange(cfg.goal_dt, cfg.time_horizon + 1e-9, cfg.goal_dt):
+            for tk in np.arange(cfg.goal_dt, window + 1e-9, cfg.goal_dt):
                 tree.insert_goal_node([goal[0], goal[1], float(tk)])
             pose = np.array([start[0], start[1], 0.0])
         tree.set_robot(pose)
