@@ -252,27 +252,65 @@ def test_widespread_cost_change_is_recomputed_and_matches_the_repair() -> None:
 
 
 def test_moving_obstacles_across_the_trunk_recompute_and_match_the_repair() -> None:
-    """Discs moved onto the tree path: above the fraction one Dijkstra, below it the
-    paper's order (restores, then blocks); the same cost-to-goal (epsilon = 0)."""
+    """Discs moved onto the tree path: above the fraction one search (here a partial one:
+    the adds left the tree exact), below it the paper's order (restores, then blocks); the
+    same cost-to-goal (epsilon = 0)."""
     trees = {}
     for fraction in (0.0, None):
         tree = cached_tree(0.0)
         tree.cfg = dataclasses.replace(tree.cfg, recompute_fraction=fraction)
         path = tree.tree_path(tree.v_bot)
         ids = [tree.add_obstacle(tree.X[path[k]] + 0.4, 0.2) for k in (1, len(path) // 2)]
-        before = tree.counters.recomputed
+        before = dataclasses.replace(tree.counters)
         tree.move_obstacles({oid: (tree.X[path[k]], 0.25) for oid, k in zip(ids, (1, 3))})
         drain(tree)
         check_tree(tree)
         check_every_node(tree)
-        trees[fraction] = (tree, tree.counters.recomputed - before)
-    (fast, recomputed), (slow, none) = trees[0.0], trees[None]
-    assert recomputed == fast.n_alive and none == 0
+        trees[fraction] = (tree, before)
+    (fast, before_fast), (slow, _) = trees[0.0], trees[None]
+    assert fast.counters.recomputed == before_fast.recomputed
+    assert 0 < fast.counters.repaired - before_fast.repaired < fast.n_alive
+    assert slow.counters.recomputed == slow.counters.repaired == 0
     # The same costs (the repair also culls long running edges: a subset of the edges).
     slow_costs, fast_costs = edge_values(slow), edge_values(fast)
     assert slow_costs.keys() <= fast_costs.keys()
     assert all(fast_costs[e] == c for e, c in slow_costs.items())
     assert fast.g[fast.v_bot] == pytest.approx(slow.g[slow.v_bot], rel=1e-12)
+
+
+@pytest.mark.parametrize("epsilon", [0.0, 0.05])
+def test_widespread_moves_of_an_exact_tree_are_repaired_by_a_partial_search(
+    epsilon, monkeypatch
+) -> None:
+    """Fraction 0: every move is one search. The first (the grown tree is only
+    epsilon-consistent) is a whole recompute, the next ones repair the changed part only
+    (RRTX.repair); every node's cost-to-goal stays exact. Growth (node by node) makes the
+    tree inexact again: the next move is a whole recompute. (The cap on the nodes a
+    partial search may have to recost is lifted here; with a cap of 0 every move is a
+    whole recompute.)"""
+    monkeypatch.setattr(rrtx_module, "_REPAIR_MAX_LOST", 1.0)
+    tree = cached_tree(epsilon)
+    path = tree.tree_path(tree.v_bot)
+    ids = [tree.add_obstacle(tree.X[path[k]] + 0.4, 0.2) for k in (1, len(path) // 2)]
+    tree.cfg = dataclasses.replace(tree.cfg, recompute_fraction=0.0)
+    rng = np.random.default_rng(3)
+    recomputes = []
+    for step in range(8):
+        if step == 5:
+            tree.grow(30)
+        before = tree.counters.recomputed
+        apply_event(tree, ("move", 0.4), rng)
+        recomputes.append(tree.counters.recomputed > before)
+        check_tree(tree)
+        check_every_node(tree)
+    assert recomputes == [True, False, False, False, False, True, False, False]
+    assert tree.counters.repaired > 0 and len(ids) == 2
+    monkeypatch.setattr(rrtx_module, "_REPAIR_MAX_LOST", 0.0)
+    repaired = tree.counters.repaired
+    for _ in range(2):
+        apply_event(tree, ("move", 0.4), rng)
+        check_every_node(tree)
+    assert tree.counters.repaired == repaired
 
 
 def test_discs_swapping_places_change_nothing() -> None:

@@ -1,10 +1,13 @@
 """RRTX's edge table: the grid's disc queries against a brute-force numpy check, row reuse,
-the subtree mask against a walk over children, the shortest paths against scipy's."""
+the subtree mask against a walk over children, the shortest paths and their partial
+repair against scipy's."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -230,3 +233,44 @@ def test_shortest_paths_match_scipy_with_zero_edges_after_blocks_drops_and_adds(
         assert succ[0] == -1 and dist[0] == 0.0
     assert unreachable > 0  # the cut-off node (step 3) at least
     assert table.live[rows].all() and len(rows) == len(pairs) - 25
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 50), density=st.floats(0.02, 0.4),
+       block=st.floats(0.0, 0.5), free=st.floats(0.0, 1.0))  # fmt: skip
+def test_repair_paths_equal_a_fresh_search_after_blocks_and_frees(seed, n, density, block, free):
+    """A batch applied to exact shortest paths: rows blocked (their starts' subtrees lose
+    their paths when it was the parent edge) and blocked rows freed. The repair equals a
+    fresh search and scipy's, exactly; successors are stored edges giving the distance."""
+    rng = np.random.default_rng(seed)
+    pairs = np.array([(a, b) for a in range(n) for b in range(n) if a != b])
+    pairs = pairs[rng.uniform(size=len(pairs)) < density]
+    k = len(pairs)
+    table = EdgeTable(capacity=8)
+    cost = rng.uniform(0.0, 3.0, k)
+    cost[rng.uniform(size=k) < 0.1] = 0.0  # zero-cost edges, as the virtual root's
+    ends = np.zeros((k, 2))
+    rows = table.add(pairs[:, 0], pairs[:, 1], cost, cost, np.zeros(k, bool), ends, ends)
+    table.set_cost(rows[rng.uniform(size=k) < 0.2], np.inf)  # blocked before the batch
+    dist, succ = table.shortest_paths(n, 0)
+    was_blocked = np.isinf(table.cost[rows])
+    blocked = rows[~was_blocked & (rng.uniform(size=k) < block)]
+    freed = rows[was_blocked & (rng.uniform(size=k) < free)]
+    table.set_cost(blocked, np.inf)
+    table.set_cost(freed, table.base[freed])
+    v = table.v[blocked]
+    lost = subtree_mask(succ, n, v[succ[v] == table.u[blocked]])
+    dist[lost], succ[lost] = np.inf, -1
+    changed = table.repair_paths(dist, succ, lost, freed)
+    fresh, _ = table.shortest_paths(n, 0)
+    c = table.cost[rows]
+    ok = np.isfinite(c)
+    oracle = dijkstra(csr_matrix((c[ok], (pairs[ok, 1], pairs[ok, 0])), shape=(n, n)), indices=0)
+    assert np.array_equal(dist, fresh) and np.array_equal(dist, oracle)
+    assert changed[lost].all()
+    edge = {(a, b): w for a, b, w in zip(pairs[:, 0].tolist(), pairs[:, 1].tolist(), c.tolist())}
+    for x in range(1, n):
+        if np.isinf(dist[x]):
+            assert succ[x] == -1
+        else:
+            assert dist[x] == dist[succ[x]] + edge[(x, int(succ[x]))]

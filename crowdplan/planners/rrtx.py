@@ -62,7 +62,23 @@ batch skips the loop; and after it, in ``_finish_batch``, once the orphans' subt
 known (one orphaned trunk edge can orphan most of the tree). :meth:`RRTX.move_obstacles`
 decides once, before anything changes, from the subtrees below the newly blocked parent
 edges and the freed edges' starts; below the fraction it keeps Otte's order (restores,
-then blocks). Everything else (single obstacles, local cost changes, the robot's
+then blocks).
+
+On an *exact* tree (its last batch ended in such a search, and nothing changed it node
+by node since: no growth, no pruning, no node-by-node repair) every move is finished by
+a search, and a partial one, :meth:`RRTX.repair`: the nodes below the newly blocked
+parent edges lose their costs, each takes its best edge to a node that kept its path,
+each freed edge's start its cost through the freed edge, and a compiled Dijkstra from
+those (Ramalingam and Reps' repair of a shortest-path tree,
+:meth:`~crowdplan.planners.rrtx_graph.EdgeTable.repair_paths`) gives what the whole
+search gives, at the cost of the part that changed. When half the nodes or more lose
+their path, the whole search is cheaper and runs instead. In the plane with people as
+discs (the replanning benchmark's part 2, where the tree stops growing at
+``max_nodes``) the tree then stays exact from one update to the next: at 10,000 nodes
+and 20 people the update median went from 8.4 ms to 5.0 ms (quiet, one process), and
+the node-by-node updates below the fraction (a fifth of them, 30-40 ms each) are gone.
+The closed loop in space-time grows and prunes its tree at every update, so its
+refreshes are unchanged. Everything else (single obstacles, local cost changes, the robot's
 reconnection, pruning) keeps the paper's repair, and so does every batch below the
 fraction. Off by default; the navigator's closed-loop rules set 0.1 (measured, 2,000
 nodes, 20 turning people: update CPU median 0.045 s against 0.07-0.09 s node by node;
@@ -687,6 +703,11 @@ class RRTXConfig:
             raise InvalidArgument(f"space must be 'xy' or 'xyt', got {self.space!r}")
 
 
+#: A move that takes their path from this fraction of the nodes or more is finished by a
+#: whole recompute even on an exact tree: the partial search would then cost more.
+_REPAIR_MAX_LOST = 0.5
+
+
 @dataclass
 class RRTXCounters:
     """Work done, cumulative (the replanner reports per-update differences)."""
@@ -696,6 +717,7 @@ class RRTXCounters:
     popped: int = 0
     orphaned: int = 0
     recomputed: int = 0  # nodes set by whole-graph recomputations
+    repaired: int = 0  # nodes changed by partial ones (RRTX.repair)
     rewired: int = 0
     edges_recomputed: int = 0
     pruned: int = 0
@@ -766,6 +788,10 @@ class RRTX:
         self._qkey: dict[int, tuple[float, float]] = {}
         self._tick = 0
         self._orphans: list[int] = []
+        # g is the exact cost-to-goal and the queue holds nothing to repair: true after a
+        # shortest-path search, false after any node-by-node change (module notes,
+        # "Widespread changes"); a widespread move is then repaired by a partial search.
+        self._exact = False
         self.v_bot = -1
         self.robot: NDArray[np.float64] | None = None
         self.max_edge_xy = 0.0
@@ -929,6 +955,7 @@ class RRTX:
         if not self.orphan[v]:
             self.orphan[v] = True
             self._orphans.append(v)
+            self._exact = False
 
     # ------------------------------------------------------------ tree
     def make_parent_of(self, p: int, v: int) -> None:
@@ -967,6 +994,7 @@ class RRTX:
             c = cost[row] + lmc_v
             if self.lmc[u] > c:
                 self.lmc[u] = c
+                self._exact = False
                 self.make_parent_of(v, u)
                 self.counters.rewired += 1
                 if self.g[u] > self.lmc[u] + self.eps:
@@ -986,6 +1014,7 @@ class RRTX:
         if p >= 0:
             self.lmc[v] = best
             self.make_parent_of(p, v)
+            self._exact = False
 
     def reduce_inconsistency(self) -> None:
         """``reduceInconsistency``: pop until ``v_bot`` is consistent and ahead of the queue."""
@@ -1008,7 +1037,9 @@ class RRTX:
             if self.g[v] > self.lmc[v] + self.eps:
                 self.update_lmc(v, r)
                 self.rewire_neighbors(v, r)
-            self.g[v] = self.lmc[v]
+            if self.g[v] != self.lmc[v]:
+                self.g[v] = self.lmc[v]
+                self._exact = False
 
     def _orphan_subtrees(self) -> None:
         """First half of ``propagateDescendants``: orphan the subtrees of the orphans."""
@@ -1054,22 +1085,42 @@ class RRTX:
         dist, succ = self.edges.shortest_paths(self.n, ROOT)
         live = self.alive[: self.n]
         dist[~live] = INF
-        parent = np.where(live, succ, -1)
-        self.g[: self.n] = self.lmc[: self.n] = dist
-        moved = np.flatnonzero(parent != self.parent[: self.n])
+        succ[~live] = -1
+        self._adopt(np.arange(self.n), dist, succ)
+        self.counters.recomputed += int(live.sum())
+
+    def repair(self, lost: NDArray[np.bool_], freed: NDArray[np.int64]) -> None:
+        """What :meth:`recompute` gives, by a search over the changed part of the graph
+        only, for a batch of blocked and freed edges applied to an exact tree (module
+        notes, "Widespread changes"): the nodes that ``lost`` their tree path (mask over
+        ``0 .. n-1``: the subtrees below blocked parent edges) and those a ``freed`` row
+        makes cheaper are costed anew (compiled: :meth:`EdgeTable.repair_paths`)."""
+        n = self.n
+        dist, succ = self.g[:n].copy(), self.parent[:n].copy()
+        dist[lost], succ[lost] = INF, -1
+        changed = np.flatnonzero(self.edges.repair_paths(dist, succ, lost, freed))
+        self._adopt(changed, dist, succ)
+        self.counters.repaired += len(changed)
+
+    def _adopt(self, ids: NDArray[np.int64], dist: NDArray, succ: NDArray) -> None:
+        """Shortest paths ``dist``/``succ`` (over nodes ``0 .. n-1``) become ``g = lmc`` and
+        the parents of ``ids``; the queue and the orphan list end empty, the tree exact."""
+        old, new = self.parent[ids], succ[ids]
+        moved = old != new
         children = self.children  # updated where the parent changed: usually a few nodes
-        for v, old, p in zip(moved.tolist(), self.parent[moved].tolist(), parent[moved].tolist()):
-            if old >= 0:
-                children[old].discard(v)
+        for v, o, p in zip(ids[moved].tolist(), old[moved].tolist(), new[moved].tolist()):
+            if o >= 0:
+                children[o].discard(v)
             if p >= 0:
                 children[p].add(v)
-        self.parent[: self.n] = parent
+        self.g[ids] = self.lmc[ids] = dist[ids]
+        self.parent[ids] = new
         self.orphan[: self.n] = False
         self._orphans = []
         self.in_queue[: self.n] = False
         self._qkey.clear()
         self._heap.clear()
-        self.counters.recomputed += int(live.sum())
+        self._exact = True
 
     def _finish_batch(self) -> None:
         self._orphan_subtrees()
@@ -1128,6 +1179,7 @@ class RRTX:
             return -1
         v = self._new_node(x)
         self.lmc[v] = float(total[best])
+        self._exact = False
         self.make_parent_of(int(near[best]), v)
         outs = near[ok_out]
         self._add_edges(np.full(len(outs), v), outs, c_out[ok_out], s_out[ok_out], v)
@@ -1150,6 +1202,7 @@ class RRTX:
         near = self.near(x, r)
         v = self._new_node(x)
         self.lmc[v] = 0.0
+        self._exact = False
         self.make_parent_of(ROOT, v)
         one = np.array([v])
         self._add_edges(one, np.array([ROOT]), np.zeros(1), np.zeros(1, bool), v)
@@ -1333,6 +1386,7 @@ class RRTX:
 
     def _cost_changed(self, v: int, u: int, new: float, old: float) -> None:
         """Repair after edge ``(v, u)``'s current cost went from ``old`` to ``new``."""
+        self._exact = False  # e.g. a parent rise within the orphan threshold keeps lmc
         if new < old:  # like removeObstacle, with updateLMC's guards
             if not self.orphan[u] and self.parent[u] != v and self.lmc[v] > new + self.lmc[u]:
                 self.lmc[v] = new + self.lmc[u]
@@ -1429,27 +1483,38 @@ class RRTX:
             changes.append((self.obstacles[oid], new))
             self.obstacles[oid] = new
         freed, blocked = self._recount(changes)
-        widespread = self._widespread_moves(freed, blocked)
+        lost = self._widespread_moves(freed, blocked)
         starts = self._unblock(freed)
-        if widespread:
+        if lost is not None:
             self._block(blocked, orphan=False)
-            self.recompute()
+            if self._exact and lost.sum() < _REPAIR_MAX_LOST * self.n_alive:
+                self.repair(lost, freed)
+            else:
+                self.recompute()
             return
         self._restore_starts(starts)
         self._block(blocked)
         self._finish_batch()
 
-    def _widespread_moves(self, freed: NDArray[np.int64], blocked: NDArray[np.int64]) -> bool:
-        """Whether moving obstacles would repair at least ``recompute_fraction`` of the live
-        nodes: the subtrees below newly blocked parent edges plus the freed edges' starts."""
+    def _widespread_moves(
+        self, freed: NDArray[np.int64], blocked: NDArray[np.int64]
+    ) -> NDArray[np.bool_] | None:
+        """The nodes whose tree path a move blocks (the subtrees below newly blocked parent
+        edges), when the move is to be finished by a search: with ``recompute_fraction``
+        set, always on an exact tree (a partial search, :meth:`repair`), else if it would
+        repair at least that fraction of the live nodes (those and the freed edges'
+        starts); None: repaired node by node."""
         frac = self.cfg.recompute_fraction
         if frac is None:
-            return False
+            return None
         E = self.edges
         v = E.v[blocked]
-        hit = subtree_mask(self.parent, self.n, v[self.parent[v] == E.u[blocked]])
-        hit[E.v[freed]] = True
-        return int(hit.sum()) >= frac * self.n_alive
+        lost = subtree_mask(self.parent, self.n, v[self.parent[v] == E.u[blocked]])
+        if self._exact:
+            return lost
+        touched = lost.copy()
+        touched[E.v[freed]] = True
+        return lost if int(touched.sum()) >= frac * self.n_alive else None
 
     def remove_obstacle(self, oid: int) -> None:
         """``removeObstacle``: restore the edges no other obstacle blocks, ``updateLMC``, reduce."""
@@ -1496,6 +1561,7 @@ class RRTX:
         self.alive[v] = False
         self.n_alive -= 1
         self.g[v] = self.lmc[v] = INF
+        self._exact = False
         if self.v_bot == v:
             self.v_bot = -1
 
@@ -2299,7 +2365,9 @@ def _counts(tree: RRTX | None) -> dict[str, int]:
 
 def _diff(before: dict[str, int], after: dict[str, int]) -> dict[str, Any]:
     out: dict[str, Any] = {k: v - before.get(k, 0) for k, v in after.items()}
-    out["nodes_repaired"] = sum(out.get(k, 0) for k in ("popped", "orphaned", "recomputed"))
+    out["nodes_repaired"] = sum(
+        out.get(k, 0) for k in ("popped", "orphaned", "recomputed", "repaired")
+    )
     return out
 
 

@@ -223,6 +223,87 @@ def _dijkstra_to_root(indptr, tails, cost, n, root):
     return dist, succ
 
 
+@nb.njit(cache=True, nogil=True)
+def _transpose(indptr, tails, n):
+    """The edges grouped by their start instead: for ``j`` in ``out_ptr[x] .. out_ptr[x +
+    1]``, ``heads[j]`` is the end ``u`` of an edge ``x -> u`` and ``pos[j]`` its index in
+    ``tails`` (and in the cost array beside it)."""
+    out_ptr = np.zeros(n + 1, np.int64)
+    for k in range(len(tails)):
+        out_ptr[tails[k] + 1] += 1
+    for x in range(n):
+        out_ptr[x + 1] += out_ptr[x]
+    fill = out_ptr[:-1].copy()
+    heads = np.empty(len(tails), tails.dtype)
+    pos = np.empty(len(tails), np.int64)
+    for u in range(n):
+        for k in range(indptr[u], indptr[u + 1]):
+            x = tails[k]
+            heads[fill[x]] = u
+            pos[fill[x]] = k
+            fill[x] += 1
+    return out_ptr, heads, pos
+
+
+@nb.njit(cache=True, nogil=True)
+def _repair_to_root(indptr, tails, cost, out_ptr, heads, pos, dist, succ, lost, offers,
+                    offer_costs):  # fmt: skip
+    """Lower ``dist``/``succ`` (in place) to the shortest paths to the root after a batch of
+    changes, where ``dist`` was exact before it and is now inf on the nodes that ``lost``
+    their path (the subtrees below blocked parent edges) and unchanged elsewhere (still
+    the cost of a path that is free). Only two kinds of node can then improve at first:
+    one that lost its path, through an edge to a node that kept one, and the start of an
+    edge that got cheaper (``offers``: (start, end) pairs, ``offer_costs`` their costs).
+    Both are given their best such value and queued; a Dijkstra runs from them, relaxing
+    as :func:`_dijkstra_to_root` does. Every queued value is a free path's cost, so the
+    pops come in increasing order and each node's last improvement is final (Ramalingam
+    and Reps' repair of a shortest-path tree). Returns which nodes changed."""
+    n = len(dist)
+    changed = lost.copy()
+    # Pushes: a seed per node and per offer, then at most one per relaxation (each node
+    # is relaxed from once: its pop at the final value; later entries are stale).
+    cap = n + len(offers) + len(tails) + 1
+    heap_d = np.empty(cap)
+    heap_v = np.empty(cap, np.int64)
+    size = 0
+    for x in range(n):
+        if not lost[x]:
+            continue
+        best, via = np.inf, -1
+        for j in range(out_ptr[x], out_ptr[x + 1]):
+            u = heads[j]
+            c = cost[pos[j]] + dist[u]  # inf through a lost node
+            if c < best:
+                best, via = c, u
+        if via >= 0:
+            dist[x], succ[x] = best, via
+            _sift_up(heap_d, heap_v, size, best, x)
+            size += 1
+    for i in range(len(offers)):
+        x, u = offers[i, 0], offers[i, 1]
+        c = offer_costs[i] + dist[u]
+        if c < dist[x]:
+            dist[x], succ[x], changed[x] = c, u, True
+            _sift_up(heap_d, heap_v, size, c, x)
+            size += 1
+    while size:
+        d, u = heap_d[0], heap_v[0]
+        size -= 1
+        _sift_down(heap_d, heap_v, size, heap_d[size], heap_v[size])
+        if d > dist[u]:
+            continue
+        for k in range(indptr[u], indptr[u + 1]):
+            x = tails[k]
+            c = d + cost[k]
+            if c < dist[x]:
+                dist[x] = c
+                succ[x] = u
+                changed[x] = True
+                _sift_up(heap_d, heap_v, size, c, x)
+                size += 1
+    return changed
+
+
 @nb.njit(cache=True, nogil=True, inline="always")
 def _sift_up(heap_d, heap_v, pos, d, v):
     """Insert (d, v) at the heap's end ``pos`` and move it up."""
@@ -287,6 +368,13 @@ class _Structure:
     tails: NDArray
     cost: NDArray[np.float64]
     position: NDArray[np.int64]
+    _out: tuple[NDArray, NDArray, NDArray] | None = None  # see out_edges
+
+    def out_edges(self) -> tuple[NDArray, NDArray, NDArray]:
+        """The rows grouped by their start (``_transpose``; made on first use)."""
+        if self._out is None:
+            self._out = _transpose(self.indptr, self.tails, self.n)
+        return self._out
 
     @classmethod
     def build(cls, rows: NDArray[np.int64], u: NDArray, v: NDArray, cost: NDArray,
@@ -434,11 +522,34 @@ class EdgeTable:
         path (-1: the root, or no path; unreachable: inf). Blocked edges (cost inf) are
         never taken; zero-cost edges are. The graph's structure is kept until an edge is
         added (or ``n`` changes)."""
+        st = self._structure_for(n)
+        return _dijkstra_to_root(st.indptr, st.tails, st.cost, n, root)
+
+    def repair_paths(
+        self,
+        dist: NDArray[np.float64],
+        succ: NDArray[np.int64],
+        lost: NDArray[np.bool_],
+        cheaper: NDArray[np.int64],
+    ) -> NDArray[np.bool_]:
+        """Bring ``dist``/``succ`` (cost-to-root and next node of nodes ``0 .. n-1``, as
+        :meth:`shortest_paths` returns them) up to date in place after costs changed: they
+        were exact before, the nodes that ``lost`` their path are set to inf and -1 by the
+        caller, and ``cheaper`` holds the rows whose cost fell. The result equals
+        :meth:`shortest_paths`' (ties may take another successor), at the cost of the
+        part of the graph that changed; returns the mask of nodes that changed."""
+        n = len(dist)
+        st = self._structure_for(n)
+        cheaper = np.asarray(cheaper, dtype=np.int64).reshape(-1)
+        offers = np.stack([self.v[cheaper], self.u[cheaper]], axis=1)
+        return _repair_to_root(st.indptr, st.tails, st.cost, *st.out_edges(), dist, succ,
+                               lost, offers, self._cost[cheaper])  # fmt: skip
+
+    def _structure_for(self, n: int) -> _Structure:
         if self._structure is None or self._structure.n != n:
             self._structure = _Structure.build(self.live_rows(), self.u, self.v, self._cost,
                                                n, self.m)  # fmt: skip
-        st = self._structure
-        return _dijkstra_to_root(st.indptr, st.tails, st.cost, n, root)
+        return self._structure
 
     def live_rows(self) -> NDArray[np.int64]:
         """The rows of the stored edges, ascending."""
