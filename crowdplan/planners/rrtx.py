@@ -74,15 +74,17 @@ those (Ramalingam and Reps' repair of a shortest-path tree,
 search gives, at the cost of the part that changed. When half the nodes or more lose
 their path, the whole search is cheaper and runs instead. In the plane with people as
 discs (the replanning benchmark's part 2, where the tree stops growing at
-``max_nodes``) the tree then stays exact from one update to the next: at 10,000 nodes
-and 20 people the update median went from 8.4 ms to 5.0 ms (quiet, one process), and
-the node-by-node updates below the fraction (a fifth of them, 30-40 ms each) are gone.
-The closed loop in space-time grows and prunes its tree at every update, so its
-refreshes are unchanged. Everything else (single obstacles, local cost changes, the robot's
-reconnection, pruning) keeps the paper's repair, and so does every batch below the
-fraction. Off by default; the navigator's closed-loop rules set 0.1 (measured, 2,000
-nodes, 20 turning people: update CPU median 0.045 s against 0.07-0.09 s node by node;
-0.5 left most batches to the repair, 0.07-0.08 s). The property tests run both ways
+``max_nodes``) the tree then stays exact from one update to the next. Measured there
+(20 people, 60 updates, old and new code side by side, ``benchmarks/README.md``): update
+median / p95 at 10,000 nodes 10.3 / 46 ms -> 8.0 / 15 ms, at 5,000 nodes 5.1 / 33 ->
+3.7 / 7.5 ms (the p95 was the node-by-node repairs below the fraction); in the first 25
+updates, where most moves take the path from half the tree, no gain. The closed loop in
+space-time grows and prunes its tree at every update, so its refreshes are unchanged.
+Everything else (single obstacles, local cost changes, the robot's reconnection,
+pruning) keeps the paper's repair, and so does every batch below the fraction on a tree
+that is not exact. Off by default; the navigator's closed-loop rules set 0.1 (measured,
+2,000 nodes, 20 turning people: update CPU median 0.045 s against 0.07-0.09 s node by
+node; 0.5 left most batches to the repair, 0.07-0.08 s). The property tests run both ways
 against scipy.
 
 Deviation from the transcribed pseudo-code: ``cullNeighbors`` drops a

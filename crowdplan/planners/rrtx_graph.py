@@ -194,33 +194,40 @@ def _bucket(cells, ncells):
 @nb.njit(cache=True, nogil=True)
 def _dijkstra_to_root(indptr, tails, cost, n, root):
     """Dijkstra from ``root`` over edges ``tails[k] -> u`` of cost ``cost[k]`` (inf for
-    blocked and dropped edges) for ``k`` in ``indptr[u] .. indptr[u + 1]``, with a binary
-    heap of (distance, node) entries; stale entries are skipped when popped. A node's
-    distance and successor change only on a strictly shorter path (the first found wins a
-    tie)."""
+    blocked and dropped edges) for ``k`` in ``indptr[u] .. indptr[u + 1]`` (see
+    :func:`_settle`)."""
     dist = np.full(n, np.inf)
     succ = np.full(n, -1, np.int64)
-    done = np.zeros(n, np.bool_)
     heap_d = np.empty(len(tails) + 1)
     heap_v = np.empty(len(tails) + 1, np.int64)
     dist[root] = 0.0
-    heap_d[0], heap_v[0], size = 0.0, root, 1
+    heap_d[0], heap_v[0] = 0.0, root
+    _settle(indptr, tails, cost, dist, succ, np.zeros(n, np.bool_), heap_d, heap_v, 1)
+    return dist, succ
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _settle(indptr, tails, cost, dist, succ, changed, heap_d, heap_v, size):
+    """Dijkstra's loop on a binary heap of (distance, node) entries (the first ``size``):
+    pop the nearest, relax the edges into it; stale entries (a node improved since) are
+    skipped when popped. A node's distance and successor change (and ``changed`` is set)
+    only on a strictly shorter path: the first found wins a tie. The heap must hold a
+    push per improvement (one per relaxation at most, with costs >= 0)."""
     while size:
         d, u = heap_d[0], heap_v[0]
         size -= 1
         _sift_down(heap_d, heap_v, size, heap_d[size], heap_v[size])
-        if done[u]:
+        if d > dist[u]:
             continue
-        done[u] = True
         for k in range(indptr[u], indptr[u + 1]):
             x = tails[k]
             c = d + cost[k]
             if c < dist[x]:
                 dist[x] = c
                 succ[x] = u
+                changed[x] = True
                 _sift_up(heap_d, heap_v, size, c, x)
                 size += 1
-    return dist, succ
 
 
 @nb.njit(cache=True, nogil=True)
@@ -254,10 +261,10 @@ def _repair_to_root(indptr, tails, cost, out_ptr, heads, pos, dist, succ, lost, 
     the cost of a path that is free). Only two kinds of node can then improve at first:
     one that lost its path, through an edge to a node that kept one, and the start of an
     edge that got cheaper (``offers``: (start, end) pairs, ``offer_costs`` their costs).
-    Both are given their best such value and queued; a Dijkstra runs from them, relaxing
-    as :func:`_dijkstra_to_root` does. Every queued value is a free path's cost, so the
-    pops come in increasing order and each node's last improvement is final (Ramalingam
-    and Reps' repair of a shortest-path tree). Returns which nodes changed."""
+    Both are given their best such value and queued, and Dijkstra's loop runs from them
+    (:func:`_settle`). Every queued value is a free path's cost, so the pops come in
+    increasing order and each node's last improvement is final (Ramalingam and Reps'
+    repair of a shortest-path tree). Returns which nodes changed."""
     n = len(dist)
     changed = lost.copy()
     # Pushes: a seed per node and per offer, then at most one per relaxation (each node
@@ -286,21 +293,7 @@ def _repair_to_root(indptr, tails, cost, out_ptr, heads, pos, dist, succ, lost, 
             dist[x], succ[x], changed[x] = c, u, True
             _sift_up(heap_d, heap_v, size, c, x)
             size += 1
-    while size:
-        d, u = heap_d[0], heap_v[0]
-        size -= 1
-        _sift_down(heap_d, heap_v, size, heap_d[size], heap_v[size])
-        if d > dist[u]:
-            continue
-        for k in range(indptr[u], indptr[u + 1]):
-            x = tails[k]
-            c = d + cost[k]
-            if c < dist[x]:
-                dist[x] = c
-                succ[x] = u
-                changed[x] = True
-                _sift_up(heap_d, heap_v, size, c, x)
-                size += 1
+    _settle(indptr, tails, cost, dist, succ, changed, heap_d, heap_v, size)
     return changed
 
 
