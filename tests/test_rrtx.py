@@ -845,7 +845,8 @@ def test_horizon_slack_fits_the_window_to_the_goal() -> None:
     planner = RRTXReplanner(grid, goal=(7.5, 2.0), robot_radius=0.3, config=cfg)
     assert planner.time_horizon == 5.0  # until the first update
     path = planner.update((0.5, 2.0, 0.0), None, 0.0)
-    length = rrtx_module._static_length(grid, np.array([0.5, 2.0]), planner.goal, 0.3, "occupied")
+    length, _ = rrtx_module._static_length(grid, np.array([0.5, 2.0]), planner.goal, 0.3,
+                                           "occupied")  # fmt: skip
     assert length > 7.0
     window = 1.5 * length / cfg.v_max
     assert planner.time_horizon == pytest.approx(window, rel=1e-12)

@@ -260,7 +260,6 @@ def test_repair_paths_equal_a_fresh_search_after_blocks_and_frees(seed, n, densi
     table.set_cost(freed, table.base[freed])
     v = table.v[blocked]
     lost = subtree_mask(succ, n, v[succ[v] == table.u[blocked]])
-    dist[lost], succ[lost] = np.inf, -1
     changed = table.repair_paths(dist, succ, lost, freed)
     fresh, _ = table.shortest_paths(n, 0)
     c = table.cost[rows]

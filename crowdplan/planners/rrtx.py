@@ -1099,7 +1099,6 @@ class RRTX:
         makes cheaper are costed anew (compiled: :meth:`EdgeTable.repair_paths`)."""
         n = self.n
         dist, succ = self.g[:n].copy(), self.parent[:n].copy()
-        dist[lost], succ[lost] = INF, -1
         changed = np.flatnonzero(self.edges.repair_paths(dist, succ, lost, freed))
         self._adopt(changed, dist, succ)
         self.counters.repaired += len(changed)
@@ -1485,7 +1484,7 @@ class RRTX:
             changes.append((self.obstacles[oid], new))
             self.obstacles[oid] = new
         freed, blocked = self._recount(changes)
-        lost = self._widespread_moves(freed, blocked)
+        lost = self._lost_for_search(freed, blocked)
         starts = self._unblock(freed)
         if lost is not None:
             self._block(blocked, orphan=False)
@@ -1498,7 +1497,7 @@ class RRTX:
         self._block(blocked)
         self._finish_batch()
 
-    def _widespread_moves(
+    def _lost_for_search(
         self, freed: NDArray[np.int64], blocked: NDArray[np.int64]
     ) -> NDArray[np.bool_] | None:
         """The nodes whose tree path a move blocks (the subtrees below newly blocked parent
@@ -2313,13 +2312,8 @@ class RRTXReplanner:
         cached = self._static
         if cached is not None and float(np.hypot(*(cached[0] - xy))) <= 1.0:
             return cached[1], cached[2]
-        try:
-            length: float | None = _static_length(
-                self.grid, xy, self.goal, self.robot_radius, self.space.unknown
-            )
-            why = ""
-        except PlanningError as exc:
-            length, why = None, str(exc)
+        length, why = _static_length(self.grid, xy, self.goal, self.robot_radius,
+                                     self.space.unknown)  # fmt: skip
         self._static = (xy.copy(), length, why)
         return length, why
 
@@ -2343,13 +2337,16 @@ class RRTXReplanner:
 
 def _static_length(
     grid: OccupancyGrid, start: NDArray, goal: NDArray, robot_radius: float, unknown: UnknownPolicy
-) -> float:
-    """Length of grid A*'s path from ``start`` to ``goal`` (raises :class:`PlanningError`)."""
+) -> tuple[float | None, str]:
+    """Length of grid A*'s path from ``start`` to ``goal``, or None and why there is none."""
     from crowdplan.planners.astar import AStar
 
     problem = Problem(grid, tuple(start[:2]), tuple(goal[:2]), robot_radius=robot_radius,
                       unknown=unknown)  # fmt: skip
-    return AStar().plan(problem).length
+    try:
+        return AStar().plan(problem).length, ""
+    except PlanningError as exc:
+        return None, str(exc)
 
 
 def _window(cfg: RRTXConfig, length: float | None) -> float:
@@ -2408,13 +2405,9 @@ class RRTXPlanner:
             pose = start.copy()
         else:
             window = cfg.time_horizon
-            if cfg.horizon_slack is not None:
-                try:
-                    length: float | None = _static_length(
-                        problem.grid, start, goal, problem.robot_radius, problem.unknown
-                    )
-                except PlanningError:  # RRTX finds none either and says so below
-                    length = None
+            if cfg.horizon_slack is not None:  # no static path: RRTX says so below
+                length, _ = _static_length(problem.grid, start, goal, problem.robot_radius,
+                                           problem.unknown)  # fmt: skip
                 window = _window(cfg, length)
             space = SpaceTimeSpace(
                 problem.grid,

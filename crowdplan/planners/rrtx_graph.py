@@ -256,7 +256,7 @@ def _transpose(indptr, tails, n):
 def _repair_to_root(indptr, tails, cost, out_ptr, heads, pos, dist, succ, lost, offers,
                     offer_costs):  # fmt: skip
     """Lower ``dist``/``succ`` (in place) to the shortest paths to the root after a batch of
-    changes, where ``dist`` was exact before it and is now inf on the nodes that ``lost``
+    changes, where ``dist`` was exact before it and is inf on the nodes that ``lost``
     their path (the subtrees below blocked parent edges) and unchanged elsewhere (still
     the cost of a path that is free). Only two kinds of node can then improve at first:
     one that lost its path, through an edge to a node that kept one, and the start of an
@@ -527,11 +527,12 @@ class EdgeTable:
     ) -> NDArray[np.bool_]:
         """Bring ``dist``/``succ`` (cost-to-root and next node of nodes ``0 .. n-1``, as
         :meth:`shortest_paths` returns them) up to date in place after costs changed: they
-        were exact before, the nodes that ``lost`` their path are set to inf and -1 by the
-        caller, and ``cheaper`` holds the rows whose cost fell. The result equals
+        were exact before the batch; ``lost`` marks the nodes whose path it blocked (here
+        set to inf and -1 first), ``cheaper`` holds the rows whose cost fell. The result equals
         :meth:`shortest_paths`' (ties may take another successor), at the cost of the
         part of the graph that changed; returns the mask of nodes that changed."""
         n = len(dist)
+        dist[lost], succ[lost] = np.inf, -1
         st = self._structure_for(n)
         cheaper = np.asarray(cheaper, dtype=np.int64).reshape(-1)
         offers = np.stack([self.v[cheaper], self.u[cheaper]], axis=1)
