@@ -5,7 +5,10 @@ Four parts (the default runs 1-3), on a 20 m x 8 m hall (robot radius 0.35 m, st
 the open hall the robot's direct edge to a goal node is already a near-optimal path,
 which no tree beats by much),
 people walking on straight lines (``--turn`` > 0: on circles, so their predictions go
-stale), the replanner called at 5 Hz and the robot moved along the returned path.
+stale) and bouncing off the hall's sides, so that all of them stay in it (``--crowd
+leave``: they walk out of it, the setting of the v2-v7 figures, in which 8 of 20 were
+left in the hall after 5 s and 1 after 12 s), the replanner called at 5 Hz and the
+robot moved along the returned path.
 Times are CPU seconds of this process (``time.process_time``; the planner is single
 threaded), medians over updates; every ratio compares runs of the same process.
 
@@ -88,13 +91,15 @@ from crowdplan.planners.rrtx_spaces import PlaneSpace
 START, GOAL = (1.0, 4.0), (19.0, 4.0)
 ROBOT_RADIUS = 0.35
 PERSON_RADIUS = 0.3
+HALL_SIZE = (20.0, 8.0)  # m, the extent of hall()
+STAY = True  # people bounce off the hall's sides (--crowd stay), set by main()
 HALL: OccupancyGrid  # the map of parts 1 and 2 (--map), set by main()
 RULES: dict = {}  # RRTXConfig fields of part 1 (--rules), set by main()
 PLANE_RECOMPUTE: float | None = None  # part 2's recompute_fraction, set by main()
 
 
 def hall(walls: bool = False) -> OccupancyGrid:
-    data = np.zeros((80, 200), np.int8)
+    data = np.zeros((round(HALL_SIZE[1] / 0.1), round(HALL_SIZE[0] / 0.1)), np.int8)
     if walls:
         data[0:55, 70:72] = 100
         data[25:80, 130:132] = 100
@@ -103,7 +108,8 @@ def hall(walls: bool = False) -> OccupancyGrid:
 
 def crowd(n: int, seed: int, t: float, turn: float = 0.0) -> Pedestrians:
     """People's true state at ``t``: straight lines, or circles at turn rates in [-turn, turn]
-    rad/s (``turn > 0``). Nobody starts within 1.5 m of the robot's start."""
+    rad/s (``turn > 0``), bouncing off the hall's sides (``STAY``; else walking out of
+    it). Nobody starts within 1.5 m of the robot's start."""
     rng = np.random.default_rng(seed)
     p0 = rng.uniform([2.5, 0.5], [18.0, 7.5], (n, 2))
     heading = rng.uniform(0, 2 * np.pi, n)
@@ -119,7 +125,20 @@ def crowd(n: int, seed: int, t: float, turn: float = 0.0) -> Pedestrians:
     )
     line = t * v
     pos = p0 + np.where(straight[:, None], line, arc)
+    if STAY:
+        pos, v = _bounce(pos, v)
     return Pedestrians(np.arange(n), pos, v, radii=PERSON_RADIUS)
+
+
+def _bounce(pos: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unbounded walks folded into the hall (discs inside its sides), as if each walker
+    bounced off the sides like a mirror: position folded per axis, velocity sign-flipped
+    on the mirrored stretches."""
+    lo = np.full(2, PERSON_RADIUS)
+    span = np.array(HALL_SIZE) - 2 * PERSON_RADIUS
+    u = np.mod(pos - lo, 2 * span)
+    back = u > span
+    return lo + np.where(back, 2 * span - u, u), np.where(back, -v, v)
 
 
 def _advance(path, t: float) -> np.ndarray:
@@ -458,6 +477,12 @@ def main() -> None:
     parser.add_argument("--nodes", type=int, nargs="+", default=[2000, 5000, 10000])
     parser.add_argument("--people", type=int, nargs="+", default=[10, 20])
     parser.add_argument("--updates", type=int, default=25)
+    parser.add_argument(
+        "--crowd",
+        choices=["stay", "leave"],
+        default="stay",
+        help="people bounce off the hall's sides, or walk out of it (the v2-v7 figures)",
+    )
     parser.add_argument("--turn", type=float, nargs="+", default=[0.0, 0.3])
     parser.add_argument("--scratch-runs", type=int, default=3)
     parser.add_argument("--scratch-limit", type=float, default=60.0)
@@ -473,13 +498,14 @@ def main() -> None:
     if args.quick:
         args.nodes, args.updates, args.seeds, args.samples = [2000], 8, 3, [1000]
         args.scratch_runs, args.scratch_limit = 1, 20.0
-    global HALL, RULES, PLANE_RECOMPUTE
+    global HALL, RULES, PLANE_RECOMPUTE, STAY
     PLANE_RECOMPUTE = args.recompute_fraction
+    STAY = args.crowd == "stay"
     HALL = hall(walls=args.map == "walls")
     # The fixed 60 s window of the v3-v6 figures: the closed-loop rules' horizon_slack
     # would widen it to 63.3 s on the walled hall (1.5 x 21.1 m at 0.5 m/s).
     RULES = {**RRTX_CLOSED_LOOP, "horizon_slack": None} if args.rules == "closed-loop" else {}
-    print(f"parts 1-2 on {HALL.name}; part 1 rules: {args.rules} {RULES}")
+    print(f"parts 1-2 on {HALL.name}, people who {args.crowd}; part 1 rules: {args.rules} {RULES}")
     warm_up()
     results: dict[str, list[dict]] = {}
     if 1 in args.parts:
@@ -569,6 +595,7 @@ def main() -> None:
             {
                 "argv": sys.argv[1:],
                 "rules": args.rules,
+                "crowd": args.crowd,
                 "config": {k: repr(v) for k, v in RULES.items()},
             }
         ]
