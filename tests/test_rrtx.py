@@ -79,7 +79,8 @@ def dijkstra_cost_to_goal(tree: RRTX) -> np.ndarray:
 
 
 def check_tree(tree: RRTX) -> None:
-    """Acyclic; finite parent edges; children sets mirror parents; no orphan left."""
+    """Acyclic; finite parent edges to live nodes; no parent kept by a deleted node (the
+    children are read off the parents); no orphan left."""
     alive = np.flatnonzero(tree.alive[: tree.n])
     assert not tree.orphan[: tree.n].any()
     for v in alive:
@@ -87,14 +88,13 @@ def check_tree(tree: RRTX) -> None:
         if p >= 0:
             assert tree.alive[p]
             assert np.isfinite(tree.edge_cost(v, p)), f"parent edge of {v} is blocked"
-            assert v in tree.children[p]
         seen, x = set(), v
         while x >= 0:
             assert x not in seen, f"cycle through {x}"
             seen.add(x)
             x = tree.parent[x]
-        for c in tree.children[v]:
-            assert tree.parent[c] == v
+    dead = ~tree.alive[: tree.n]
+    assert np.all(tree.parent[: tree.n][dead] == -1)
 
 
 def check_bot(tree: RRTX) -> None:
@@ -288,7 +288,12 @@ def test_widespread_moves_of_an_exact_tree_are_repaired_by_a_partial_search(
     tree inexact again: the next move is a whole recompute. (The cap on the nodes a
     partial search may have to recost is lifted here; with a cap of 0 every move is a
     whole recompute.)"""
-    monkeypatch.setattr(rrtx_module, "_REPAIR_MAX_LOST", 1.0)
+    monkeypatch.setattr(rrtx_module, "_REPAIR_MAX_REGION", 1.0)
+    estimates = []  # what _repair_region said before each partial search
+    estimate = RRTX._repair_region
+    monkeypatch.setattr(
+        RRTX, "_repair_region", lambda *a: estimates.append(estimate(*a)) or estimates[-1]
+    )
     tree = cached_tree(epsilon)
     path = tree.tree_path(tree.v_bot)
     ids = [tree.add_obstacle(tree.X[path[k]] + 0.4, 0.2) for k in (1, len(path) // 2)]
@@ -298,14 +303,18 @@ def test_widespread_moves_of_an_exact_tree_are_repaired_by_a_partial_search(
     for step in range(8):
         if step == 5:
             tree.grow(30)
-        before = tree.counters.recomputed
+        before, repaired, asked = tree.counters.recomputed, tree.counters.repaired, len(estimates)
         apply_event(tree, ("move", 0.4), rng)
         recomputes.append(tree.counters.recomputed > before)
+        if not recomputes[-1]:
+            # A lower bound on the nodes the repair costs anew.
+            assert len(estimates) == asked + 1
+            assert 0 < estimates[-1] <= tree.counters.repaired - repaired
         check_tree(tree)
         check_every_node(tree)
     assert recomputes == [True, False, False, False, False, True, False, False]
     assert tree.counters.repaired > 0 and len(ids) == 2
-    monkeypatch.setattr(rrtx_module, "_REPAIR_MAX_LOST", 0.0)
+    monkeypatch.setattr(rrtx_module, "_REPAIR_MAX_REGION", 0.0)
     repaired = tree.counters.repaired
     for _ in range(2):
         apply_event(tree, ("move", 0.4), rng)
@@ -853,7 +862,7 @@ def test_horizon_slack_fits_the_window_to_the_goal() -> None:
     assert path.stats["time_horizon"] == planner.time_horizon
     assert path.valid and path.positions[-1].tolist() == [7.5, 2.0]
     assert length / cfg.v_max <= path.times[-1] <= window
-    goal_times = planner.tree.X[sorted(planner.tree.children[ROOT]), 2]
+    goal_times = planner.tree.X[planner.tree.children_of(ROOT), 2]
     assert goal_times.max() == pytest.approx(np.floor(window / cfg.goal_dt) * cfg.goal_dt)
     # Later updates keep the window; a window already long enough is not changed.
     assert planner.update(path.positions[1], None, 0.2).stats["time_horizon"] == window

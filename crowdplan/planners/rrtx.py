@@ -71,8 +71,12 @@ parent edges lose their costs, each takes its best edge to a node that kept its 
 each freed edge's start its cost through the freed edge, and a compiled Dijkstra from
 those (Ramalingam and Reps' repair of a shortest-path tree,
 :meth:`~crowdplan.planners.rrtx_graph.EdgeTable.repair_paths`) gives what the whole
-search gives, at the cost of the part that changed. When half the nodes or more lose
-their path, the whole search is cheaper and runs instead. In the plane with people as
+search gives, at the cost of the part that changed. When half the nodes or more would
+be costed anew (those that lost their path, and the subtrees below freed edges that beat
+their start's cost: :meth:`RRTX._repair_region`, a lower bound), the whole search is
+cheaper and runs instead (measured: with 20 people staying in the hall, the partial
+search recosted ~60% of a 10k-node tree at 1.0-2.5x the whole search's time when only the
+lost nodes were counted). In the plane with people as
 discs (the replanning benchmark's part 2, where the tree stops growing at
 ``max_nodes``) the tree then stays exact from one update to the next. Measured there
 (20 people, 60 updates, old and new code side by side, ``benchmarks/README.md``): update
@@ -705,9 +709,10 @@ class RRTXConfig:
             raise InvalidArgument(f"space must be 'xy' or 'xyt', got {self.space!r}")
 
 
-#: A move that takes their path from this fraction of the nodes or more is finished by a
-#: whole recompute even on an exact tree: the partial search would then cost more.
-_REPAIR_MAX_LOST = 0.5
+#: A move that changes the paths of this fraction of the nodes or more (estimated:
+#: :meth:`RRTX._repair_region`) is finished by a whole recompute even on an exact tree:
+#: the partial search would then cost more.
+_REPAIR_MAX_REGION = 0.5
 
 
 @dataclass
@@ -774,7 +779,6 @@ class RRTX:
         self.alive = np.zeros(cap, dtype=bool)
         self.orphan = np.zeros(cap, dtype=bool)
         self.in_queue = np.zeros(cap, dtype=bool)
-        self.children: list[set[int]] = []
         # Neighbour sets map each neighbour to the row of the edge in self.edges.
         self.out0: list[dict[int, int]] = []  # N0+(v): original out-neighbours
         self.outr: list[dict[int, int]] = []  # Nr+(v): running out-neighbours
@@ -839,7 +843,6 @@ class RRTX:
         self.X[v] = state
         self.alive[v] = True
         self.n_alive += 1
-        self.children.append(set())
         for sets in (self.out0, self.outr, self.in0, self.inr):
             sets.append({})
         if indexed:
@@ -961,12 +964,13 @@ class RRTX:
 
     # ------------------------------------------------------------ tree
     def make_parent_of(self, p: int, v: int) -> None:
-        """``makeParentOf``: ``p+(v) = p`` with both children sets updated."""
-        old = self.parent[v]
-        if old >= 0:
-            self.children[old].discard(v)
+        """``makeParentOf``: ``p+(v) = p`` (children are read off the parent array, not
+        stored: :meth:`children_of`)."""
         self.parent[v] = p
-        self.children[p].add(v)
+
+    def children_of(self, v: int) -> NDArray[np.int64]:
+        """The nodes whose parent is ``v``, ascending."""
+        return np.flatnonzero(self.parent[: self.n] == v)
 
     def radius(self) -> float:
         """``shrinkingBallRadius``: ``min(delta, gamma (log n / n)^(1/d))``, n live nodes."""
@@ -1044,14 +1048,14 @@ class RRTX:
                 self._exact = False
 
     def _orphan_subtrees(self) -> None:
-        """First half of ``propagateDescendants``: orphan the subtrees of the orphans."""
-        stack = list(self._orphans)
-        while stack:  # transitive closure of the children sets
-            v = stack.pop()
-            for c in self.children[v]:
-                if not self.orphan[c]:
-                    self.verify_orphan(c)
-                    stack.append(c)
+        """First half of ``propagateDescendants``: orphan the subtrees of the orphans (one
+        compiled pass over the parent array)."""
+        if not self._orphans:
+            return
+        below = subtree_mask(self.parent, self.n, np.array(self._orphans, dtype=np.int64))
+        below[: self.n] &= ~self.orphan[: self.n]
+        for c in np.flatnonzero(below).tolist():
+            self.verify_orphan(c)
 
     def propagate_descendants(self) -> None:
         """``propagateDescendants``: orphan whole subtrees and re-queue their boundary."""
@@ -1071,10 +1075,7 @@ class RRTX:
                     self.verify_queue(u)
         for v in orphans:
             self.g[v] = self.lmc[v] = INF
-            p = self.parent[v]
-            if p >= 0:
-                self.children[p].discard(v)
-                self.parent[v] = -1
+            self.parent[v] = -1
             self.orphan[v] = False
         self.counters.orphaned += len(orphans)
         self._orphans = []
@@ -1106,16 +1107,8 @@ class RRTX:
     def _adopt(self, ids: NDArray[np.int64], dist: NDArray, succ: NDArray) -> None:
         """Shortest paths ``dist``/``succ`` (over nodes ``0 .. n-1``) become ``g = lmc`` and
         the parents of ``ids``; the queue and the orphan list end empty, the tree exact."""
-        old, new = self.parent[ids], succ[ids]
-        moved = old != new
-        children = self.children  # updated where the parent changed: usually a few nodes
-        for v, o, p in zip(ids[moved].tolist(), old[moved].tolist(), new[moved].tolist()):
-            if o >= 0:
-                children[o].discard(v)
-            if p >= 0:
-                children[p].add(v)
         self.g[ids] = self.lmc[ids] = dist[ids]
-        self.parent[ids] = new
+        self.parent[ids] = succ[ids]
         self.orphan[: self.n] = False
         self._orphans = []
         self.in_queue[: self.n] = False
@@ -1284,9 +1277,7 @@ class RRTX:
         ids = ids[(ids != ROOT) & (self.parent[ids] != ROOT)]
         reach = self.cfg.v_max * (self.X[ids, 2] - pose[2])
         ids = ids[np.hypot(*(self.X[ids, :2] - pose[:2]).T) - reach > margin]
-        # Latest first, as in prune_before (children are earlier than their parents).
-        for v in ids[np.argsort(-self.X[ids, 2])]:
-            self.remove_node(int(v))
+        self.remove_nodes(ids)
         self.counters.pruned += len(ids)
         self._finish_batch()
         return len(ids)
@@ -1488,7 +1479,8 @@ class RRTX:
         starts = self._unblock(freed)
         if lost is not None:
             self._block(blocked, orphan=False)
-            if self._exact and lost.sum() < _REPAIR_MAX_LOST * self.n_alive:
+            region = self._repair_region(lost, freed) if self._exact else self.n_alive
+            if region < _REPAIR_MAX_REGION * self.n_alive:
                 self.repair(lost, freed)
             else:
                 self.recompute()
@@ -1517,6 +1509,15 @@ class RRTX:
         touched[E.v[freed]] = True
         return lost if int(touched.sum()) >= frac * self.n_alive else None
 
+    def _repair_region(self, lost: NDArray[np.bool_], freed: NDArray[np.int64]) -> int:
+        """How many nodes a :meth:`repair` of a move would at least cost anew on an exact
+        tree: those that ``lost`` their path, and the subtrees below the starts of the
+        ``freed`` edges that now beat their cost (from an end that kept its path)."""
+        E = self.edges
+        v, u = E.v[freed], E.u[freed]
+        cheaper = v[~lost[u] & (E.cost[freed] + self.g[u] < self.g[v])]
+        return int((lost | subtree_mask(self.parent, self.n, cheaper)).sum())
+
     def remove_obstacle(self, oid: int) -> None:
         """``removeObstacle``: restore the edges no other obstacle blocks, ``updateLMC``, reduce."""
         freed, _ = self._recount([(self.obstacles.pop(oid), None)])
@@ -1534,7 +1535,33 @@ class RRTX:
         self.reduce_inconsistency()
 
     def remove_node(self, v: int) -> None:
-        """Delete ``v`` and its edges (pruning); its children become orphans."""
+        """Delete ``v`` and its edges; its children become orphans."""
+        self.remove_nodes(np.array([v]))
+
+    def remove_nodes(self, ids: ArrayLike) -> None:
+        """Delete nodes ``ids`` and their edges (pruning); the children of those that
+        stay become orphans."""
+        ids = np.unique(np.asarray(ids, dtype=np.int64))
+        if not len(ids):
+            return
+        n = self.n
+        gone = np.zeros(n, dtype=bool)
+        gone[ids] = True
+        parent = self.parent[:n]
+        kids = np.flatnonzero((parent >= 0) & ~gone)
+        for c in kids[gone[parent[kids]]].tolist():
+            self.verify_orphan(c)
+        if self.orphan[ids].any():
+            self.orphan[ids] = False
+            self._orphans = [x for x in self._orphans if not gone[x]]
+        for v in ids.tolist():
+            self._drop_node(v)
+        self._exact = False
+        if self.v_bot >= 0 and gone[self.v_bot]:
+            self.v_bot = -1
+
+    def _drop_node(self, v: int) -> None:
+        """Node ``v`` out of the graph, the queue and the index (children: the caller's)."""
         rows = []
         for u, r in chain(self.out0[v].items(), self.outr[v].items()):
             self.in0[u].pop(v, None)
@@ -1547,32 +1574,19 @@ class RRTX:
         for sets in (self.out0, self.outr, self.in0, self.inr):
             sets[v] = {}
         self.edges.drop(rows)
-        for c in list(self.children[v]):
-            self.verify_orphan(c)
-        p = self.parent[v]
-        if p >= 0:
-            self.children[p].discard(v)
         self.parent[v] = -1
         if self.in_queue[v]:
             self._queue_remove(v)
-        if self.orphan[v]:
-            self.orphan[v] = False
-            self._orphans.remove(v)
         self.index.remove(v, self.K[v])
         self.alive[v] = False
         self.n_alive -= 1
         self.g[v] = self.lmc[v] = INF
-        self._exact = False
-        if self.v_bot == v:
-            self.v_bot = -1
 
     def prune_before(self, t: float) -> int:
         """Delete the states earlier than ``t`` (space-time); returns how many."""
         ids = np.flatnonzero(self.alive[: self.n] & (self.X[: self.n, 2] < t))
         ids = ids[ids != ROOT]
-        # Latest first: a node's children are earlier, so they go before it matters.
-        for v in ids[np.argsort(-self.X[ids, 2])]:
-            self.remove_node(int(v))
+        self.remove_nodes(ids)
         self.counters.pruned += len(ids)
         self._finish_batch()
         return len(ids)
