@@ -45,8 +45,12 @@ setting of the session-2 figures.
    RRT* uses a goal bias of 0.05 and its range set to RRTX's ``delta``; RRTX's cost is the
    path from the robot's actual position. RRTX finishes a batch that would repair a
    tenth of its tree or more by one Dijkstra (``--recompute-fraction``, the closed-loop
-   rules' value; ``none``: the paper's node-by-node repair only). Target: RRTX at least
-   10x faster.
+   rules' value; ``none``: the paper's node-by-node repair only), and once its tree is
+   exact every batch by a search, partial where the change is local (module notes of
+   ``crowdplan.planners.rrtx``, "Widespread changes"). ``--plane-seeds k``
+   pools the walks of ``k`` seeds per cell (tree, people and OMPL seeds). An update
+   without a path (someone stands on the goal: ``path`` counts the others) is timed but
+   not compared. Target: RRTX at least 10x faster.
 3. **Static quality**: nothing moves; RRTX (x, y) and OMPL RRT* get the same number of
    samples (RRTX: iterations of its main loop; RRT*: ``numIterations``), several seeds,
    on the empty hall and on a hall with two offset walls; median ratio of path lengths
@@ -302,8 +306,41 @@ def rrtstar_time_to(problem: Problem, target: float, config: OMPLPlannerConfig) 
 
 
 def plane_run(
-    nodes: int, n: int, updates: int, seed: int, turn: float, compare_every: int, limit: float
+    nodes: int, n: int, updates: int, seeds: list[int], compare_every: int, limit: float
 ) -> dict:
+    """One cell of part 2: the walks of ``seeds`` (tree, people, OMPL seeds) pooled."""
+    rows: list[tuple[float, float, float]] = []
+    sizes = []
+    for seed in seeds:
+        walk, size = _plane_walk(nodes, n, updates, seed, compare_every, limit)
+        rows += walk
+        sizes.append(size)
+    cpu = np.array([r[0] for r in rows])
+    pairs = [(r[0], r[2]) for r in rows if not math.isnan(r[2])]
+    ratios = [ts / c for c, ts in pairs]
+    return {
+        "nodes": nodes,
+        "people": n,
+        "seeds": list(seeds),
+        "tree_size": int(np.median(sizes)),
+        "cpu_median_s": float(np.median(cpu)),
+        "cpu_p95_s": float(np.percentile(cpu, 95)),
+        "with_path": int(sum(1 for r in rows if not math.isnan(r[1]))),
+        "updates": len(rows),
+        "length_median": float(np.nanmedian([r[1] for r in rows])),
+        "rrtstar_time_median_s": float(np.median([p[1] for p in pairs])) if pairs else math.nan,
+        "rrtstar_unreached": int(sum(1 for p in pairs if math.isinf(p[1]))),
+        "comparisons": len(pairs),
+        "ratio_median": float(np.median(ratios)) if ratios else math.nan,
+        "limit_s": limit,
+    }
+
+
+def _plane_walk(
+    nodes: int, n: int, updates: int, seed: int, compare_every: int, limit: float
+) -> tuple[list[tuple[float, float, float]], int]:
+    """Per update of one walk: (RRTX CPU s, path length or NaN without a path, OMPL RRT*'s
+    CPU s to the same length or NaN when not compared); the tree's final size."""
     grid = HALL
     cfg = RRTXConfig(
         seed=seed,
@@ -316,7 +353,7 @@ def plane_run(
     tree = RRTX(PlaneSpace(grid, ROBOT_RADIUS), GOAL, cfg, rng)
     tree.grow(4 * nodes)
     pose, t = np.array(START), 0.0
-    people = crowd(n, seed, t, turn)
+    people = crowd(n, seed, t)
     ids = [tree.add_obstacle(p, r) for p, r in zip(people.positions, people.radii)]
     tree.set_robot(pose)
     ompl_cfg = OMPLPlannerConfig(range=cfg.delta)
@@ -329,7 +366,7 @@ def plane_run(
             s = np.concatenate([[0.0], np.cumsum(seg)])
             step = min(0.55 / cfg.replan_rate, s[-1])
             pose = np.array([np.interp(step, s, path[:, 0]), np.interp(step, s, path[:, 1])])
-        people = crowd(n, seed, t, turn)
+        people = crowd(n, seed, t)
         c0 = time.process_time()
         tree.move_obstacles({oid: (p, r) for oid, p, r in zip(ids, people.positions, people.radii)})
         tree.set_robot(pose)
@@ -357,22 +394,7 @@ def plane_run(
             except Exception:  # start inside a rasterised disc: no comparison this time
                 t_star = math.nan
         rows.append((cpu, length, t_star))
-    cpu = np.array([r[0] for r in rows])
-    pairs = [(r[0], r[2]) for r in rows if not math.isnan(r[2])]
-    ratios = [ts / c for c, ts in pairs]
-    return {
-        "nodes": nodes,
-        "people": n,
-        "tree_size": int(tree.n_alive - 1),
-        "cpu_median_s": float(np.median(cpu)),
-        "cpu_p95_s": float(np.percentile(cpu, 95)),
-        "length_median": float(np.nanmedian([r[1] for r in rows])),
-        "rrtstar_time_median_s": float(np.median([p[1] for p in pairs])) if pairs else math.nan,
-        "rrtstar_unreached": int(sum(1 for p in pairs if math.isinf(p[1]))),
-        "comparisons": len(pairs),
-        "ratio_median": float(np.median(ratios)) if ratios else math.nan,
-        "limit_s": limit,
-    }
+    return rows, int(tree.n_alive - 1)
 
 
 # ----------------------------------------------------------------- part 4
@@ -492,6 +514,12 @@ def main() -> None:
     parser.add_argument("--samples", type=int, nargs="+", default=[1000, 3000])
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--plane-seeds",
+        type=int,
+        default=1,
+        help="part 2: walks per cell (seeds --seed, --seed + 1, ...), pooled",
+    )
     parser.add_argument("--quick", action="store_true", help="2,000 nodes, 8 updates, 3 seeds")
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
@@ -540,19 +568,19 @@ def main() -> None:
     if 2 in args.parts:
         print("\n2. (x, y) with people as moving discs: RRTX update vs OMPL RRT* from scratch")
         print(
-            f"{'nodes':>6} {'people':>6} {'RRTX med s':>10} {'p95 s':>7} {'length m':>8} "
-            f"{'RRT* s to same':>14} {'unreached':>9} {'ratio (median)':>14}"
+            f"{'nodes':>6} {'people':>6} {'RRTX med ms':>11} {'p95 ms':>7} {'path':>7} "
+            f"{'length m':>8} {'RRT* s to same':>14} {'unreached':>9} {'ratio (median)':>14}"
         )
         rows = results.setdefault("plane_vs_rrtstar", [])
         for nodes in args.nodes:
             for n in args.people:
-                r = plane_run(
-                    nodes, n, args.updates, args.seed, 0.0, args.compare_every, args.rrtstar_limit
-                )
+                seeds = list(range(args.seed, args.seed + args.plane_seeds))
+                r = plane_run(nodes, n, args.updates, seeds, args.compare_every, args.rrtstar_limit)
                 rows.append(r)
                 print(
-                    f"{r['nodes']:>6} {r['people']:>6} {r['cpu_median_s']:>10.3f} "
-                    f"{r['cpu_p95_s']:>7.3f} {r['length_median']:>8.3f} "
+                    f"{r['nodes']:>6} {r['people']:>6} {1e3 * r['cpu_median_s']:>11.2f} "
+                    f"{1e3 * r['cpu_p95_s']:>7.2f} {r['with_path']:>3}/{r['updates']:<3} "
+                    f"{r['length_median']:>8.3f} "
                     f"{r['rrtstar_time_median_s']:>14.3f} "
                     f"{r['rrtstar_unreached']:>4}/{r['comparisons']:<4} "
                     f"{r['ratio_median']:>13.1f}x",
