@@ -292,7 +292,10 @@ def _blocked_start(tree: RRTX, pose: np.ndarray, people: Pedestrians) -> bool:
 
 
 def rrtstar_time_to(problem: Problem, target: float, config: OMPLPlannerConfig) -> float:
-    """CPU seconds until OMPL RRT*'s best cost first reaches ``target`` (inf: not in time)."""
+    """CPU seconds until OMPL RRT*'s best cost first reaches ``target`` (inf: not in time);
+    it stops there (``cost_threshold``) instead of planning on to the time limit."""
+    reach = target * (1 + 1e-9)
+    config = dataclasses.replace(config, cost_threshold=reach)
     c0, w0 = time.process_time(), time.perf_counter()
     try:
         result = RRTstarPlanner(config).plan(problem)
@@ -300,7 +303,7 @@ def rrtstar_time_to(problem: Problem, target: float, config: OMPLPlannerConfig) 
         return math.inf
     scale = (time.process_time() - c0) / max(time.perf_counter() - w0, 1e-9)
     for seconds, cost in result.stats.extra["cost_over_time"]:
-        if cost <= target * (1 + 1e-9):
+        if cost <= reach:
             return seconds * min(scale, 1.0)
     return math.inf
 

@@ -190,6 +190,21 @@ def test_cost_over_time_is_monotone_and_ends_at_ompl_cost():
     assert costs[-1] == pytest.approx(result.stats.extra["ompl_cost"], rel=1e-12)
 
 
+def test_cost_threshold_stops_at_the_first_solution_that_reaches_it():
+    """The same seed and iteration budget (deterministic): the run with a threshold
+    follows the full run's cost history up to the first cost at or below it, and stops."""
+    full = make_planner("rrtstar").plan(walls_problem("rrtstar"))
+    history = full.stats.extra["cost_over_time"]
+    assert len(history) >= 3
+    target = history[1][1]  # reached, then beaten: the full run went on
+    early = make_planner("rrtstar", cost_threshold=target).plan(walls_problem("rrtstar"))
+    assert early.stats.extra["stopped_by"] == "cost" and early.stats.extra["deterministic"]
+    assert [c for _, c in early.stats.extra["cost_over_time"]] == [c for _, c in history[:2]]
+    assert early.stats.iterations < full.stats.iterations
+    unreachable = make_planner("rrtstar", cost_threshold=0.0).plan(walls_problem("rrtstar"))
+    assert unreachable.stats.extra["stopped_by"] == "iterations"
+
+
 def test_simplify_never_raises_cost():
     plain = make_planner("rrtstar").plan(walls_problem("rrtstar", cost=np.full((40, 60), 0.5)))
     simple = make_planner("rrtstar", simplify=True).plan(
@@ -262,7 +277,7 @@ def test_prmstar_rejects_cost_layer():
 @pytest.mark.parametrize(
     "options",
     [{"goal_bias": 1.5}, {"range": 0.0}, {"check_resolution": 2.0}, {"num_samples": 0},
-     {"time_limit": -1.0}, {"rewire_factor": float("nan")}],
+     {"time_limit": -1.0}, {"rewire_factor": float("nan")}, {"cost_threshold": float("inf")}],
 )  # fmt: skip
 def test_bad_config(options):
     with pytest.raises(InvalidArgument):

@@ -209,6 +209,11 @@ class OMPLPlannerConfig:
         ``max_iterations``.
     poll_interval : float
         Length of each ``solve`` call of PRM*, seconds.
+    cost_threshold : float, optional
+        Stop as soon as the best solution's cost, in the planner's objective (as in
+        ``stats.extra["cost_over_time"]``), is at or below this (OMPL's notion of a
+        satisfied objective; ``stats.extra["stopped_by"]`` is then ``"cost"``); None
+        uses the whole budget.
     record_tree : bool
         Put the planner's graph (OMPL ``PlannerData``: the tree, or PRM*'s
         roadmap) in ``stats.extra["tree"]`` as a
@@ -238,6 +243,7 @@ class OMPLPlannerConfig:
     time_limit: float = 1.0
     poll_interval: float = 0.05
     record_tree: bool = False
+    cost_threshold: float | None = None
 
     def __post_init__(self) -> None:
         checks = [
@@ -254,6 +260,11 @@ class OMPLPlannerConfig:
             ("num_samples", _count(self.num_samples), "an integer >= 1"),
             ("time_limit", _positive(self.time_limit), "> 0 seconds"),
             ("poll_interval", _positive(self.poll_interval), "> 0 seconds"),
+            (
+                "cost_threshold",
+                self.cost_threshold is None or _finite(self.cost_threshold),
+                "a finite number or None",
+            ),
         ]
         for name, ok, what in checks:
             if not ok:
@@ -602,8 +613,13 @@ class _OMPLPlanner:
             if math.isfinite(cost) and (not history or cost != history[-1][1]):
                 history.append((time.perf_counter() - start, cost))
 
+        threshold = self.config.cost_threshold
+
         def stop() -> bool:
             record()
+            if threshold is not None and history and history[-1][1] <= threshold:
+                stopped[0] = "cost"
+                return True
             if max_it is not None and self._iterations(planner) >= max_it:
                 stopped[0] = "iterations"
                 return True

@@ -75,7 +75,7 @@ search gives, at the cost of the part that changed. When half the nodes or more 
 be costed anew (those that lost their path, and the subtrees below freed edges that beat
 their start's cost: :meth:`RRTX._repair_region`, a lower bound), the whole search is
 cheaper and runs instead (measured: with 20 people staying in the hall, the partial
-search recosted ~60% of a 10k-node tree at 1.0-2.5x the whole search's time when only the
+search recosted ~60% of a 10k-node tree at 1.0-2.8x the whole search's time when only the
 lost nodes were counted). In the plane with people as
 discs (the replanning benchmark's part 2, where the tree stops growing at
 ``max_nodes``) the tree then stays exact from one update to the next. Measured there
@@ -1053,7 +1053,7 @@ class RRTX:
         if not self._orphans:
             return
         below = subtree_mask(self.parent, self.n, np.array(self._orphans, dtype=np.int64))
-        below[: self.n] &= ~self.orphan[: self.n]
+        below &= ~self.orphan[: self.n]
         for c in np.flatnonzero(below).tolist():
             self.verify_orphan(c)
 
