@@ -79,11 +79,13 @@ search recosted ~60% of a 10k-node tree at 1.0-2.8x the whole search's time when
 lost nodes were counted). In the plane with people as
 discs (the replanning benchmark's part 2, where the tree stops growing at
 ``max_nodes``) the tree then stays exact from one update to the next. Measured there
-(20 people, 60 updates, old and new code side by side, ``benchmarks/README.md``): update
-median / p95 at 10,000 nodes 10.3 / 46 ms -> 8.0 / 15 ms, at 5,000 nodes 5.1 / 33 ->
-3.7 / 7.5 ms (the p95 was the node-by-node repairs below the fraction); in the first 25
-updates, where most moves take the path from half the tree, no gain. The closed loop in
-space-time grows and prunes its tree at every update, so its refreshes are unchanged.
+(``benchmarks/README.md``, session 13: 20 people who stay in the hall, 3 walks of 25
+updates, old and new library side by side): update median / p95 at 10,000 nodes 15.3 /
+20.5 ms -> 11.9 / 19.6 ms, at 5,000 nodes 7.7 / 12.8 -> 6.1 / 10.9 ms, with the indexed
+heap, the disc pass's skip of cells inside both discs and the region rule above (the
+partial repair itself came in session 12, whose 60-update gains were measured on walkers
+who left the hall). The closed loop in space-time grows and prunes its tree at every
+update, so its refreshes take the whole search.
 Everything else (single obstacles, local cost changes, the robot's reconnection,
 pruning) keeps the paper's repair, and so does every batch below the fraction on a tree
 that is not exact. Off by default; the navigator's closed-loop rules set 0.1 (measured,
