@@ -25,7 +25,9 @@ setting of the session-2 figures.
    5,000 and 10,000 nodes, then ``--updates`` updates follow. Per update: median and
    95th percentile of the CPU time, the median of the updates that refreshed the
    people prediction (the others keep it: ``RRTXConfig.prediction_tolerance``), how
-   often that happened, edges recomputed and nodes repaired per refresh, the path cost.
+   often that happened, edges costed (by the people-cost kernel) and deferred (left
+   pending by the lazy refresh, ``--lazy-refresh``) and nodes repaired per refresh, the
+   path cost.
    Beside it, **a fresh tree from scratch** on the same space, people and cost (RRTX
    itself: OMPL has no planner for this space and cost, see part 2) grown 100 samples
    at a time until its cost from the robot reaches the kept tree's, at the last
@@ -233,6 +235,7 @@ def space_time_run(
                 s["edges_recomputed"],
                 s["nodes_repaired"],
                 path.valid,
+                s.get("edges_deferred", 0),
                 path.cost,
             )
         )
@@ -262,6 +265,9 @@ def space_time_run(
         "refresh_cpu_median_s": float(np.median(cpu[refreshed])) if refreshed.any() else math.nan,
         "refreshed_fraction": float(refreshed.mean()),
         "edges_per_refresh": float(np.median([r[2] for r in rows if r[1]]))
+        if refreshed.any()
+        else 0.0,
+        "deferred_per_refresh": float(np.median([r[6] for r in rows if r[1]]))
         if refreshed.any()
         else 0.0,
         "repaired_median": float(np.median([r[3] for r in rows])),
@@ -499,6 +505,12 @@ def main() -> None:
         default=RRTX_CLOSED_LOOP["recompute_fraction"],
         help="part 2's RRTXConfig.recompute_fraction ('none': node-by-node repair only)",
     )
+    parser.add_argument(
+        "--lazy-refresh",
+        choices=["on", "off"],
+        default="on",
+        help="part 1 (closed-loop rules): RRTXConfig.lazy_refresh ('off': every edge costed)",
+    )
     parser.add_argument("--nodes", type=int, nargs="+", default=[2000, 5000, 10000])
     parser.add_argument("--people", type=int, nargs="+", default=[10, 20])
     parser.add_argument("--updates", type=int, default=25)
@@ -536,6 +548,8 @@ def main() -> None:
     # The fixed 60 s window of the v3-v6 figures: the closed-loop rules' horizon_slack
     # would widen it to 63.3 s on the walled hall (1.5 x 21.1 m at 0.5 m/s).
     RULES = {**RRTX_CLOSED_LOOP, "horizon_slack": None} if args.rules == "closed-loop" else {}
+    if args.lazy_refresh == "off":
+        RULES["lazy_refresh"] = False
     print(f"parts 1-2 on {HALL.name}, people who {args.crowd}; part 1 rules: {args.rules} {RULES}")
     warm_up()
     results: dict[str, list[dict]] = {}
@@ -543,7 +557,8 @@ def main() -> None:
         print("1. space-time replanning (CPU s per update; people cost refreshed or kept)")
         print(
             f"{'nodes':>6} {'people':>6} {'turn':>5} {'first s':>8} {'median s':>9} "
-            f"{'p95 s':>7} {'refresh med':>11} {'refreshed':>9} {'edges/refr':>10} "
+            f"{'p95 s':>7} {'refresh med':>11} {'refreshed':>9} {'costed/refr':>11} "
+            f"{'deferred':>8} "
             f"{'repaired':>8} {'cost s':>7} {'scratch s':>9} {'unreached':>9} "
             f"{'x median':>8} {'x refresh':>9} valid"
         )
@@ -560,7 +575,8 @@ def main() -> None:
                         f"{r['nodes']:>6} {r['people']:>6} {r['turn']:>5.2f} "
                         f"{r['first_cpu_s']:>8.2f} {r['cpu_median_s']:>9.3f} "
                         f"{r['cpu_p95_s']:>7.3f} {r['refresh_cpu_median_s']:>11.3f} "
-                        f"{100 * r['refreshed_fraction']:>8.0f}% {r['edges_per_refresh']:>10.0f} "
+                        f"{100 * r['refreshed_fraction']:>8.0f}% {r['edges_per_refresh']:>11.0f} "
+                        f"{r['deferred_per_refresh']:>8.0f} "
                         f"{r['repaired_median']:>8.0f} {r['cost_last']:>7.2f} "
                         f"{r['scratch_s_median']:>9.2f} "
                         f"{r['scratch_unreached']:>4}/{r['scratch_runs']:<4} "

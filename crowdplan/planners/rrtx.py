@@ -388,8 +388,37 @@ prediction is kept: means off by at most the tolerance over the kept horizon;
 spreads those of an observation at most ``prediction_max_age`` older (wider, by
 ``(tau + age)^3 / tau^3`` in lateral variance); horizon and fade ending at most
 that much earlier. Every stored edge cost is always exactly the cost under the
-prediction in use (``stats["prediction_age"]`` says how old it is), so the tree's
+prediction in use (``stats["prediction_age"]`` says how old it is), or, for an edge
+left pending by a lazy refresh (next section), a lower bound of it, so the tree's
 invariants hold as before. ``prediction_tolerance=0`` refreshes at every call.
+
+Lazy refresh
+------------
+A refresh recosts every edge within the people's reach: with 20 people in the
+benchmark's hall, nearly all 217,000 edges of a 10,000-node tree, and the people-cost
+kernel was 88% of such an update (profiled, session 13). Yet a node's shortest path
+takes one out-edge, and an edge whose travel time (a lower bound of its cost: people
+only add to it) plus the cost-to-goal of its end exceeds the node's best cannot be
+it. With ``recompute_fraction`` set and ``lazy_refresh`` on (the default), a refresh
+that takes at least that fraction of the edges stores the travel times instead,
+marks the edges *pending* (``EdgeTable.pending``, and sensitive, so that the next
+refresh takes them again) and finishes with a whole search that costs a pending edge
+only when it is the best candidate of the node on top of its heap
+(:func:`~crowdplan.planners.rrtx_lazy.lazy_shortest_paths`; lazy evaluation as in
+LazyPRM, for a whole shortest-path tree). The result is the whole search's on the
+exact costs, and no parent edge is ever pending. Later steps cost a pending edge
+before they could take it: ``updateLMC`` when a bound wins its comparison (it then
+costs every candidate whose bound beats the node's ``lmc``, and chooses again), and
+``rewireNeighbors`` for every offer whose bound passes; an eager refresh costs them
+all (a pending edge is not a parent, so its rise needs nothing); the partial repair
+runs the lazy whole search instead; :meth:`RRTX.edge_cost` and :meth:`RRTX.graph_edges`
+cost what they return. ``stats["edges_recomputed"]`` counts the edges costed,
+``stats["edges_deferred"]`` those a lazy refresh left pending.
+Measured in dev (the replanning benchmark's part 1 setting, 10,000 nodes, 20 people,
+the same runs with ``lazy_refresh`` off and on): a refresh costs 22-25% of the edges,
+and takes 0.26-0.33 s instead of 0.83-0.97 s (straight walkers), 0.21-0.26 s instead of
+0.68-0.82 s (turning ones), with the same path costs to 9 digits
+(``tests/test_rrtx_lazy.py`` checks the trees against the eager refresh and scipy).
 
 A pose near a wall
 ------------------
@@ -459,6 +488,7 @@ from crowdplan.planners.base import (
     register_planner,
 )
 from crowdplan.planners.rrtx_graph import EdgeTable, segments_hit, subtree_mask
+from crowdplan.planners.rrtx_lazy import lazy_shortest_paths
 from crowdplan.planners.rrtx_spaces import _FWALK as _PROX_WALK_COLUMN
 from crowdplan.planners.rrtx_spaces import _WALK as _WALK_COLUMN
 from crowdplan.planners.rrtx_spaces import (
@@ -491,6 +521,12 @@ class RRTXConfig:
         queued is finished by one shortest-path computation over the whole graph instead
         of ``propagateDescendants`` and ``reduceInconsistency`` (module notes, "Widespread
         changes"); None: always repaired node by node.
+    lazy_refresh : bool
+        With ``recompute_fraction`` set, a refresh of the people prediction that takes at
+        least that fraction of the edges stores their travel times (lower bounds) instead
+        of their costs and finishes with a search that costs only the edges that could be
+        a node's best (module notes, "Lazy refresh"; :mod:`crowdplan.planners.rrtx_lazy`).
+        False: every edge taken is costed.
     delta : float
         Saturation (steer) distance and largest ball radius, key units (m).
     gamma : float or None
@@ -591,6 +627,7 @@ class RRTXConfig:
     epsilon: float = 0.05
     orphan_threshold: float | None = None
     recompute_fraction: float | None = None
+    lazy_refresh: bool = True
     delta: float = 1.5
     gamma: float | None = None
     max_nodes: int = 3000
@@ -728,7 +765,8 @@ class RRTXCounters:
     recomputed: int = 0  # nodes set by whole-graph recomputations
     repaired: int = 0  # nodes changed by partial ones (RRTX.repair)
     rewired: int = 0
-    edges_recomputed: int = 0
+    edges_recomputed: int = 0  # edges whose cost the kernel computed
+    edges_deferred: int = 0  # edges a lazy refresh left pending (their bound stored)
     pruned: int = 0
     reconnections: int = 0
 
@@ -870,6 +908,7 @@ class RRTX:
         r = self.row(v, u)
         if r < 0:
             raise KeyError((v, u))
+        self._resolve(np.array([r]))
         return float(self.edges.cost[r])
 
     def rows_of(self, pairs: ArrayLike) -> NDArray[np.int64]:
@@ -995,10 +1034,15 @@ class RRTX:
             return
         self.cull_neighbors(v, r)
         lmc_v = self.lmc[v]
-        cost = self.edges.cost
-        for u, row in list(chain(self.in0[v].items(), self.inr[v].items())):
-            if u == self.parent[v]:
-                continue
+        cost, pending = self.edges.cost, self.edges.pending
+        offers = [
+            (u, row)
+            for u, row in chain(self.in0[v].items(), self.inr[v].items())
+            if u != self.parent[v] and self.lmc[u] > cost[row] + lmc_v
+        ]
+        if any(pending[row] for _, row in offers):  # their bounds pass: cost them first
+            self._resolve(np.array([row for _, row in offers], dtype=np.int64))
+        for u, row in offers:
             c = cost[row] + lmc_v
             if self.lmc[u] > c:
                 self.lmc[u] = c
@@ -1011,14 +1055,26 @@ class RRTX:
     def update_lmc(self, v: int, r: float) -> None:
         """``updateLMC``: ``v`` takes the best parent among its non-orphan out-neighbours."""
         self.cull_neighbors(v, r)
-        best, p = self.lmc[v], -1
+        best, p, via = self.lmc[v], -1, -1
         cost = self.edges.cost
-        for u, row in chain(self.out0[v].items(), self.outr[v].items()):
-            if self.orphan[u] or self.parent[u] == v:
-                continue
+        candidates = [
+            (u, row)
+            for u, row in chain(self.out0[v].items(), self.outr[v].items())
+            if not (self.orphan[u] or self.parent[u] == v)
+        ]
+        for u, row in candidates:
             c = cost[row] + self.lmc[u]
             if c < best:
-                best, p = c, u
+                best, p, via = c, u, row
+        if via >= 0 and self.edges.pending[via]:  # a bound won: cost those that beat lmc
+            lmc_v = self.lmc[v]
+            rows = [row for u, row in candidates if cost[row] + self.lmc[u] < lmc_v]
+            self._resolve(np.array(rows, dtype=np.int64))
+            best, p = lmc_v, -1
+            for u, row in candidates:
+                c = cost[row] + self.lmc[u]
+                if c < best:
+                    best, p = c, u
         if p >= 0:
             self.lmc[v] = best
             self.make_parent_of(p, v)
@@ -1086,8 +1142,15 @@ class RRTX:
         """Set ``g = lmc`` to the exact cost-to-goal over the current graph, and the tree to
         shortest paths, by one Dijkstra from the root (compiled, over the edge table); the
         queue and the orphan list end empty. What a batch that touched most of the tree
-        does instead of the node-by-node repair (module notes, "Widespread changes")."""
-        dist, succ = self.edges.shortest_paths(self.n, ROOT)
+        does instead of the node-by-node repair (module notes, "Widespread changes").
+        Pending edges are costed only where they could be a node's best ("Lazy refresh")."""
+        if self.edges.n_pending:
+            dist, succ, costed = lazy_shortest_paths(
+                self.edges, self.n, ROOT, self.X, self.space, self.max_edge_dt
+            )
+            self.counters.edges_recomputed += costed
+        else:
+            dist, succ = self.edges.shortest_paths(self.n, ROOT)
         live = self.alive[: self.n]
         dist[~live] = INF
         succ[~live] = -1
@@ -1099,7 +1162,11 @@ class RRTX:
         only, for a batch of blocked and freed edges applied to an exact tree (module
         notes, "Widespread changes"): the nodes that ``lost`` their tree path (mask over
         ``0 .. n-1``: the subtrees below blocked parent edges) and those a ``freed`` row
-        makes cheaper are costed anew (compiled: :meth:`EdgeTable.repair_paths`)."""
+        makes cheaper are costed anew (compiled: :meth:`EdgeTable.repair_paths`). With
+        pending edges (not costed yet: "Lazy refresh") the whole lazy search runs instead."""
+        if self.edges.n_pending:
+            self.recompute()
+            return
         n = self.n
         dist, succ = self.g[:n].copy(), self.parent[:n].copy()
         changed = np.flatnonzero(self.edges.repair_paths(dist, succ, lost, freed))
@@ -1344,6 +1411,7 @@ class RRTX:
             return
         changed = E.base[rows] != costs
         E.base[rows] = costs
+        E.pending[rows] = False
         act = changed & (E.blockers[rows] == 0)  # blocked: the cost stays inf
         E.set_cost(rows[act], costs[act])
         for v, u, new, was in zip(
@@ -1375,6 +1443,7 @@ class RRTX:
         """Store new base costs (and current costs of unblocked edges), no repair."""
         E = self.edges
         E.base[rows] = costs
+        E.pending[rows] = False
         free = E.blockers[rows] == 0
         E.set_cost(rows[free], costs[free])
 
@@ -1406,11 +1475,39 @@ class RRTX:
         rows, v, u = rows[pick], v[pick], u[pick]
         if not len(rows):
             return 0
+        if self._refresh_lazily(len(rows)):
+            self.edges.defer(rows, self.space.cost_lower_bound(self.X[v], self.X[u]))
+            self.counters.edges_deferred += len(rows)
+            self.recompute()
+            return len(rows)
         costs, sensitive = self.space.edge_costs(self.X[v], self.X[u])
         E.sensitive[rows] = sensitive
         self.counters.edges_recomputed += len(rows)
         self._change_costs(rows, costs)
         return len(rows)
+
+    def _refresh_lazily(self, taken: int) -> bool:
+        """Whether a refresh that takes ``taken`` edges stores bounds and searches lazily
+        (``lazy_refresh``, module notes "Lazy refresh"): it takes at least
+        ``recompute_fraction`` of the edges, and people costs have a lower bound."""
+        frac = self.cfg.recompute_fraction
+        if not self.cfg.lazy_refresh or frac is None or taken < frac * self.edges.n_live:
+            return False
+        sp = self.space
+        if getattr(sp, "people_cost", None) is None:
+            return False  # nothing to defer: the costs are the travel times
+        # Only then is the travel time a lower bound (SpaceTimeSpace.cost_lower_bound).
+        return sp.prediction_weight >= 0 and sp.proxemic_weight >= 0
+
+    def _resolve(self, rows: NDArray[np.int64]) -> None:
+        """Cost the pending edges among ``rows`` (stored as exact)."""
+        E = self.edges
+        rows = rows[E.pending[rows]]
+        if not len(rows):
+            return
+        costs, sensitive = self.space.edge_costs(self.X[E.v[rows]], self.X[E.u[rows]])
+        E.store_exact(rows, costs, sensitive)
+        self.counters.edges_recomputed += len(rows)
 
     def _recount(self, changes: list[tuple[Disc | None, Disc | None]]) -> tuple[NDArray, NDArray]:
         """Apply disc changes ``(old, new)`` (``(centre, radius)`` or None: an added or a
@@ -1695,9 +1792,11 @@ class RRTX:
         return path
 
     def graph_edges(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
-        """All edges ``(v, u, current cost)`` (for independent checks)."""
+        """All edges ``(v, u, current cost)`` (for independent checks); pending edges are
+        costed first ("Lazy refresh")."""
         E = self.edges
         rows = E.live_rows()
+        self._resolve(rows)
         return E.v[rows], E.u[rows], E.cost[rows]
 
 

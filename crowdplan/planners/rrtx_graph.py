@@ -384,12 +384,14 @@ def subtree_mask(parent, n, roots):
 class _Structure:
     """The Dijkstra's view of the graph: rows grouped by their goal side ``u`` (node
     ``u``'s rows at ``indptr[u] .. indptr[u + 1]``), each row's other end (``tails``),
-    its cost in the same order, and where each row of the table sits (-1: not in it)."""
+    its cost in the same order, the table row at each position (``rows``) and where each
+    row of the table sits (``position``, -1: not in it)."""
 
     n: int
     indptr: NDArray
     tails: NDArray
     cost: NDArray[np.float64]
+    rows: NDArray[np.int64]
     position: NDArray[np.int64]
     _out: tuple[NDArray, NDArray, NDArray] | None = None  # see out_edges
 
@@ -407,7 +409,7 @@ class _Structure:
         position = np.full(m, -1, dtype=np.int64)
         position[rows] = np.arange(len(rows))
         index = np.int32 if max(n, len(rows)) < 2**31 else np.int64  # less to read
-        return cls(n, indptr.astype(index), v[rows].astype(index), cost[rows], position)
+        return cls(n, indptr.astype(index), v[rows].astype(index), cost[rows], rows, position)
 
     def set_cost(self, rows: NDArray[np.int64], values: NDArray[np.float64]) -> None:
         k = self.position[rows]
@@ -422,7 +424,8 @@ class EdgeTable:
     (finite cost from the space), ``cost`` (current: inf while blocked, and for dead
     rows; read-only, written through :meth:`set_cost`), ``length`` (key-space length,
     for culling), ``blockers`` (disc obstacles touching the edge), ``sensitive`` (cost
-    involves people), ``live``, and ``ends``
+    involves people), ``pending`` (``base`` is only a lower bound of the cost, not yet
+    computed: :mod:`crowdplan.planners.rrtx_lazy`), ``live``, and ``ends``
     (x_v, y_v, x_u, y_u: the motion's projection on the floor, NaN for the virtual
     root's edges).
     """
@@ -435,6 +438,7 @@ class EdgeTable:
         ("length", np.float64, np.nan),
         ("blockers", np.int64, 0),
         ("sensitive", np.bool_, False),
+        ("pending", np.bool_, False),
         ("live", np.bool_, False),
         ("fresh", np.bool_, False),  # added since the grid was built: in the tail
     )
@@ -446,6 +450,7 @@ class EdgeTable:
     length: NDArray[np.float64]
     blockers: NDArray[np.int64]
     sensitive: NDArray[np.bool_]
+    pending: NDArray[np.bool_]
     live: NDArray[np.bool_]
     fresh: NDArray[np.bool_]
     ends: NDArray[np.float64]
@@ -508,6 +513,7 @@ class EdgeTable:
         self._structure = None  # the graph changes
         self.base[rows] = self._cost[rows] = base
         self.length[rows], self.sensitive[rows] = length, sensitive
+        self.pending[rows] = False
         self.blockers[rows] = 0
         self.live[rows] = True
         self.ends[rows, :2], self.ends[rows, 2:] = a_xy, b_xy
@@ -521,6 +527,7 @@ class EdgeTable:
         """Delete edges; their rows are reused by later additions."""
         rows = np.asarray(rows, dtype=np.int64).reshape(-1)
         self.live[rows] = False
+        self.pending[rows] = False
         self.set_cost(rows, np.inf)  # so the Dijkstra need not read the live flags
         self.n_live -= len(rows)
         self._free.extend(rows.tolist())
@@ -539,13 +546,38 @@ class EdgeTable:
         if self._structure is not None:
             self._structure.set_cost(rows, self._cost[rows])
 
+    def defer(self, rows: NDArray[np.int64], bounds: NDArray[np.float64]) -> None:
+        """Costs of ``rows`` not computed yet: store the lower ``bounds`` as their base (and
+        current cost, where unblocked) and mark them pending (and sensitive, so that the
+        next refresh takes them again)."""
+        self.pending[rows] = self.sensitive[rows] = True
+        self._store(rows, bounds)
+
+    def store_exact(
+        self, rows: NDArray[np.int64], costs: NDArray[np.float64], sensitive: NDArray[np.bool_]
+    ) -> None:
+        """Exact costs of ``rows`` (base, and current where unblocked); no longer pending."""
+        self.pending[rows] = False
+        self.sensitive[rows] = sensitive
+        self._store(rows, costs)
+
+    def _store(self, rows: NDArray[np.int64], costs: NDArray[np.float64]) -> None:
+        self.base[rows] = costs
+        free = self.blockers[rows] == 0
+        self.set_cost(rows[free], costs[free])
+
+    @property
+    def n_pending(self) -> int:
+        """How many stored edges are pending."""
+        return int(np.count_nonzero(self.pending[: self.m]))
+
     def shortest_paths(self, n: int, root: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Cost-to-root of nodes ``0 .. n-1`` over the stored edges (a Dijkstra from
         ``root`` against the edges' direction), and each node's next node on its shortest
         path (-1: the root, or no path; unreachable: inf). Blocked edges (cost inf) are
         never taken; zero-cost edges are. The graph's structure is kept until an edge is
         added (or ``n`` changes)."""
-        st = self._structure_for(n)
+        st = self.structure(n)
         return _dijkstra_to_root(st.indptr, st.tails, st.cost, n, root)
 
     def repair_paths(
@@ -563,13 +595,15 @@ class EdgeTable:
         part of the graph that changed; returns the mask of nodes that changed."""
         n = len(dist)
         dist[lost], succ[lost] = np.inf, -1
-        st = self._structure_for(n)
+        st = self.structure(n)
         cheaper = np.asarray(cheaper, dtype=np.int64).reshape(-1)
         offers = np.stack([self.v[cheaper], self.u[cheaper]], axis=1)
         return _repair_to_root(st.indptr, st.tails, st.cost, *st.out_edges(), dist, succ,
                                lost, offers, self._cost[cheaper])  # fmt: skip
 
-    def _structure_for(self, n: int) -> _Structure:
+    def structure(self, n: int) -> _Structure:
+        """The Dijkstra's view of the stored edges over nodes ``0 .. n-1`` (kept until an
+        edge is added, or ``n`` changes; costs kept in step by :meth:`set_cost`)."""
         if self._structure is None or self._structure.n != n:
             self._structure = _Structure.build(self.live_rows(), self.u, self.v, self._cost,
                                                n, self.m)  # fmt: skip

@@ -664,18 +664,7 @@ class PeopleCost:
         S = int(k.sum())
         seg = np.empty(S, np.int64)
         w, log_free, best = np.empty(S), np.empty(S), np.empty(S)
-        thr = max(self.probability_floor, _NEGLIGIBLE)
-        # A factor Phi_c(z) with z > z_p is below thr (the slack absorbs ndtri's rounding).
-        z_p = float(-ndtri(thr)) * (1.0 + 1e-9) + 1e-12
-        model = self.model
-        par = np.array(
-            [self.t0, self.horizon, model.noise_intensity, model.sigma_speed,
-             model.min_std**2, self.robot_radius, z_p, thr,
-             max(self.proxemic_cutoff, _NEGLIGIBLE), self.fade, self.standing_max_std**2,
-             self.max_std**2, float(fast)],
-            dtype=float,
-        )  # fmt: skip
-        P = self._kernel_people
+        P, par = self.kernel_args(fast)
         iso_count = np.zeros(E, np.int64)
         # Room for every pair the first pass can write (at most one per sample and person;
         # np.empty only reserves it), up to a cap past which a second pass writes them.
@@ -698,6 +687,23 @@ class PeopleCost:
         pred_int = np.bincount(seg, -np.expm1(log_free) * w, minlength=E)
         prox_int = np.bincount(seg, best * w, minlength=E)
         return pred_int, prox_int
+
+    def kernel_args(self, fast: bool = True) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The compiled kernel's per-person matrix and scalar parameters (``_edge_pass``):
+        what :meth:`integrals` hands it, and the lazy search
+        (:mod:`crowdplan.planners.rrtx_lazy`) too."""
+        thr = max(self.probability_floor, _NEGLIGIBLE)
+        # A factor Phi_c(z) with z > z_p is below thr (the slack absorbs ndtri's rounding).
+        z_p = float(-ndtri(thr)) * (1.0 + 1e-9) + 1e-12
+        model = self.model
+        par = np.array(
+            [self.t0, self.horizon, model.noise_intensity, model.sigma_speed,
+             model.min_std**2, self.robot_radius, z_p, thr,
+             max(self.proxemic_cutoff, _NEGLIGIBLE), self.fade, self.standing_max_std**2,
+             self.max_std**2, float(fast)],
+            dtype=float,
+        )  # fmt: skip
+        return self._kernel_people, par
 
     def reach_boxes(
         self, t_from: float, t_to: float, pad_xy: float, pad_t: float, slice_dt: float = 1.0
