@@ -235,8 +235,8 @@ def space_time_run(
                 s["edges_recomputed"],
                 s["nodes_repaired"],
                 path.valid,
-                s.get("edges_deferred", 0),
                 path.cost,
+                s.get("edges_deferred", 0),
             )
         )
     cpu = np.array([r[0] for r in rows])

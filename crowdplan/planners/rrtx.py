@@ -127,7 +127,9 @@ Space-time
 * **People moving**: at each update that refreshes the prediction, only edges
   whose end lies in a box that a person can affect (:meth:`PeopleCost.reach_boxes`,
   one compiled pass over the node keys) or whose cost involved people before are
-  recomputed; an edge whose cost did not change costs no repair.
+  recomputed; an edge whose cost did not change costs no repair. When they are at
+  least ``recompute_fraction`` of the edges, they are left pending at their travel time
+  instead and costed by the search only where needed ("Lazy refresh" below).
 
 People beyond the prediction horizon
 ------------------------------------
