@@ -79,16 +79,16 @@ def no_pending_parent_edge(planner: RRTXReplanner) -> None:
 @pytest.mark.parametrize("people", [walkers, with_standing], ids=["walkers", "standing"])
 def test_lazy_refresh_plans_what_the_eager_one_plans(people) -> None:
     """The same runs with every edge costed (eager) and lazily: the same nodes, the same
-    cost-to-goal of every node and the same path cost at every update."""
+    cost-to-goal of every node and the same path cost at every update, to the bit."""
     _, eager = run(dataclasses.replace(CFG, lazy_refresh=False), people)
     lazy_planner, lazy = run(CFG, people, check=no_pending_parent_edge)
     counters = lazy_planner.tree.counters
     assert counters.edges_deferred > 0
     for (c_e, live_e, g_e), (c_l, live_l, g_l) in zip(eager, lazy, strict=True):
         assert np.array_equal(live_e, live_l)
-        assert np.allclose(g_l, g_e, rtol=1e-12, atol=1e-12, equal_nan=True)
-        assert np.isinf(g_l).sum() == np.isinf(g_e).sum()
-        assert c_l == pytest.approx(c_e, rel=1e-12)
+        # The same edge costs to the bit (one kernel, one sum), so the same minima.
+        assert np.array_equal(g_l, g_e)
+        assert c_l == c_e
 
 
 def test_lazy_refresh_costs_fewer_edges_and_stays_exact() -> None:
@@ -128,14 +128,14 @@ def test_edges_python_must_finish_pause_and_resume_the_search() -> None:
     tree.space.edge_costs = lambda A, B: calls.append(len(A)) or costs(A, B)
     dist, _, costed = lazy_shortest_paths(E, tree.n, ROOT, tree.X, tree.space, max_dt=0.0)
     assert calls and set(calls) == {1} and len(calls) <= costed
-    assert np.allclose(dist, want, rtol=1e-12, atol=1e-12, equal_nan=True)
+    assert np.array_equal(dist, want)
     done = ~E.pending[rows]
-    assert np.allclose(E.base[rows][done], exact[done], rtol=1e-12, atol=0)
+    assert np.array_equal(E.base[rows][done], exact[done])
 
 
 def test_compiled_one_edge_cost_is_edge_costs() -> None:
     """``_edge_cost`` against ``SpaceTimeSpace.edge_costs`` on random edges among walkers:
-    the same value (to rounding) and the same "people involved" flag; a standing person's edges are
+    the same value, to the bit, and the same "people involved" flag; a standing person's edges are
     handed back (isotropic spread)."""
     rng = np.random.default_rng(0)
     people = Pedestrians(
@@ -162,8 +162,7 @@ def test_compiled_one_edge_cost_is_edge_costs() -> None:
         assert (not ok.all()) == handed_back
         cost = np.array([g[0] for g in got])
         sens = np.array([g[1] for g in got])
-        # To rounding: numpy's expm1 and the C library's (numba's) may differ in the last bit.
-        assert np.allclose(cost[ok], want[ok], rtol=2e-15, atol=0)
+        assert np.array_equal(cost[ok], want[ok])  # the same sums: the same bits
         assert np.array_equal(sens[ok], want_sens[ok])
         assert want_sens.any()
 

@@ -18,7 +18,8 @@ Weighted A*; here for a whole shortest-path tree):
   (keys are popped in increasing order, costs are >= 0).
 
 The result is the whole search's (:meth:`EdgeTable.shortest_paths` on all exact costs),
-ties apart, and every parent edge is exact. Edges left pending keep their bound and
+to the bit (an edge's cost is the same kernel and the same sum either way, so the minima
+are the same; only exact ties may take another parent), and every parent edge is exact. Edges left pending keep their bound and
 flag; :class:`~crowdplan.planners.rrtx.RRTX` costs them when a node-by-node step could
 take them (``RRTX._resolve``). An edge the compiled evaluator cannot finish (pairs with
 an isotropic spread, which need scipy's non-central chi-square, or more integration
@@ -38,7 +39,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.planners.rrtx_graph import EdgeTable, _new_heap, _pop, _push_or_lower
-from crowdplan.planners.rrtx_spaces import _QUAD, SpaceTimeSpace, _edge_pass, _scratch
+from crowdplan.planners.rrtx_spaces import (
+    _QUAD,
+    SpaceTimeSpace,
+    _add_sample,
+    _edge_pass,
+    _scratch,
+)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -62,11 +69,10 @@ def _edge_cost(a, b, P, par, quad, cost_dt, w_pred, w_prox, buf, work, cache):
                        work, cache)  # fmt: skip
     if n_iso:
         return 0.0, False, False
-    pred, prox = 0.0, 0.0
-    for s in range(k):  # np.bincount's order: sample by sample from 0
-        pred += -math.expm1(log_free[s]) * wts[s]
-        prox += best[s] * wts[s]
-    people = w_pred * pred + w_prox * prox
+    pred, prox = np.zeros(1), np.zeros(1)
+    for s in range(k):  # the whole pass's sums (_edge_sums), in the same order
+        _add_sample(s, 0, log_free, wts, best, pred, prox)
+    people = w_pred * pred[0] + w_prox * prox[0]
     return dt + people, people > 0, True
 
 

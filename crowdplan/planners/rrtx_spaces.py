@@ -684,9 +684,7 @@ class PeopleCost:
             p = np.clip(chndtr(R * R / var, 2.0, d2 / var), 0.0, 1.0)
             with np.errstate(divide="ignore"):  # p = 1 -> log 0 -> probability exactly 1
                 np.add.at(log_free, s_i, np.log1p(-p))
-        pred_int = np.bincount(seg, -np.expm1(log_free) * w, minlength=E)
-        prox_int = np.bincount(seg, best * w, minlength=E)
-        return pred_int, prox_int
+        return _edge_sums(seg, log_free, w, best, E)
 
     def kernel_args(self, fast: bool = True) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The compiled kernel's per-person matrix and scalar parameters (``_edge_pass``):
@@ -1168,6 +1166,25 @@ def _edge_pass(
         log_free[s] = lf
         best[s] = top
     return n_iso
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _add_sample(s, j, log_free, wts, best, pred, prox):
+    """Sample ``s``'s terms added to edge ``j``'s integrals (the probability of meeting
+    anyone, ``1 - prod(1 - P_i)``, and the proxemic maximum, times the sample's weight).
+    One expression for the whole pass and the lazy search's single edges
+    (:mod:`crowdplan.planners.rrtx_lazy`), so both give the same bits."""
+    pred[j] += -math.expm1(log_free[s]) * wts[s]
+    prox[j] += best[s] * wts[s]
+
+
+@nb.njit(cache=True, nogil=True)
+def _edge_sums(seg, log_free, wts, best, n_edges):
+    """The edges' ``(prediction, proxemic)`` integrals from their samples, in sample order."""
+    pred, prox = np.zeros(n_edges), np.zeros(n_edges)
+    for s in range(seg.shape[0]):
+        _add_sample(s, seg[s], log_free, wts, best, pred, prox)
+    return pred, prox
 
 
 @nb.njit(cache=True, nogil=True)
