@@ -51,15 +51,15 @@ def with_standing(t: float) -> Pedestrians:
 
 
 def run(cfg: RRTXConfig, people=walkers, steps: int = 6, check=None):
-    """The replanner at 5 Hz along its own paths; per update ``(planning cost, g of the
-    live nodes)``; ``check(planner)`` after each update."""
+    """The replanner at 5 Hz along its own paths; per update ``(path cost, live nodes, their
+    g, their parents)``; ``check(planner)`` after each update."""
     planner = RRTXReplanner(HALL, goal=GOAL, robot_radius=0.3, config=cfg)
     pose, t, out = np.array([0.5, 2.0, 0.0]), 0.0, []
     for _ in range(steps):
         path = planner.update(pose, people(t), t)
         tree = planner.tree
         live = np.flatnonzero(tree.alive[: tree.n])
-        out.append((path.cost, live, tree.g[live].copy()))
+        out.append((path.cost, live, tree.g[live].copy(), tree.parent[live].copy()))
         if check is not None:
             check(planner)
         t += 1.0 / cfg.replan_rate
@@ -79,15 +79,18 @@ def no_pending_parent_edge(planner: RRTXReplanner) -> None:
 @pytest.mark.parametrize("people", [walkers, with_standing], ids=["walkers", "standing"])
 def test_lazy_refresh_plans_what_the_eager_one_plans(people) -> None:
     """The same runs with every edge costed (eager) and lazily: the same nodes, the same
-    cost-to-goal of every node and the same path cost at every update, to the bit."""
+    cost-to-goal and parent of every node and the same path cost at every update, to the
+    bit."""
     _, eager = run(dataclasses.replace(CFG, lazy_refresh=False), people)
     lazy_planner, lazy = run(CFG, people, check=no_pending_parent_edge)
     counters = lazy_planner.tree.counters
     assert counters.edges_deferred > 0
-    for (c_e, live_e, g_e), (c_l, live_l, g_l) in zip(eager, lazy, strict=True):
+    for (c_e, live_e, g_e, p_e), (c_l, live_l, g_l, p_l) in zip(eager, lazy, strict=True):
         assert np.array_equal(live_e, live_l)
-        # The same edge costs to the bit (one kernel, one sum), so the same minima.
+        # The same edge costs to the bit (one kernel, one sum), so the same minima; ties
+        # go to the smallest id in both searches, so the same parents.
         assert np.array_equal(g_l, g_e)
+        assert np.array_equal(p_l, p_e)
         assert c_l == c_e
 
 

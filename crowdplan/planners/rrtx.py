@@ -416,11 +416,13 @@ all (a pending edge is not a parent, so its rise needs nothing); the partial rep
 runs the lazy whole search instead; :meth:`RRTX.edge_cost` and :meth:`RRTX.graph_edges`
 cost what they return. ``stats["edges_recomputed"]`` counts the edges costed,
 ``stats["edges_deferred"]`` those a lazy refresh left pending.
-Measured in dev (the replanning benchmark's part 1 setting, 10,000 nodes, 20 people,
-the same runs with ``lazy_refresh`` off and on): a refresh costs 22-25% of the edges,
-and takes 0.26-0.33 s instead of 0.83-0.97 s (straight walkers), 0.21-0.26 s instead of
-0.68-0.82 s (turning ones), with the same path costs to 9 digits
-(``tests/test_rrtx_lazy.py`` checks the trees against the eager refresh and scipy).
+Measured (``benchmarks/README.md``, session 14: the replanning benchmark's part 1,
+``lazy_refresh`` on and off side by side): a refresh costs 18-41% of the edges it takes
+(the fewer, the larger the tree) and runs 1.8-3.0x faster; at 10,000 nodes with 20
+people the median refresh takes 0.41 s instead of 1.13 s (straight walkers) and 0.37 s
+instead of 1.06 s (turning ones). An edge's cost is the same kernel and the same compiled
+sum either way, so the trees agree with the eager refresh's to the bit
+(``tests/test_rrtx_lazy.py`` checks them against it and against scipy).
 
 A pose near a wall
 ------------------

@@ -225,15 +225,17 @@ def _dijkstra_to_root(indptr, tails, cost, n, root):
 def _settle(indptr, tails, cost, dist, succ, changed, heap_d, heap_v, where, size):
     """Dijkstra's loop on an indexed heap of nodes keyed by their distance (the first
     ``size`` entries; :func:`_push_or_lower`): pop the nearest, relax the edges into it.
-    A node's distance and successor change (and ``changed`` is set) only on a strictly
-    shorter path: the first found wins a tie."""
+    A node's distance and successor change (and ``changed`` is set) on a shorter path, or
+    an equally short one through a successor of smaller id while the node is in the heap:
+    a tie goes to the smallest id, whatever order the heap pops equal keys in (so the lazy
+    search, :mod:`crowdplan.planners.rrtx_lazy`, takes the same successors)."""
     while size:
         d, u = heap_d[0], heap_v[0]
         size = _pop(heap_d, heap_v, where, size)
         for k in range(indptr[u], indptr[u + 1]):
             x = tails[k]
             c = d + cost[k]
-            if c < dist[x]:
+            if c < dist[x] or (c == dist[x] and u < succ[x] and where[x] >= 0):
                 dist[x] = c
                 succ[x] = u
                 changed[x] = True

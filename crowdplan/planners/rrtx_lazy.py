@@ -18,16 +18,20 @@ Weighted A*; here for a whole shortest-path tree):
   (keys are popped in increasing order, costs are >= 0).
 
 The result is the whole search's (:meth:`EdgeTable.shortest_paths` on all exact costs),
-to the bit (an edge's cost is the same kernel and the same sum either way, so the minima
-are the same; only exact ties may take another parent), and every parent edge is exact. Edges left pending keep their bound and
-flag; :class:`~crowdplan.planners.rrtx.RRTX` costs them when a node-by-node step could
-take them (``RRTX._resolve``). An edge the compiled evaluator cannot finish (pairs with
-an isotropic spread, which need scipy's non-central chi-square, or more integration
-pieces than its scratch holds) pauses the search: it is costed in Python
+distances and successors, to the bit: an edge's cost is the same kernel and the same sum
+either way, so the minima are the same, and both give a tie to the successor of smallest
+id (ties are common in space-time: away from people a cost is a sum of durations, and
+two routes to the same goal node often round to the same double). Every parent edge is
+exact. Edges left pending keep their bound and flag;
+:class:`~crowdplan.planners.rrtx.RRTX` costs them when a node-by-node step could take
+them (``RRTX._resolve``). An edge the compiled evaluator cannot finish (pairs with an
+isotropic spread, which need scipy's non-central chi-square, or more integration pieces
+than its scratch holds) pauses the search: it is costed in Python
 (``SpaceTimeSpace.edge_costs``) and the search resumes where it stopped.
 
-Measured on the replanning benchmark (10,000 nodes, 20 people, ``benchmarks/README.md``):
-about a quarter of the edges need costing.
+Measured on the replanning benchmark (``benchmarks/README.md``, session 14): 18-41% of the
+edges a refresh takes are costed (24% at 10,000 nodes with 20 people), and the refresh
+runs 1.8-3.0x faster.
 """
 
 from __future__ import annotations
@@ -87,7 +91,7 @@ def _retake(x, out_ptr, heads, pos, cost, dist, succ, via, settled, heap_d, heap
         u = heads[j]
         if settled[u]:
             c = dist[u] + cost[pos[j]]
-            if c < best:
+            if c < best or (c == best and u < to):  # a tie: the smallest id, as _settle
                 best, to, k_best = c, u, pos[j]
     dist[x], succ[x], via[x] = best, to, k_best
     if best < np.inf:
@@ -127,7 +131,7 @@ def _lazy_settle(indptr, tails, cost, pending, out_ptr, heads, pos, X, dist, suc
             if settled[y]:
                 continue
             c = d + cost[j]
-            if c < dist[y]:
+            if c < dist[y] or (c == dist[y] and x < succ[y]):
                 dist[y], succ[y], via[y] = c, x, j
                 size = _push_or_lower(heap_d, heap_v, where, size, y, c)
     return size, -1
