@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from crowdplan.humans import Pedestrians
+from crowdplan.humans import LinearHumanModel, Pedestrians
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.planners import rrtx_lazy
 from crowdplan.planners.rrtx import ROOT, RRTXConfig, RRTXReplanner
@@ -137,22 +137,26 @@ def test_edges_python_must_finish_pause_and_resume_the_search() -> None:
 
 
 def test_compiled_one_edge_cost_is_edge_costs() -> None:
-    """``_edge_cost`` against ``SpaceTimeSpace.edge_costs`` on random edges among walkers:
-    the same value, to the bit, and the same "people involved" flag; a standing person's edges are
-    handed back (isotropic spread)."""
+    """``_edge_cost`` against ``SpaceTimeSpace.edge_costs`` on random edges among walkers and
+    a standing person: the same value, to the bit, and the same "people involved" flag;
+    with a 1 cm spread floor, the standing person's pairs just after the observation are
+    beyond the isotropic series' range and their edges are handed back to Python."""
     rng = np.random.default_rng(0)
     people = Pedestrians(
         [1, 2, 3, 4], rng.uniform(0, 4, (4, 2)), [[0.8, 0.1], [-0.5, 0.4], [0.0, -1.0], [0, 0]]
     )
     pc = PeopleCost(people, t0=0.0, robot_radius=0.3, max_std=0.5)
+    sharp = dataclasses.replace(pc, model=LinearHumanModel(noise="continuous", min_std=0.01))
     space = SpaceTimeSpace(HALL, robot_radius=0.3, v_max=0.5, people_cost=pc)
     A = np.column_stack([rng.uniform(0, 4, (200, 2)), rng.uniform(0, 8, 200)])
     B = A + np.column_stack([rng.uniform(-0.4, 0.4, (200, 2)), rng.uniform(0.8, 3.0, 200)])
-    moving = Pedestrians(people.ids[:3], people.positions[:3], people.velocities[:3])
-    for crowd, handed_back in ((moving, False), (people, True)):
-        space.people_cost = dataclasses.replace(pc, people=crowd)
+    near = people.positions[3] + rng.normal(0, 0.1, (20, 2))  # past the standing person
+    A = np.vstack([A, np.column_stack([near, np.zeros(20)])])
+    B = np.vstack([B, np.column_stack([near + np.array([0.2, 0.0]), np.full(20, 0.5)])])
+    for cost_model, handed_back in ((pc, False), (sharp, True)):
+        space.people_cost = cost_model
         want, want_sens = space.edge_costs(A, B)
-        P, par = space.people_cost.kernel_args()
+        P, par = cost_model.kernel_args()
         work, cache = _scratch(P.shape[0], par, _QUAD)
         buf = np.zeros((3, 64))
         got = [
@@ -161,13 +165,13 @@ def test_compiled_one_edge_cost_is_edge_costs() -> None:
             for a, b in zip(A, B)
         ]  # fmt: skip
         ok = np.array([g[2] for g in got])
-        assert ok.any()
+        assert ok[:200].all()
         assert (not ok.all()) == handed_back
         cost = np.array([g[0] for g in got])
         sens = np.array([g[1] for g in got])
         assert np.array_equal(cost[ok], want[ok])  # the same sums: the same bits
         assert np.array_equal(sens[ok], want_sens[ok])
-        assert want_sens.any()
+        assert want_sens[ok].any()
 
 
 def test_lazy_module_is_used_by_the_recompute(monkeypatch) -> None:

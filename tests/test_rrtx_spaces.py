@@ -16,7 +16,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy import integrate
-from scipy.special import ndtr
+from scipy.special import chndtr, ndtr
 
 from crowdplan.costmaps.proxemics import proxemic_cost
 from crowdplan.humans import LinearHumanModel, Pedestrians
@@ -163,12 +163,19 @@ def test_integrals_equal_the_plain_kernel_on_random_instances(config, seed) -> N
 def test_isotropic_pairs_beyond_the_first_pass_room_give_the_same_integrals(
     monkeypatch,
 ) -> None:
-    """Standing people's pairs: written by the first pass, or, past its room, by the
-    second pass over the edges that have them: the same integrals to the bit."""
+    """Isotropic pairs beyond the series' range (standing people with a 1 cm spread floor:
+    the disc is 60 standard deviations wide) go to scipy: written by the first pass, or,
+    past its room, by the second pass over the edges that have them: the same integrals
+    to the bit."""
     rng = np.random.default_rng(4)
     people = _crowd(rng, 20, standing=4)
-    pc = PeopleCost(people, t0=1.0, robot_radius=0.3, cost_dt=0.2)
+    sharp = LinearHumanModel(speed="observed", noise="continuous", min_std=0.01)
+    pc = PeopleCost(people, t0=1.0, robot_radius=0.3, cost_dt=0.2, model=sharp)
     A, B = _edges(rng, 400, t0=1.0)
+    # And motions past the standing people just after the observation (spread ~1 cm).
+    at = np.repeat(people.positions[:4], 10, axis=0) + rng.normal(0, 0.1, (40, 2))
+    A = np.vstack([A, np.column_stack([at - np.array([0.1, 0.0]), np.full(40, 1.0)])])
+    B = np.vstack([B, np.column_stack([at + np.array([0.1, 0.0]), np.full(40, 1.4)])])
     one_pass = pc.integrals(A, B)
     monkeypatch.setattr(rrtx_spaces, "_ISO_ROWS", 5)
     calls = []
@@ -178,6 +185,24 @@ def test_isotropic_pairs_beyond_the_first_pass_room_give_the_same_integrals(
     assert calls == [1]  # the room was too small
     assert np.array_equal(one_pass[0], two_passes[0]) and one_pass[0].max() > 0
     assert np.array_equal(one_pass[1], two_passes[1])
+
+
+def test_isotropic_series_is_scipys_noncentral_chi_square() -> None:
+    """``_iso_probability`` against ``scipy.special.chndtr`` (what ``occupancy`` calls for
+    isotropic pairs) over spreads of 3 cm to 3 m, discs of 0.3-1.5 m and offsets up to 9
+    standard deviations past the disc; beyond the series' range it answers -1."""
+    rng = np.random.default_rng(11)
+    var = 10 ** rng.uniform(-3, 1, 20000)
+    R = rng.uniform(0.3, 1.5, 20000)
+    d = rng.uniform(0, 1, 20000) * (R + 9 * np.sqrt(var))
+    got = np.array([rrtx_spaces._iso_probability(a, b, c) for a, b, c in zip(d * d, var, R * R)])
+    want = chndtr(R * R / var, 2.0, d * d / var)
+    inside = got >= 0
+    assert inside.mean() > 0.9
+    assert np.all(np.abs(got[inside] - want[inside]) <= 1e-14 + 1e-12 * want[inside])
+    assert np.all((np.maximum(R * R, d * d) / var)[~inside] > 2 * rrtx_spaces._ISO_SERIES_MAX)
+    assert rrtx_spaces._iso_probability(0.0, 1.0, 0.0) == 0.0
+    assert rrtx_spaces._iso_probability(0.0, 1.0, 4.0) == pytest.approx(1 - math.exp(-2), 1e-15)
 
 
 def test_closed_loop_pairs_take_the_whole_disc_shortcut() -> None:

@@ -75,8 +75,10 @@ def test_traversed_lengths_match_shapely(u0, v0, u1, v1):
     assume(np.hypot(u1 - u0, v1 - v0) > 1e-6)
     # shapely counts a segment lying on a grid line in both cells (see the test below),
     # and GEOS misplaces segments within rounding of one: leave those to that test
+    # (within rounding: a draw at y = 5e-324 to y = 0 once put GEOS's length in the wrong row)
     assume(
-        not (abs(u1 - u0) < 1e-9 and u0 == int(u0)) and not (abs(v1 - v0) < 1e-9 and v0 == int(v0))
+        not (abs(u1 - u0) < 1e-9 and abs(u0 - round(u0)) < 1e-9)
+        and not (abs(v1 - v0) < 1e-9 and abs(v0 - round(v0)) < 1e-9)
     )
     cells, lengths = traversed_cells([u0, v0], [u1, v1])
     ours: dict[tuple[int, int], float] = {}

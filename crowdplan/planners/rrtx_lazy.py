@@ -24,9 +24,9 @@ id (ties are common in space-time: away from people a cost is a sum of durations
 two routes to the same goal node often round to the same double). Every parent edge is
 exact. Edges left pending keep their bound and flag;
 :class:`~crowdplan.planners.rrtx.RRTX` costs them when a node-by-node step could take
-them (``RRTX._resolve``). An edge the compiled evaluator cannot finish (pairs with an
-isotropic spread, which need scipy's non-central chi-square, or more integration pieces
-than its scratch holds) pauses the search: it is costed in Python
+them (``RRTX._resolve``). An edge the compiled evaluator cannot finish (an isotropic pair
+beyond the range of its series, which needs scipy's non-central chi-square, or more
+integration pieces than its scratch holds) pauses the search: it is costed in Python
 (``SpaceTimeSpace.edge_costs``) and the search resumes where it stopped.
 
 Measured on the replanning benchmark (``benchmarks/README.md``, session 14): 18-41% of the

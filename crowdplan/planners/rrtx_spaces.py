@@ -61,9 +61,10 @@ the floor are integrated.
 The per-(sample, person) work runs in one compiled pass (``_integrals_kernel``,
 numba) that evaluates, pair by pair, the very expressions of
 :func:`crowdplan.humans.occupancy.disc_overlap_probability` (48-point
-Gauss-Legendre in the covariance eigenframe; isotropic pairs go back to
-scipy's non-central chi-square) and of ``proxemic_cost``, so the integrals
-equal the library's models to rounding. Most of its time is the quadrature
+Gauss-Legendre in the covariance eigenframe; isotropic pairs, where occupancy
+calls scipy's non-central chi-square, by a series that agrees with it to
+2.5e-13 relative, ``_iso_probability``) and of ``proxemic_cost``, so the
+integrals equal the library's models to rounding. Most of its time is the quadrature
 of pairs beyond the prediction horizon, where every person is frozen at its
 last predicted mean with its widest spread (about 2 m laterally at 5 s).
 Two shortcuts keep every edge cost within 1e-12 relative of the plain
@@ -873,8 +874,10 @@ class SpaceTimeSpace(_MapPart):
 # 8 major standard deviations) and crowdplan.costmaps.proxemics.proxemic_cost,
 # with the same floating-point expressions, so the integrals agree with the
 # library's models to rounding (tests/test_rrtx.py checks 1e-9 against
-# PredictedOccupancy). Isotropic pairs (standing people, tau = 0) are handed back
-# to Python for scipy's non-central chi-square CDF, which numba lacks.
+# PredictedOccupancy). Isotropic pairs (standing people, spreads capped on both axes,
+# tau = 0) take _iso_probability's series for scipy's non-central chi-square CDF, which
+# numba lacks; the few beyond its range (a spread far below the disc) are handed back
+# to Python for scipy's.
 
 _SQRTH = math.sqrt(0.5)
 _SQRT_2PI = math.sqrt(2.0 * math.pi)
@@ -1001,6 +1004,39 @@ def _quadrature(c1, c2, s1, s2, r, quad, cache):
         band = _ndtr((h - c2) / s2) - _ndtr((-h - c2) / s2)
         acc += quad[1, k] * density * band * h
     return acc * half
+
+
+# Half-exponents beyond which the series' exp() would underflow: such pairs go to scipy.
+_ISO_SERIES_MAX = 700.0
+
+
+@nb.njit(cache=True, nogil=True)
+def _iso_probability(d2: float, var: float, radius2: float) -> float:
+    """``P(|X| <= R)`` for ``X ~ N(mu, var I)`` in the plane, ``|mu|^2 = d2``: the
+    non-central chi-square CDF with 2 degrees of freedom at ``R^2 / var``, non-centrality
+    ``d2 / var`` (what ``occupancy`` computes with ``scipy.special.chndtr``), by Ding's
+    series ``sum_i F_i t_i``: ``F_i`` the Poisson(``d2 / 2 var``) CDF at ``i``, ``t_i`` the
+    Poisson(``R^2 / 2 var``) mass at ``i + 1``. Every term is positive (no cancellation),
+    and the sum stops once the geometric bound on the rest is below 1e-17 of it (against
+    scipy: 2.5e-13 relative at worst, 1e-14 absolute, ``tests/test_rrtx_spaces.py``).
+    ``-1`` where an exponent passes ``_ISO_SERIES_MAX`` (the caller then asks scipy)."""
+    y = 0.5 * radius2 / var
+    mu = 0.5 * d2 / var
+    if y > _ISO_SERIES_MAX or mu > _ISO_SERIES_MAX:
+        return -1.0
+    u = math.exp(-mu)  # Poisson(mu) mass at i
+    cdf = u  # its CDF at i
+    t = y * math.exp(-y)  # Poisson(y) mass at i + 1
+    total = cdf * t
+    i = 0
+    while True:
+        i += 1
+        u *= mu / i
+        cdf += u
+        t *= y / (i + 1)
+        total += cdf * t
+        if i + 2 > y and t * y / (i + 2 - y) <= 1e-17 * total:
+            return min(total, 1.0)
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -1135,10 +1171,14 @@ def _edge_pass(
                 elif _tail_bound(g1, s1) * _tail_bound(g2, s2) < thr_p:
                     pass
                 elif isotropic:
-                    r = iso_at + n_iso
-                    if iso_at >= 0 and r < iso.shape[0]:
-                        iso[r, 0], iso[r, 1], iso[r, 2], iso[r, 3] = s, i, d2, var
-                    n_iso += 1
+                    p = _iso_probability(d2, var, R * R)
+                    if p >= 0.0:
+                        lf += -math.inf if p >= 1.0 else math.log1p(-p)
+                    else:  # beyond the series' range: scipy's, in Python
+                        r = iso_at + n_iso
+                        if iso_at >= 0 and r < iso.shape[0]:
+                            iso[r, 0], iso[r, 1], iso[r, 2], iso[r, 3] = s, i, d2, var
+                        n_iso += 1
                 elif math.sqrt(d2) - R < _WINDOW_SIGMAS * s1:
                     p = min(max(_quadrature(c1, c2, s1, s2, R, quad, cache), 0.0), 1.0)
                     lf += -math.inf if p >= 1.0 else math.log1p(-p)
