@@ -417,11 +417,13 @@ runs the lazy whole search instead; :meth:`RRTX.edge_cost` and :meth:`RRTX.graph
 cost what they return. ``stats["edges_recomputed"]`` counts the edges costed,
 ``stats["edges_deferred"]`` those a lazy refresh left pending.
 Measured (``benchmarks/README.md``, session 14: the replanning benchmark's part 1,
-``lazy_refresh`` on and off side by side): a refresh costs 18-41% of the edges it takes
-(the fewer, the larger the tree) and runs 1.8-3.0x faster; at 10,000 nodes with 20
-people the median refresh takes 0.41 s instead of 1.13 s (straight walkers) and 0.37 s
-instead of 1.06 s (turning ones). An edge's cost is the same kernel and the same compiled
-sum either way, so the trees agree with the eager refresh's to the bit
+``lazy_refresh`` on and off side by side): a refresh costs 17-41% of the edges it takes
+(the fewer, the larger the tree) and runs 1.7-2.8x faster; at 10,000 nodes with 20
+people the median refresh takes 0.41 s instead of 1.12 s (straight walkers) and 0.38 s
+instead of 1.06 s (turning ones). In closed loop
+(``benchmarks/rrtx_lazy_closed_loop.py``, 20 people, 9 runs) the runs are the same, and
+the plan calls 1.26x faster at the median. An edge's cost is the same kernel and the
+same compiled sum either way, so the trees agree with the eager refresh's to the bit
 (``tests/test_rrtx_lazy.py`` checks them against it and against scipy).
 
 A pose near a wall

@@ -29,9 +29,9 @@ beyond the range of its series, which needs scipy's non-central chi-square, or m
 integration pieces than its scratch holds) pauses the search: it is costed in Python
 (``SpaceTimeSpace.edge_costs``) and the search resumes where it stopped.
 
-Measured on the replanning benchmark (``benchmarks/README.md``, session 14): 18-41% of the
-edges a refresh takes are costed (24% at 10,000 nodes with 20 people), and the refresh
-runs 1.8-3.0x faster.
+Measured on the replanning benchmark (``benchmarks/README.md``, session 14): 17-41% of the
+edges a refresh takes are costed (24-25% at 10,000 nodes with 20 people), and the refresh
+runs 1.7-2.8x faster.
 """
 
 from __future__ import annotations
