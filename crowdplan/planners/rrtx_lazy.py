@@ -56,7 +56,8 @@ from crowdplan.planners.rrtx_spaces import (
 def _edge_cost(a, b, P, par, quad, cost_dt, w_pred, w_prox, buf, work, cache):
     """Cost of the space-time edge ``a -> b`` as ``SpaceTimeSpace.edge_costs`` gives it (the
     same kernel, the same sums in the same order): ``(cost, people > 0, ok)``; ``ok`` is
-    False where Python must finish it (isotropic pairs, or more pieces than ``buf`` holds).
+    False where Python must finish it (an isotropic pair beyond the compiled series' range,
+    or more pieces than ``buf`` holds).
     ``buf`` (3, m): the samples' weights, ``log(1 - P)`` and proxemic maxima."""
     dt = b[2] - a[2]
     k = max(1, math.ceil(dt / cost_dt - 1e-9))
