@@ -1061,30 +1061,35 @@ class RRTX:
     def update_lmc(self, v: int, r: float) -> None:
         """``updateLMC``: ``v`` takes the best parent among its non-orphan out-neighbours."""
         self.cull_neighbors(v, r)
-        best, p, via = self.lmc[v], -1, -1
-        cost = self.edges.cost
+        lmc_v = self.lmc[v]
         candidates = [
             (u, row)
             for u, row in chain(self.out0[v].items(), self.outr[v].items())
             if not (self.orphan[u] or self.parent[u] == v)
         ]
-        for u, row in candidates:
-            c = cost[row] + self.lmc[u]
-            if c < best:
-                best, p, via = c, u, row
+        best, p, via = self._best_parent(candidates, lmc_v)
         if via >= 0 and self.edges.pending[via]:  # a bound won: cost those that beat lmc
-            lmc_v = self.lmc[v]
+            cost = self.edges.cost
             rows = [row for u, row in candidates if cost[row] + self.lmc[u] < lmc_v]
             self._resolve(np.array(rows, dtype=np.int64))
-            best, p = lmc_v, -1
-            for u, row in candidates:
-                c = cost[row] + self.lmc[u]
-                if c < best:
-                    best, p = c, u
+            best, p, via = self._best_parent(candidates, lmc_v)
         if p >= 0:
             self.lmc[v] = best
             self.make_parent_of(p, v)
             self._exact = False
+
+    def _best_parent(
+        self, candidates: list[tuple[int, int]], bound: float
+    ) -> tuple[float, int, int]:
+        """The first of ``candidates`` (``(u, row)``) minimising ``cost(row) + lmc(u)`` below
+        ``bound``: ``(value, u, row)``, or ``(bound, -1, -1)`` when none is below it."""
+        best, p, via = bound, -1, -1
+        cost = self.edges.cost
+        for u, row in candidates:
+            c = cost[row] + self.lmc[u]
+            if c < best:
+                best, p, via = c, u, row
+        return best, p, via
 
     def reduce_inconsistency(self) -> None:
         """``reduceInconsistency``: pop until ``v_bot`` is consistent and ahead of the queue."""
@@ -1412,7 +1417,7 @@ class RRTX:
         E = self.edges
         old = E.cost[rows]
         if self._widespread(rows, costs, old):
-            self._store_costs(rows, costs)
+            E.store_exact(rows, costs)  # no repair: the search below makes the tree anew
             self.recompute()
             return
         changed = E.base[rows] != costs
@@ -1444,14 +1449,6 @@ class RRTX:
         live = now < INF  # not blocked
         touched = np.unique(v[live & (falls | rises)])
         return len(touched) >= frac * self.n_alive
-
-    def _store_costs(self, rows: NDArray[np.int64], costs: NDArray[np.float64]) -> None:
-        """Store new base costs (and current costs of unblocked edges), no repair."""
-        E = self.edges
-        E.base[rows] = costs
-        E.pending[rows] = False
-        free = E.blockers[rows] == 0
-        E.set_cost(rows[free], costs[free])
 
     def _cost_changed(self, v: int, u: int, new: float, old: float) -> None:
         """Repair after edge ``(v, u)``'s current cost went from ``old`` to ``new``."""

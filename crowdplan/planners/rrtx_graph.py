@@ -556,11 +556,16 @@ class EdgeTable:
         self._store(rows, bounds)
 
     def store_exact(
-        self, rows: NDArray[np.int64], costs: NDArray[np.float64], sensitive: NDArray[np.bool_]
+        self,
+        rows: NDArray[np.int64],
+        costs: NDArray[np.float64],
+        sensitive: NDArray[np.bool_] | None = None,
     ) -> None:
-        """Exact costs of ``rows`` (base, and current where unblocked); no longer pending."""
+        """Exact costs of ``rows`` (base, and current where unblocked); no longer pending.
+        ``sensitive``: whether people are part of each (None: left as it is)."""
         self.pending[rows] = False
-        self.sensitive[rows] = sensitive
+        if sensitive is not None:
+            self.sensitive[rows] = sensitive
         self._store(rows, costs)
 
     def _store(self, rows: NDArray[np.int64], costs: NDArray[np.float64]) -> None:
