@@ -49,6 +49,7 @@ import pyrvo
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.plugins import CROWD_SIMULATORS
 from crowdplan.humans.scenarios import Scenario
 from crowdplan.humans.simulation import CrowdSimulator, RobotState, obstacle_polygons
 
@@ -104,6 +105,7 @@ class OrcaConfig:
             raise InvalidArgument("OrcaConfig.max_neighbors must be an integer >= 1")
 
 
+@CROWD_SIMULATORS.register("orca", summary="ORCA reciprocal velocity obstacles (RVO2)")
 class OrcaSimulator(CrowdSimulator):
     """Crowd of ORCA agents (``pyrvo``); see the module notes for what it models.
 

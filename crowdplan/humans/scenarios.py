@@ -65,6 +65,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.plugins import SCENARIOS
 from crowdplan.maps.grid import OCCUPIED, OccupancyGrid
 
 __all__ = [
@@ -782,19 +783,21 @@ def _station_destinations(
     return random_destinations(grid, n, seed, points_of_interest, **kw)
 
 
-_REGISTRY: dict[str, Callable[..., Scenario]] = {
-    "circle_crossing": circle_crossing,
-    "square_crossing": square_crossing,
-    "corridor_flow": corridor_flow,
-    "corridor_head_on": corridor_head_on,
-    "perpendicular_crossing": perpendicular_crossing,
-    "random_destinations": _station_destinations,
-}
+for _name, _generator_fn in (
+    ("circle_crossing", circle_crossing),
+    ("square_crossing", square_crossing),
+    ("corridor_flow", corridor_flow),
+    ("corridor_head_on", corridor_head_on),
+    ("perpendicular_crossing", perpendicular_crossing),
+    ("random_destinations", _station_destinations),
+):
+    SCENARIOS.register(_name, _generator_fn)
+del _name, _generator_fn
 
 
 def scenario_names() -> list[str]:
     """Names :func:`make_scenario` accepts."""
-    return list(_REGISTRY)
+    return SCENARIOS.names()
 
 
 def scenario_takes_map(name: str) -> bool:
@@ -827,9 +830,7 @@ def scenario_brings_map(name: str) -> bool:
 
 
 def _generator(name: str) -> Callable[..., Scenario]:
-    if name not in _REGISTRY:
-        raise InvalidArgument(f"no scenario named {name!r}; scenarios: {', '.join(_REGISTRY)}")
-    return _REGISTRY[name]
+    return SCENARIOS.get(name).obj
 
 
 def make_scenario(name: str, n: int, seed: int = 0, **kwargs: Any) -> Scenario:

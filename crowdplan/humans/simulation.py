@@ -74,6 +74,7 @@ from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.polygon import orient
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.plugins import CROWD_SIMULATORS
 from crowdplan.humans.scenarios import Scenario
 from crowdplan.humans.state import Pedestrians
 from crowdplan.maps.grid import OccupancyGrid
@@ -537,8 +538,8 @@ def min_pairwise_gap(people: Pedestrians) -> float:
 
 # ------------------------------------------------------------------ registry
 def simulator_names() -> list[str]:
-    """Names :func:`make_simulator` accepts."""
-    return ["orca", "social_force"]
+    """Names :func:`make_simulator` accepts (:data:`crowdplan.core.plugins.CROWD_SIMULATORS`)."""
+    return CROWD_SIMULATORS.names()
 
 
 def make_simulator(name: str, config: Any = None, **kwargs: Any) -> CrowdSimulator:
@@ -567,14 +568,4 @@ def make_simulator(name: str, config: Any = None, **kwargs: Any) -> CrowdSimulat
     ...
     crowdplan.core.InvalidArgument: no crowd simulator named 'boids'; simulators: orca, social_force
     """
-    if name == "orca":
-        from crowdplan.humans.orca import OrcaSimulator
-
-        return OrcaSimulator(config, **kwargs)
-    if name == "social_force":
-        from crowdplan.humans.social_force import SocialForceSimulator
-
-        return SocialForceSimulator(config, **kwargs)
-    raise InvalidArgument(
-        f"no crowd simulator named {name!r}; simulators: {', '.join(simulator_names())}"
-    )
+    return CROWD_SIMULATORS.make(name, config, **kwargs)

@@ -69,6 +69,7 @@ from numpy.typing import NDArray
 from scipy.ndimage import distance_transform_edt
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.plugins import CROWD_SIMULATORS
 from crowdplan.humans.scenarios import Scenario
 from crowdplan.humans.simulation import CrowdSimulator, RobotState
 from crowdplan.maps.grid import OccupancyGrid
@@ -180,6 +181,7 @@ class _Walls:
         return dist, normal, inside
 
 
+@CROWD_SIMULATORS.register("social_force", summary="Helbing's social force model")
 class SocialForceSimulator(CrowdSimulator):
     """Social-force crowd (numpy, all pairs); see the module notes for the model.
 

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Literal
 
 from crowdplan.core import InvalidArgument, MapNotFound
+from crowdplan.core.plugins import MAPS
 from crowdplan.maps.grid import OccupancyGrid
 
 __all__ = ["BundledMap", "MapKind", "bundled_map_path", "bundled_maps", "load_map"]
@@ -96,54 +97,51 @@ class BundledMap:
 _TURTLEBOT_APPS = "turtlebot/turtlebot_apps@4bbafc7bfdfc5888ba03b52611bdb56d86b22967"
 _RACECAR = "mit-racecar/racecar_simulator@326b258ada9e54cfa142a2f1a0b27c540a408367"
 
-_REGISTRY: dict[str, BundledMap] = {
-    m.name: m
-    for m in (
-        BundledMap(
-            name="station",
-            file="station.yaml",
-            description="railway-station concourse: ticket hall, barrier gates, "
-            "paid concourse, platform corridor",
-            kind="drawn",
-            source="drawn for crowdplan as shapely geometry; regenerate with "
-            "crowdplan.maps.station.write_bundled_station",
-            licence="BSD-3-Clause (crowdplan)",
-            size_cells=(800, 500),
-            resolution=0.05,
-            origin=(0.0, 0.0, 0.0),
-            demo_start=(20.0, 1.5),  # STATION_POIS["entrance_main"]
-            demo_goal=(27.5, 23.8),  # STATION_POIS["platform_3"]
-        ),
-        BundledMap(
-            name="building_31",
-            file="building_31.yaml",
-            description="MIT Building 31: a large open hall and office corridors "
-            "(cleaned SLAM map)",
-            kind="real",
-            source=f"{_RACECAR} maps/building_31.{{png,yaml}}",
-            licence="MIT (package.xml)",
-            size_cells=(693, 648),
-            resolution=0.05,
-            origin=(-26.0, -11.0, 0.0),
-            demo_start=(4.0, -4.0),
-            demo_goal=(-19.0, 17.5),
-        ),
-        BundledMap(
-            name="willow",
-            file="willow-2010-02-18-0.10.yaml",
-            description="Willow Garage office, 2010-02-18: raw SLAM map with much unknown space",
-            kind="real",
-            source=f"{_TURTLEBOT_APPS} "
-            "turtlebot_navigation/maps/willow-2010-02-18-0.10.{pgm,yaml}",
-            licence="BSD (package.xml)",
-            size_cells=(566, 608),
-            resolution=0.1,
-            origin=(0.0, 0.0, 0.0),
-            demo_start=(34.5, 4.5),
-            demo_goal=(18.5, 26.0),
-        ),
-    )
-}
+for _entry in (
+    BundledMap(
+        name="station",
+        file="station.yaml",
+        description="railway-station concourse: ticket hall, barrier gates, "
+        "paid concourse, platform corridor",
+        kind="drawn",
+        source="drawn for crowdplan as shapely geometry; regenerate with "
+        "crowdplan.maps.station.write_bundled_station",
+        licence="BSD-3-Clause (crowdplan)",
+        size_cells=(800, 500),
+        resolution=0.05,
+        origin=(0.0, 0.0, 0.0),
+        demo_start=(20.0, 1.5),  # STATION_POIS["entrance_main"]
+        demo_goal=(27.5, 23.8),  # STATION_POIS["platform_3"]
+    ),
+    BundledMap(
+        name="building_31",
+        file="building_31.yaml",
+        description="MIT Building 31: a large open hall and office corridors (cleaned SLAM map)",
+        kind="real",
+        source=f"{_RACECAR} maps/building_31.{{png,yaml}}",
+        licence="MIT (package.xml)",
+        size_cells=(693, 648),
+        resolution=0.05,
+        origin=(-26.0, -11.0, 0.0),
+        demo_start=(4.0, -4.0),
+        demo_goal=(-19.0, 17.5),
+    ),
+    BundledMap(
+        name="willow",
+        file="willow-2010-02-18-0.10.yaml",
+        description="Willow Garage office, 2010-02-18: raw SLAM map with much unknown space",
+        kind="real",
+        source=f"{_TURTLEBOT_APPS} turtlebot_navigation/maps/willow-2010-02-18-0.10.{{pgm,yaml}}",
+        licence="BSD (package.xml)",
+        size_cells=(566, 608),
+        resolution=0.1,
+        origin=(0.0, 0.0, 0.0),
+        demo_start=(34.5, 4.5),
+        demo_goal=(18.5, 26.0),
+    ),
+):
+    MAPS.register(_entry.name, _entry, summary=_entry.description)
+del _entry
 
 
 def bundled_maps() -> dict[str, BundledMap]:
@@ -154,7 +152,7 @@ def bundled_maps() -> dict[str, BundledMap]:
     >>> bundled_maps()["station"].size_m
     (40.0, 25.0)
     """
-    return dict(_REGISTRY)
+    return {e.name: e.obj for e in MAPS.entries()}
 
 
 def bundled_map_path(name: str) -> Path:
@@ -165,9 +163,9 @@ def bundled_map_path(name: str) -> Path:
     MapNotFound
         No bundled map has that name, or its file is missing from the installation.
     """
-    entry = _REGISTRY.get(name)
-    if entry is None:
+    if name not in MAPS:
         raise MapNotFound(f"no bundled map named {name!r}; bundled maps: {_names()}")
+    entry = MAPS.get(name).obj
     # Wheels install unzipped, so the resource is a real file next to its image.
     path = Path(str(resources.files("crowdplan.maps").joinpath("data", entry.file)))
     if not path.is_file():
@@ -210,7 +208,7 @@ def load_map(spec: str | os.PathLike[str]) -> OccupancyGrid:
     crowdplan.core.MapNotFound: no bundled map or map file 'no_such_map'; bundled maps: ...
     """
     text = os.fspath(spec)
-    if text in _REGISTRY:
+    if text in MAPS:
         from crowdplan.maps.ros import load_ros_map
 
         return load_ros_map(bundled_map_path(text)).replace(name=text)
@@ -235,4 +233,4 @@ def load_map(spec: str | os.PathLike[str]) -> OccupancyGrid:
 
 
 def _names() -> str:
-    return ", ".join(sorted(_REGISTRY))
+    return ", ".join(sorted(MAPS.names()))

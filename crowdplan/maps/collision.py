@@ -21,16 +21,17 @@ Cells outside the map are obstacles for both models.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
-import fcl
 import numpy as np
-import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 from crowdplan.maps.traversal import segments_touch_mask
+
+if TYPE_CHECKING:  # fcl and shapely load with the first footprint checker, not with A*
+    import fcl
 
 __all__ = ["DiscChecker", "FootprintChecker", "obstacle_boxes"]
 
@@ -104,6 +105,8 @@ def obstacle_boxes(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
 
 
 def _convex_pieces(footprint: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    import shapely
+
     poly = shapely.Polygon(footprint)
     if not poly.is_valid or poly.area <= 0:
         raise InvalidArgument("footprint must be a simple polygon with positive area")
@@ -114,6 +117,8 @@ def _convex_pieces(footprint: NDArray[np.float64]) -> list[NDArray[np.float64]]:
 
 
 def _prism(vertices: NDArray[np.float64], half_height: float) -> fcl.Convex:
+    import fcl
+
     n = len(vertices)
     verts = np.vstack(
         [
@@ -168,11 +173,15 @@ class FootprintChecker:
             raise InvalidArgument(f"backend must be 'fcl' or 'shapely', got {self.backend!r}")
         boxes = self._boxes_local()
         if self.backend == "fcl":
+            import fcl
+
             self._state["manager"] = self._fcl_manager(boxes)
             self._state["pieces"] = [
                 fcl.CollisionObject(_prism(p, 0.25)) for p in _convex_pieces(fp)
             ]
         else:
+            import shapely
+
             geoms = shapely.box(boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3])
             self._state["tree"] = shapely.STRtree(geoms)
             self._state["polygon"] = shapely.Polygon(fp)
@@ -201,6 +210,8 @@ class FootprintChecker:
 
     @staticmethod
     def _fcl_manager(boxes: NDArray[np.float64]) -> fcl.DynamicAABBTreeCollisionManager:
+        import fcl
+
         objects = []
         for xmin, ymin, xmax, ymax in boxes:
             shape = fcl.Box(xmax - xmin, ymax - ymin, 1.0)
@@ -223,6 +234,8 @@ class FootprintChecker:
         return np.array([not self._shapely_hit(p) for p in local], dtype=bool)
 
     def _fcl_hit(self, pose: NDArray[np.float64]) -> bool:
+        import fcl
+
         c, s = np.cos(pose[2]), np.sin(pose[2])
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         tf = fcl.Transform(rot, np.array([pose[0], pose[1], 0.0]))
@@ -235,6 +248,8 @@ class FootprintChecker:
         return False
 
     def _shapely_hit(self, pose: NDArray[np.float64]) -> bool:
+        import shapely
+
         c, s = np.cos(pose[2]), np.sin(pose[2])
         moved = shapely.transform(
             self._state["polygon"], lambda p: p @ np.array([[c, s], [-s, c]]) + pose[:2]

@@ -1,9 +1,10 @@
 """Planner interface: :class:`Problem` in, :class:`PlanResult` out, and the registry.
 
 A planner is any object with a ``name`` and a ``plan(problem) -> PlanResult``
-method; planners are registered by name with :func:`register_planner` and
-built with :func:`make_planner`, so the CLI and benchmark code never branch on
-planner names.
+method; planners are registered by name with :func:`register_planner` (in the one
+registry, :data:`crowdplan.core.plugins.PLANNERS`) and built with
+:func:`make_planner`, so the CLI and benchmark code never branch on planner
+names.
 """
 
 from __future__ import annotations
@@ -20,10 +21,10 @@ from crowdplan.core import (
     GoalOccupied,
     GoalOutsideMapBounds,
     InvalidArgument,
-    InvalidPlanner,
     StartOccupied,
     StartOutsideMapBounds,
 )
+from crowdplan.core.plugins import PLANNERS
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 
 __all__ = [
@@ -338,16 +339,6 @@ class Planner(Protocol):
         ...
 
 
-@dataclass(frozen=True)
-class _Entry:
-    factory: Callable[..., Planner]
-    config_type: type | None
-    summary: str
-
-
-_REGISTRY: dict[str, _Entry] = {}
-
-
 def register_planner(
     name: str, config_type: type | None = None, summary: str = ""
 ) -> Callable[[Callable[..., Planner]], Callable[..., Planner]]:
@@ -355,35 +346,27 @@ def register_planner(
 
     The factory is called as ``factory(config)`` with an instance of
     ``config_type`` (a frozen dataclass), or with no argument when there is none.
+    A built-in planner also gets one line in :mod:`crowdplan.core.plugins`; a
+    third-party one an entry point in the ``crowdplan.planners`` group.
     """
-
-    def decorate(factory: Callable[..., Planner]) -> Callable[..., Planner]:
-        if name in _REGISTRY:
-            raise ValueError(f"planner {name!r} is registered twice")
-        _REGISTRY[name] = _Entry(factory, config_type, summary or (factory.__doc__ or "").strip())
-        return factory
-
-    return decorate
-
-
-def _load_builtin_planners() -> None:
-    # Importing the modules runs their @register_planner decorators.
-    from crowdplan.planners import astar, lattice_astar, rrtstar, rrtstar_mp, rrtx  # noqa: F401
+    return PLANNERS.register(name, config_type=config_type, summary=summary)
 
 
 def available_planners() -> dict[str, str]:
-    """Registered planner names with a one-line summary each."""
-    _load_builtin_planners()
-    return {n: e.summary.splitlines()[0] if e.summary else "" for n, e in sorted(_REGISTRY.items())}
+    """Registered planner names with a one-line summary each (imports every planner)."""
+    entries = sorted(PLANNERS.entries(), key=lambda e: e.name)
+    return {e.name: e.summary.splitlines()[0] if e.summary else "" for e in entries}
 
 
 def planner_config_type(name: str) -> type | None:
     """The configuration dataclass of planner ``name`` (None if it takes none)."""
-    return _entry(name).config_type
+    return PLANNERS.get(name).config_type
 
 
 def make_planner(name: str, **config: Any) -> Planner:
     """Build the planner registered as ``name`` with configuration fields ``config``.
+
+    Only the planner's own module is imported (``"astar"`` does not load OMPL).
 
     Raises
     ------
@@ -392,25 +375,4 @@ def make_planner(name: str, **config: Any) -> Planner:
     InvalidArgument
         If a configuration field does not exist or has a bad value.
     """
-    entry = _entry(name)
-    if entry.config_type is None:
-        if config:
-            raise InvalidArgument(f"planner {name!r} takes no options, got {sorted(config)}")
-        return entry.factory()
-    known = {f.name for f in dataclasses.fields(entry.config_type)}
-    unknown = sorted(set(config) - known)
-    if unknown:
-        raise InvalidArgument(
-            f"planner {name!r} has no option(s) {unknown}; its options are {sorted(known)}"
-        )
-    return entry.factory(entry.config_type(**config))
-
-
-def _entry(name: str) -> _Entry:
-    _load_builtin_planners()
-    try:
-        return _REGISTRY[name]
-    except KeyError:
-        raise InvalidPlanner(
-            f"no planner named {name!r}; available: {', '.join(sorted(_REGISTRY))}"
-        ) from None
+    return PLANNERS.make(name, **config)

@@ -68,6 +68,7 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.plugins import TRACKERS
 from crowdplan.costmaps.density import CameraLayout
 from crowdplan.humans.simulation import RobotState
 from crowdplan.maps.grid import OccupancyGrid
@@ -89,18 +90,15 @@ from crowdplan.sim.world import (
     clear_of_robot,
     tile_cameras,
 )
-from crowdplan.tracking.pure_pursuit import PurePursuit
-from crowdplan.tracking.wheelchair import WheelchairMPC
 
 __all__ = ["SimConfig", "SimResult", "make_tracker", "simulate", "tracker_names"]
 
-_TRACKERS = ("mpc", "pure_pursuit")
 _CORRIDOR_END_GAP = 1.5  # m from a corridor's end walls to the default start and goal
 
 
 def tracker_names() -> list[str]:
-    """Tracker names :class:`SimConfig` accepts."""
-    return list(_TRACKERS)
+    """Tracker names :class:`SimConfig` accepts (:data:`crowdplan.core.plugins.TRACKERS`)."""
+    return TRACKERS.names()
 
 
 def make_tracker(name: str) -> Any:
@@ -114,11 +112,7 @@ def make_tracker(name: str) -> Any:
     InvalidArgument
         Unknown name (the message lists the names).
     """
-    if name == "mpc":
-        return WheelchairMPC()
-    if name == "pure_pursuit":
-        return PurePursuit()
-    raise InvalidArgument(f"no tracker named {name!r}; trackers: {', '.join(_TRACKERS)}")
+    return TRACKERS.make(name)
 
 
 @dataclass(frozen=True)
@@ -211,9 +205,9 @@ class SimConfig:
     limits: MetricLimits = field(default_factory=MetricLimits)
 
     def __post_init__(self) -> None:
-        if isinstance(self.tracker, str) and self.tracker not in _TRACKERS:
+        if isinstance(self.tracker, str) and self.tracker not in TRACKERS:
             raise InvalidArgument(
-                f"no tracker named {self.tracker!r}; trackers: {', '.join(_TRACKERS)}"
+                f"no tracker named {self.tracker!r}; trackers: {', '.join(TRACKERS.names())}"
             )
         if isinstance(self.n_people, bool) or not isinstance(self.n_people, int | np.integer):
             raise InvalidArgument(f"n_people must be an integer >= 0, got {self.n_people!r}")

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from crowdplan.core.plugins import TRACKERS
 from crowdplan.tracking._unicycle import velocity_to_joystick
 from crowdplan.tracking.base import (
     Command,
@@ -96,6 +97,7 @@ class PurePursuitParams:
         check_params(self, positive)
 
 
+@TRACKERS.register("pure_pursuit", summary="geometric pure pursuit, no obstacle handling")
 class PurePursuit:
     """Pure-pursuit path follower for a differential drive (a :class:`Tracker`).
 

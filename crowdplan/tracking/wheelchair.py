@@ -257,6 +257,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.plugins import TRACKERS
 from crowdplan.tracking._goals import (
     advance_goal,
     along_polyline,
@@ -721,6 +722,7 @@ def _stages(a, n: int) -> NDArray[np.float64]:
     return out
 
 
+@TRACKERS.register("mpc", summary="the wheelchair's point-P linear MPC (OSQP)")
 class WheelchairMPC:
     """Point-P linear MPC for the wheelchair (a :class:`Tracker`).
 

@@ -3,7 +3,7 @@
 Results go to stdout as JSON, logs to stderr. Every user mistake ends with a
 one-line message and a distinct exit code (listed by ``crowdplan --help`` and
 in :mod:`crowdplan.core`), never with a traceback. Each command's arguments and
-work live in its own module (``crowdplan._cli_<command>``: plan, demo, predict,
+work live in its own module (``crowdplan.cli.<command>``: plan, demo, predict,
 simulate, primitives, bench); this module assembles the parser and runs it.
 """
 
@@ -16,16 +16,9 @@ import os
 import sys
 from collections.abc import Sequence
 
-from crowdplan import (
-    __version__,
-    _cli_bench,
-    _cli_demo,
-    _cli_plan,
-    _cli_predict,
-    _cli_primitives,
-    _cli_simulate,
-)
-from crowdplan._cli_common import (
+from crowdplan import __version__
+from crowdplan.cli import bench, demo, plan, predict, primitives, simulate
+from crowdplan.cli.common import (
     DEFAULT_MAP,
     DEFAULT_ROBOT_RADIUS,
     EXIT_CODES,
@@ -33,7 +26,7 @@ from crowdplan._cli_common import (
     emit,
     log,
 )
-from crowdplan._cli_demo import DEMO_LOOP_PEOPLE, DEMO_PEOPLE, demo_density_weight
+from crowdplan.cli.demo import DEMO_LOOP_PEOPLE, DEMO_PEOPLE, demo_density_weight
 from crowdplan.core import CrowdplanError
 
 __all__ = [
@@ -47,7 +40,7 @@ __all__ = [
 ]
 
 #: The commands' modules, in the order ``crowdplan --help`` lists them.
-_COMMANDS = (_cli_plan, _cli_demo, _cli_predict, _cli_simulate, _cli_primitives, _cli_bench)
+_COMMANDS = (plan, demo, predict, simulate, primitives, bench)
 
 
 def run_maps(args: argparse.Namespace) -> int:
@@ -156,7 +149,3 @@ def entry() -> None:  # pragma: no cover - the console script
     if "ompl" in sys.modules:
         os._exit(code)
     sys.exit(code)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    entry()

@@ -22,6 +22,7 @@ __all__ = [
     "check_outputs",
     "emit",
     "log",
+    "names_help",
     "pose_arg",
 ]
 
@@ -91,6 +92,23 @@ def emit(obj: Any) -> None:
 
     sys.stdout.write(to_json(obj))
     sys.stdout.flush()
+
+
+class names_help(str):
+    """A help text whose ``%(names)s`` lists registries' names when ``--help`` prints it.
+
+    The names come from :mod:`crowdplan.core.plugins` at that moment, so
+    building the parser imports no planner and scans no plugin.
+    """
+
+    def __new__(cls, text: str, *registries: Any) -> names_help:
+        obj = super().__new__(cls, text)
+        obj._registries = registries
+        return obj
+
+    def __mod__(self, params: Any) -> str:
+        names = [n for r in self._registries for n in r.names()]
+        return str.__mod__(str.replace(self, "%(names)s", ", ".join(dict.fromkeys(names))), params)
 
 
 def add_command(sub: Any, name: str, **kwargs: Any) -> argparse.ArgumentParser:

@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from crowdplan._cli_common import DEFAULT_MAP, DEFAULT_ROBOT_RADIUS, add_command, emit, log
-from crowdplan._cli_plan import add_output_arguments, plan
+from crowdplan.cli.common import DEFAULT_MAP, DEFAULT_ROBOT_RADIUS, add_command, emit, log
+from crowdplan.cli.plan import add_output_arguments, plan
 
 DEMO_PEOPLE = 60  # the busy crowd whose camera counts make the demo plan's crowd layer
 # The demo's closed loop: a quieter crowd of the same scenario (60 people make the loop

@@ -1,4 +1,4 @@
-"""Small value types and the error hierarchy shared by every crowdplan module.
+"""The error hierarchy shared by every crowdplan module.
 
 Every error a user can cause is a :class:`CrowdplanError` with an ``exit_code``
 that the CLI returns unchanged, so scripts can tell one failure from another.
@@ -152,3 +152,9 @@ class NoValidPathFound(PlanningError):
     """Start and goal are not connected in the free space."""
 
     exit_code = 208
+
+
+# Users meet these as ``crowdplan.core.X`` (tracebacks, docs): say so.
+for _name in __all__:
+    globals()[_name].__module__ = "crowdplan.core"
+del _name

@@ -8,8 +8,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from crowdplan._cli_common import DEFAULT_MAP, add_command, emit, pose_arg
+from crowdplan.cli.common import DEFAULT_MAP, add_command, emit, names_help, pose_arg
 from crowdplan.core import InvalidArgument, OutputError
+from crowdplan.core.plugins import CROWD_SIMULATORS, PLANNERS, REPLANNERS, SCENARIOS, TRACKERS
 
 
 def run_simulate(args: argparse.Namespace) -> int:
@@ -112,18 +113,33 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--scenario",
         default="random_destinations",
-        help="crowd scenario: random_destinations, circle_crossing, square_crossing, "
-        "perpendicular_crossing, corridor_flow, corridor_head_on, or none",
+        help=names_help("crowd scenario: %(names)s, or none (default %(default)s)", SCENARIOS),
     )
     p.add_argument("--people", type=int, default=10, help="people in the crowd (default 10)")
-    p.add_argument("--crowd-simulator", default="orca", choices=("orca", "social_force"))
+    p.add_argument(
+        "--crowd-simulator",
+        default="orca",
+        choices=CROWD_SIMULATORS.choices(),
+        metavar="NAME",
+        help="how the people walk: %(choices)s (default %(default)s)",
+    )
     p.add_argument(
         "--planner",
         default="astar",
-        help="planner name (default astar); rrtx is the RRTX replanner in (x, y, t), "
-        "updated at 5 Hz with the people tracks",
+        help=names_help(
+            "planner or replanner: %(names)s (default astar); rrtx is the RRTX replanner in "
+            "(x, y, t), updated at 5 Hz with the people tracks",
+            PLANNERS,
+            REPLANNERS,
+        ),
     )
-    p.add_argument("--tracker", default="mpc", choices=("mpc", "pure_pursuit"))
+    p.add_argument(
+        "--tracker",
+        default="mpc",
+        choices=TRACKERS.choices(),
+        metavar="NAME",
+        help="path tracker: %(choices)s (default %(default)s)",
+    )
     p.add_argument(
         "--no-fallback",
         action="store_true",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from crowdplan._cli_common import add_command, emit
+from crowdplan.cli.common import add_command, emit
 
 
 def run_bench(args: argparse.Namespace) -> int:

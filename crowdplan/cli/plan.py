@@ -9,16 +9,18 @@ from typing import Any
 
 import numpy as np
 
-from crowdplan._cli_common import (
+from crowdplan.cli.common import (
     DEFAULT_MAP,
     DEFAULT_ROBOT_RADIUS,
     add_command,
     check_outputs,
     emit,
     log,
+    names_help,
     pose_arg,
 )
 from crowdplan.core import InvalidArgument
+from crowdplan.core.plugins import PLANNERS
 
 
 def _parse_option(text: str, config_type: type | None, planner: str) -> tuple[str, Any]:
@@ -252,7 +254,11 @@ def _add_plan_arguments(p: argparse.ArgumentParser) -> None:
         help="goal X Y [YAW] in the map frame (m, rad)",
     )
     p.add_argument(
-        "--planner", default="astar", help="planner name (see 'crowdplan planners'); default astar"
+        "--planner",
+        default="astar",
+        help=names_help(
+            "planner: %(names)s (options: 'crowdplan planners'); default astar", PLANNERS
+        ),
     )
     p.add_argument(
         "--robot-radius",

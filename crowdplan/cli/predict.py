@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from crowdplan._cli_common import add_command, emit, log
+from crowdplan.cli.common import add_command, emit, log
 from crowdplan.core import InvalidArgument
 
 

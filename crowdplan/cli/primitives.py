@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from crowdplan._cli_common import add_command, emit
+from crowdplan.cli.common import add_command, emit
 from crowdplan.core import InvalidArgument
 
 

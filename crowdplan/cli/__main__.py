@@ -1,0 +1,5 @@
+"""``python -m crowdplan.cli``: the same as the ``crowdplan`` console script."""
+
+from crowdplan.cli.main import entry
+
+entry()

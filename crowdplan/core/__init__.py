@@ -1,0 +1,51 @@
+"""What every crowdplan module may import: the errors and the one registry mechanism.
+
+:mod:`crowdplan.core.errors` holds the error hierarchy (each error with the CLI
+exit code it maps to), :mod:`crowdplan.core.registry` the :class:`Registry`
+class, and :mod:`crowdplan.core.plugins` the registries themselves: planners,
+replanners, trackers, crowd simulators, scenarios and bundled maps, with the
+modules that provide the built-in ones.
+"""
+
+from __future__ import annotations
+
+from crowdplan.core.errors import (
+    CrowdplanError,
+    GoalOccupied,
+    GoalOutsideMapBounds,
+    InvalidArgument,
+    InvalidMapField,
+    InvalidMapImage,
+    InvalidPlanner,
+    MalformedMap,
+    MapError,
+    MapNotFound,
+    NoValidPathFound,
+    OutputError,
+    PlannerTimedOut,
+    PlanningError,
+    StartOccupied,
+    StartOutsideMapBounds,
+)
+from crowdplan.core.registry import Entry, Registry
+
+__all__ = [
+    "CrowdplanError",
+    "Entry",
+    "GoalOccupied",
+    "GoalOutsideMapBounds",
+    "InvalidArgument",
+    "InvalidMapField",
+    "InvalidMapImage",
+    "InvalidPlanner",
+    "MalformedMap",
+    "MapError",
+    "MapNotFound",
+    "NoValidPathFound",
+    "OutputError",
+    "PlannerTimedOut",
+    "PlanningError",
+    "Registry",
+    "StartOccupied",
+    "StartOutsideMapBounds",
+]
