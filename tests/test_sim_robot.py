@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from crowdplan.core import InvalidArgument
-from crowdplan.sim.robot import Wheelchair, WheelchairModel, unicycle_arc, wrap_angle
+from crowdplan.robots import unicycle_arc, wrap_angle
+from crowdplan.sim.robot import Wheelchair, WheelchairModel
 from crowdplan.tracking.base import Command
 from crowdplan.tracking.wheelchair import MU_X, MU_Y_BACKWARD, MU_Y_FORWARD
 

@@ -4,11 +4,12 @@ What is modelled
 ----------------
 * **Kinematic unicycle** (differential drive): ``x' = v cos(th)``,
   ``y' = v sin(th)``, ``th' = w``. Over each integration step the velocities
-  are held and the pose moves along the **exact arc** (a straight line when
-  ``w = 0``), so the integration adds no error of its own.
+  are held and the pose moves along the **exact arc**
+  (:func:`crowdplan.robots.unicycle.unicycle_arc`), so the integration adds
+  no error of its own.
 * **The joystick in the loop.** A command's joystick deflection ``(x_J, y_J)``
   is what the chair obeys: it is mapped back to ``(v, w)`` by the static
-  joystick model :func:`crowdplan.tracking.joystick_to_velocity`, so any
+  joystick model :func:`crowdplan.robots.wheelchair.joystick_to_velocity`, so any
   saturation or asymmetry of that map acts on the robot exactly as on the real
   chair. A command without a joystick is applied as its ``(v, w)``.
 * Optional **first-order actuator lag** with time constant ``lag``:
@@ -40,35 +41,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
-from crowdplan.tracking.wheelchair import joystick_to_velocity
+from crowdplan.robots.unicycle import unicycle_arc, wrap_angle
+from crowdplan.robots.wheelchair import joystick_to_velocity
 
-__all__ = ["Wheelchair", "WheelchairModel", "unicycle_arc", "wrap_angle"]
-
-
-def wrap_angle(a: ArrayLike) -> NDArray[np.float64] | float:
-    """Angles wrapped into ``[-pi, pi)``."""
-    out = (np.asarray(a, dtype=np.float64) + np.pi) % (2 * np.pi) - np.pi
-    return float(out) if out.ndim == 0 else out
-
-
-def unicycle_arc(
-    x: float, y: float, th: float, v: float, w: float, dt: float
-) -> tuple[float, float, float]:
-    """Pose after driving ``dt`` seconds at constant ``(v, w)``: the exact arc.
-
-    Examples
-    --------
-    >>> x, y, th = unicycle_arc(0.0, 0.0, 0.0, v=1.0, w=math.pi / 2, dt=1.0)  # quarter circle
-    >>> round(x, 6), round(y, 6), round(th, 6)  # radius 2 / pi
-    (0.63662, 0.63662, 1.570796)
-    """
-    if abs(w * dt) < 1e-9:
-        # The arc formula cancels badly for tiny turns; the straight line is exact to O(w dt)^2.
-        mid = th + 0.5 * w * dt
-        return x + v * dt * math.cos(mid), y + v * dt * math.sin(mid), th + w * dt
-    th1 = th + w * dt
-    r = v / w
-    return x + r * (math.sin(th1) - math.sin(th)), y - r * (math.cos(th1) - math.cos(th)), th1
+__all__ = ["Wheelchair", "WheelchairModel"]
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,6 @@ __all__ = [
     "as_state",
     "as_time",
     "check_params",
-    "wrap_angle",
 ]
 
 #: Every value :attr:`Command.status` can take.
@@ -355,18 +354,6 @@ def as_obstacles(obstacles: Sequence[ArrayLike]) -> list[NDArray[np.float64]]:
         bad = next(i for i, a in enumerate(out) if not np.isfinite(a).all())
         raise InvalidArgument(f"obstacle {bad} has non-finite vertices")
     return out
-
-
-def wrap_angle(a: ArrayLike) -> NDArray[np.float64] | float:
-    """Wrap angles to ``[-pi, pi)``.
-
-    Examples
-    --------
-    >>> round(wrap_angle(3 * np.pi / 2), 6)
-    -1.570796
-    """
-    w = (np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi
-    return float(w) if w.ndim == 0 else w
 
 
 def check_params(

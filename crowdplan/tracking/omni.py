@@ -37,6 +37,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.robots.omni import world_to_body
+from crowdplan.robots.unicycle import wrap_angle
 from crowdplan.tracking._goals import advance_goal, approach, brake_plan, tangents, timed_reference
 from crowdplan.tracking.base import (
     Command,
@@ -46,7 +48,6 @@ from crowdplan.tracking.base import (
     as_state,
     as_time,
     check_params,
-    wrap_angle,
 )
 from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig
 from crowdplan.tracking.obstacles import nearest_planes, planes_unchecked
@@ -253,9 +254,7 @@ class OmniMPC:
 
     def _emit(self, s, u, status: str, solve_time: float, info: dict) -> Command:
         u = np.asarray(u, dtype=float)
-        c, sn = math.cos(s[2]), math.sin(s[2])
-        vx = float(c * u[0] + sn * u[1])  # world -> body frame
-        vy = float(-sn * u[0] + c * u[1])
+        vx, vy = world_to_body(u, s[2])
         self._u_cmd = u.copy()
         info["u"] = u.copy()
         return Command(vx, float(u[2]), None, status, solve_time, info, vx=vx, vy=vy)

@@ -81,6 +81,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.robots.unicycle import wrap_angle
 from crowdplan.tracking.base import (
     Command,
     PathArrays,
@@ -89,7 +90,6 @@ from crowdplan.tracking.base import (
     as_state,
     as_time,
     check_params,
-    wrap_angle,
 )
 from crowdplan.tracking.wheelchair import (
     p_velocity_to_unicycle,

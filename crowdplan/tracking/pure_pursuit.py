@@ -38,7 +38,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core.plugins import TRACKERS
-from crowdplan.tracking._unicycle import velocity_to_joystick
+from crowdplan.robots.unicycle import wrap_angle
+from crowdplan.robots.wheelchair import velocity_to_joystick
 from crowdplan.tracking.base import (
     Command,
     PathArrays,
@@ -47,7 +48,6 @@ from crowdplan.tracking.base import (
     as_state,
     as_time,
     check_params,
-    wrap_angle,
 )
 
 __all__ = ["PurePursuit", "PurePursuitParams"]

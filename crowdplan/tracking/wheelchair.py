@@ -258,6 +258,17 @@ from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
 from crowdplan.core.plugins import TRACKERS
+from crowdplan.robots.unicycle import wrap_angle
+from crowdplan.robots.wheelchair import (
+    MU_X,
+    MU_Y_BACKWARD,
+    MU_Y_FORWARD,
+    joystick_to_velocity,
+    p_velocity_to_unicycle,
+    point_p,
+    unicycle_to_p_velocity,
+    velocity_to_joystick,
+)
 from crowdplan.tracking._goals import (
     advance_goal,
     along_polyline,
@@ -268,16 +279,6 @@ from crowdplan.tracking._goals import (
     tangents,
     timed_reference,
 )
-from crowdplan.tracking._unicycle import (
-    MU_X,
-    MU_Y_BACKWARD,
-    MU_Y_FORWARD,
-    joystick_to_velocity,
-    p_velocity_to_unicycle,
-    point_p,
-    unicycle_to_p_velocity,
-    velocity_to_joystick,
-)
 from crowdplan.tracking.base import (
     Command,
     PathArrays,
@@ -286,7 +287,6 @@ from crowdplan.tracking.base import (
     as_state,
     as_time,
     check_params,
-    wrap_angle,
 )
 from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig, MPCSolution
 from crowdplan.tracking.obstacles import nearest_planes, pack_polygons, planes_unchecked

@@ -1,8 +1,12 @@
-"""Wheelchair kinematics shared by the wheelchair MPC and the pure-pursuit baseline.
+"""The wheelchair's models: the static joystick map and point P.
 
-The static joystick model and the point-P feedback linearisation of the
-case study (``sources/control-of-mobile-robots-case-studies.txt``).  The public
-names are re-exported by :mod:`crowdplan.tracking.wheelchair`.
+From the case study (``sources/control-of-mobile-robots-case-studies.txt``):
+the joystick deflection ``(x_J, y_J)`` maps to ``(v, w)`` by constant gains
+(``w = mu_x x_J``, ``v = mu_y y_J`` with a different ``mu_y`` backwards), and
+point P, ``epsilon`` ahead of the axle, turns the unicycle into two
+integrators (the feedback linearisation the MPC tracker plans on). The
+unicycle itself is :mod:`crowdplan.robots.unicycle`. Shared by the trackers
+and the simulated chair, so both obey one model.
 """
 
 from __future__ import annotations
