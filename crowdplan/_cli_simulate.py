@@ -43,6 +43,18 @@ def run_simulate(args: argparse.Namespace) -> int:
     for flag, given in rrtx_flags:
         if given is not None and not replanner:
             raise InvalidArgument(f"{flag} sets the RRTX replanner: it needs --planner rrtx")
+    planner_flags = (
+        ("--people-as-obstacles", args.people_as_obstacles),
+        ("--replan-period", args.replan_period is not None),
+        ("--no-replan", args.no_replan),
+        ("--planner-iterations", args.planner_iterations is not None),
+    )
+    for flag, given in planner_flags:
+        if given and replanner:
+            raise InvalidArgument(
+                f"{flag} applies to a planner, not to the replanner --planner {args.planner} "
+                "(updated at its own rate)"
+            )
     if args.rrtx_samples is not None:
         first, per_update = args.rrtx_samples
         options.update(initial_samples=first, samples_per_update=per_update)
@@ -133,22 +145,25 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--people-as-obstacles",
         action="store_true",
-        help="plan with each person's disc (+0.2 m) marked occupied (the A* baseline)",
+        help="plan with each person's disc (+0.2 m) marked occupied (the A* baseline; "
+        "planners only)",
     )
     p.add_argument(
         "--replan-period",
         type=float,
         metavar="S",
-        help="replan every S seconds (0.2: 5 Hz; the A* baseline)",
+        help="replan every S seconds (0.2: 5 Hz; the A* baseline; planners only)",
     )
     p.add_argument(
-        "--no-replan", action="store_true", help="plan once, never replan (static baseline)"
+        "--no-replan",
+        action="store_true",
+        help="plan once, never replan (static baseline; planners only)",
     )
     p.add_argument(
         "--planner-iterations",
         type=int,
         metavar="N",
-        help="iteration cap of each planning call (sampling planners)",
+        help="iteration cap of each planning call (sampling planners; not a replanner)",
     )
     p.add_argument(
         "--rrtx-samples",

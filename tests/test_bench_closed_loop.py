@@ -360,6 +360,24 @@ def test_closed_loop_on_a_local_dask_cluster_gives_the_same_results(
             "budgets[].max_iterations",
         ),
         ("time_limit = 20.0", "time_limit = -1.0", "budgets[0].time_limit", "simulated seconds"),
+        (
+            'planner = "astar"\noptions = {shortcut = true}',
+            'planner = "rrtx"',
+            "navigator.replan_period",
+            "applies only to a planner, not to planners[0] 'rrtx' (a replanner)",
+        ),
+        (
+            'planner = "rrtstar"',
+            'planner = "rrtx"',
+            "planners[1].max_iterations",
+            "the replanner 'rrtx' makes no planning calls",
+        ),
+        (
+            "replan_period = 2.0",
+            "replan_rate = 2.0",
+            "navigator.replan_rate",
+            "applies only to a replanner, not to planners[0] 'astar' (a planner)",
+        ),
         ("goal = [20.0, 5.0]", "goal = [20.0, 0.1]", "maps[0].queries[0]", "in collision"),
     ],
 )
@@ -373,6 +391,26 @@ def test_bad_closed_loop_fields_name_file_field_and_reason(
     err = info.value
     assert (err.file, err.field) == (str(path), field)
     assert reason in err.reason
+
+
+def test_planning_budgets_go_to_planners_only(experiment_file):
+    """A replanner makes no planning calls: the budget's planner_time_limit, the
+    campaign's unknown and the iteration cap go to the planner's navigator only."""
+    text = (
+        CAMPAIGN.replace('planner = "rrtstar"', 'planner = "rrtx"')
+        .replace("max_iterations = 400\n", "")
+        .replace("[navigator]\nreplan_period = 2.0\n", "")
+        .replace(
+            "time_limit = 20.0", "time_limit = 20.0\nmax_iterations = 900\nplanner_time_limit = 0.5"
+        )
+        .replace("robot_radius = 0.6", 'robot_radius = 0.6\nunknown = "free"')
+    )
+    runs = load_experiment(experiment_file(text, name="loop.toml")).runs()
+    navs = {r.planner.planner: sim_config(r).navigator for r in runs}
+    planning = ("planner_time_limit", "planner_max_iterations", "unknown")
+    assert [getattr(navs["astar"], k) for k in planning] == [0.5, 900, "free"]
+    assert [getattr(navs["rrtx"], k) for k in planning] == [None, None, "occupied"]
+    navs["rrtx"].check_loop("replanner")  # the navigator takes it
 
 
 def test_closed_loop_fields_are_refused_in_planning_campaigns(experiment_file):

@@ -436,6 +436,22 @@ def test_simulate_warns_when_rrtx_cannot_reach_the_goal_within_its_horizon(capsy
     assert code == 14 and "--planner rrtx" in err
 
 
+@pytest.mark.parametrize(
+    "flags",
+    [
+        ("--replan-period", "0.2"),
+        ("--no-replan",),
+        ("--people-as-obstacles",),
+        ("--planner-iterations", "100"),
+    ],
+)
+def test_simulate_refuses_planner_flags_for_the_replanner(capsys, flags):
+    """These flags set the planner loop's replanning or planning calls: with a replanner
+    they would be ignored, so they are an error that names the flag."""
+    code, _, err = run(capsys, "simulate", "--planner", "rrtx", *flags)
+    assert code == 14 and f"{flags[0]} applies to a planner" in err
+
+
 @pytest.mark.slow
 def test_simulate_rrtx_plans_to_the_bundled_goal_with_its_default_window(capsys):
     """The demo goal is 32 m of path away: a fixed 60 s window at 0.5 m/s held the chair

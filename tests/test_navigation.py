@@ -276,3 +276,91 @@ def test_waypoints_keep_every_corner_of_the_plan():
     steps = np.hypot(*np.diff(wp, axis=0).T)
     assert np.all(steps <= 1.0 + 1e-12) and np.all(steps > 0)
     np.testing.assert_array_equal(wp[[0, -1]], path[[0, -1]])
+
+
+# ------------------------------------------- the two loops and their fields
+class _UpdateOnly:
+    """A replanner object: ``update`` only (never called here)."""
+
+    def update(self, robot_state, people, t):  # pragma: no cover - not stepped
+        raise AssertionError("not stepped")
+
+
+def test_navigator_picks_the_loop_and_both_are_navigators():
+    from crowdplan.navigation import PlannerNavigator, ReplannerNavigator
+
+    tracker = RecordingTracker()
+    planner = Navigator(_room(), tracker, "astar")
+    replanner = Navigator(_room(), tracker, "rrtx")  # RRTX is made at the first step
+    given = Navigator(_room(), tracker, _UpdateOnly())
+    assert type(planner) is PlannerNavigator and not planner.is_replanner
+    assert type(replanner) is ReplannerNavigator and replanner.is_replanner
+    assert type(given) is ReplannerNavigator and given.replanner is not None
+    assert all(isinstance(n, Navigator) for n in (planner, replanner, given))
+    assert planner.replanner is None and replanner.planner is None
+    # Given as a class, the loop is fixed: "rrtx" is then the one-shot RRTX planner.
+    assert PlannerNavigator(_room(), tracker, "rrtx").planner is not None
+    with pytest.raises(InvalidArgument, match="no replanner named 'astar'"):
+        ReplannerNavigator(_room(), tracker, "astar")
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("people_weight", 1.0),
+        ("density_weight", 1.0),
+        ("replan_period", 0.2),
+        ("replan_when_blocked", False),
+        ("min_replan_interval", 0.2),
+        ("people_as_obstacles", True),
+        ("planner_max_iterations", 100),
+        ("planner_time_limit", 0.5),
+        ("start_snap", 0.0),
+        ("unknown", "free"),
+        ("obstacle_memory", 1.0),
+    ],
+)
+def test_a_planner_field_set_for_a_replanner_is_refused_by_name(field, value):
+    config = NavigatorConfig(**{field: value})
+    for planner in ("rrtx", _UpdateOnly()):
+        with pytest.raises(
+            InvalidArgument, match=rf"NavigatorConfig\.{field} = .* only to a planner"
+        ):
+            Navigator(_room(), RecordingTracker(), planner, config)
+    Navigator(_room(), RecordingTracker(), "astar", config)  # the planner loop reads it
+
+
+@pytest.mark.parametrize(
+    "field, value", [("replan_rate", 2.0), ("invalid_hold", 0.5), ("timed_tracking", False)]
+)
+def test_a_replanner_field_set_for_a_planner_is_refused_by_name(field, value):
+    config = NavigatorConfig(**{field: value})
+    with pytest.raises(
+        InvalidArgument, match=rf"NavigatorConfig\.{field} = .* only to a replanner"
+    ):
+        Navigator(_room(), RecordingTracker(), "astar", config)
+    Navigator(_room(), RecordingTracker(), "rrtx", config)  # the replanner loop reads it
+
+
+def test_every_refused_field_is_named_and_defaults_are_accepted():
+    config = NavigatorConfig(people_weight=2.0, replan_period=1.0)
+    with pytest.raises(InvalidArgument, match=r"replan_period = 1\.0, people_weight = 2\.0"):
+        Navigator(_room(), RecordingTracker(), "rrtx", config)
+    # Fields given at their defaults, and fields both loops read, are fine either way.
+    shared = NavigatorConfig(robot_radius=0.5, seed=3, final_approach=0.3, people_margin=0.1)
+    defaults = NavigatorConfig(replan_period=None, people_weight=0.0, replan_rate=None)
+    for config in (shared, defaults):
+        Navigator(_room(), RecordingTracker(), "rrtx", config)
+        Navigator(_room(), RecordingTracker(), "astar", config)
+
+
+def test_every_config_field_belongs_to_one_loop_or_both():
+    import dataclasses
+
+    from crowdplan.navigation.config import PLANNER_FIELDS, REPLANNER_FIELDS
+
+    names = {f.name for f in dataclasses.fields(NavigatorConfig)}
+    assert PLANNER_FIELDS <= names and REPLANNER_FIELDS <= names
+    assert not PLANNER_FIELDS & REPLANNER_FIELDS
+    with pytest.raises(InvalidArgument, match="loop must be"):
+        NavigatorConfig().inapplicable("both")  # type: ignore[arg-type]

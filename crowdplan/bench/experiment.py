@@ -74,7 +74,8 @@ with these differences::
 
     [navigator]                  # optional: NavigatorConfig fields (not robot_radius,
     replan_period = 3.0          # seed, planner_time_limit, planner_max_iterations,
-                                 # unknown: set elsewhere)
+                                 # unknown: set elsewhere); each must apply to
+                                 # every planner's loop (NavigatorConfig.check_loop)
     [[budgets]]
     time_limit = 40.0            # *simulated* seconds per episode
     planner_time_limit = 0.5     # optional: wall-clock seconds per planning call
@@ -542,6 +543,8 @@ class _Parser:
         planners = tuple(
             self.planner(w, t, i) for i, (w, t) in enumerate(self.tables(raw, "planners", True))
         )
+        if closed:
+            self.navigator_loops(navigator, planners)
         self.unique([p.label for p in planners], "planners", "label")
         crowds = tuple(
             self.crowd(w, t, i, seed) for i, (w, t) in enumerate(self.tables(raw, "crowds", False))
@@ -588,6 +591,30 @@ class _Parser:
         except (CrowdplanError, ValueError, TypeError) as exc:
             raise self.fail("navigator", str(exc)) from None
         return tuple(sorted(table.items()))
+
+    def navigator_loops(
+        self, navigator: tuple[tuple[str, Any], ...], planners: tuple[PlannerSpec, ...]
+    ) -> None:
+        """Every ``[navigator]`` field and iteration cap must apply to each planner's loop
+        (:meth:`crowdplan.navigation.NavigatorConfig.check_loop`)."""
+        from crowdplan.navigation import NavigatorConfig, replanner_names
+
+        config = NavigatorConfig(**dict(navigator))
+        for i, spec in enumerate(planners):
+            loop = "replanner" if spec.planner in replanner_names() else "planner"
+            if loop == "replanner" and spec.max_iterations:
+                raise self.fail(
+                    f"planners[{i}].max_iterations",
+                    f"the replanner {spec.planner!r} makes no planning calls to cap",
+                )
+            bad = config.inapplicable(loop)
+            if bad:
+                other = "a replanner" if loop == "planner" else "a planner"
+                raise self.fail(
+                    f"navigator.{next(iter(bad))}",
+                    f"applies only to {other}, not to planners[{i}] {spec.planner!r} "
+                    f"(a {loop}): give it a campaign of its own",
+                )
 
     def unique(self, labels: list[str], key: str, what: str) -> None:
         for i, label in enumerate(labels):

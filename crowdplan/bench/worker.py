@@ -348,6 +348,10 @@ def _record(
 def sim_config(spec: RunSpec) -> Any:
     """The :class:`crowdplan.sim.SimConfig` of a closed-loop run (a function of the spec).
 
+    The budget of each planning call (``planner_time_limit``, the iteration
+    cap) and the campaign's ``unknown`` go to a planner's navigator only: a
+    replanner (``rrtx``) makes no planning calls and never read them.
+
     Examples
     --------
     >>> from crowdplan.bench.experiment import parse_experiment
@@ -374,18 +378,23 @@ def sim_config(spec: RunSpec) -> Any:
     >>> cfg.navigator.planner_time_limit, cfg.navigator.robot_radius
     (0.5, 0.6)
     """
-    from crowdplan.navigation import NavigatorConfig
+    from crowdplan.navigation import NavigatorConfig, replanner_names
     from crowdplan.sim import SimConfig
 
     exp = spec.experiment
     crowd = exp.crowd
+    planning: dict[str, Any] = {}
+    if spec.planner.planner not in replanner_names():
+        planning = {
+            "planner_time_limit": exp.budget.planner_time_limit,
+            "planner_max_iterations": spec.max_iterations,
+            "unknown": spec.unknown,
+        }
     navigator = NavigatorConfig(
         **dict(spec.navigator or ()),
         robot_radius=spec.robot_radius,
         seed=spec.seed,
-        planner_time_limit=exp.budget.planner_time_limit,
-        planner_max_iterations=spec.max_iterations,
-        unknown=spec.unknown,
+        **planning,
     )
     extra = {} if crowd.people_see_robot is None else {"people_see_robot": crowd.people_see_robot}
     return SimConfig(

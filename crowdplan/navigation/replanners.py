@@ -1,0 +1,139 @@
+"""Replanners: planners the navigator calls at a fixed rate, and their registry.
+
+A replanner repairs its own plan as the world changes and returns, at every
+``update(robot_state, people, t)``, a timed path from the robot to its goal
+(:class:`TimedPathLike`). :class:`~crowdplan.navigation.Navigator` drives one
+when it is given a registered name (:func:`register_replanner`; made afresh for
+each goal) or a :class:`Replanner` object (for its own fixed goal); see
+:mod:`crowdplan.navigation.replanner_loop`.
+
+The ``"rrtx"`` entry, :class:`crowdplan.planners.rrtx.RRTXReplanner` with the
+closed-loop rules it needs among people, is the block at the end of this
+module; it depends on nothing else of the navigation package.
+
+Examples
+--------
+>>> "rrtx" in replanner_names()
+True
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from crowdplan.core import InvalidArgument
+from crowdplan.humans.state import Pedestrians
+from crowdplan.maps.grid import OccupancyGrid
+
+__all__ = [
+    "RRTX_CLOSED_LOOP",
+    "RRTX_PLAN_SPEED",
+    "Replanner",
+    "ReplannerFactory",
+    "TimedPathLike",
+    "register_replanner",
+    "replanner_names",
+]
+
+
+@runtime_checkable
+class TimedPathLike(Protocol):
+    """What a replanner's ``update`` returns (e.g. :class:`crowdplan.planners.rrtx.TimedPath`)."""
+
+    positions: NDArray[np.float64]
+    times: NDArray[np.float64]
+    valid: bool
+
+
+@runtime_checkable
+class Replanner(Protocol):
+    """A planner that is called at a fixed rate and repairs its own plan.
+
+    ``update(robot_state, people, t)`` takes the pose ``(x, y, theta[, v, w])``,
+    the tracked people (or None) and the time, and returns a timed path from
+    the robot to the goal (:class:`TimedPathLike`).
+    """
+
+    def update(self, robot_state: ArrayLike, people: Pedestrians | None, t: float) -> Any: ...
+
+
+#: Makes a replanner for a goal: ``factory(grid, goal_xy, robot_radius, seed=..., **options)``.
+ReplannerFactory = Callable[..., Replanner]
+
+_REPLANNERS: dict[str, ReplannerFactory] = {}
+
+
+def register_replanner(name: str, factory: ReplannerFactory) -> None:
+    """Register ``factory`` under ``name``: ``Navigator(grid, tracker, name)`` then replans with it.
+
+    The factory is called at the first step after each
+    :meth:`~crowdplan.navigation.Navigator.set_goal` as
+    ``factory(grid, goal_xy, robot_radius, seed=config.seed, **planner_options)``.
+
+    Examples
+    --------
+    >>> "rrtx" in replanner_names()
+    True
+    """
+    if not isinstance(name, str) or not name:
+        raise InvalidArgument(f"replanner name must be a non-empty string, got {name!r}")
+    if not callable(factory):
+        raise InvalidArgument(f"replanner factory for {name!r} is not callable: {factory!r}")
+    _REPLANNERS[name] = factory
+
+
+def replanner_names() -> list[str]:
+    """Names registered with :func:`register_replanner`."""
+    return list(_REPLANNERS)
+
+
+def replanner_factory(name: str) -> ReplannerFactory | None:
+    """The factory registered under ``name``, or None."""
+    return _REPLANNERS.get(name)
+
+
+# ---------------------------------------------------------------------------------------
+# RRTX in the closed loop: the "rrtx" factory and its policy. This block uses nothing of
+# the navigation package but register_replanner; it is meant to move next to RRTX.
+# Why these values: docs/design/navigation.md, "The rrtx factory".
+# ---------------------------------------------------------------------------------------
+
+#: Top speed the ``"rrtx"`` replanner plans its schedule with unless ``v_max`` is given, m/s.
+RRTX_PLAN_SPEED = 0.5
+#: :class:`~crowdplan.planners.rrtx.RRTXConfig` fields the ``"rrtx"`` factory sets unless
+#: given: its closed-loop rules among people (``docs/design/navigation.md``).
+RRTX_CLOSED_LOOP: dict[str, Any] = {
+    "space": "xyt",
+    "v_max": RRTX_PLAN_SPEED,
+    "prediction_fade": math.inf,
+    "people_max_std": 0.5,
+    "commit_margin": 1.0,
+    "join_path": True,
+    "join_turn_rate": 0.5,
+    "retime_speeds": (1.0, 0.8),
+    "cone_bias": 0.5,
+    "cone_prune": 1.0,
+    "recompute_fraction": 0.1,
+    "horizon_slack": 1.5,
+}
+
+
+def _make_rrtx(
+    grid: OccupancyGrid, goal: NDArray, robot_radius: float, *, seed: int = 0, **options: Any
+) -> Replanner:
+    """The ``"rrtx"`` factory: :data:`RRTX_CLOSED_LOOP` updated by ``seed`` and ``options``."""
+    from crowdplan.planners.rrtx import RRTXConfig, RRTXReplanner
+
+    try:
+        config = RRTXConfig(**{**RRTX_CLOSED_LOOP, "seed": seed, **options})
+    except TypeError as exc:
+        raise InvalidArgument(f"planner 'rrtx': {exc}") from None
+    return RRTXReplanner(grid, goal, robot_radius, config)
+
+
+register_replanner("rrtx", _make_rrtx)
