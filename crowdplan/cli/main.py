@@ -17,7 +17,7 @@ import sys
 from collections.abc import Sequence
 
 from crowdplan import __version__
-from crowdplan.cli import bench, demo, plan, predict, primitives, simulate
+from crowdplan.cli.bench import add_parser as add_bench
 from crowdplan.cli.common import (
     DEFAULT_MAP,
     DEFAULT_ROBOT_RADIUS,
@@ -27,6 +27,11 @@ from crowdplan.cli.common import (
     log,
 )
 from crowdplan.cli.demo import DEMO_LOOP_PEOPLE, DEMO_PEOPLE, demo_density_weight
+from crowdplan.cli.demo import add_parser as add_demo
+from crowdplan.cli.plan import add_parser as add_plan
+from crowdplan.cli.predict import add_parser as add_predict
+from crowdplan.cli.primitives import add_parser as add_primitives
+from crowdplan.cli.simulate import add_parser as add_simulate
 from crowdplan.core import CrowdplanError
 
 __all__ = [
@@ -39,8 +44,8 @@ __all__ = [
     "main",
 ]
 
-#: The commands' modules, in the order ``crowdplan --help`` lists them.
-_COMMANDS = (plan, demo, predict, simulate, primitives, bench)
+#: The commands' parser builders, in the order ``crowdplan --help`` lists them.
+_COMMANDS = (add_plan, add_demo, add_predict, add_simulate, add_primitives, add_bench)
 
 
 def run_maps(args: argparse.Namespace) -> int:
@@ -87,8 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     parser.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for command in _COMMANDS:
-        command.add_parser(sub)
+    for add_parser in _COMMANDS:
+        add_parser(sub)
 
     p = sub.add_parser(
         "maps", help="list the bundled maps", description="List the maps that ship with crowdplan."

@@ -107,8 +107,12 @@ class Registry(Generic[T]):
         *,
         config_type: type | None = None,
         summary: str = "",
+        replace: bool = False,
     ) -> Any:
         """Register ``obj`` under ``name``; without ``obj``, a decorator that does.
+
+        ``replace=True`` lets a script register a name again (a notebook cell run
+        twice); otherwise a second registration is an error.
 
         Raises
         ------
@@ -119,7 +123,7 @@ class Registry(Generic[T]):
         def add(target: T) -> T:
             if not isinstance(name, str) or not name:
                 raise InvalidArgument(f"{self.kind} name must be a non-empty string, got {name!r}")
-            if name in self._entries:
+            if name in self._entries and not replace:
                 raise ValueError(f"{self.kind} {name!r} is registered twice")
             text = summary or (getattr(target, "__doc__", None) or "").strip()
             self._entries[name] = Entry(name, target, config_type, text)

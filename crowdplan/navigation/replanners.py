@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.plugins import REPLANNERS
 from crowdplan.humans.state import Pedestrians
 from crowdplan.maps.grid import OccupancyGrid
 
@@ -65,8 +66,6 @@ class Replanner(Protocol):
 #: Makes a replanner for a goal: ``factory(grid, goal_xy, robot_radius, seed=..., **options)``.
 ReplannerFactory = Callable[..., Replanner]
 
-_REPLANNERS: dict[str, ReplannerFactory] = {}
-
 
 def register_replanner(name: str, factory: ReplannerFactory) -> None:
     """Register ``factory`` under ``name``: ``Navigator(grid, tracker, name)`` then replans with it.
@@ -74,6 +73,9 @@ def register_replanner(name: str, factory: ReplannerFactory) -> None:
     The factory is called at the first step after each
     :meth:`~crowdplan.navigation.Navigator.set_goal` as
     ``factory(grid, goal_xy, robot_radius, seed=config.seed, **planner_options)``.
+    Registering a name again replaces it. The registry is
+    :data:`crowdplan.core.plugins.REPLANNERS`; a package can also add one
+    through the ``crowdplan.replanners`` entry-point group.
 
     Examples
     --------
@@ -84,17 +86,17 @@ def register_replanner(name: str, factory: ReplannerFactory) -> None:
         raise InvalidArgument(f"replanner name must be a non-empty string, got {name!r}")
     if not callable(factory):
         raise InvalidArgument(f"replanner factory for {name!r} is not callable: {factory!r}")
-    _REPLANNERS[name] = factory
+    REPLANNERS.register(name, factory, replace=True)
 
 
 def replanner_names() -> list[str]:
     """Names registered with :func:`register_replanner`."""
-    return list(_REPLANNERS)
+    return REPLANNERS.names()
 
 
 def replanner_factory(name: str) -> ReplannerFactory | None:
     """The factory registered under ``name``, or None."""
-    return _REPLANNERS.get(name)
+    return REPLANNERS.get(name).obj if isinstance(name, str) and name in REPLANNERS else None
 
 
 # ---------------------------------------------------------------------------------------
