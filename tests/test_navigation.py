@@ -278,6 +278,21 @@ def test_waypoints_keep_every_corner_of_the_plan():
     np.testing.assert_array_equal(wp[[0, -1]], path[[0, -1]])
 
 
+def test_plan_results_give_the_navigators_waypoints():
+    """One waypoint rule: a plan's waypoints are the ones the navigator hands the tracker."""
+    from crowdplan.maps.bundled import load_map
+    from crowdplan.planners import Problem, corner_waypoints, make_planner
+
+    problem = Problem(load_map("station"), start=(20.0, 1.5), goal=(27.5, 23.8), robot_radius=0.45)
+    result = make_planner("astar", shortcut=True).plan(problem)
+    assert len(result.positions) > 3  # the path turns
+    np.testing.assert_array_equal(
+        result.waypoints(1.0), corner_waypoints(result.positions, 1.0)[1:]
+    )
+    for v in result.positions[1:]:
+        assert np.min(np.hypot(*(result.waypoints(1.0) - v).T)) <= 1e-12
+
+
 # ------------------------------------------- the two loops and their fields
 class _UpdateOnly:
     """A replanner object: ``update`` only (never called here)."""

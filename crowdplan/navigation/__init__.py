@@ -43,7 +43,7 @@ Examples
 """
 
 from crowdplan.navigation.config import NavigatorConfig
-from crowdplan.navigation.navigator import Navigator, NavigatorOutput, corner_waypoints
+from crowdplan.navigation.navigator import Navigator, NavigatorOutput
 from crowdplan.navigation.perception import scan_segments
 from crowdplan.navigation.planner_loop import PlannerNavigator
 from crowdplan.navigation.replanner_loop import ReplannerNavigator
@@ -56,6 +56,7 @@ from crowdplan.navigation.replanners import (
     register_replanner,
     replanner_names,
 )
+from crowdplan.planners.base import corner_waypoints  # the one waypoint rule, re-exported
 
 __all__ = [
     "RRTX_CLOSED_LOOP",

@@ -19,8 +19,6 @@ when and how it plans (``_plan_step``) and resets only its own state
 
 from __future__ import annotations
 
-import itertools
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -38,7 +36,7 @@ from crowdplan.navigation.replanners import Replanner, replanner_factory
 from crowdplan.planners.base import Planner, PlanResult
 from crowdplan.tracking.base import Command, Tracker
 
-__all__ = ["Navigator", "NavigatorOutput", "corner_waypoints"]
+__all__ = ["Navigator", "NavigatorOutput"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -346,29 +344,3 @@ class Navigator:
             return
         grown = people.radii + self.config.people_margin
         set_people(np.column_stack((people.positions, grown)), speeds=people.speeds)
-
-
-def corner_waypoints(path: NDArray, spacing: float) -> NDArray[np.float64]:
-    """Waypoints about ``spacing`` apart that keep every vertex of ``path`` (N, 2).
-
-    Each segment is split into ``ceil(length / spacing)`` equal parts.  Unlike
-    an even resampling of the whole polyline, no corner is replaced by a chord:
-    the planner cleared its path for the robot's radius, and a chord across a
-    corner can pass closer to the wall than that.  Repeated vertices are merged.
-
-    Examples
-    --------
-    >>> corner_waypoints(np.array([[0.0, 0.0], [1.5, 0.0], [1.5, 1.0]]), 1.0).tolist()
-    [[0.0, 0.0], [0.75, 0.0], [1.5, 0.0], [1.5, 1.0]]
-    """
-    pts = np.asarray(path, dtype=np.float64).reshape(-1, 2)
-    if not spacing > 0:
-        raise InvalidArgument(f"waypoint spacing must be > 0, got {spacing!r}")
-    keep = np.concatenate(([True], np.hypot(*np.diff(pts, axis=0).T) > 1e-9))
-    pts = pts[keep]
-    out = [pts[:1]]
-    for a, b in itertools.pairwise(pts):
-        n = max(1, math.ceil(float(np.hypot(*(b - a))) / spacing - 1e-9))
-        f = np.arange(1, n + 1)[:, None] / n
-        out.append(a + f * (b - a))
-    return np.vstack(out)

@@ -5,7 +5,7 @@ plans on the static map plus the unmapped obstacles it remembers (and, with
 ``people_as_obstacles``, the people's discs), with the people's proxemic cost
 and the crowd density as the planner's cost layer when their weights are set,
 and hands the tracker corner-keeping waypoints
-(:func:`~crowdplan.navigation.corner_waypoints`). It replans
+(:func:`~crowdplan.planners.corner_waypoints`). It replans
 (:attr:`NavigatorOutput.replan_reason <crowdplan.navigation.NavigatorOutput>`) on
 
 ``"start"``
@@ -44,9 +44,15 @@ from crowdplan.costmaps.proxemics import proxemic_cost, proxemic_layer
 from crowdplan.humans.state import Pedestrians
 from crowdplan.maps.grid import OCCUPIED, OccupancyGrid
 from crowdplan.navigation.config import NavigatorConfig
-from crowdplan.navigation.navigator import Navigator, corner_waypoints
+from crowdplan.navigation.navigator import Navigator
 from crowdplan.navigation.perception import ObstacleMemory
-from crowdplan.planners.base import PlanResult, Problem, make_planner, resample_path
+from crowdplan.planners.base import (
+    PlanResult,
+    Problem,
+    corner_waypoints,
+    make_planner,
+    resample_path,
+)
 
 __all__ = ["PlannerNavigator"]
 

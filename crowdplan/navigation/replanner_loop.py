@@ -32,8 +32,9 @@ from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument
 from crowdplan.humans.state import Pedestrians
-from crowdplan.navigation.navigator import Navigator, corner_waypoints
+from crowdplan.navigation.navigator import Navigator
 from crowdplan.navigation.replanners import ReplannerFactory, replanner_factory, replanner_names
+from crowdplan.planners.base import corner_waypoints
 
 __all__ = ["ReplannerNavigator"]
 

@@ -10,6 +10,8 @@ names.
 from __future__ import annotations
 
 import dataclasses
+import itertools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
@@ -35,6 +37,7 @@ __all__ = [
     "Planner",
     "Problem",
     "available_planners",
+    "corner_waypoints",
     "make_planner",
     "planner_config_type",
     "register_planner",
@@ -271,13 +274,23 @@ class PlanResult:
         return float(np.linalg.norm(np.diff(self.positions, axis=0), axis=1).sum())
 
     def waypoints(self, spacing: float = 1.0, include_start: bool = False) -> NDArray[np.float64]:
-        """Intermediate goals about every ``spacing`` metres along the path, ending at the goal.
+        """Intermediate goals at most ``spacing`` metres apart, keeping every corner of the path.
 
-        The path is cut into ``max(1, round(L / spacing))`` equal arc-length
-        pieces, so consecutive waypoints are within a factor 1.5 of
-        ``spacing`` (exactly ``spacing`` when it divides the length).
+        The tracker's rule (:func:`corner_waypoints`, which the navigator uses
+        too): each segment is cut into ``ceil(length / spacing)`` equal parts,
+        so no corner is replaced by a chord that could pass closer to a wall
+        than the planner allowed. The last waypoint is the goal.
+
+        Examples
+        --------
+        >>> result = PlanResult(
+        ...     [[0, 0], [1.5, 0], [1.5, 1]], CostBreakdown(length=2.5), PlanStats("demo", 0.0)
+        ... )
+        >>> result.waypoints(1.0).tolist()
+        [[0.75, 0.0], [1.5, 0.0], [1.5, 1.0]]
         """
-        return resample_path(self.positions, spacing, include_start)
+        points = corner_waypoints(self.positions, spacing)
+        return points if include_start else points[1:]
 
     def to_dict(self, include_path: bool = True) -> dict[str, Any]:
         """A JSON-ready summary (``status``, cost parts, statistics, path)."""
@@ -299,10 +312,39 @@ class PlanResult:
         return out
 
 
+def corner_waypoints(path: NDArray, spacing: float) -> NDArray[np.float64]:
+    """The waypoint rule: points at most ``spacing`` apart that keep every vertex of ``path``.
+
+    Each segment is split into ``ceil(length / spacing)`` equal parts.  Unlike
+    an even resampling of the whole polyline, no corner is replaced by a chord:
+    the planner cleared its path for the robot's radius, and a chord across a
+    corner can pass closer to the wall than that.  Repeated vertices are merged.
+
+    Examples
+    --------
+    >>> corner_waypoints(np.array([[0.0, 0.0], [1.5, 0.0], [1.5, 1.0]]), 1.0).tolist()
+    [[0.0, 0.0], [0.75, 0.0], [1.5, 0.0], [1.5, 1.0]]
+    """
+    pts = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    if not spacing > 0:
+        raise InvalidArgument(f"waypoint spacing must be > 0, got {spacing!r}")
+    keep = np.concatenate(([True], np.hypot(*np.diff(pts, axis=0).T) > 1e-9))
+    pts = pts[keep]
+    out = [pts[:1]]
+    for a, b in itertools.pairwise(pts):
+        n = max(1, math.ceil(float(np.hypot(*(b - a))) / spacing - 1e-9))
+        f = np.arange(1, n + 1)[:, None] / n
+        out.append(a + f * (b - a))
+    return np.vstack(out)
+
+
 def resample_path(
     positions: ArrayLike, spacing: float = 1.0, include_start: bool = False
 ) -> NDArray[np.float64]:
     """Points at equal arc-length steps close to ``spacing`` along a polyline (N, 2).
+
+    An even resampling for sampling costs along a path; it replaces corners by
+    chords, so waypoints for a tracker come from :func:`corner_waypoints`.
 
     Examples
     --------
