@@ -1,69 +1,28 @@
 """Grid A*: 8-connected, octile heuristic, no corner cutting, optional cost layer.
 
 The search runs on the grid inflated for the robot (:meth:`Problem.blocked`)
-as a compiled numba kernel.
-
-Graph
------
-Nodes are the free cells. A cell ``u`` is joined to each of its 8 neighbours
-``v`` that is free; a diagonal step is allowed only when both cardinal cells
-beside it are free as well (no corner cutting, the MovingAI rule), so the
-robot's centre never passes the corner of a blocked cell.
-
-Edge cost
----------
-With ``step`` 1 for a cardinal and ``sqrt(2)`` for a diagonal step,
-``resolution`` the cell size in metres and ``c`` the optional cost layer
-(extra cost per metre travelled through a cell, ``c >= 0``)::
+as a compiled numba kernel.  Nodes are the free cells; a diagonal step is
+allowed only when both cardinal cells beside it are free (no corner cutting,
+the MovingAI rule).  With ``step`` 1 or ``sqrt(2)``, ``resolution`` the cell
+size in metres and ``c >= 0`` the optional cost layer (extra cost per metre)::
 
     cost(u -> v) = step * resolution * (1 + 0.5 * (c[u] + c[v]))
 
-i.e. the length of the step between the two cell centres plus the integral of
-the per-metre cost along it: the straight segment between the centres spends
-half its length in ``u`` and half in ``v`` (for a diagonal step it crosses
-their common corner), so the trapezoid is the exact line integral of the
-piecewise-constant field. Because ``c >= 0`` every edge costs at least its
-length, so the octile distance ``resolution * (max(dx, dy) + (sqrt(2) - 1) *
-min(dx, dy))`` is an admissible and consistent heuristic and the first time
-the goal leaves the open list its cost is optimal.
+the exact line integral of the piecewise-constant field along the step between
+the two cell centres; every edge costs at least its length, so the octile
+distance is an admissible, consistent heuristic and the returned cost is
+optimal (to a relative 2**-40 from the heap's rounded keys).
 
-Results
--------
 :class:`AStar` returns the exact start and goal as the first and last poses and
-the centres of the cells in between. ``result.cost`` is the cost of the cell
-path through the cell centres, what the search minimised: ``length`` in
-metres, ``crowd`` the cost-layer part, ``total`` their sum. (``result.length``,
-the polyline through the exact end points, differs from ``cost.length`` by the
-offsets of the start and goal from their cell centres.) With ``shortcut=True``
-the path is then straightened greedily by line of sight: a vertex is dropped
-only if the straight segment that replaces it is collision-free under
-:class:`crowdplan.maps.collision.DiscChecker` and, with a cost layer, does not
-cost more than the part of the path it replaces.
-
-Speed
------
-The kernel works on a padded flat grid (a ring of blocked cells makes bounds
-checks unnecessary) with unsigned indices, and keeps its per-cell arrays in a
-per-thread workspace reused across queries: one uint32 state word per cell
-(blocked bit, closed bit, parent direction and the tag of the last query that
-touched it, so nothing is reset between queries and a query touches only the
-cells it visits) and one float64 ``g``. A read-only mask that owns its data
-(such as the grid's cached inflated mask) is loaded once and reused; any
-other mask is reloaded every query. The open list is an 8-ary heap of
-single-integer keys (``f`` rounded to 2**-40 relative with a tie key in the
-freed bits, see ``_TIE_BITS``) with lazy deletion. Ties in ``f`` go to the
-deeper node (larger ``g``) by default, which on open maps expands little more
-than the path itself. The child of an expansion whose key is below every key
-in the heap (typically the next cell down a plateau of ``f``) skips the heap
-and is expanded next, which saves a push and a pop for most expansions and
-changes nothing in the order. The workspace for an ``H x W`` map holds
-``12 * (H + 2) * (W + 2)`` bytes plus the heap; :func:`clear_workspace`
-releases it.
-
-Optimality: keys are rounded so that values of ``f`` equal up to summation
-rounding tie exactly; cells are reopened if a strictly shorter way to them is
-found later, so the returned cost is within a relative 2**-40 of the optimum
-(far below the 1e-9 the tests demand against scipy).
+the cell centres in between; ``result.cost`` is the cost of the cell path the
+search minimised (``length``, ``crowd``, ``total``).  With ``shortcut=True`` the
+path is straightened greedily by line of sight (:func:`shortcut_path`): a vertex
+goes only if the new segment is collision-free under
+:class:`crowdplan.maps.collision.DiscChecker` and costs no more.  The kernel
+keeps a per-thread workspace of ``12 * (H + 2) * (W + 2)`` bytes plus its heap
+across queries (:func:`clear_workspace` releases it); a read-only mask that
+owns its data is loaded once.  The graph, the cost, the kernel's data layout
+and its speed against peers: ``docs/design/grid-astar.md``.
 """
 
 from __future__ import annotations

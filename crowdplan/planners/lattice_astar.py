@@ -1,62 +1,30 @@
 """Lattice A* over a motion-primitive graph, and the graph that RRT*-MP shares with it.
 
-The graph
----------
 Nodes are lattice states ``(i, j, heading, speed)`` of a
-:class:`~crowdplan.planners.primitives.PrimitiveLibrary` laid on the map: lattice
-point ``(i, j)`` is the centre of cell ``(m i, m j)`` with ``m`` the cells per
-lattice step, in the map's grid frame (a rotated map origin rotates the
-lattice with it). A node's id is ``(j * n_i + i) * n_shapes + shape``. The
-edges out of a node are the library's primitives that start in its shape,
-translated to it.
+:class:`~crowdplan.planners.primitives.PrimitiveLibrary` laid on the map (point
+``(i, j)`` is the centre of cell ``(m i, m j)``, ``m`` cells per lattice step);
+the edges out of a node are the library's primitives that start in its shape.
+An edge is free when none of its touched cells is set in
+:meth:`Problem.blocked` (the disc footprint's test; off the map is blocked); it
+costs ``J + crowd_weight * sum(field[cell] * length_in_cell)``, ``J`` the
+primitive's time-plus-effort cost in seconds.
 
-* **Collision**: an edge is free when none of the primitive's touched cells
-  (supercover of its centreline) is set in :meth:`Problem.blocked`, the map
-  inflated by the robot radius; that is the disc footprint's test under the
-  grid's inflation rule. Cells off the map count as blocked.
-* **Cost**: ``J + crowd_weight * sum(field[cell] * length_in_cell)``, with
-  ``J`` the primitive's time-plus-effort cost (seconds) and ``field`` the
-  problem's per-metre cost layer (``Problem.cost``; 0 without one), over the
-  centreline cells and lengths (metres) stored in the library.
+The start and the goal are snapped to the nearest lattice point, at rest (snap
+distances in ``stats.extra``); a start yaw snaps to the nearest heading, a goal
+yaw must be within ``heading_tolerance`` of one (else
+:class:`~crowdplan.core.InvalidArgument`); a missing yaw accepts every heading.
+A* with the heuristic ``distance / v_max`` (admissible and consistent: every
+edge costs at least its duration) returns the optimum on the graph; the loop is
+a numba kernel (:func:`~crowdplan.planners.lattice_kernel.astar_run`);
+``problem.max_iterations`` caps expansions, ``problem.time_limit`` the wall time
+(:class:`PlannerTimedOut`).
 
-Every evaluation is one fancy index of the padded flat mask and cost layer
-with the precomputed flat offsets of all the primitives of a shape
-(templates), then a ``reduceat`` per primitive: no loop over cells.
-
-Endpoints
----------
-The start and the goal are snapped to the nearest lattice point (the snap
-distances are reported in ``stats.extra``); both are at rest. A start yaw is
-snapped to the nearest lattice heading; a start without yaw lets the planner
-choose among all headings (each is a root at cost 0). A goal yaw must be a
-lattice heading within ``heading_tolerance`` radians, otherwise
-:class:`~crowdplan.core.InvalidArgument` names the lattice headings; a goal
-without yaw accepts any heading. A snapped point whose cell is blocked raises
-:class:`~crowdplan.core.StartOccupied` or :class:`~crowdplan.core.GoalOccupied`.
-
-Search
-------
-A* with the heuristic ``distance / v_max``: every edge costs at least its
-duration ``T`` (the effort and crowd terms are ``>= 0``) and ``T >= length /
-v_max >= displacement / v_max``, so the heuristic is admissible and
-consistent, and the first goal node popped is optimal on the graph (up to
-round-off in sums). ``problem.max_iterations`` caps expansions and
-``problem.time_limit`` the wall time (:class:`PlannerTimedOut`). The loop runs
-in a numba kernel (:func:`~crowdplan.planners.lattice_kernel.astar_run`): a
-binary heap on ``(f, state id)``, edges tested cell by cell with an early exit,
-and an edge whose primitive cost alone cannot improve its end state skipped
-before any cell is read; the clock is read between chunks of expansions.
-
-Results
--------
-``positions``/``yaw``/``time`` are dense samples of the trajectory (4 per
-control interval), ``stats.extra["trajectory"]`` the same as columns
-``(x, y, yaw, v, w, t)``, ``stats.extra["states"]`` the lattice states at the
-primitive joints ``(x, y, yaw, v, w, t)``, ``stats.extra["controls"]`` the
-piecewise-constant controls ``(t0, dt, a, alpha)``, and
-``stats.extra["primitive_cost"]`` the sum of ``J``. ``cost.length`` is the
-arc length in metres, ``cost.crowd`` the weighted crowd part, ``cost.total``
-what was minimised, ``primitive_cost + crowd``.
+Results: dense samples of the trajectory in ``positions`` / ``yaw`` / ``time``
+and ``stats.extra["trajectory"]``, the joints' states, the controls and the
+primitive cost in ``stats.extra``; ``cost.length`` is the arc length,
+``cost.crowd`` the weighted crowd part, ``cost.total`` what was minimised.
+The graph, endpoints, search and result fields in full:
+``docs/design/primitives-and-lattice.md``.
 """
 
 from __future__ import annotations

@@ -4,110 +4,31 @@ A primitive is an optimal trajectory of the wheelchair between two states of a
 lattice, solved offline with CasADi and IPOPT; online planners only translate
 primitives and index the map with their precomputed cells.
 
-Model
------
-A second-order unicycle (differential drive) with state
-``(x, y, theta, v, omega)`` and input ``(a, alpha)`` (linear and angular
-acceleration)::
+Model: a second-order unicycle, state ``(x, y, theta, v, omega)``, input
+``(a, alpha)``::
 
     x' = v cos(theta),  y' = v sin(theta),  theta' = omega,  v' = a,  omega' = alpha
 
-with ``v_min <= v <= v_max`` (0 and 0.55 m/s: forward only, the speed limit of
-the source; turning on the spot is ``v = 0, omega != 0``), ``|omega| <=
-omega_max``, ``|a| <= a_max`` (0.2 m/s^2, the source's comfort limit) and
-``|alpha| <= alpha_max``. The source gives no angular limits; 1 rad/s and
-1 rad/s^2 are comfortable indoor values (:class:`UnicycleModel`).
+with ``0 <= v <= 0.55`` m/s (forward only; turning on the spot is ``v = 0``),
+``|omega| <= 1`` rad/s, ``|a| <= 0.2`` m/s^2, ``|alpha| <= 1`` rad/s^2
+(:class:`UnicycleModel`).  Controls are piecewise constant on ``N`` intervals of
+a free duration ``T``; :func:`integrate_controls` is the exact step (closed form
+in ``v``, ``omega``, ``theta``; 6-point Gauss-Legendre for the position).  Cost
+``J = integral of (1 + w_a a^2 + w_alpha alpha^2) dt``; each OCP is solved by
+IPOPT from two initial guesses and accepted only if its re-integration ends
+within 1e-6 of the lattice state with every limit kept.
 
-Controls and exact re-integration
----------------------------------
-The controls are piecewise constant on ``N`` equal intervals of the free
-duration ``T``. Over one interval ``v`` and ``omega`` are linear and
-``theta`` quadratic in time, in closed form; the position is the integral of
-``v cos(theta)``, ``v sin(theta)``, evaluated by 6-point Gauss-Legendre
-quadrature on each interval. That quadrature is the model's definition of the
-step (:func:`integrate_controls`), used by the OCP and by every re-integration
-alike. Its error on an interval of length ``h`` is of order
-``h**13 * max|d^12 f|`` times ``1.9e-16``: with ``h <= 1 s`` and the rates
-bounded by 1, below 1e-13 m, so it is exact to round-off; the tests check it
-against an adaptive ODE solver to 1e-9. ``v`` and ``omega`` are linear in
-each interval, so the limits on them hold on the whole trajectory when they
-hold at the knots.
+Lattice (:class:`LatticeSpec`): positions on a grid of ``spacing`` (0.3 m by
+default, an integer number of map cells) anchored at the centre of cell (0, 0);
+16 headings of rational slope; speeds ``(0, 0.5)`` m/s.  One primitive per orbit
+of the square's 8 symmetries is solved and stored; the rest are made when the
+library is loaded.  Each primitive carries the cells its centreline touches
+(for the collision test against :meth:`Problem.blocked`) and the cells and
+lengths it traverses (for the crowd cost).  Files are ``.npz`` with a JSON
+``meta`` that loading checks (:class:`LibraryMismatch`).
 
-Cost and OCP
-------------
-``J = integral of (1 + w_a a^2 + w_alpha alpha^2) dt`` (minimum time plus control
-effort; the integral is exact for piecewise-constant controls), free ``T``,
-both end states fixed; direct multiple shooting with the exact step, solved
-by IPOPT (``bound_relax_factor = 0``, so the controls never leave their
-bounds; the interior speed and rate bounds sit ``1e-7`` relative inside the
-limits so that the re-integrated knots, which differ from IPOPT's by its
-constraint tolerance, stay inside). Each problem is solved from two initial
-guesses (straight interpolation; turn, drive, turn) and the cheaper converged
-solution kept. A solution is re-integrated from its controls; it is accepted
-only if every component of the end state is within ``1e-6`` of the lattice
-state (then the stored last knot is set to the lattice state exactly) and the
-limits hold, and rejected otherwise. The primitives are locally optimal: IPOPT
-gives no global guarantee, and RRT*-MP and lattice A* use the same library, so
-comparisons between them are exact.
-
-Lattice
--------
-Positions: a square grid of spacing ``h_xy`` (0.3 m by default) that is an
-integer multiple ``m`` of the map's cells, anchored at the *centre of cell
-(0, 0)*: lattice point ``(i, j)`` is the centre of cell ``(m i, m j)``. Centres
-rather than corners keep straight primitives off grid lines, and make the
-cell offsets of a primitive invariant under the lattice symmetries. 0.3 m
-divides the 0.05, 0.1 and 0.03 m maps of the test set (6, 3 and 10 cells).
-
-Headings: 16 directions of rational slope (Pivtoraiko's set, the one Nav2's
-lattice generator uses): the directions of ``(1, 0), (2, 1), (1, 1), (1, 2),
-(0, 1), ...``, so that 90-degree rotations and reflections map the set onto
-itself. 4 or 8 headings (axes, axes and diagonals) are subsets with the same
-property. Speeds: ``(0, 0.5)`` m/s (rest and cruise); yaw rate 0 at every
-lattice state. A lattice state's non-position part ``(heading, speed)`` is its
-*shape*, index ``heading * n_speeds + speed``.
-
-Neighbourhood
--------------
-For every start shape, targets ``(di, dj, end shape)`` with (in lattice units)
-``|d| <= rest_radius`` between two rest states and ``|d| <= move_radius``
-otherwise, an end heading at most ``max_turn`` heading steps from the start
-heading, ``d`` ahead of both headings (``d . u > 0``, forward driving), and
-``|d| h_xy`` at least the distance the speed change needs at ``a_max``; plus
-turns on the spot (``d = 0``, rest to rest, every other heading).
-
-Symmetry
---------
-The 8 symmetries of the square (dihedral group D4) map the lattice, the
-heading set and the neighbourhood onto themselves and the model is
-equivariant under them (a reflection flips the sign of ``omega`` and
-``alpha``). Only one primitive per orbit is solved and stored; the others are
-its images, made when the library is loaded by exact integer and sign
-operations on positions, controls and cell offsets (about 8 times fewer
-problems and a file 8 times smaller).
-
-Cells
------
-For each primitive, in cell offsets from the start cell:
-
-* ``touch``: every cell whose closed square the centreline touches
-  (supercover). The planners test these against :meth:`Problem.blocked`,
-  the map inflated by the robot radius, which is the footprint test for a
-  disc robot under the grid's inflation rule and works for every radius. The
-  centreline is the polyline through 8 samples per interval; the touch test
-  is widened by a bound on the polyline's distance to the curve
-  (``v_max omega_max dt^2 / 8``), so no cell the curve touches is missed.
-* ``centre`` and ``centre_len``: the cells the polyline traverses and the
-  length in each, metres, for the crowd cost ``sum(field[cell] * length)``.
-
-File
-----
-``.npz`` (numpy, read with ``allow_pickle=False``): arrays of the stored orbit
-representatives plus ``meta``, a JSON string with the format version, the
-model, the lattice (resolution included) and the neighbourhood. Loading
-checks the version and, when asked, that the model and lattice are the ones
-expected (:class:`LibraryMismatch` otherwise); planners check the resolution
-against the map.
+The model, the OCP, the lattice, the neighbourhood, the symmetry and the file
+format in full: ``docs/design/primitives-and-lattice.md``.
 
 Examples
 --------

@@ -1,7 +1,7 @@
 """OMPL's optimising sampling planners behind crowdplan's :class:`Problem` / :class:`PlanResult`.
 
-Five planners of OMPL 2.x (``ompl.geometric``) are registered, all with the
-same configuration (:class:`OMPLPlannerConfig`), validity check and objective:
+Five planners of OMPL 2.x (``ompl.geometric``), all with the same configuration
+(:class:`OMPLPlannerConfig`), validity check and objective:
 
 ==================  =====================  ===========================================
 name                OMPL class             what ``problem.max_iterations`` counts
@@ -13,107 +13,19 @@ name                OMPL class             what ``problem.max_iterations`` count
 ``fmt``             ``FMT``                the number of samples (FMT* is one-shot)
 ==================  =====================  ===========================================
 
-State space and validity
-------------------------
-The robot's centre moves in ``RealVectorStateSpace(2)`` over the map's own
-metric frame: ``(u, v) * resolution`` with ``(u, v)`` the continuous grid
-coordinates of :meth:`OccupancyGrid.world_to_grid`, so distances are metres
-(the map's origin yaw is undone at the end) and extents stay small (OMPL
-misbehaves with pixel-unit extents). A state is valid when its cell is free in
-:meth:`Problem.blocked` (the grid inflated by the robot radius); the lookup is
-one index into a ``bytes`` copy of the mask, padded with a blocked row and
-column so that a state on the upper bound maps to a blocked cell (outside the
-map is invalid) and no index can raise inside the callback.
-
-Motion checking and the exact check
------------------------------------
-OMPL checks a motion at states no farther apart than the validity-checking
-resolution, set here to ``check_resolution`` cells (default 0.5) as a fraction
-of the space's extent; OMPL's default of 1 % of the extent is several cells on
-a large map and steps over thin walls. Discrete checking can still clip the
-corner of a blocked cell (a chord shorter than the step), while crowdplan's
-collision rule (:class:`crowdplan.maps.collision.DiscChecker`) counts every
-cell whose closed square a segment touches. So every returned path is run
-through :meth:`DiscChecker.segments_free`, and each failing segment is
-*repaired*: it is replaced by the grid A* path between its two end points
-(through cell centres, 8-connected without corner cutting, same cost field),
-straightened by the cost-aware line-of-sight pass of
-:func:`crowdplan.planners.astar.shortcut_path`, and checked again; if the
-repair cannot be made collision-free the planner raises
-:class:`NoValidPathFound`. ``stats.extra["repaired_segments"]`` counts the
-repairs. The reported cost is the cost of the final, repaired path.
-
-Objective
----------
-Without a cost layer (``problem.cost`` None or all zeros) the objective is
-OMPL's C++ ``PathLengthOptimizationObjective``. With one, it is a Python
-``ob.OptimizationObjective`` subclass whose ``motionCost`` is the cost A*
-uses (:mod:`crowdplan.planners.astar`)::
-
-    cost(a -> b) = |b - a| + integral of the per-metre field c along a -> b
-
-computed by the exact traversal kernel of :mod:`crowdplan.maps.traversal` in
-grid coordinates times the resolution, so the costs of A* and of these
-planners are comparable. ``stateCost`` returns the identity cost and
-``motionCostHeuristic`` the straight-line length (admissible since
-``c >= 0``), which InformedRRT* and BIT* use. (The bindings dispatch only
-methods defined in the instantiated class itself, so all three live in the
-leaf class.) A Python objective costs a C++ -> Python call per motion: see
-``benchmarks/sampling_planners.py`` for what that does to throughput. To keep
-that call short, ``motionCost`` reads the four coordinates and calls one
-compiled kernel through its entry point (no numba type dispatch, one array
-argument), whose walk jumps over 16 x 16-cell tiles of uniform cost
-(:mod:`crowdplan.planners._crowd_objective`: bit for bit the traversal over
-zero tiles, within 1e-12 over uniform non-zero ones); ``combineCosts`` and
-``isCostBetterThan`` stay OMPL's C++.
-
-Goal, budgets and cost over time
---------------------------------
-The goal is OMPL's ``GoalState`` at the exact goal with threshold
-``goal_tolerance`` (default: OMPL's machine-epsilon threshold, i.e. the exact
-state, which every planner here samples or connects to directly). Only exact
-solutions count. The result's positions start and end at the exact
-``problem.start`` and ``problem.goal`` (a goal reached within a tolerance is
-joined to the exact goal by a final segment, which the exact check covers).
-
-The budget is ``problem.time_limit`` and/or ``problem.max_iterations``; with
-neither, ``config.time_limit``. RRT*, InformedRRT*, BIT* and FMT* run one
-``solve`` with a period-less Python termination condition, which is evaluated
-in the planner's own thread once per iteration: it enforces both budgets and
-records ``(seconds, best cost)`` whenever the best cost changes. (A
-termination condition *with* a period is evaluated in a second C++ thread
-that needs the GIL the solving thread holds: it can hang.) PRM* hangs with any
-Python termination condition (it evaluates it in a helper thread), so it runs
-repeated ``solve(poll_interval)`` calls, the roadmap persisting between them,
-and its cost is polled between calls. No intermediate-solution callback is
-usable from Python. The pairs are in ``stats.extra["cost_over_time"]``, in
-the planner's own objective, before repair and simplification.
-
-Determinism
------------
-OMPL seeds every generator it creates from one process-wide seed generator.
-``ompl.util.RNG.setSeed`` is called with a value derived from
-``problem.seed`` before any OMPL object of the query exists; OMPL logs an
-error if generators were made before (silenced here) but still reseeds the
-seed generator, so each query is reproducible on its own. Measured: with an
-iteration budget (and no time limit that triggers), RRT*, InformedRRT*,
-BIT* and FMT* give the same path for the same seed; time-budgeted runs do
-not (the iteration count depends on the machine), nor does PRM*, whose
-budgets are checked between timed solves. ``stats.extra["deterministic"]``
-says which case a result is. Simplification (``simplify=True``) uses OMPL's
-step-bounded ``simplifyMax``, seeded the same way.
-
-Simplification
---------------
-With ``simplify=True`` the (repaired) path goes through OMPL's
-``PathSimplifier.simplifyMax`` with the same objective, is repaired again,
-and replaces the original only if its exact cost is not higher.
-
-Console output
---------------
-OMPL's log level is set to ``LOG_NONE`` during planning and restored after.
-All OMPL objects are locals dropped before :meth:`plan` returns, so nanobind
-has no Python-subclassed instances left to report as leaked at exit.
+The robot's centre moves in the map's metric frame; a state is valid when its
+cell is free in :meth:`Problem.blocked`.  Every returned path is checked with
+crowdplan's exact rule (:meth:`DiscChecker.segments_free`) and a failing segment
+is repaired by grid A* (``stats.extra["repaired_segments"]``), or the planner
+raises :class:`NoValidPathFound`.  Without a cost layer the objective is OMPL's
+path length; with one, a Python objective with the cost A* uses,
+``|b - a| + integral of the per-metre field`` along ``a -> b``, so the costs of
+A* and these planners compare.  Budgets: ``problem.time_limit`` and/or
+``problem.max_iterations`` (else ``config.time_limit``); the best cost over time
+is in ``stats.extra["cost_over_time"]``.  With an iteration budget RRT*,
+InformedRRT*, BIT* and FMT* are reproducible from ``problem.seed``
+(``stats.extra["deterministic"]``).  How each part is done, and the measured
+speed of the crowd objective: ``docs/design/sampling-planners.md``.
 
 Examples
 --------

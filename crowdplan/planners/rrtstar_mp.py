@@ -6,59 +6,31 @@ on the wheelchair library of :mod:`crowdplan.planners.primitives` and the graph
 of :mod:`crowdplan.planners.lattice_astar` (same nodes, edges, collision test,
 edge cost and endpoint snapping, so lattice A* is its optimality oracle).
 
-Algorithm
----------
-The tree is stored in dense arrays over all lattice states (cost-to-come,
-parent, primitive, and the children as linked lists); lattice samples repeat, so a
-sample that is already in the tree is treated as a choose-parent and rewire
-on the existing node, not as a new node. Each iteration:
+The tree lives in dense arrays over all lattice states; a sample already in the
+tree is a choose-parent and rewire on the existing node.  Each iteration:
 
-1. **Sample** a lattice state ``z``: the goal with probability ``goal_bias``;
-   with probability ``expand_bias`` the end of a random primitive out of a
-   random tree node (an *expansion sample*, which keeps the tree growing while
-   it is small compared with the map); otherwise a uniform free lattice
-   point ``q``, which with probability ``steer_bias`` is *steered* (RRT's
-   extend: the tree's lattice point nearest to ``q``, found in square
-   buckets of lattice points, extends by the primitive whose end is nearest
-   to ``q``, and that end is ``z``; this gives the tree the Voronoi bias that
-   a sample outside its one-primitive reach otherwise lacks) and otherwise
-   taken with a uniform shape. Once a solution of cost ``c*`` exists,
-   samples whose lower bound ``(|z - start| + |goal - z|) / v_max`` is not
-   below ``c*`` are rejected (informed sampling: they cannot improve it).
-2. **Near and nearest** are the library's reachability: the backward
-   template of ``z``'s shape (every primitive that ends in it) gives the
-   nodes that can reach ``z``, its forward template the nodes ``z`` reaches.
-   The nearest node in the cost-to-go quasi-metric is the cheapest of the
-   first set; there is no metric search.
-3. **Choose parent**: the tree node ``x`` of the backward template with the
-   smallest ``cost(x) + c(x -> z)`` over free edges; if none, the sample is
-   dropped; if ``z`` is in the tree and not improved, nothing changes.
-4. **Rewire**: each tree node ``y`` of the forward template with
-   ``cost(z) + c(z -> y) < cost(y)`` over a free edge gets ``z`` as parent;
-   the cost change is pushed down its subtree. Edge costs are positive
-   (``J >= T > 0``), so rewiring cannot make a cycle.
+1. **sample** a lattice state: the goal (``goal_bias``), the end of a random
+   primitive out of a tree node (``expand_bias``; ``frontier_bias``,
+   ``path_bias`` and ``expand_tournament`` choose the node), or a uniform free
+   point, steered with probability ``steer_bias`` (the tree's nearest lattice
+   point extends by the primitive whose end is nearest to it); once a solution
+   exists, samples that cannot improve it are rejected (``informed``);
+2. **near and nearest** are the library's reachability: the primitives that end
+   in the sample's shape (backward template) and those that start in it;
+3. **choose parent** by ``cost(x) + c(x -> z)`` over free edges, then **rewire**
+   the forward template's nodes that ``z`` makes cheaper.
 
-Edge cost ``c = J + crowd_weight * crowd`` (primitive time-plus-effort cost
-plus the crowd integral along the centreline). The neighbourhood is the whole
-library, which is finite, so no shrinking radius is used: on a fixed lattice
-the tree converges to the lattice-optimal path, the one lattice A* returns.
-
-The iterations run in a numba kernel
-(:func:`~crowdplan.planners.lattice_kernel.rrt_run`), in chunks between looks
-at the clock; it returns at every improvement of the solution, so the history
-times are exact.
-
-Budgets: ``problem.max_iterations`` (default ``max_iterations`` of the
-config) and ``problem.time_limit``; the planner is anytime and uses the whole
-budget, then returns the best path; :class:`PlannerTimedOut` if it has none.
-Randomness: numba's generator (the legacy Mersenne Twister, one per thread),
-seeded with a 32-bit seed derived from ``problem.seed`` by
-``numpy.random.SeedSequence`` (fresh entropy when the seed is None).
-
-Results are as for lattice A* (see :mod:`crowdplan.planners.lattice_astar`),
-plus ``stats.extra["history"]``: rows ``(seconds, iteration, best cost)`` at
-every improvement of the solution, and ``stats.extra["cost_over_time"]``: the
-``(seconds, best cost)`` pairs, the same key the OMPL planners use.
+Edge cost ``c = J + crowd_weight * crowd`` (the primitive's time-plus-effort
+cost plus the crowd integral along its centreline).  The library is finite, so
+on a fixed lattice the tree converges to the lattice-optimal path.  The loop is
+a numba kernel (:func:`~crowdplan.planners.lattice_kernel.rrt_run`), run in
+chunks between looks at the clock.  Budgets: ``problem.max_iterations`` and
+``problem.time_limit``; anytime, it uses the whole budget
+(:class:`PlannerTimedOut` without a path).  Randomness: numba's generator, one
+per thread, seeded from ``problem.seed``.  Results as lattice A*'s, plus
+``stats.extra["history"]`` (``(seconds, iteration, best cost)`` at every
+improvement) and ``stats.extra["cost_over_time"]``.  The algorithm step by step
+and the measured convergence: ``docs/design/sampling-planners.md``.
 """
 
 from __future__ import annotations

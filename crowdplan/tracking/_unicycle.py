@@ -1,7 +1,8 @@
 """Wheelchair kinematics shared by the wheelchair MPC and the pure-pursuit baseline.
 
 The static joystick model and the point-P feedback linearisation of the
-case study (``sources/control-of-mobile-robots-case-studies.txt``).  The public
+wheelchair case study (*Control of Mobile Robots: case studies*, "Autonomous
+navigation of a personal mobility device").  The public
 names are re-exported by :mod:`crowdplan.tracking.wheelchair`.
 """
 

@@ -1,90 +1,36 @@
 """A generic linear MPC solved with OSQP, set up once and then only updated.
 
 Model ``x(k+1) = A x(k) + B_k u(k)`` over a horizon of ``N`` steps (``B_k = B``
-unless ``time_varying_B``: then every solve gives one ``B_k`` per stage, for a
-model linearised along a predicted trajectory), cost
+unless ``time_varying_B``: then every solve gives one ``B_k`` per stage), cost
 
 .. math::
 
     J = \\sum_{k=0}^{N-1} \\|x_k - r_k\\|_Q^2 + \\|u_k\\|_R^2 + \\|x_N - r_N\\|_P^2
 
-subject to, for every stage,
+subject to, for every stage: an input box ``u_min <= u_k <= u_max``;
+``n_input_planes`` input half-planes ``G_k u_k <= g_k`` (new values at every
+solve); a per-axis rate limit ``|u_k - u_{k-1} - d_k| <= du_max`` (``u_{-1}`` the
+input applied last, ``d_k`` a drift given as ``rate_drift``, else zero);
+``n_state_planes`` state half-planes ``H_k x_k <= h_k`` on ``x_1 .. x_N``; and
+``n_soft_state_planes`` soft ones ``S_k x_k <= s_k + e_k``, one slack ``e_k >= 0``
+per stage costing ``soft_quadratic e_k^2 + soft_linear e_k``.
 
-* an input box ``u_min <= u_k <= u_max`` (fixed),
-* ``n_input_planes`` input half-planes ``G_k u_k <= g_k`` whose values may
-  change at every solve (a polygon, e.g. a speed limit rotated each step),
-* a per-axis rate limit ``|u_k - u_{k-1} - d_k| <= du_max`` where ``u_{-1}`` is
-  the input applied last (omit it and the first stage is free) and ``d_k``
-  (``d_0 = 0``; zero unless given to :meth:`LinearMPC.solve` as
-  ``rate_drift``) is a change the input undergoes between stages by itself --
-  e.g. a velocity that turns with the robot's heading,
-* ``n_state_planes`` state half-planes ``H_k x_k <= h_k`` on ``x_1 .. x_N``
-  (obstacles), changing at every solve; unused slots are inactive;
-* ``n_soft_state_planes`` *soft* state half-planes ``S_k x_k <= s_k + e_k``
-  with one slack ``e_k >= 0`` per stage ``k = 1 .. N`` shared by all of that
-  stage's soft planes (so it measures the deepest intrusion), penalised by
-  ``soft_quadratic e_k^2 + soft_linear e_k`` in the cost: a desired margin
-  that gives way, at a price, when the hard constraints leave no other way.
+The QP follows OSQP's MPC example (``osqp/osqp:docs/examples/mpc.rst``): the
+sparsity pattern is allocated once, so each solve is ``update(q, l, u, Ax)``
+plus a solve warm-started from the previous solution shifted one stage.
 
-The QP follows OSQP's MPC example (``osqp/osqp:docs/examples/mpc.rst``):
-decision vector ``z = (x_0 .. x_N, u_0 .. u_{N-1})``, dynamics as equality
-rows, ``x_0`` fixed through its bounds.  The sparsity pattern is allocated once
-with explicit zeros for every coefficient that may change, so each solve is
-``update(q, l, u, Ax)`` plus a warm-started ``solve`` -- never a new ``setup``.
+Accuracy.  Every inequality is pulled in by ``backoff`` (3e-4) before solving,
+the returned point's violation is measured against the true bounds, and above
+``max_violation`` (1e-4) the QP is re-solved at ``eps_retry`` (1e-5) or reported
+``"failed"``: a ``"solved"`` solution meets every constraint to
+``max_violation``.  The solver stops on ``max_iter`` only, unless ``time_limit``
+is set (for a real robot: it makes results depend on the machine's load).
 
-Accuracy
---------
-At OSQP's default tolerance (1e-3) hard limits were measured broken by up to
-2.4e-2 (``reference/peers-measured.md``).  Here:
+Slot sizes.  With ``slot_step`` the QP solved has as many plane slots as the
+call gives, rounded up to a multiple of ``slot_step``; each size has its own
+OSQP instance, set up on first use or all at once by :meth:`LinearMPC.prepare`.
 
-1. the solver runs at ``eps = 1e-4`` with solution polishing, unless
-   ``osqp_options`` turns it off (the wheelchair tracker does, for speed:
-   :mod:`crowdplan.tracking.wheelchair`, "Solver limits");
-2. every inequality is *pulled in* by ``backoff`` (3e-4) before solving, so the
-   small residual ADMM stops with (or a polish that fails) lands inside the true
-   limits -- 3e-4 m/s of a 0.04 m/s rate limit, 0.3 mm of clearance;
-3. the violation of the returned point is then *measured* against the true
-   bounds (``max(l - A z, A z - u, 0)``).  Above ``max_violation`` (1e-4) the
-   problem is re-solved, warm, at ``eps_retry = 1e-5``; if that is still not
-   accurate enough, the solution is reported as ``"failed"`` rather than
-   returned;
-4. when solution polishing fails (a degenerate active set, e.g. a rate limit
-   and the input box active on the same axis), the ADMM point at ``eps = 1e-4``
-   can be feasible but measurably off the optimum (4e-3 m/s on an input in a
-   case found by the scipy cross-check); with ``refine_unpolished`` (default)
-   it is then re-solved, warm, at ``eps_retry`` too, and the refined point is
-   kept when it is feasible (else the first one).
-
-A solution with ``status == "solved"`` therefore always satisfies every
-constraint to ``max_violation``.
-
-Determinism.  The solver stops on an iteration cap only (``max_iter``) unless
-``time_limit`` is set: a wall-clock limit makes the result depend on the
-machine's load, so simulations, tests and benchmarks leave it at 0.  On a real
-robot a time limit can bound the worst control step; then a step that runs
-out of time is ``"failed"`` and the tracker brakes.  It is accepted even when OSQP stopped at its
-iteration limit: a point that meets every constraint is safe to apply, if not
-quite optimal.  Infeasibility is OSQP's certificate (``eps_prim_inf = 1e-4``).
-
-Slot sizes
-----------
-Unused plane slots cost solver time (OSQP refactors its whole KKT matrix at
-every matrix update, zero rows included), and a tracker usually passes far
-fewer planes than its worst case.  So with ``slot_step`` (default 4) the QP
-actually solved has as many state and soft-state plane slots per stage as
-the call gives, rounded up to a multiple of ``slot_step`` and capped at the
-configured counts; every such size has its own OSQP instance, set up on its
-first use (or all at once, before a control loop, by :meth:`LinearMPC.prepare`)
-and then only updated like the full one.  Moving between sizes
-carries the warm start over (primal as it is; per-stage duals of the plane
-rows slot by slot, the rest as they are).  ``slot_step=None`` always solves
-the full-size QP.
-
-Warm start
-----------
-Each solve starts from the previous solution shifted one step ahead (inputs
-and per-stage duals move up a stage; states re-simulated from the new
-``x0``), the receding-horizon guess; after a failure, from the last good one.
+Why each rule, and what was measured: ``docs/design/wheelchair-mpc.md``, "The QP".
 """
 
 from __future__ import annotations
@@ -155,7 +101,7 @@ class LinearMPCConfig:
     n_state_planes : int
         State half-plane slots per stage ``k = 1 .. N``.
     n_soft_state_planes : int
-        Soft state half-plane slots per stage ``k = 1 .. N`` (module notes).
+        Soft state half-plane slots per stage ``k = 1 .. N`` (module docstring).
     soft_quadratic, soft_linear : float
         Weights of the stage slack of the soft planes, ``>= 0``, not both 0.
     eps_abs, eps_rel : float
@@ -170,9 +116,9 @@ class LinearMPCConfig:
         OSQP wall-clock limit per attempt, seconds; 0 (default) = none, the
         iteration cap alone stops the solver, so results do not depend on the
         machine's speed or load.  For a real robot a limit (e.g. 0.02) bounds
-        the worst step; never in simulation or tests (module notes).
+        the worst step; never in simulation or tests (module docstring).
     refine_unpolished : bool
-        Re-solve at ``eps_retry`` when polishing fails (see "Accuracy").
+        Re-solve at ``eps_retry`` when polishing fails (design notes, "Accuracy").
     backoff : float
         Tightening of every inequality for the solver (see "Accuracy").
     shift_warm_start : bool
@@ -895,7 +841,7 @@ class LinearMPC:
             Input matrix of each stage (config ``time_varying_B`` only);
             omitted, every stage uses the config's ``B``.
         rate_drift : array_like (N - 1, nu), optional
-            ``d_1 .. d_{N-1}`` of the rate limit (module notes); omitted, zero.
+            ``d_1 .. d_{N-1}`` of the rate limit (module docstring); omitted, zero.
 
         Raises
         ------

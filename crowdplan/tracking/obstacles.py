@@ -1,7 +1,8 @@
 """Obstacles from laser scans, as convex polygons and as half-planes for the MPC.
 
-The pipeline of the wheelchair case study
-(``sources/control-of-mobile-robots-case-studies.txt``, "Obstacle avoidance"):
+The pipeline of the wheelchair case study (*Control of Mobile Robots: case
+studies*, "Autonomous navigation of a personal mobility device", "Obstacle
+avoidance"):
 
 1. :func:`scan_to_points` -- ranges to world-frame points (the roto-translation
    of the point cloud), dropping invalid returns;
@@ -13,7 +14,7 @@ The pipeline of the wheelchair case study
    point P; together they bound a convex admissible region containing P.
 
 Obstacles become *constraints* of the MPC, not penalties in its cost: the
-robotic-arm MPC report (``sources/mpc-robotic-arm-report.txt``) found a
+robotic-arm MPC report ("MPC for Robotic Arm Path Planning and Control") found a
 penalty formulation "could be presented with situations where the penalty
 incurred is insufficient to prevent collision".
 """

@@ -1,63 +1,28 @@
 """Obstacle avoidance as a cost penalty: the arm report's MPC, on the wheelchair.
 
 This is the *comparison* tracker for :class:`crowdplan.tracking.WheelchairMPC`,
-whose obstacles are hard half-plane constraints.  It follows
-``sources/mpc-robotic-arm-report.txt`` (section II-B, "Cost Function Design",
-and II-C): a multiple-shooting nonlinear MPC built in CasADi and solved by
-IPOPT, whose stage cost is the quadratic tracking cost plus, for every
-obstacle, the penalty of the report's eqs. (19)-(21)::
+whose obstacles are hard half-plane constraints.  It follows the robotic-arm MPC
+report ("MPC for Robotic Arm Path Planning and Control", section II-B, "Cost
+Function Design", and II-C): a multiple-shooting nonlinear MPC built in CasADi
+and solved by IPOPT, whose stage cost is the quadratic tracking cost plus, for
+every obstacle, the penalty of the report's eqs. (19)-(21)::
 
     min.dist(P, P0) = -||P - P0|| + (r + r0)            (<= 0 when clear)
     C(P, P0)        = S * max(min.dist(P, P0), 0)^2
     l(x, u)         = ||xi - xi_ref||_Q^2 + ||u||_R^2 + sum_obstacles C
 
 ``S`` is "a large positive weight"; the report gives no value, so it is a
-parameter here (default ``1e3``, the same order as the soft-slack weight of
-:class:`WheelchairMPC`; the notebook ``03_mpc_tracker`` sweeps it).
+parameter here (default ``1e3``; the notebook ``03_mpc_tracker`` sweeps it).
+``||P - P0||`` is the distance from a protected point (P with ``robot_radius``,
+the axle with ``body_radius + body_margin``) to a laser polygon's boundary.  The
+model is the chair's own unicycle (midpoint rule), the speed limit the exact
+disc ``|u| <= v_max``, the rate limit per axis; obstacles appear *only* in the
+cost.  When IPOPT does not converge the command brakes within the comfort limit
+(``"braking_solver_failed"``).
 
-How the report's form is carried over
--------------------------------------
-* The report's obstacle is a known disc; ours come from laser scans as convex
-  polygons (segments by default, see :class:`crowdplan.navigation.Navigator`).
-  ``||P - P0||`` becomes the distance from the protected point to the
-  polygon's boundary (exact point-to-segment distance, so a point obstacle
-  is the report's disc with ``r0 = 0``); ``r`` is the protected point's
-  clearance.  Two points are protected, as the half-plane tracker protects
-  them: P with ``robot_radius`` and the axle centre with ``body_radius +
-  body_margin`` (the report protects only the end effector).
-* The model is the chair's own unicycle with P's velocity ``u`` as input
-  (``v = u . e``, ``w = (u_y cos th - u_x sin th) / eps``), integrated by
-  the midpoint rule over ``tau``: nonlinear, as the report's arm model, so the
-  axle's predicted heading is exact rather than linearised.
-* Constraints are the tracker's own, exact where IPOPT allows it: the speed
-  limit ``|u| <= v_max`` as the disc itself (the half-plane tracker uses an
-  inscribed polygon linearised about the previous plan) and the per-axis rate
-  limit ``|u(k) - u(k-1)| <= a_max tau`` with ``u(-1)`` the velocity of P now.
-  Obstacles appear *only* in the cost.
-* References: the waypoint switching of the half-plane tracker in its simple
-  form (advance while P is within ``switch_radius`` of the intermediate goal
-  ``w_i + eps t_i``, or has passed the line through it across the path), and
-  stage references that walk from P straight towards that goal at
-  ``approach_speed``.  There is no stall recovery (the report has none).
-* Failure: when IPOPT does not converge the command brakes within the comfort
-  limit (status ``"braking_solver_failed"``), as :class:`WheelchairMPC` does.
-
-Limitations
------------
-* A penalty is not a guarantee: with ``S`` too small the optimum accepts
-  penetration; with any ``S`` the problem is non-convex, and IPOPT returns a
-  local minimum from its warm start (the report's "stuck in a local minimum").
-* At most ``max_segments`` obstacle segments are used, the nearest to the axle.
-* The penalty acts at the sampled predictions only, and laser segments have
-  no thickness: a plan may step over a segment between two samples (0.11 m
-  apart at full speed) when both are equally close to it, a local minimum
-  that IPOPT does return from a cold start (``tests/test_penalty_mpc.py``).
-  The half-plane tracker cannot do this: its region excludes the whole
-  obstacle.  Inside a convex polygon (``K >= 3``) the distance is to its
-  boundary, so the penalty does not grow with depth.
-* IPOPT takes several times as long per step as the OSQP tracker (notebook
-  ``03_mpc_tracker``: 47-141 ms against 7-74 ms median on a loaded machine, and
-  a p99 that can exceed the 200 ms sampling time).
+A penalty is not a guarantee: the problem is non-convex and IPOPT returns a
+local minimum.  How the report's form is carried over, the limitations and the
+measured comparison: ``docs/design/wheelchair-mpc.md``, "The comparison tracker".
 
 Examples
 --------

@@ -1,246 +1,40 @@
 """The wheelchair tracker: linear MPC on point P, as in the case study.
 
-``sources/control-of-mobile-robots-case-studies.txt`` ("Autonomous navigation
-of a personal mobility device"): the unicycle is feedback-linearised at a
-point P ``epsilon`` ahead of the axle, which turns it into two integrators
-``xi(k+1) = xi(k) + tau u(k)``; a linear MPC steers P with speed, comfort and
-obstacle constraints; the inverse joystick model turns ``(v, w)`` into the
+The wheelchair case study ("Autonomous navigation of a personal mobility device
+in human crowded scenarios", *Control of Mobile Robots: case studies*): the
+unicycle is feedback-linearised at a point P ``epsilon`` ahead of the axle,
+which turns it into two integrators ``xi(k+1) = xi(k) + tau u(k)``; a linear MPC
+(:class:`~crowdplan.tracking.mpc.LinearMPC`, OSQP) steers P with speed, comfort
+and obstacle constraints; the inverse joystick model turns ``(v, w)`` into the
 joystick deflection; a proportional controller sets the final heading.
 
-How each part is done here
---------------------------
-References.  Path positions are those of the axle centre (what a planner
-returns for the robot).  The reference of P for waypoint ``i`` is
-``w_i + epsilon t_i``, with ``t_i`` the unit direction of the path leaving
-``w_i`` (arriving, for the last waypoint; for a one-point path, the direction
-from the axle to the goal at the first step).  When P reaches the last one
-with the heading of the path, the axle is on the goal.
+:class:`WheelchairMPC` (settings in :class:`WheelchairParams`; SI units, map frame):
 
-Intermediate goals (paths without times).  The MPC regulates P to one
-waypoint reference ``r_k`` (the source's regulation problem).  With
-``approach_speed`` set (the default, ``v_max``) the stage references walk from
-P to ``r_k`` along the straight line at that speed and then stay on it, instead
-of all being ``r_k``: the optimum is the same once the goal is within reach,
-but fewer constraints are active on the way, which cut the median OSQP
-iterations about sixfold in our runs (``approach_speed=None`` gives the
-source's constant reference).  Switching rule:
-``k`` starts at 0 and, at every step, advances (never retreats, never past the
-last waypoint) while P is within ``switch_radius`` of ``r_k`` *or* P has
-passed ``r_k`` -- ``(P - r_k) . t_k >= 0``, the half-plane beyond the line
-through ``r_k`` perpendicular to the path.  So the goal stays about
-``switch_radius`` ahead whatever the waypoint spacing, and a detour around an
-obstacle does not send the chair back for a waypoint it bypassed.
+* **references**: P's reference for waypoint ``i`` is ``w_i + epsilon t_i``; one
+  intermediate goal, advanced when P is within ``switch_radius`` of it or has
+  passed it; a timed path is tracked in time;
+* **limits**: ``|u| <= v_max`` as a polygon inscribed in the disc, its front face
+  on the previous plan's direction; per-axis comfort ``|du| <= a_max tau``, with
+  the turn of P's velocity over a step (``turn_drift``); no reversing
+  (``v_reverse_max`` 0);
+* **obstacles**: one half-plane per laser polygon for P (margin ``robot_radius``)
+  and, with ``body_radius``, hard and soft half-planes for the chair's disc;
+* **when the QP has no solution**: a fallback QP in which P's margin gives way to
+  people slower than ``fallback_person_speed`` (status ``"tracking_relaxed"``),
+  else braking along P's velocity within the comfort limit
+  (``"braking_infeasible"``, ``"braking_solver_failed"``); a stall is answered by
+  a turn in place (``"recovering"``), then :attr:`WheelchairMPC.stalled` asks the
+  navigator to replan; at the goal a final-heading phase.
 
-Timed paths.  With ``times``, stage ``i`` of the horizon tracks the P
-reference interpolated at ``t + i tau`` (clamped to the path's time span).
+The step never raises for solver trouble; caller errors raise
+:class:`crowdplan.core.InvalidArgument`.  Every rule, where and why it deviates
+from the source, its limitations and the measurements behind the defaults:
+``docs/design/wheelchair-mpc.md``.
 
-Speed limit.  ``|u| <= v_max`` is not linear.  The source linearises it
-around the previous solution's prediction: for stage ``i`` the tangent
-``(u_bar / |u_bar|) . u <= v_max`` with ``u_bar`` the previous plan's input
-for that stage (shifted by one step).  A single tangent leaves the other
-directions unbounded, so here it is the front face of a polygon inscribed in
-the disc ``|u| <= v_max``: two vertices at ``+-speed_face_halfwidth`` about
-``u_bar`` (so the front face is the tangent pulled in by a factor
-``cos(halfwidth)``, 0.14 % at 3 degrees) and the rest of the circle split
-evenly into ``speed_polygon_sides - 1`` faces.  Every vertex lies on the
-circle, so ``|u| <= v_max`` holds in every direction, and it is nearly exact
-in the predicted direction of motion.  Without a usable ``u_bar`` (standing
-still) the direction towards the reference is used, then the heading.
-
-Comfort limit.  ``|u_x(k) - u_x(k-1)| <= a_max tau`` and the same in ``y``,
-where ``u(-1)`` is the velocity of P now: from the measured ``(v, w)`` when
-the state has 5 entries, otherwise the last command.
-
-Turn drift (a deviation, ``turn_drift``).  The chair holds ``(v, w)`` over a
-step, so P's velocity turns with the heading: a stage that starts with ``u``
-ends with ``R(w tau) u``, and the next stage's change is measured from there.
-Turning at 0.4 rad/s at full speed this is 0.044 m/s a step, more than the
-comfort limit itself.  A plan that ignores it brakes as late as the limit
-allows, and each step the turn takes back what the plan meant to brake: in a
-turn towards a wall the QP went infeasible at 0.55 m/s, 0.19 m from it, and
-the braking ended in the wall (a box run of the slow test suite).  So the
-rate rows of stages ``k >= 1`` are ``|u_k - u_{k-1} - d_k| <= a_max tau`` with
-``d_k = (R(dth_{k-1}) - I) u_bar_{k-1}``, the drift of the previous plan's
-input over its predicted heading change (:meth:`LinearMPC.solve`,
-``rate_drift``): the plan brakes where the chair will be able to.
-
-Reverse limit (a deviation).  The point-P law drives P in any direction,
-so a chair facing away from its path backs along it at full speed (and
-a reversing P-controlled chair is unstable in heading: it swings round in a
-wide arc).  The lasers' view and the axle's linearised half-planes are worst
-behind and in turns; the closed-loop campaign's one wall collision was such
-a backing turn.  So each stage also has ``-e_k . u_k <= v_reverse_max`` (the
-axle's speed ``v = e_k . u_k`` with ``e_k`` the stage's predicted heading), by
-default 0: the chair drives forwards or turns on the spot, never back -- a
-disc footprint can always turn in place, so no manoeuvre is lost.  Backing
-faster than that already (a new path behind a moving chair), the bound is
-relaxed to a ramp down at 3/4 of the comfort limit.  A chair at rest facing
-away from its path then stalls, and the stall recovery (below) or the
-start alignment turns it round.
-
-Obstacles.  One half-plane per polygon by
-:func:`crowdplan.tracking.obstacles.half_planes` at the current P with margin
-``robot_radius``, imposed on every predicted P ``xi(1) .. xi(N)``.  At most
-``max_obstacles`` are used: the nearest to P.
-
-Footprint (a deviation from the source, which protects P only).  The chair's
-body is a disc of ``body_radius`` about the axle centre (the simulator's
-footprint).  With ``body_radius`` set the MPC state is ``(P, axle)``: the axle
-moves along the heading ``e_k`` predicted from the previous solution (the
-point-P law applied to the previous plan's inputs), ``axle(k+1) = axle(k) +
-tau e_k e_k' u(k)``, one input matrix per stage.  Each obstacle gives the axle
-two half-planes through the same normal (linearised at the current axle):
-
-* hard, at ``body_radius + body_hard_margin``; if the axle is already closer,
-  the plane passes through it (it may move parallel or away, never closer);
-* soft, at ``body_radius + body_margin`` (the desired clearance, which also
-  covers the heading linearisation and the zero-order hold of ``(v, w)``):
-  one slack per stage, shared by the stage's soft planes, costs
-  ``soft_quadratic e^2 + soft_linear e`` (see :class:`LinearMPC`).
-
-A single hard margin that large stalled the chair once the axle was inside it
-(forward motion along a heading slightly into the wall is forbidden, and the
-linearised problem cannot see the turn-then-drive move); the band between the
-two margins lets it drive on while being pushed back out.
-
-Body references (``axle_weight > 0``; a deviation).  P tracking the path alone
-lets the axle cut every corner, like a trailer behind P, by up to ~0.2 m at a
-right angle -- into the clearance the planner left.  So the axle's stage
-references walk along the path's own waypoints from the axle, at
-``approach_speed``, up to the intermediate goal, and P's are each of them plus
-``epsilon`` times the direction of its path segment; the axle is weighted by
-``axle_weight`` (stage and terminal), P by ``Q`` and ``P`` as in the source.
-At a corner this turns the chair on the spot rather than cutting it.  The
-waypoints given should keep the plan's corners
-(:func:`crowdplan.navigation.corner_waypoints`).
-
-Stall recovery (a deviation).  When the chair and its command have been at
-rest (``|u|_inf <= a_max tau``) for ``stall_steps`` steps short of the goal,
-or the chair has dithered (the axle within ``stall_move`` of where it was
-``stall_window`` steps before, with about the same heading; acted on at a
-step where P and its command are within ``a_max tau`` of rest), it turns in
-place (``"recovering"``, the final-heading law and limits) to the heading
-towards its first axle reference more than ``goal_tolerance`` away
-with the component into every *soft* body plane it touches (within 1 cm)
-removed (in a corner: away from them), if that is more than
-``align_tolerance`` off; then tracking resumes.  (The soft band, not the hard
-planes: the chair stalls at the desired clearance, and a heading that only
-spares the hard planes drives back into the band and stalls again.)  The disc
-footprint does not move in a turn in place, so the body never gets closer to
-anything; P, which does move, is not checked during the turn (it is a virtual
-point, and its margin is re-imposed when tracking resumes).  A stall within
-``stall_radius`` of the previous one, or one with nothing to turn to, sets
-:attr:`WheelchairMPC.stalled`: the turn did not help, so a navigator replans
-(a plan from a start inside the planning radius begins by leading the chair
-out to the nearest clear pose; see :class:`crowdplan.navigation.Navigator`).
-
-Solver limits.  ``solver_max_iter`` (2000: the ``(P, axle)`` problem needed
-about 1000-2400 iterations to certify an infeasible QP) is the only stopping
-rule by default; ``solver_time_limit`` is for real robots only (a wall-clock
-limit makes closed-loop results depend on the machine's load).
-``solver_polish`` is off by default: OSQP's solution polishing (a second,
-active-set factorisation) made a step 1.14x as long and its p99 6.5 ms instead
-of 4.0 ms (``benchmarks/mpc_step.py``, session 4), and it is not what
-keeps the limits -- every returned solution is still checked against the
-true bounds to 1e-4 (:mod:`crowdplan.tracking.mpc`, "Accuracy").  The price
-is optimality: the ADMM point is slightly off the optimum
-(``benchmarks/mpc_step.py`` reports the objective gap against Clarabel).
-``solver_eps`` (OSQP's absolute and relative tolerance, 2e-4; the generic
-:class:`LinearMPC` uses 1e-4) is loose for the same reason: what keeps the
-limits is the 3e-4 back-off and the measured check, which re-solves at 1e-5
-the few steps whose point would break a bound by more than 1e-4 (9 of 300 in
-the benchmark's loop).  Against 1e-4 it takes 50 instead of 60 iterations
-(median), the step about 12% less time (same-time A/B, session 6).
-
-Final heading.  The final goal counts as reached when P has (almost)
-stopped -- ``|u(-1)|_inf <= a_max tau``, so stopping dead is within the
-comfort limit --, for timed paths ``t >= times[-1]``, and one of: P is within
-``goal_tolerance`` of its last reference; the axle is within
-``goal_tolerance`` of the last waypoint (the goal itself: P's reference is
-only the means to put the axle there); or P's last reference lies inside
-the ``robot_radius`` margin of an obstacle seen now and P is within
-``goal_tolerance`` of the admissible point nearest to it (a goal less than
-``epsilon + robot_radius`` before a wall along the arrival direction, which P
-can never reach: the chair stops short of it by the margin).  Then ``v = 0``,
-``w = K_theta (theta_d - theta)`` clipped to ``w_max_heading`` and changed by at
-most ``a_max tau / epsilon`` per step (the comfort limit of P) until the error
-is below ``yaw_tolerance``.  Without a path yaw there is no heading phase.
-
-Fallback QP (a deviation).  P's margin ``robot_radius`` (0.4 m about a point
-0.5 m ahead of the axle) reaches 0.5 m beyond the body's disc.  In a crowd
-standing round the chair (the campaign's head_on cell with 20 people), 1-3
-people (2 in most steps) stood within that margin on both sides of P while
-the body was 0.1 m (median) clear of everyone.  The planes through P then
-forbid every move of P towards them -- forward, and the turn in place (P
-moves on a circle about the axle) -- and the reverse limit forbids backing,
-so the only plan left is P standing exactly still, which the solver's
-back-off (3e-4, :mod:`crowdplan.tracking.mpc`) makes infeasible: the chair
-"braked" (stood) on 57-90 % of the steps and never got out.  So, with
-``fallback_robot_radius`` and ``body_radius`` set, people given
-(:meth:`WheelchairMPC.set_people`) and P already inside its margin of some
-obstacle, a QP without a solution is solved once more with P's half-planes
-of the obstacles that are people at ``fallback_robot_radius`` (0.1 m), P's
-speed limit at ``fallback_speed`` (0.2 m/s), and every other plane (P's of
-walls and boxes, the body's hard and soft ones) as it was (status
-``"tracking_relaxed"``): the body keeps its hard clearance from everything;
-only the virtual point's extra reach gives way to people, and the chair
-creeps.  An obstacle is a person's when all its points lie within one
-person's disc as given.  A chair that cannot stop outside P's margin in time
-(P not yet inside it), or moves faster than ``fallback_speed``, still brakes,
-below.  Measured on the social-navigation campaign's runs (one run per key):
-the 30 head_on-20 failures of its three methods all succeed with it, with no
-collision; relaxing P's planes of *every* obstacle did as well there but let
-the chair touch an unmapped box in 1 of 50 runs of the slow box test, and
-without the speed cap a person walked into the creeping chair (1 of 127
-runs): hence people only, and the cap.  With ``fallback_person_speed`` only
-people slower than it give way, and walkers keep P's full margin: the idea is
-that a walker passes a braking chair, while a chair creeping into a walker's
-way stays in the conflict.  The two crossing-20 runs of RRTX that the fallback
-for everyone lost (the chair at rest twice as often) succeed with the rule at
-0.5 m/s, and the 27 head_on-20 failures it freed still succeed; over the whole
-cell, though, the rule lost two other late runs (below).  On by default, at
-0.1 m for people slower than 0.5 m/s, since the campaign's 1,350 runs with it
-(``benchmarks/results/social_nav_v8_fallback_standing.json``, every cell, 50
-seeds) against the same runs without it: in the head_on-20 cell RRTX, A* and the
-static RRT* plan reached the goal in 50, 50 and 50 runs instead of 37, 44 and
-42, 2-3 s sooner; elsewhere 5 runs were gained and 4 lost, besides A*'s chaotic
-crossing cells (11 and 11); no run collided, and the minimum distances to
-people did not change.  With the fallback for every person instead (the
-20-person cells) the results were the same but for single runs; the speed rule
-is kept as the cautious choice.  ``fallback_robot_radius=None`` turns it off
-(``benchmarks/social_nav.py --no-fallback``).
-
-Safe behaviour.  When the QP is infeasible (``"braking_infeasible"``) or the
-solver fails (``"braking_solver_failed"``), and the fallback QP (above) does
-not apply or has no solution either, the command is P's current
-velocity scaled down along its own direction so that no axis changes by
-more than ``a_max tau``: ``u = u(-1) max(0, 1 - a_max tau / |u(-1)|_inf)``.
-Repeated, it stops P in a straight line at the comfort deceleration, the
-fastest stop the comfort limit allows.  The step never raises for solver
-trouble; caller errors (NaN state, bad shapes) raise
-:class:`crowdplan.core.InvalidArgument`.  Before :meth:`WheelchairMPC.set_path`
-the command is zero with status ``"idle"``.
-
-The QP is solved in coordinates centred on P (the model is translation
-invariant, and OSQP's relative tolerance grows with ``|z|``, so absolute map
-coordinates would loosen every constraint far from the origin).
-
-Limitations
------------
-* One convex region per step: an obstacle squarely across the straight line
-  from P to its goal stops the chair in front of it instead of leading it
-  round.  Routing round static obstacles is the planner's job; a person in
-  the way is waited for.
-* Without ``body_radius`` the margin is a disc of ``robot_radius`` around P
-  (the footboard) only.  With it, the axle's half-planes are linearised about
-  the predicted heading: a plan that turns sharply within the horizon is
-  approximated, which the soft band absorbs (not guaranteed).
-* The recovery turn is a heuristic: in a corner it may face away from the
-  goal and rely on the MPC (and a replan) to get out.
-* An obstacle that appears inside the comfort stopping distance (0.76 m at
-  0.55 m/s) cannot be avoided at the comfort deceleration; the tracker brakes
-  (``"braking_infeasible"``).  If P ends up inside a polygon, its half-plane
-  lets P leave only across the nearest edge.
+>>> mpc = WheelchairMPC()
+>>> mpc.set_path([[0.0, 0.0], [2.0, 0.0]])
+>>> mpc.step((0.0, 0.0, 0.0), t=0.0).status
+'tracking'
 """
 
 from __future__ import annotations
@@ -334,7 +128,7 @@ class WheelchairParams:
     yaw_tolerance : float
         Final heading tolerance, rad.
     switch_radius : float
-        Waypoint switching radius, m (see the module notes).
+        Waypoint switching radius, m (see the design notes).
     robot_radius : float
         Obstacle margin around P, m (the source's half-planes on P; at least
         the Douglas-Peucker tolerance of the obstacle extraction, 0.05).
@@ -343,7 +137,7 @@ class WheelchairParams:
         simulator's :class:`crowdplan.sim.robot.WheelchairModel` ``radius``);
         the axle is kept ``body_radius + body_hard_margin`` from every obstacle
         by hard half-planes, and ``body_radius + body_margin`` by soft ones,
-        all linearised through the predicted heading (module notes).
+        all linearised through the predicted heading (design notes).
         ``None``: P only, the source's formulation.
     body_margin : float
         Desired extra clearance of the axle, m (soft: the slack of the band
@@ -386,12 +180,12 @@ class WheelchairParams:
         with a limit a slow step is ``"braking_solver_failed"``, so results
         depend on the machine's load -- never set it in simulation or tests.
     solver_polish : bool
-        OSQP solution polishing (module notes, "Solver limits"); off by default.
+        OSQP solution polishing (design notes, "Solver limits"); off by default.
     solver_eps : float
         OSQP's absolute and relative tolerance of the first attempt (module
         notes, "Solver limits"); every solution is still checked to 1e-4.
     stall_steps : int or None
-        Stall recovery (module notes): after this many consecutive steps with
+        Stall recovery (design notes): after this many consecutive steps with
         the chair and its command at rest (``|u|_inf <= a_max tau``) short of
         the goal, the chair turns in place towards the admissible direction
         nearest its reference (status ``"recovering"``); ``None`` never.
@@ -405,14 +199,14 @@ class WheelchairParams:
         ``align_tolerance`` of the one then (dithering: the command moves but
         the chair gets nowhere).
     v_reverse_max : float or None
-        Largest reverse speed of the axle the MPC may plan, m/s (module notes,
+        Largest reverse speed of the axle the MPC may plan, m/s (design notes,
         "Reverse limit"); ``None``: as fast as forwards (the source).
     turn_drift : bool
         Model the turn of P's velocity over a step in the comfort limit's
-        later stages (module notes, "Turn drift"); False: the source's
+        later stages (design notes, "Turn drift"); False: the source's
         ``|u_k - u_{k-1}| <= a_max tau``.
     fallback_robot_radius : float or None
-        P's margin from people in the fallback QP, m (module notes,
+        P's margin from people in the fallback QP, m (design notes,
         "Fallback QP"), in ``[0, robot_radius)``: when the QP has no solution
         and P is inside its ``robot_radius`` margin of some obstacle, the
         tracker solves it once more with P's half-planes of the obstacles
@@ -426,7 +220,7 @@ class WheelchairParams:
         change) the fallback has no solution and the chair brakes.
     fallback_person_speed : float or None
         Only people slower than this, m/s, give way in the fallback QP
-        (module notes, "Fallback QP"): a walker keeps P's full margin, since
+        (design notes, "Fallback QP"): a walker keeps P's full margin, since
         braking lets them pass where creeping keeps the chair in their way;
         :meth:`WheelchairMPC.set_people` then needs the people's speeds.
         Default 0.5; ``None``: every person given.
@@ -608,10 +402,10 @@ def _input_planes(theta, ubar, ref, p, gain, v_max, rel, off, v_reverse, du_max,
     ``(1, 2)`` or ``(N + 1, 2)``: P's references; ``rel, off``:
     :func:`_polygon_faces`.  Returns ``G (N, F, 2)``, ``g (N, F)``, the
     headings ``th_0 .. th_{N-1}`` at the start of each stage (``th_0 =
-    theta``) and the turn drift ``d_1 .. d_{N-1}`` (module notes, "Turn
+    theta``) and the turn drift ``d_1 .. d_{N-1}`` (design notes, "Turn
     drift"): ``(R(th_k - th_{k-1}) - I) ubar_{k-1}``.
 
-    * Speed limit (module notes, "Speed limit"): stage ``k``'s polygon is
+    * Speed limit (design notes, "Speed limit"): stage ``k``'s polygon is
       :func:`speed_polygon` about the direction of ``ubar_k``; where that is
       below 1e-3 m/s, the direction to the stage's reference; where that too is
       undefined, the heading ``theta``.
@@ -619,7 +413,7 @@ def _input_planes(theta, ubar, ref, p, gain, v_max, rel, off, v_reverse, du_max,
       input at the heading the stage starts with, which is what the chair
       executes: ``th_{k+1} = th_k + gain (u_y cos th_k - u_x sin th_k)``,
       ``gain = tau / epsilon``.
-    * Reverse limit (``v_reverse`` >= 0; negative: no row), module notes
+    * Reverse limit (``v_reverse`` >= 0; negative: no row), design notes
       "Reverse limit": stage ``k``'s last row is ``-e_k . u_k <= max(v_reverse,
       r - (k + 1) 0.75 du_max)`` with ``e_k`` the stage's heading and ``r`` the
       reverse speed now: a chair already reversing faster must slow down, at
@@ -660,7 +454,7 @@ def _input_planes(theta, ubar, ref, p, gain, v_max, rel, off, v_reverse, du_max,
 
 @nb.njit(cache=True, nogil=True)
 def _body_qp_data(headings, tau, normals, h_p, bn, b0, axle, hard, soft):
-    """The (P, axle) QP's stage matrices and planes (module notes, "Footprint"), compiled.
+    """The (P, axle) QP's stage matrices and planes (design notes, "Footprint"), compiled.
 
     ``normals, h_p``: P's planes, offsets already relative to P; ``bn, b0``:
     the axle's planes through each obstacle's closest point.  Returns ``B (N,
@@ -828,7 +622,7 @@ class WheelchairMPC:
     def set_people(self, discs: ArrayLike | None, speeds: ArrayLike | None = None) -> None:
         """The tracked people for the next steps: discs ``(k, 3)`` of ``x, y, r``,
         within which every point of an obstacle makes it that person's (the
-        fallback QP, module notes); None: nobody.  ``speeds`` ``(k,)``, m/s: with
+        fallback QP, design notes); None: nobody.  ``speeds`` ``(k,)``, m/s: with
         the fallback on and ``fallback_person_speed`` set (then required), only
         the discs of people slower than it count.  Not part of the Tracker protocol;
         :class:`crowdplan.navigation.Navigator` calls it every step.
@@ -999,7 +793,7 @@ class WheelchairMPC:
     def _arrived(
         self, s, p: NDArray[np.float64], u_now: NDArray[np.float64], t: float, obs
     ) -> bool:
-        """The final-goal test of the module notes ("Final heading")."""
+        """The final-goal test of the design notes ("Final heading")."""
         assert self._refs is not None and self._path is not None
         prm = self.params
         stopped = _inf_norm(u_now) <= prm.du_max + 1e-12
@@ -1052,7 +846,7 @@ class WheelchairMPC:
             sol, centre = self._solve_with_body(
                 s, p, t, ref, u_now, obs, (G, g), normals, offsets, info, headings, drift
             )
-            # The fallback QP (module notes, "Fallback QP"), only once P is inside its
+            # The fallback QP (design notes, "Fallback QP"), only once P is inside its
             # margin (a chair that cannot stop outside it in time brakes, as below):
             # P's planes of people at the smaller margin, every other plane as it was.
             fallback = (
@@ -1092,7 +886,7 @@ class WheelchairMPC:
     def _solve_with_body(
         self, s, p, t, ref, u_now, obs, input_planes, normals, offsets, info, headings, drift
     ):
-        """The QP with the axle as extra state (module notes, "Footprint")."""
+        """The QP with the axle as extra state (design notes, "Footprint")."""
         prm = self.params
         n = prm.N
         axle = s[:2].copy()
