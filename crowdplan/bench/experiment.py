@@ -1,97 +1,23 @@
 """Experiment files for planner-comparison campaigns: schema, validation, expansion into runs.
 
-A campaign file (TOML or YAML) names maps with their queries, planners with
-their settings, crowd scenarios, cost weights, budgets and a repetition
-count. :func:`load_experiment` reads and checks *everything* before any run
-starts (unknown planner or option, missing map, a field of the wrong type, an
-occupied start...), raising :class:`ExperimentError` that names the file, the
-field and the reason. :meth:`Campaign.runs` expands the grid into
-:class:`RunSpec` records, one per planning run (or closed-loop episode).
+A campaign file (TOML or YAML) names maps with their queries (``[[maps]]``),
+planners with their settings (``[[planners]]``: a crowdplan planner, or
+``ompl:<Class>`` for an unmodified OMPL planner), crowd scenarios
+(``[[crowds]]``), cost weights (``crowd_weights``), budgets (``[[budgets]]``) and a
+repetition count; with ``kind = "closed_loop"`` every run is one episode of
+:func:`crowdplan.sim.simulate` instead of one planning query (with a
+``[navigator]`` section and a ``tracker`` per planner).
+:func:`load_experiment` reads and checks *everything* before any run starts
+(unknown planner or option, missing map, a field of the wrong type, an occupied
+start...), raising :class:`ExperimentError` that names the file, the field and
+the reason.  :meth:`Campaign.runs` expands the grid into :class:`RunSpec`
+records: one **experiment** (one OMPL log) is a map, query, crowd scenario,
+weight and budget, and inside it every planner runs ``repetitions`` times, run
+``r`` seeded with ``seed + r``.
 
-Schema (TOML; YAML has the same keys)::
-
-    name = "station_demo"        # required; letters, digits, '_', '.', '-'
-    seed = 1                     # run r of every planner uses seed + r
-    repetitions = 3              # runs per planner and experiment
-    robot_radius = 0.45          # metres
-    unknown = "occupied"         # or "free"
-    crowd_weights = [5.0]        # metres of detour worth one expected person
-
-    [[maps]]
-    map = "station"              # bundled name, or a .yaml / .map path (relative to the file)
-    label = "station"            # optional, defaults to the map's file stem / name
-    queries = [{start = [20.0, 1.5], goal = [27.5, 23.8]}]
-    random_queries = {count = 2, seed = 7, min_distance = 10.0}  # optional
-    # optional, MovingAI maps: the first `count` lines of each bucket of a .scen file;
-    # each run then reports the file's `optimal length` (summary: length / optimal)
-    # scen = {file = "arena.map.scen", buckets = [5, 10], count = 2}
-
-    [[planners]]
-    planner = "astar"            # a crowdplan planner (``crowdplan planners``) ...
-    label = "astar"              # optional, unique; defaults to the planner name
-    options = {}                 # fields of the planner's config dataclass
-    max_iterations = 0           # optional: override the budget's (0 = no cap)
-    [[planners]]
-    planner = "ompl:RRTConnect"  # ... or an unmodified OMPL geometric planner
-    options = {range = 2.0}      # OMPL setters: range -> setRange(2.0); simplify = true
-                                 # has OMPL's Benchmark simplify the solution
-
-    [[crowds]]                   # optional; default: one crowd-free scenario
-    label = "rush"
-    scenario = "random_destinations"   # or "none", or "density" with density = "file.npy"
-    people = 60
-    seconds = 40.0
-
-    [[budgets]]
-    time_limit = 1.0             # seconds, required (a cap for every planner)
-    max_iterations = 2000        # optional (planner-specific meaning)
-
-One **experiment** (one OMPL log, one row of ``experiments``) is a map,
-query, crowd scenario, weight and budget; inside it every planner runs
-``repetitions`` times. A crowd-free scenario gets a single weight, 0.
-
-Closed-loop campaigns
----------------------
-With ``kind = "closed_loop"`` every run is one episode of
-:func:`crowdplan.sim.simulate` (the planner drives the wheelchair through
-the crowd with a tracker) instead of one planning query. The same sections,
-with these differences::
-
-    kind = "closed_loop"
-    robot_radius = 0.6           # the navigator's planning radius (default 0.6)
-                                 # no crowd_weights: see [navigator]
-    [[planners]]
-    planner = "astar"            # passed through to the navigator (no ompl: planners)
-    options = {shortcut = true}
-    tracker = "mpc"              # or "pure_pursuit"
-    max_iterations = 1500        # optional: iteration cap of each planning call (0 = none)
-
-    [[crowds]]
-    scenario = "circle_crossing" # none, random_destinations, circle_crossing, square_crossing
-    people = 6
-    simulator = "orca"           # or "social_force"
-    people_see_robot = true      # optional (default: the scenario's own)
-
-    [navigator]                  # optional: NavigatorConfig fields (not robot_radius,
-    replan_period = 3.0          # seed, planner_time_limit, planner_max_iterations,
-                                 # unknown: set elsewhere)
-    [[budgets]]
-    time_limit = 40.0            # *simulated* seconds per episode
-    planner_time_limit = 0.5     # optional: wall-clock seconds per planning call
-    max_iterations = 1500        # optional: iteration cap of each planning call
-                                 # (NavigatorConfig.planner_max_iterations)
-
-A closed-loop run is reproducible (the same rows on any executor and
-machine; ``deterministic = true`` in its record) when no planning call can
-stop on the wall clock: no ``planner_time_limit``, and either an iteration
-cap or a planner without a wall-clock default budget (A*, lattice A*,
-RRT*-MP, RRTX); see :func:`crowdplan.bench.worker.closed_loop_reproducible`.
-An iteration cap counts what the planner counts (A*: expanded cells), so set
-it on the sampling planner's ``[[planners]]`` entry when A* runs beside it.
-
-Run ``r`` seeds the scenario, the crowd simulator, the lasers and the
-planner with ``seed + r``; experiment names have no weight token
-(``station-q0-crowd-t40-p0.5``).
+Every key with its default and meaning, the closed-loop differences and when a
+closed-loop campaign is reproducible: ``docs/design/experiment-files.md``;
+files that run: ``examples/*.toml``.
 
 Examples
 --------
@@ -405,7 +331,7 @@ def load_experiment(path: str | Path) -> Campaign:
 def parse_experiment(
     text: str, source: str = "<string>", fmt: str = "toml", base_dir: Path | None = None
 ) -> Campaign:
-    """Validate experiment ``text`` (``fmt`` "toml" or "yaml"); see the module docstring."""
+    """Validate experiment ``text`` (``fmt`` "toml" or "yaml"): docs/design/experiment-files.md."""
     try:
         raw = tomllib.loads(text) if fmt == "toml" else yaml.safe_load(text)
     except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:

@@ -2,7 +2,8 @@
 
 The format is read back by OMPL's own ``ompl_benchmark_statistics``
 (``ompl.tools.readBenchmarkLog``) into the SQLite database that Planner Arena
-shows. Its traps, each handled here (``../shared/reference/anchors.md`` D):
+shows. Its traps, found by running that parser (OMPL's
+``py-bindings/ompl/_benchmark_statistics.py``) on hand-written logs, each handled here:
 
 * the library name on the first line is one token, and only the last token
   of ``Experiment <name>`` is kept, so names may not contain whitespace;

@@ -2,51 +2,24 @@
 
 This is the function every executor ships to its workers (a process pool, a
 Dask cluster or the calling process), so it takes and returns plain data.
-Maps and crowd layers are cached per worker process: building a crowd layer
-simulates a crowd for tens of seconds of simulated time, once per worker
-rather than once per run; the simulation is seeded, so every worker builds
-the same layer.
+Maps and crowd layers are cached per worker process (a crowd layer simulates a
+crowd once per worker; the simulation is seeded, so every worker builds the
+same layer).
 
-Two kinds of planner run here:
+* **crowdplan planners** (``astar``, ``rrtstar``, ...) are logged as
+  ``crowdplan_<label>``; their OMPL adapters optimise the crowd objective;
+* **unmodified OMPL planners** (``ompl:RRTConnect``, ...) run through OMPL's own
+  ``ompl.tools.Benchmark`` and are logged as ``geometric_<Class>``; they
+  optimise length, and crowdplan *measures* the crowd cost of their path;
+* **closed-loop runs** (``kind = "closed_loop"``) are one episode of
+  :func:`crowdplan.sim.simulate` each, with OMPL's ``time``, ``solved``,
+  ``status`` and ``solution length`` filled from the episode and the metrics of
+  :data:`CLOSED_LOOP_PROPERTIES` beside them.
 
-* **crowdplan planners** (``astar``, ``rrtstar``, ... from the registry),
-  logged as ``crowdplan_<label>``; their OMPL adapters optimise the crowd
-  objective and repair paths to the exact collision rule;
-* **unmodified OMPL planners** (``ompl:RRTConnect``, ...), run by OMPL's own
-  ``ompl.tools.Benchmark`` (one run per task, so executors and resume work
-  the same), logged under OMPL's own name ``geometric_<Class>`` with OMPL's
-  own run and progress properties. They optimise path length (OMPL's default
-  objective); crowdplan *measures* the crowd cost of the path they return.
-
-Both report, beside OMPL's standard ``time``, ``solved``, ``status`` and
-``solution length``, crowdplan's extras: ``solution cost`` (length plus every
-cost part), ``crowd cost``, ``proxemic cost``, ``prediction cost``,
-``expected people met``, ``exact collision free`` (crowdplan's
-closed-square rule), ``min human distance`` and ``replans``. The last two
-belong to closed-loop runs and are NULL / 0 for plan-only runs.
-
-**Closed-loop runs** (``kind = "closed_loop"``) are one episode of
-:func:`crowdplan.sim.simulate` each: the planner name and options pass
-straight to the simulator's navigator (so any planner the navigator accepts
-works, e.g. ``rrtx`` once it is there), with the tracker, crowd scenario and
-simulator, seed (scenario, crowd, lasers and planner) and time limits of the
-spec. Logged as ``crowdplan_<label>``, their run properties are (see
-:data:`CLOSED_LOOP_PROPERTIES` for the metric each comes from):
-
-* OMPL's ``time`` (simulated seconds the episode lasted), ``solved``
-  (reached the goal without collision), ``status`` (6 Exact solution on
-  success, 4 Timeout, 8 for a collision, 1 / 2 / 9 when the first plan fails,
-  7 Crash for an exception) and ``solution length`` (the driven length of a
-  successful run, NULL otherwise);
-* ``outcome``, an enum of its own (``success``, ``collision``, ``timeout``,
-  ``no_path``, ``crash``: the ``enums`` table has its descriptions);
-* the metrics: ``time to goal``, ``path length``, ``collision``, ``people
-  collisions``, ``wall collision``, ``min human distance``, ``time in
-  personal space``, ``proxemic violations`` (entries into personal space,
-  :func:`proxemic_violations`), ``min wall clearance``, ``replans``, ``mpc solve time
-  mean / median / p95 / max``, ``mpc solves``, ``people``, ``wall time``...
-
-and as progress the chair's ``distance to goal`` once per simulated second.
+Beside OMPL's standard properties every record has crowdplan's extras
+(``solution cost``, ``crowd cost``, ``expected people met``, ``exact collision
+free``, ...).  Every property, the status codes of a closed-loop episode and its
+progress rows: ``docs/design/experiment-files.md``, "One run's record".
 """
 
 from __future__ import annotations

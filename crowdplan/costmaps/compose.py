@@ -51,7 +51,8 @@ def people_per_metre(
     times the width of the band in which a person's centre means contact
     (robot diameter plus a person's), it is the expected number of people
     whose centre lies in the band swept per metre: resolution-independent
-    (``../shared/reference/algorithms.md`` section 7.2, the density form).
+    (the density form: with uniform density ``rho`` a straight edge of length ``L``
+    costs ``rho L w``, ``w`` the band's width, whatever the resolution and direction).
 
     Examples
     --------

@@ -1,6 +1,7 @@
 """Crowd cost of straight edges through a cell field, for many edges at once.
 
-Two forms (``../shared/reference/algorithms.md`` section 7.2):
+Two forms (the source's, and one that does not depend on the resolution or the
+edge's direction):
 
 ``"sum"``
     The source's form: the sum of the probabilities of the cells the edge

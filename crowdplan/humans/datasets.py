@@ -15,7 +15,7 @@ when present in all 20 of them; a window is kept when it has more than one
 such pedestrian (``min_ped = 1``, ``>`` test). Positions are rounded to 4
 decimals as that loader does. One step is taken as 0.4 s for every scene, as
 every benchmark does; note that ``biwi_eth.txt`` was resampled so one of its
-steps really spans about 0.67 s (``data/SOURCES.md``), which makes ETH walkers
+steps really spans about 0.67 s (``tests/data/pedestrians/SOURCES.md``), which makes ETH walkers
 appear to move at about 2.4 m/s.
 """
 

@@ -60,7 +60,8 @@ PUBLISHED_LINEAR: dict[str, tuple[float, float]] = {
     "zara2": (0.77, 1.48),
     "avg": (0.79, 1.59),
 }
-#: Constant velocity computed in ``data/SOURCES.md`` (a regression target, not published).
+#: Constant velocity computed in ``tests/data/pedestrians/SOURCES.md`` (a regression target,
+#: not published).
 COMPUTED_CVM: dict[str, tuple[float, float]] = {
     "eth": (1.00, 2.23),
     "hotel": (0.32, 0.62),

@@ -1,58 +1,30 @@
 """Linear pedestrian prediction: Gaussian means and covariances over a horizon.
 
-The source's model (``sources/control-of-mobile-robots-case-studies.txt``, the
-wheelchair case study) works in each person's own frame: ``long`` along the
-walking direction, ``lat`` to its left::
+The wheelchair case study's model (*Control of Mobile Robots: case studies*)
+works in each person's own frame: ``long`` along the walking direction, ``lat``
+to its left::
 
     p_long(k+1) = p_long(k) + tau v_long(k),   v_long(k+1) = v_long(k)
     p_lat(k+1)  = p_lat(k)  + tau v_lat(k),    v_lat(k+1)  = v_lat(k) + tau sigma_lat w(k)
 
-with ``v_long = 1.2 m/s`` and ``sigma_lat = 0.5 m/s^2``. How this noise becomes a
-covariance is the whole meaning of the number, so here it is exactly.
+with ``v_long = 1.2 m/s`` and ``sigma_lat = 0.5 m/s^2``.  How this noise becomes a
+covariance is the whole meaning of the number:
 
-Noise convention
-----------------
-``noise="discrete"`` (the default) is *exactly the recursion above*, with
-``w(k)`` i.i.d. standard normal, the step ``tau`` being the model's prediction
-step (default 0.4 s, the ETH/UCY annotation step), the person's state known
-exactly at step 0 and its lateral velocity 0 there (the walking direction is
-the observed heading). Each step adds ``tau * sigma_lat`` to the lateral
-velocity (variance ``tau^2 sigma_lat^2``), and the position picks it up one
-step later (no ``tau^2/2`` term). Summing the recursion gives, at step ``k``
-(time ``t = k tau``), in closed form::
+* ``noise="discrete"`` (default) is exactly the recursion, ``w(k)`` i.i.d.
+  standard normal, ``tau`` the prediction step (0.4 s, the ETH/UCY step):
+  ``var p_lat(k) = sigma_lat^2 tau^4 (k-1) k (2k-1) / 6``, so step 1 has no
+  lateral spread and it grows like ``t^3``; times must be multiples of ``tau``;
+* ``noise="continuous"`` is white-noise acceleration of intensity
+  ``q = sigma_lat^2 tau``: ``var p_lat(t) = q t^3 / 3`` at any ``t``.
 
-    var p_lat(k)          = sigma_lat^2 tau^4 (k-1) k (2k-1) / 6
-    var v_lat(k)          = sigma_lat^2 tau^2 k
-    cov(p_lat, v_lat)(k)  = sigma_lat^2 tau^3 k (k-1) / 2
-
-so step 1 has no lateral spread yet and the spread grows like ``t^3``. In this
-mode prediction times must be whole multiples of ``tau``.
-
-``noise="continuous"`` is the continuous white-noise-acceleration (CWNA) form
-``dv_lat/dt = w(t)`` with intensity ``q = sigma_lat^2 tau`` (m^2/s^3): the limit
-of the recursion when its step shrinks with the *velocity variance per second*
-held fixed. Then ``var p_lat(t) = q t^3 / 3`` at any time ``t``; with the
-defaults ``q = 0.1 m^2/s^3``. The two agree to leading order in ``tau / t``.
-
-Longitudinally the source has no noise; ``sigma_speed`` (m/s, default 0)
-optionally adds a constant-speed error, ``var p_long(t) = sigma_speed^2 t^2``.
-Both variances get a floor ``min_std^2`` (default (0.05 m)^2) so the
-covariance is never singular (``reference/algorithms.md`` section 4.1).
-
-Heading and standing people
----------------------------
-The walking direction ``e = v / |v|`` is that of the given velocity (see
-:func:`crowdplan.humans.state.estimate_velocities`: crowdplan's default is the
-last displacement). ``speed=1.2`` walks every moving person at the source's
-nominal speed along ``e``; ``speed="observed"`` uses ``|v|``. A person slower
-than ``speed_threshold`` (default 0.2 m/s) has no reliable heading: the mean
-moves with the observed (small) velocity whatever ``speed`` says, and the
-covariance is isotropic, ``(var p_lat + var p_long) I`` (``reference/algorithms.md``
-section 4.4).
-
-Arrays are time-major: ``means[k, i]`` is person ``i`` at ``times[k]``.
-``predict`` is vectorised over people and times (no Python loop), so 50 people
-over 5 s cost a few array operations.
+``sigma_speed`` optionally adds ``var p_long(t) = sigma_speed^2 t^2``; both
+variances have a floor ``min_std^2`` ((0.05 m)^2).  The walking direction is
+that of the given velocity; ``speed=1.2`` walks every moving person at the
+source's speed, ``speed="observed"`` at ``|v|``; a person slower than
+``speed_threshold`` (0.2 m/s) moves with its observed velocity and an isotropic
+covariance.  Arrays are time-major (``means[k, i]`` is person ``i`` at
+``times[k]``) and ``predict`` is vectorised over people and times.  The
+covariances in closed form and each choice: ``docs/design/pedestrian-prediction.md``.
 """
 
 from __future__ import annotations

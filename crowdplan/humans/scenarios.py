@@ -1,11 +1,10 @@
 """Crowd scenarios: who starts where, walks where, how fast, on which map.
 
 A :class:`Scenario` is pure data; a :class:`~crowdplan.humans.simulation.CrowdSimulator`
-plays it. The generators follow CrowdNav's definitions (``vita-epfl/CrowdNav``,
-``crowd_sim/envs/crowd_sim.py``; ``reference/anchors.md`` section 4): human
-radius 0.3 m, preferred speed 1 m/s, a discomfort gap of 0.2 m kept between
-people when they are placed, and the robot invisible to people by default
-(they do not react to it: a deliberately hard setting for a planner).
+plays it.  The generators follow CrowdNav's definitions (``vita-epfl/CrowdNav``,
+``crowd_sim/envs/crowd_sim.py``): human radius 0.3 m, preferred speed 1 m/s, a
+discomfort gap of 0.2 m kept between people when they are placed, and the robot
+invisible to people by default (a deliberately hard setting for a planner).
 
 ========================  =====================================  ===========
 name                      what it is                             on arrival
@@ -17,29 +16,18 @@ name                      what it is                             on arrival
                           corridor (bidirectional flow)
 ``corridor_head_on``      everybody walks west in a walled       stop
                           corridor, against a robot heading east
-``perpendicular_crossing`` people cross the x axis along y (a    swap
-                          robot travelling along x is crossed
-                          at right angles), back and forth
+``perpendicular_crossing`` people cross the x axis along y,      swap
+                          back and forth
 ``random_destinations``   walk between random destinations on    random
                           a map (the bundled station by default)
 ========================  =====================================  ===========
 
-Destination policies (what a person does within ``goal_tolerance`` of its goal):
-
-* ``"stop"``: stay there (the goal keeps attracting, so a person pushed away
-  walks back); the crossing scenarios end once everybody has arrived.
-* ``"swap"``: the start becomes the goal and the person walks back, so a flow
-  goes on for ever.
-* ``"random"``: a new destination is drawn, uniformly among the scenario's
-  ``destinations`` other than the current one, with the simulator's generator.
-
-Every generator owns a ``numpy.random.Generator`` made from its ``seed``: the
-same arguments give the same scenario, and nothing touches global state.
-Positions are rejection-sampled so that no two discs (nor two goals) come
-closer than ``margin``; a request that does not fit raises
-:class:`~crowdplan.core.InvalidArgument` instead of looping for ever.
-
-An empty crowd (``n = 0``) is a valid scenario: it simulates nobody.
+On arrival ``"stop"`` stays, ``"swap"`` walks back to the start, ``"random"``
+draws another destination.  Every generator owns a generator made from its
+``seed`` (same arguments, same scenario); positions are rejection-sampled at
+least ``margin`` apart, and a request that does not fit raises
+:class:`~crowdplan.core.InvalidArgument`.  Details:
+``docs/design/crowd-simulation.md``.
 
 Examples
 --------

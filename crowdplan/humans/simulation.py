@@ -3,49 +3,21 @@
 A :class:`CrowdSimulator` plays a :class:`~crowdplan.humans.scenarios.Scenario`:
 ``reset(scenario, seed)`` places the people, each ``step(dt, robot)`` moves them
 by ``dt`` seconds and returns their new :class:`~crowdplan.humans.state.Pedestrians`
-(ids ``0 .. N-1`` in scenario order). Two backends are registered:
+(ids ``0 .. N-1`` in scenario order).  Two backends are registered
+(:func:`make_simulator`): ``"orca"`` (:class:`~crowdplan.humans.orca.OrcaSimulator`,
+ORCA through ``pyrvo``, the maintained RVO2 binding) and ``"social_force"``
+(:class:`~crowdplan.humans.social_force.SocialForceSimulator`, Helbing & Molnár
+social forces in numpy).
 
-============  ==============================  =======================================
-name          class                           model
-============  ==============================  =======================================
-``"orca"``    :class:`~crowdplan.humans.orca.OrcaSimulator`
-                                              ORCA (van den Berg et al. 2011) through
-                                              ``pyrvo``, the maintained RVO2 binding
-``"social_force"``  :class:`~crowdplan.humans.social_force.SocialForceSimulator`
-                                              Helbing & Molnár (1995) social forces,
-                                              vectorised numpy, with contact handling
-============  ==============================  =======================================
-
-What the base class does for both backends
-------------------------------------------
-* **Goals.** Each step every person gets a preferred velocity towards its goal
-  at its preferred speed, slowed to ``distance / 0.5 s`` near the goal (an
-  "arrive" behaviour, so people settle instead of orbiting). A person within
-  the scenario's ``goal_tolerance`` has *arrived* and the destination policy
-  applies: ``"stop"`` keeps the goal (the person stands there), ``"swap"``
-  exchanges goal and start, ``"random"`` draws another of the scenario's
-  destinations with the simulator's generator.
-* **Routing on a map.** In ``"random"`` scenarios on a map the direction comes
-  from a navigation field: 8-connected Dijkstra distances to the destination
-  on a ~0.2 m grid of the cells a person's disc fits in (``scipy.sparse.csgraph``),
-  one field per destination, made on first use and cached. A person with a
-  clear straight line to the goal walks straight. Other scenarios steer in
-  straight lines, so their free space must be convex (as the generated
-  corridor is).
-* **The robot.** ``robot`` is a :class:`RobotState` (position, velocity,
-  radius). People react to it only if the robot is *visible*: the scenario's
-  ``robot_visible`` unless the simulator was made with ``robot_visible=True``
-  or ``False``. An invisible robot is ignored entirely (CrowdNav's default):
-  people walk into it, avoiding it is the planner's job.
-* **Determinism.** ``reset`` makes a ``numpy.random.Generator`` from ``seed``;
-  every random choice (new destinations, ORCA's symmetry-breaking jitter)
-  draws from it, so a run is a function of (scenario, seed, robot inputs).
-* **Empty crowds.** A scenario with ``N = 0`` is valid: ``step`` advances the
-  clock and returns ``Pedestrians.empty()``.
-
-Map obstacles: :func:`obstacle_polygons` turns the grid's obstacle mask into
-polygons in metres for ORCA; the social-force backend reads the grid's
-distance field itself.
+The base class gives both backends the same behaviour: preferred velocities
+towards each person's goal, slowed near it, and the scenario's destination
+policy on arrival (``"stop"``, ``"swap"``, ``"random"``); routing round walls by
+cached navigation fields in ``"random"`` scenarios on a map; a robot
+(:class:`RobotState`) that people react to only when it is visible; every
+random choice drawn from a generator made from ``seed``, so a run is a function
+of (scenario, seed, robot inputs); an empty crowd is valid.
+:func:`obstacle_polygons` turns the grid's obstacle mask into polygons for
+ORCA.  Each rule in full: ``docs/design/crowd-simulation.md``.
 
 Examples
 --------

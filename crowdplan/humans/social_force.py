@@ -1,53 +1,25 @@
 """A vectorised numpy social-force crowd, with walls from the occupancy grid.
 
-Model
------
 The social force model (Helbing & Molnár, "Social force model for pedestrian
 dynamics", Phys. Rev. E 51, 4282, 1995) with the pedestrian interaction of
-Moussaïd, Helbing, Garnier, Johansson, Combe & Theraulaz, "Experimental study
-of the behavioural mechanisms underlying self-organization in human crowds",
-Proc. R. Soc. B 276, 2755 (2009). Per unit mass, person ``i`` feels
+Moussaïd et al., "Experimental study of the behavioural mechanisms underlying
+self-organization in human crowds", Proc. R. Soc. B 276, 2755 (2009).  Per unit
+mass, person ``i`` feels a **driving** force ``(v_pref_i - v_i) / tau``
+(``tau = 0.5 s``); the **people** force of Moussaïd 2009 from every other person
+(deceleration and a turn away from the side they are on, driven by the relative
+velocity; the paper's ``A = 4.5 m/s^2``, ``gamma = 0.35``, ``n = 2``, ``n' = 3``,
+``lambda = 2``); a **wall** force ``U exp(-g / R) n`` from the nearest obstacle
+cell (``U = 10 m/s^2``, ``R = 0.2 m``, lightsfm's values); and the **robot**,
+when visible, as one more person.  Speeds are capped at 1.3 x the preferred
+speed; integration is semi-implicit Euler.  A hard-contact safeguard (a few
+position-based Jacobi sweeps) pushes overlapping people apart and out of walls;
+the robot is never moved.
 
-* **driving** ``(v_pref_i - v_i) / tau``: relaxation to the preferred velocity
-  (goal direction times preferred speed, from :class:`CrowdSimulator`);
-  ``tau = 0.5 s`` (HM 1995).
-* **people** (Moussaïd 2009), for every other person ``j`` at distance ``d``
-  in direction ``e`` from ``i``: ``D = lambda (v_i - v_j) + e``, ``t = D / |D|``,
-  ``B = gamma |D|``, ``theta`` the signed angle from ``t`` to ``e``, and ::
-
-      f_ij = -A exp(-d / B) [exp(-(n' B theta)^2) t + s(theta) exp(-(n B theta)^2) t_left]
-
-  The first term decelerates, the second turns ``i`` away from the side ``j``
-  is on; ``A = 4.5 m/s^2``, ``gamma = 0.35``, ``n = 2``, ``n' = 3``,
-  ``lambda = 2`` (the paper's values). ``d`` is the centre distance for two
-  people of the default radius 0.3 m and shifts by the radii's excess over it
-  (``d = gap + 0.6 m``), so a wheelchair is felt as the bigger body it is.
-  ``s(0) = +1``: a perfectly head-on pair turns to a fixed side instead of
-  stopping nose to nose.
-* **walls** ``U exp(-g / R) n`` from the nearest obstacle cell of the grid,
-  ``g`` the distance from the centre to that cell's square minus the radius
-  and ``n`` pointing away from it; ``U = 10 m/s^2``, ``R = 0.2 m`` (the values
-  of lightsfm, the social-force library behind pedsim_ros and HuNavSim).
-* **the robot**, when visible, as one more person (its radius and velocity).
-
-The speed is capped at ``1.3 x`` the preferred speed (HM 1995). Integration is
-semi-implicit Euler (velocity first, then position).
-
-Contact. Neither paper has body forces for normal walking, and the stiff ones
-of Helbing, Farkas & Vicsek (Nature 407, 487, 2000; ``k = 1.2e5 kg/s^2``) need
-steps far below 0.1 s. Instead a **hard-contact safeguard** projects positions
-after each step (position-based dynamics): a few Jacobi sweeps that push
-overlapping pairs apart along their centre line, half each (the robot is not
-moved: people give way fully), and push people out of wall squares. The
-reported velocity is the displacement over the step.
-
-What it models: goal seeking with inertia, anticipatory avoidance of people
-(by their relative velocity) and of a visible robot, repulsion from walls, and
-non-overlapping bodies. What it does not: groups, explicit passing-side
-conventions, pushing or crowd pressure, noise (the model is deterministic given
-its inputs). Walls act through the *nearest* obstacle cell only, so at a
-concave corner the second wall acts only through the contact safeguard. Like
-every force model it can jam in dense counter-flows (see the benchmark).
+It models goal seeking with inertia, anticipation of people and of a visible
+robot, walls and non-overlapping bodies; not groups, passing-side conventions,
+crowd pressure or noise, and like every force model it can jam in dense
+counter-flows.  The forces' formulas and each choice:
+``docs/design/crowd-simulation.md``.
 
 Examples
 --------

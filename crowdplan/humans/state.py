@@ -21,8 +21,8 @@ from crowdplan.core import InvalidArgument
 
 __all__ = ["DEFAULT_RADIUS", "Pedestrians", "VelocityEstimator", "estimate_velocities"]
 
-#: Radius of a person's disc in metres (shoulder half-width plus a margin,
-#: ``reference/algorithms.md`` section 8.4).
+#: Radius of a person's disc in metres (shoulder half-width plus a margin; CrowdNav's
+#: human radius).
 DEFAULT_RADIUS: float = 0.3
 
 VelocityEstimator = Literal["last", "lsq"]

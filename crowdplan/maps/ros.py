@@ -14,96 +14,23 @@ A ROS map is a YAML file that names an image and says how to read its pixels::
 :func:`save_ros_map` writes a pair that Nav2 loads and that
 :func:`load_ros_map` reloads to the identical grid.
 
-The rule (Nav2 ``nav2_map_server/src/map_io.cpp``, Jazzy and later)
--------------------------------------------------------------------
-These facts were read in Nav2's ``loadMapYaml`` / ``loadMapFromFile`` (the Eigen
-implementation of PR #5071, 2025-04; the copy read was a stored version of
-``map_io.cpp``, not pinned to a commit; the open PR #6437 would not change the
-output) and in GraphicsMagick 1.3 (``magick/colorspace.c``, ``magick/image.h``),
-which Nav2 uses to decode images.
+The rule is Nav2's (``nav2_map_server`` ``map_io.cpp`` in
+``ros-navigation/navigation2``, Jazzy and later): the grey value ``v`` (colour
+by GraphicsMagick's Rec. 601 luma), ``p = v / 255`` in ``float32`` (``1 - p``
+unless ``negate``); **trinary** ``p >= occupied_thresh`` -> 100, then
+``p <= free_thresh`` -> 0 (free wins), else -1; **scale** also maps the band
+in between to 1..99; **raw** takes the grey byte (101..255 -> -1); a pixel with
+alpha < 255 is -1 in trinary and scale; image row 0 is grid row ``H - 1``.
+Required YAML fields are Nav2's, checked more strictly (finite, in range); a
+non-zero origin yaw or an origin off the cell grid is logged to
+``crowdplan.maps``.  Saving picks trinary for grids of 0 / 100 / -1 and raw
+otherwise, writes ``resolution`` and ``origin`` with ``repr`` and replaces both
+files or neither; ``frame_id`` and ``lethal_threshold`` are not part of the
+format.
 
-1. **Grey value** ``v`` (uint8). Nav2 converts the image with
-   ``type(GrayscaleType)`` and exports it as 8-bit intensity. Grey images keep
-   their value. Colour pixels go through GraphicsMagick's Rec. 601 luma in
-   ``float``: ``s = 0.299f*R + 0.587f*G + 0.114f*B`` on 16-bit quanta
-   (``R = 257 * r8``), ``g16 = floor(s + 0.5)``, then ``v = g16 // 257``
-   (``ScaleQuantumToChar`` truncates). This assumes a Q16 build of
-   GraphicsMagick, the quantum depth Debian and Ubuntu package (not verified
-   on a Nav2 install); a Q8 build would round instead (``round(L)``), so e.g. pure green (0, 255, 0)
-   gives 149 here and 150 with Q8. Palette images are converted through their
-   palette. 16-bit PNGs keep all 16 bits in the luma (read with OpenCV, since
-   Pillow keeps only the high byte of 16-bit colour); 16-bit grey (PNG or PGM
-   with maxval 65535) gives ``v16 // 257``. Other PGM maxvals are scaled to
-   0..255 by Pillow; whether its rounding matches GraphicsMagick's was not
-   checked.
-2. **Occupancy** ``p = v / 255`` in ``float32`` (Eigen ``cast<float>() / 255.0f``);
-   ``p = 1 - p`` unless ``negate``. The thresholds are compared as ``float32``.
-3. **trinary**: start at -1; ``p >= occupied_thresh`` -> 100; then
-   ``p <= free_thresh`` -> 0, so free wins when the thresholds overlap.
-   **scale**: the same, and ``free < p < occupied`` ->
-   ``round((p - free) / (occupied - free) * 100)`` in ``float32``, rounding
-   half away from zero (Eigen ``round``). In both modes a pixel with
-   alpha < 255 is -1 (alpha is read from the image as it is, 8 bits; a 16-bit
-   alpha ``a16 // 257``).
-4. **raw**: the grey byte is the value; 101..255 -> -1 (Nav2 casts to int8 and
-   maps everything outside 0..100 to -1). ``negate``, thresholds and alpha are
-   not used.
-5. The image is flipped: image row 0 (top) is grid row ``H - 1``.
-
-YAML decisions
---------------
-* ``image``, ``resolution``, ``origin``, ``occupied_thresh``, ``free_thresh`` and
-  ``negate`` are required, as in Nav2; ``mode`` defaults to ``trinary`` and is
-  case-insensitive (Nav2 lower-cases it).
-* A relative ``image`` is resolved against the YAML's directory. ``~`` is
-  expanded in both the YAML path and the image path (Nav2 expands it only in
-  the YAML path).
-* Numbers may be YAML ints or floats; a numeric string such as ``1e-3`` (which
-  PyYAML leaves a string, but yaml-cpp reads as a number) is accepted too.
-  Booleans are not numbers.
-* ``resolution`` must be finite and > 0; ``origin`` exactly three finite
-  numbers; thresholds finite and in [0, 1]. Nav2 checks none of these when
-  loading. ``free_thresh > occupied_thresh`` is accepted as Nav2 does (free
-  wins) and logged.
-* ``negate`` is 0, 1, or a YAML boolean. Nav2 reads any int (non-zero = true);
-  other ints are rejected here as probable typos.
-
-Warnings (logged to ``crowdplan.maps``, never the ``warnings`` module)
-----------------------------------------------------------------------
-* A non-zero origin yaw is honoured (the grid rotates about its corner) but
-  Nav2's costmaps ignore it (static layer reads only the position).
-* An origin that is not a multiple of the resolution: Nav2's static layer warns
-  about it too.
-
-Saving
-------
-* Mode ``None`` picks **trinary** when the grid holds only 0, 100 and -1,
-  otherwise **raw**. Raw is exact: a cell ``c`` in 0..100 is written as grey
-  ``c`` and -1 as 255.
-* trinary writes free 254, occupied 0, unknown 205 with ``occupied_thresh: 0.65``,
-  ``free_thresh: 0.196``, ``negate: 0`` (Nav2's ``tryWriteMapToFile``, PR #5278),
-  which reloads exactly. Asking for trinary with intermediate values raises:
-  the values would be lost.
-* scale writes grey ``round(255 * (100 - c) / 100)`` with ``free_thresh: 0.0`` and
-  ``occupied_thresh: 1.0``, which reloads exactly; unknown cells need alpha
-  (PNG, written RGBA as Nav2 does), so scale + PGM with unknown cells raises.
-  Nav2's own scale saver keeps the map's thresholds and is therefore lossy.
-* ``resolution`` and ``origin`` are written with ``repr`` (Nav2 writes 3
-  decimals), so they reload bit for bit. ``frame_id`` and ``lethal_threshold``
-  are not part of the format: a reload gives ``"map"`` and 100.
-* Image and YAML are written to temporary files in the target directory and
-  renamed; when the second rename fails the first is undone, so either both
-  files are new or both are as before. An existing pair is replaced.
-
-Differences from ROS 1 ``map_server`` (``image_loader.cpp``) and Nav2 Humble
----------------------------------------------------------------------------
-* Strict ``>``/``<`` threshold tests there; ``>=``/``<=`` here (a pixel exactly at
-  a threshold differs).
-* Colour is the plain mean of R, G, B there (and in trinary mode with alpha the
-  alpha is averaged in); Rec. 601 luma here.
-* Alpha only makes cells unknown in scale mode there; in trinary and scale here.
-* Scale mode in ROS 1 maps in-between values to ``99 * ...`` (truncated);
-  Humble used ``rint`` in double precision.
+Each step of the rule with its source, the YAML decisions, the saving modes and
+the differences from ROS 1 ``map_server`` and Nav2 Humble:
+``docs/design/maps.md``.
 """
 
 from __future__ import annotations

@@ -2,9 +2,8 @@
 
 The station is 40 m x 25 m, drawn as shapely geometry in metres (map frame,
 origin at the lower-left outer corner, x east, y north) and rasterised with the
-``"centre"`` rule at 0.05 m. Every coordinate below is a multiple of 0.05 m, so
-every straight edge lies on a cell edge and the grid holds exactly the drawn
-rectangles. From south to north::
+``"centre"`` rule at 0.05 m; every coordinate is a multiple of 0.05 m, so the
+grid holds exactly the drawn rectangles.  From south to north::
 
     y 25.0 +--------------[P2]------------------[P3]-----------+
            P1               platform corridor (3.2 m)             P4
@@ -19,27 +18,13 @@ rectangles. From south to north::
        0.0 +----------------------------------------------------------+
            x 0                                                       40
 
-* **Ticket hall** (unpaid, y 0.3-12.1): three street doors in the south wall
-  (west 2.5 m, main 6 m with a central mullion, east 2.5 m), shops along the
-  west wall, the ticket office with ticket machines along the east wall, a
-  coffee kiosk, four round pillars and two benches. A disc of radius
-  :data:`OPEN_HALL_RADIUS` around the ``ticket_hall`` point is free of static
-  obstacles, for circle-crossing crowds.
-* **Ticket barrier** (y 11.5-13.0): a glass fence between the shops and the
-  ticket office, crossed only through two gate arrays, each of four 0.6 m
-  pedestrian lanes and one 1.5 m wide lane that a wheelchair fits through.
-* **Paid concourse** (y 13.0-18.5): a 5.5 m deep hall with a row of pillars and
-  benches and a cafe at its east end.
-* **Service row** (y 18.5-21.5): toilets, staff room, lifts and plant, station
-  office, with three 3 m passages (west, centre, east) between them.
-* **Platform corridor** (y 21.5-24.7): a 3.2 m wide, 39.4 m long east-west
-  corridor (for bidirectional flow) narrowed to 2.5 m by vending machines and
-  2.7 m by a bench, open to platforms 1 and 4 at its ends and to the stairs of
-  platforms 2 and 3 in the north wall.
-
-Openings (doors, platform accesses) reach the map's edge: pedestrians enter and
-leave there. The points of interest in :data:`STATION_POIS` are all connected
-for a disc robot of radius 0.5 m (checked by the tests).
+The ticket barrier is crossed only through two gate arrays, each with one
+1.5 m lane a wheelchair fits through; a disc of radius :data:`OPEN_HALL_RADIUS`
+around the ``ticket_hall`` point is free, for circle-crossing crowds.
+Openings reach the map's edge, where pedestrians enter and leave.  The points
+of interest in :data:`STATION_POIS` are all connected for a disc robot of radius
+0.5 m (checked by the tests).  Every area's size and contents:
+``docs/design/maps.md``, "The station".
 
 Regenerate the bundled files with ``python -m crowdplan.maps.station``.
 """

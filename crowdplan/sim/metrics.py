@@ -1,68 +1,30 @@
 """Metrics of one closed-loop run, each defined exactly here.
 
-Notation: the robot's poses ``(x_k, y_k, th_k)`` at the integration steps
-``t_k`` (``dt`` = the simulator's fine step), people's centres ``q_{i,k}`` and
-radii ``r_i`` at the same instants, the robot's footprint (a disc of radius
-``R``, or a polygon), and the commands at the control instants ``t_c``
-(period ``tau``).
+Inputs: the robot's poses ``(x_k, y_k, th_k)`` at the integration steps ``t_k``
+(the simulator's fine step ``dt``), people's centres ``q_{i,k}`` and radii ``r_i``
+at the same instants, the robot's footprint (a disc of radius ``R``, or a
+polygon) and the commands at the control instants (period ``tau``).
 
-Geometry
---------
-* **Boundary distance to a person** ``d_{i,k}``: distance from the person's
-  disc to the robot's footprint (``||p_k - q_{i,k}|| - R - r_i`` for a disc);
-  negative when they overlap.
-* **Collision with a person**: ``d_{i,k} < 0`` at a step, or, for a disc
-  footprint, anywhere on the *swept* motion between two steps (both move in a
-  straight line between steps; CrowdNav's point-to-segment test in the
-  relative frame). Each person counts once per contact: the number of
-  people collisions is the number of rising edges over all people.
-* **Collision with a wall**: the footprint overlaps an obstacle cell square
-  of the *world* grid (the one the lasers see, with any obstacle missing from
-  the planner's map), or a cell outside the map. Exact disc-square distance
-  for a disc; :class:`crowdplan.maps.collision.FootprintChecker` for a polygon.
-  Touching counts. Steps are at most ``v_max * dt`` apart (1.1 cm at 0.55 m/s
-  and 0.02 s), well under a cell, so steps stand for the swept motion.
+Geometry: the **boundary distance** ``d_{i,k}`` from a person's disc to the
+footprint (negative when they overlap); a **collision with a person** is
+``d_{i,k} < 0`` at a step or, for a disc, anywhere on the swept motion between
+steps (CrowdNav's relative-frame test), counted once per contact; a
+**collision with a wall** is an overlap with an obstacle square of the *world*
+grid (or outside the map); steps are ``v_max dt`` apart (1.1 cm), well under a
+cell.
 
-Metrics (keys of :func:`compute_metrics`'s dict)
-------------------------------------------------
-* ``success``: the run ended at the goal with no collision; ``outcome`` is one
-  of ``success``, ``collision``, ``timeout``, ``no_path`` (a partition).
-* ``time_to_goal``: ``t`` when the goal was reached (``None`` otherwise), s.
-* ``path_length``: ``sum ||p_{k+1} - p_k||`` of the centre, m;
-  ``path_length_ratio`` divides it by the straight start-goal distance.
-* ``wall_collision``, ``wall_collision_time`` (s spent overlapping walls),
-  ``people_collisions`` (rising edges), ``first_collision_time`` (s or None).
-* ``min_distance_to_people``: ``min d_{i,k}`` (boundary, not centre), m;
-  ``min_wall_clearance``: smallest distance from the footprint to an obstacle
-  square, m (0 when touching).
-* ``personal_space_time``: time during which some person's *centre* is closer
-  than ``personal_space`` (default Hall's 1.2 m) to the footprint, s;
-  ``discomfort_fraction``: fraction of steps with some ``d_{i,k} < 0.2`` m
-  (CrowdNav's danger zone).
-* ``peak_acceleration``, ``rms_acceleration``, ``peak_jerk``, ``rms_jerk``:
-  norms of the first and second finite differences, divided by ``tau`` and
-  ``tau^2``, of the centre's velocity vector ``v (cos th, sin th)`` *at the
-  control instants* (the chair holds a velocity for a whole control period
-  unless it has lag, so finer differences would only measure that step);
-  ``peak_angular_acceleration`` likewise from ``w``.
-* ``peak_speed`` (centre), ``peak_p_speed``: ``max ||u_c||`` with
-  ``u_c = (v cos th - eps w sin th, v sin th + eps w cos th)`` the velocity of
-  the point P the MPC steers, from the executed ``(v, w)`` and the heading at
-  each control instant; ``peak_p_delta``: the largest per-axis jump of P's
-  velocity when a command takes over, ``|u_c - u_c^-|`` with ``u_c^-`` the
-  previous command's ``(v, w)`` at the heading of instant ``c`` (the chair at
-  rest before the first). This is the quantity the MPC's comfort constraint
-  bounds; the smooth turning of P's velocity while a ``(v, w)`` is held is
-  acceleration too, and is in ``peak_acceleration``.
-* ``speed_violations`` / ``acceleration_violations``: control steps where
-  ``||u_c|| > v_max + tol`` / a per-axis change exceeds ``a_max * tau + tol``;
-  ``half_plane_violations``: control steps after which the actual P lies
-  outside a half-plane the tracker reported (``h . P > l + tol``), with
-  ``max_half_plane_violation`` in metres.
-* ``solve_time_mean`` / ``_median`` / ``_p95`` / ``_max`` (s) and
-  ``solve_count``: the tracker's reported solve times.
-* ``replans``: how many times the navigator replanned; ``status_counts``:
-  commands per tracker status.
+:func:`compute_metrics` returns, in SI units: ``success`` / ``outcome``
+(``success``, ``collision``, ``timeout``, ``no_path``), ``time_to_goal``,
+``path_length`` and ``path_length_ratio``, wall and people collisions and the
+first collision's time, ``min_distance_to_people`` (boundary) and
+``min_wall_clearance``, ``personal_space_time`` (a centre within
+``personal_space``, Hall's 1.2 m, of the footprint) and ``discomfort_fraction``
+(CrowdNav's 0.2 m danger zone), peak and RMS acceleration and jerk at the
+control instants, ``peak_speed``, ``peak_p_speed`` and ``peak_p_delta`` (point
+P's velocity and its per-axis jump, what the MPC's comfort constraint bounds),
+speed, acceleration and half-plane violations, the tracker's solve times, and
+``replans`` and ``status_counts``.  Each key's exact formula:
+``docs/design/metrics.md``.
 """
 
 from __future__ import annotations
@@ -290,7 +252,7 @@ def compute_metrics(
     footprint: ArrayLike | None = None,
     limits: MetricLimits | None = None,
 ) -> dict[str, Any]:
-    """All metrics of a run (module notes) as a JSON-ready dict.
+    """All metrics of a run (module docstring, docs/design/metrics.md) as a JSON-ready dict.
 
     Parameters
     ----------

@@ -1,49 +1,26 @@
 """The closed loop: world, wheelchair, lasers, cameras and a navigator.
 
-Loop (fixed rate)
------------------
-Every ``control_dt`` seconds (0.2 s, the MPC's ``tau``) at time ``t``:
+Every ``control_dt`` seconds (0.2 s, the MPC's ``tau``): both lasers sweep the
+*world* grid and the people's discs, the ceiling cameras (``cameras``) count
+people; the navigator is called exactly as navigation code calls it,
+``navigator.step((x, y, th, v, w), t, scans, people, camera_counts)``; its
+command is applied for the whole period, the chair integrated in steps of
+``robot.dt`` (0.02 s) with the joystick in the loop and the crowd in steps of
+``crowd_dt`` (0.1 s); collisions are checked at every integration step.
 
-1. both lasers sweep from the chair's pose against the *world* grid and the
-   people's discs; the ceiling cameras (``cameras``) count people;
-2. the navigator is called exactly as navigation code calls it,
-   ``navigator.step((x, y, th, v, w), t, scans, people, camera_counts)``
-   (``people`` are the true tracks when ``people_tracks`` is set, else None;
-   ``camera_counts`` the cameras' counts of this step, None without cameras:
-   the navigator's crowd-density layer averages them over its window and its
-   planner weighs the layer by ``NavigatorConfig.density_weight``);
-3. its command is applied for the whole period: the chair integrates in steps
-   of ``robot.dt`` (0.02 s) with the joystick in the loop, the crowd in steps
-   of ``crowd_dt`` (0.1 s), people moving in straight lines in between;
-4. collisions are checked at every integration step (footprint against
-   world cells, swept disc against people); the run ends on the first one
-   when ``stop_on_collision``.
+A run ends with ``success`` (the tracker done, the chair's centre within
+``goal_tolerance`` of the goal), ``collision`` (with ``stop_on_collision``) or
+``timeout`` at ``time_limit`` (default ``30 s + 3 L / 0.55 m/s`` for a first
+path of length ``L``); a failing first plan raises its planning error.  With a
+replanner (``planner="rrtx"``, options :class:`crowdplan.planners.rrtx.RRTXConfig`
+fields) the navigator updates it at 5 Hz with the true tracks, and the metrics
+add ``invalid_updates``; every run reports the planning steps' wall time
+(``planning_time_median`` / ``_p95`` / ``_max``).  Scenarios with their own map
+(``corridor_flow``, ``corridor_head_on``) need ``map=None``.
 
-The run ends with ``success`` when the tracker reports ``done`` with the
-chair's centre within ``goal_tolerance`` of the goal, with ``collision``, or
-with ``timeout`` at ``time_limit`` (default ``30 s + 3 L / 0.55 m/s`` for a
-first planned path of length ``L``, at least the straight start-goal
-distance). The first plan failing raises its planning error (the start or
-goal is blocked, or they are not connected).
-
-Replanners (``planner="rrtx"``): the navigator calls the replanner's
-``update`` at its rate (5 Hz: every control step) with the true people tracks
-(:mod:`crowdplan.navigation`); ``planner_options`` are
-:class:`crowdplan.planners.rrtx.RRTXConfig` fields. Each frame then also keeps
-the timed path and the people the replanner saw (for the animation), and the
-metrics add ``invalid_updates`` (updates whose path was not valid). Every run
-reports ``planning_time_median`` / ``_p95`` / ``_max``: wall-clock seconds of the
-navigator steps that planned (replans or updates), less the tracker's solve
-time (so perception is included; None when nothing planned).
-
-Scenarios that bring their own map (:attr:`Scenario.grid`: ``corridor_flow``,
-``corridor_head_on``) need ``map=None``; the chair's default start and goal
-are then that map's (1.5 m from a corridor's ends).
-
-What the loop does not model: sensing or actuation delays beyond the actuator
-lag, computation time (the controller's solve time is measured and reported,
-but the simulated clock does not wait for it), localisation error (the true
-pose is handed over) and tracking error of people (the true tracks).
+Not modelled: delays beyond the actuator lag, computation time (measured, but
+the clock does not wait), localisation error and people-tracking error.  The
+loop step by step: ``docs/design/metrics.md``.
 
 Examples
 --------
@@ -172,7 +149,7 @@ class SimConfig:
         Control period and crowd step, s; ``crowd_dt`` must divide ``control_dt``
         and be a multiple of ``robot.dt``.
     time_limit : float or None
-        Simulated seconds before a timeout (None: from the first path, module notes).
+        Simulated seconds before a timeout (None: from the first path, module docstring).
     goal_tolerance : float
         Largest distance of the chair's centre from the goal that counts as arrived, m.
     stop_on_collision : bool
@@ -389,7 +366,7 @@ class _Log:
 
 # ------------------------------------------------------------------ the loop
 def simulate(config: SimConfig, progress: bool = True) -> SimResult:
-    """Run one closed-loop episode (module notes) and return its record and metrics.
+    """Run one closed-loop episode (module docstring) and return its record and metrics.
 
     Parameters
     ----------
