@@ -19,9 +19,9 @@ Measured, in the same run and on the same problems:
   (``slot_step=None``, the layout before slot sizes): the same-run ratio of
   what the slot sizes save.
 * ``tracker.step, polished`` -- the same with OSQP's solution polishing on
-  (``solver_polish=True``, the default before session 4): what turning it off
-  saves.  What it costs shows in the objective gap of ``LinearMPC.solve``
-  (with polishing, at f757e5d: 1.8e-4 median, 1.5e-2 max).
+  (``solver_polish=True``, the default before it was turned off for speed): what
+  turning it off saves.  What it costs shows in the objective gap of
+  ``LinearMPC.solve`` (with polishing on: 1.8e-4 median, 1.5e-2 max).
 * ``cvxpy`` -- the same MPC problem (the data the tracker used, taken from
   ``tracker.mpc.last_problem``) written in cvxpy with DPP Parameters, set up
   once, parameters updated every step; solved with OSQP (eps 1e-4, polish) and
@@ -34,7 +34,7 @@ stepped on the recorded states and obstacles, each in its own pass, and the
 peers solve the recorded problems in order (pass 3).  Stepped side by side
 within each step, every solver evicted the others' data from the caches: the
 first tracker's step measured 1.75 ms CPU median against 1.22 ms alone, at
-load ~6 (session 4).
+load ~6.
 
 Wall times (``perf_counter``) and, for the tracker steps and peers, this
 thread's CPU time (``thread_time``, read outside the wall interval): on a

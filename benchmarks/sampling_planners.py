@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/sampling_planners.py --out benchmarks/results/sampling   # full campaign
+    python benchmarks/sampling_planners.py --out benchmarks/results/sampling_planners  # full
     python benchmarks/sampling_planners.py --quick --out /tmp/sp               # minutes
     python benchmarks/sampling_planners.py --out DIR --report                  # tables only
     python benchmarks/sampling_planners.py --out DIR --skip-speed --crowd-planners rrtstar
@@ -17,8 +17,8 @@ rebuilt from all rows at the end, or alone with ``--report``. One process,
 one planner at a time (the machine's cores are shared).
 
 **Speed.** OMPL RRT* on ``forest_512`` (150 random discs on 512 x 512 cells
-at 0.05 m, start and goal in opposite corners; the map of
-``reference/peers-measured.md`` section 2 is similar) for 1 s, interleaved
+at 0.05 m, start and goal in opposite corners; like the map of the project's peer
+measurements of OMPL, outside this repository) for 1 s, interleaved
 rounds: the built-in ``PathLengthOptimizationObjective`` against the crowd
 objective (a band of crowd cost), both through :mod:`crowdplan.planners.rrtstar`
 (same Python validity lookup, same motion-checking resolution), in both

@@ -57,7 +57,7 @@ Every method's MPC has its fallback QP for people, as the library's default
 ``fallback_person_speed`` 0.5 m/s); ``--fallback-radius`` and
 ``--fallback-person-speed`` change them (``none``: every person), ``--no-fallback``
 turns it off. The campaign file records both values, and a resume with other
-settings is refused (files from before session 10 ran without the fallback
+settings is refused (files from before the fallback became the default ran without it
 unless their meta says otherwise).
 """
 
@@ -142,8 +142,8 @@ def _tracker_params(
 
 
 def _saved_tracker_params(meta: dict[str, Any]) -> dict[str, float | None]:
-    """A campaign file's fallback settings. Before session 10 the meta held only what
-    differed from that era's defaults: no fallback, and every person when it was on."""
+    """A campaign file's fallback settings. Before the fallback became the default the meta
+    held only what differed from that era's defaults: no fallback, and every person when on."""
     saved = meta.get("tracker_params") or {}
     radius = saved.get("fallback_robot_radius")
     speed = saved.get("fallback_person_speed") if radius is not None else None

@@ -24,8 +24,9 @@ import crowdplan.navigation as navigation
 from crowdplan.bench import social_nav  # the campaign's run settings
 from crowdplan.fileio import write_json
 
-#: The session 5 dev set: the RRTX timeouts of ``social_nav_v3.json`` in crossing 20,
-#: head_on 20 and crossing 10, and eight of its successes with 5-20 people.
+#: The dev set of the plan-speed study: the RRTX timeouts of the partial campaign at 4219d0f
+#: (plan speed 0.4 m/s) in crossing 20, head_on 20 and crossing 10, and eight of its
+#: successes with 5-20 people.
 DEV_KEYS = (
     *(f"crossing:20:{s}" for s in (1, 5, 6, 11, 14)),
     *(f"head_on:20:{s}" for s in (0, 3, 6, 8, 9, 13)),

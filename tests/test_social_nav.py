@@ -237,7 +237,7 @@ def _check_rrtx_run(r) -> None:
 
 def test_rrtx_drives_to_the_goal_among_people_without_collision():
     # One person pacing across the chair's path (5 m). Two pacing people (seed 1) make
-    # this small tree time out: see NOTES.md, RRTX closed loop.
+    # this small tree time out.
     _check_rrtx_run(_rrtx_run(1, 1, 2.5, SMALL_RRTX, 30.0))
 
 
@@ -293,7 +293,7 @@ def test_campaign_script_refuses_to_resume_with_other_tracker_parameters(tmp_pat
         with pytest.raises(SystemExit, match=message):
             script.main([*options, "--json", str(out), "--seeds", "1"])
     assert json.loads(out.read_text())["runs"] == [row]
-    # A file from before session 10 (no fallback) resumes with --no-fallback (its one
+    # A file from before the fallback QP (no tracker_params) resumes with --no-fallback (its one
     # run is done: nothing runs, the file stays as it was).
     only = ["--seeds", "1", "--scenarios", "crossing", "--people", "5", "--methods", "rrtx"]
     assert script.main(["--no-fallback", "--json", str(out), *only]) == 0
@@ -305,7 +305,7 @@ def test_campaign_script_refuses_to_resume_with_other_tracker_parameters(tmp_pat
     assert script._tracker_params(0.2, "none", False) == {
         "fallback_robot_radius": 0.2, "fallback_person_speed": None
     }  # fmt: skip
-    v7 = {"tracker_params": {"fallback_robot_radius": 0.1}}  # session 9: everyone
+    v7 = {"tracker_params": {"fallback_robot_radius": 0.1}}  # the fallback for everyone
     assert script._saved_tracker_params(v7) == script._tracker_params(0.1, "none", False)
 
 
@@ -374,10 +374,10 @@ def test_campaign_summary_counts_and_medians_per_cell():
 def test_rrtx_passes_twenty_people_at_the_plan_speed():
     """Campaign run ``head_on`` 20 people seed 6 (``benchmarks/social_nav.py`` settings):
     at the former plan speed of 0.4 m/s it timed out with the chair 10.3 m short of the
-    goal, boxed in at the corridor's west end by the crowd that stops there
-    (``social_nav_v3.json``; again at 201c3a4 and at 8a2c53d's tracker); at
-    ``RRTX_PLAN_SPEED`` = 0.5 m/s it arrives within the 60 s (41.6 s at 201c3a4, 45.8 s
-    at 8a2c53d). The closed loop is sensitive to the tracker's numerics: a failure here
+    goal, boxed in at the corridor's west end by the crowd that stops there (the partial
+    campaign at that plan speed, and again with two later trackers); at
+    ``RRTX_PLAN_SPEED`` = 0.5 m/s it arrives within the 60 s (41.6 and 45.8 s with those
+    trackers). The closed loop is sensitive to the tracker's numerics: a failure here
     after a tracker change is a finding."""
     row = social_nav.run_one(("head_on", 20, 6, "rrtx"), 60.0, 3000)
     assert row["outcome"] == "success", row
@@ -421,7 +421,8 @@ def test_astar_baseline_first_plan_ignores_a_person_on_the_goal():
 
 @pytest.mark.parametrize("goal", [(4.0, 0.0), (4.0, 0.0, np.pi / 2)])
 def test_astar_baseline_at_5_hz_finishes_on_the_goal(goal):
-    """Regression (``social_nav_v4.json``: 44 A* timeouts 0.0006-0.043 m from the goal).
+    """Regression (the first 50-seed social-navigation campaign: 44 A* timeouts 0.0006-0.043 m
+    from the goal).
 
     Replanning every 0.2 s on the goal gave the tracker a path of a few millimetres
     whose direction was arbitrary (behind a chair that had overrun the goal by 2 cm):
