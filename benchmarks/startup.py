@@ -84,9 +84,8 @@ def main() -> None:
             times[name].append(_run(cmd, cmd_env))
 
     stack_wall = [w for w, _ in times["stack"]]
-    print(
-        f"{'command':<16} {'wall s':>8} {'cpu s':>8} {'wall / stack':>13}  (medians, {args.runs} rounds)"
-    )
+    header = f"{'command':<16} {'wall s':>8} {'cpu s':>8} {'wall / stack':>13}"
+    print(f"{header}  (medians of {args.runs} rounds)")
     out = {"runs": args.runs, "load": os.getloadavg(), "commands": {}}
     for name, rows in times.items():
         wall = statistics.median(w for w, _ in rows)

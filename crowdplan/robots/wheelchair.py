@@ -1,7 +1,8 @@
 """The wheelchair's models: the static joystick map and point P.
 
-From the case study (``sources/control-of-mobile-robots-case-studies.txt``):
-the joystick deflection ``(x_J, y_J)`` maps to ``(v, w)`` by constant gains
+From the wheelchair case study (*Control of Mobile Robots: case studies*,
+"Autonomous navigation of a personal mobility device"): the joystick
+deflection ``(x_J, y_J)`` maps to ``(v, w)`` by constant gains
 (``w = mu_x x_J``, ``v = mu_y y_J`` with a different ``mu_y`` backwards), and
 point P, ``epsilon`` ahead of the axle, turns the unicycle into two
 integrators (the feedback linearisation the MPC tracker plans on). The
