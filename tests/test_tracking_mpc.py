@@ -347,7 +347,7 @@ def test_slack_of_a_soft_plane_far_away_is_zero_not_the_backoff():
 def test_violation_check_matches_scipys_product():
     import scipy.sparse as sp
 
-    from crowdplan.tracking.mpc import _violation
+    from crowdplan.tracking._mpc_qp import _violation
 
     rng = np.random.default_rng(3)
     A = sp.random(40, 25, density=0.2, random_state=4, format="csc")
@@ -396,7 +396,7 @@ def test_last_problem_is_the_data_given_padded_and_copied():
 
 
 def test_backoff_pulls_inequalities_in_and_a_narrow_gap_to_its_middle():
-    from crowdplan.tracking.mpc import _tighten_kernel
+    from crowdplan.tracking._mpc_qp import _tighten_kernel
 
     lo = np.array([-1.0, 0.0, -np.inf, 0.2, 1.0])
     hi = np.array([1.0, 0.0, 2.0, 0.2 + 1e-4, 1.0])
