@@ -92,7 +92,7 @@ from crowdplan.navigation import RRTX_CLOSED_LOOP
 from crowdplan.planners.base import Problem
 from crowdplan.planners.rrtstar import OMPLPlannerConfig, RRTstarPlanner
 from crowdplan.planners.rrtx import ROOT, RRTX, RRTXConfig, RRTXPlanner, RRTXReplanner
-from crowdplan.planners.rrtx_spaces import PlaneSpace
+from crowdplan.planners.rrtx.spaces import PlaneSpace
 
 START, GOAL = (1.0, 4.0), (19.0, 4.0)
 ROBOT_RADIUS = 0.35

@@ -35,11 +35,11 @@ from crowdplan.costmaps.predicted import PredictedOccupancy
 from crowdplan.costmaps.proxemics import proxemic_cost
 from crowdplan.humans import LinearHumanModel, Pedestrians
 from crowdplan.maps.grid import OccupancyGrid
-from crowdplan.planners import rrtx as rrtx_module
 from crowdplan.planners.base import Problem
 from crowdplan.planners.rrtx import ROOT, RRTX, RRTXConfig, RRTXPlanner, RRTXReplanner
-from crowdplan.planners.rrtx_plot import plot_rrtx_frame
-from crowdplan.planners.rrtx_spaces import GridIndex, PeopleCost, PlaneSpace, SpaceTimeSpace
+from crowdplan.planners.rrtx import tree as rrtx_module
+from crowdplan.planners.rrtx.plot import plot_rrtx_frame
+from crowdplan.planners.rrtx.spaces import GridIndex, PeopleCost, PlaneSpace, SpaceTimeSpace
 from tests.oracles import path_is_collision_free
 
 RADIUS = 0.1

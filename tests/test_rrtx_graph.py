@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from crowdplan.planners.rrtx_graph import EdgeTable, segments_hit, subtree_mask
+from crowdplan.planners.rrtx.graph import EdgeTable, segments_hit, subtree_mask
 
 
 def distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The compiled people cost of :mod:`crowdplan.planners.rrtx_spaces` and its shortcuts.
+"""The compiled people cost of :mod:`crowdplan.planners.rrtx.spaces` and its shortcuts.
 
 The kernel's shortcuts (whole-disc quadrature at half the ``ndtr`` calls, one ``exp`` per
 proxemic maximum) must leave every edge cost within 1e-12 relative of the plain evaluation:
@@ -21,8 +21,8 @@ from scipy.special import chndtr, ndtr
 from crowdplan.costmaps.proxemics import proxemic_cost
 from crowdplan.humans import LinearHumanModel, Pedestrians
 from crowdplan.humans.occupancy import disc_overlap_probability
-from crowdplan.planners import rrtx_spaces
-from crowdplan.planners.rrtx_spaces import _QUAD, PeopleCost, _quadrature
+from crowdplan.planners.rrtx import spaces as rrtx_spaces
+from crowdplan.planners.rrtx.spaces import _QUAD, PeopleCost, _quadrature
 
 MODEL = LinearHumanModel(speed="observed", noise="continuous")
 

@@ -11,7 +11,7 @@ epsilon-consistency, a priority queue keyed ``(min(g, lmc), g)``,
 (the robot's target node ``v_bot`` moving along the tree, reconnecting from
 the actual pose by a doubling ball search when its edge is invalidated), and
 the shrinking ball ``r = min(delta, gamma (log n / n)^(1/d))``. It is generic
-over a *space* (:mod:`crowdplan.planners.rrtx_spaces`): the plane (x, y) and
+over a *space* (:mod:`crowdplan.planners.rrtx.spaces`): the plane (x, y) and
 space-time (x, y, t).
 
 Edges and costs
@@ -23,7 +23,7 @@ infinite while blocked (blocked edges are kept, so removing the obstacle
 restores them: pitfall 4 of section 2.7). Edges are created only between
 states joined by a statically valid motion.
 
-The edges live in an edge table (:class:`~crowdplan.planners.rrtx_graph.EdgeTable`):
+The edges live in an edge table (:class:`~crowdplan.planners.rrtx.graph.EdgeTable`):
 one row of arrays per edge (ends, base and current cost, length, blocker count), so a
 batch of changes is one array operation or one compiled pass rather than a loop over
 Python objects; each node's four neighbour sets map a neighbour to the row of their
@@ -54,7 +54,7 @@ queue operation and one neighbour scan at a time. With ``recompute_fraction`` se
 batch that would queue or orphan at least that fraction of the live nodes is finished
 instead by :meth:`RRTX.recompute`: the costs are stored and one shortest-path search from
 the root over the current graph (a compiled Dijkstra over the edge table,
-:meth:`~crowdplan.planners.rrtx_graph.EdgeTable.shortest_paths`) sets ``g = lmc`` and the
+:meth:`~crowdplan.planners.rrtx.graph.EdgeTable.shortest_paths`) sets ``g = lmc`` and the
 parents, exactly rather than within epsilon, and empties the queue. The decision is made
 twice: before the batch's cost loop, from the costs before it (falls that beat a node's
 ``lmc`` by more than epsilon, parent rises past ``orphan_threshold``), so a widespread
@@ -70,7 +70,7 @@ a search, and a partial one, :meth:`RRTX.repair`: the nodes below the newly bloc
 parent edges lose their costs, each takes its best edge to a node that kept its path,
 each freed edge's start its cost through the freed edge, and a compiled Dijkstra from
 those (Ramalingam and Reps' repair of a shortest-path tree,
-:meth:`~crowdplan.planners.rrtx_graph.EdgeTable.repair_paths`) gives what the whole
+:meth:`~crowdplan.planners.rrtx.graph.EdgeTable.repair_paths`) gives what the whole
 search gives, at the cost of the part that changed. When half the nodes or more would
 be costed anew (those that lost their path, and the subtrees below freed edges that beat
 their start's cost: :meth:`RRTX._repair_region`, a lower bound), the whole search is
@@ -111,7 +111,7 @@ Space-time
   cost time, which the travel-time cost must not charge after arrival.)
 * **Cost: travel time** (s) plus ``prediction_weight`` times the integral of
   the predicted collision probability plus ``proxemic_weight`` times the
-  integral of the proxemic cost (:class:`~crowdplan.planners.rrtx_spaces.PeopleCost`).
+  integral of the proxemic cost (:class:`~crowdplan.planners.rrtx.spaces.PeopleCost`).
   Travel time, not length, because with length waiting would be free and
   "wait for everyone to leave" would always be optimal.
 * **Pruning**: states earlier than the current time are deleted at each
@@ -175,7 +175,7 @@ check against the library's models):
    the prediction frozen at its last mean, so an edge there costs the same whenever it
    is driven (``tests/test_rrtx.py::test_waiting_past_the_horizon_pays_only_while_the_
    people_cost_fades``), and every person's standard deviation per axis is capped at
-   0.5 m (:class:`~crowdplan.planners.rrtx_spaces.PeopleCost` ``max_std``). The cost
+   0.5 m (:class:`~crowdplan.planners.rrtx.spaces.PeopleCost` ``max_std``). The cost
    stays additive per edge and time-causal, so the tree's invariants are unchanged.
 2. **No commitment.** The tree's path changed homotopy between 5 Hz updates. Now
    (``commit_margin=1.0``, "Commitment" below) the previous path, re-timed from the
@@ -406,7 +406,7 @@ that takes at least that fraction of the edges stores the travel times instead,
 marks the edges *pending* (``EdgeTable.pending``, and sensitive, so that the next
 refresh takes them again) and finishes with a whole search that costs a pending edge
 only when it is the best candidate of the node on top of its heap
-(:func:`~crowdplan.planners.rrtx_lazy.lazy_shortest_paths`; lazy evaluation as in
+(:func:`~crowdplan.planners.rrtx.lazy.lazy_shortest_paths`; lazy evaluation as in
 LazyPRM, for a whole shortest-path tree). The result is the whole search's on the
 exact costs, and no parent edge is ever pending. Later steps cost a pending edge
 before they could take it: ``updateLMC`` when a bound wins its comparison (it then
@@ -493,11 +493,11 @@ from crowdplan.planners.base import (
     Problem,
     register_planner,
 )
-from crowdplan.planners.rrtx_graph import EdgeTable, segments_hit, subtree_mask
-from crowdplan.planners.rrtx_lazy import lazy_shortest_paths
-from crowdplan.planners.rrtx_spaces import _FWALK as _PROX_WALK_COLUMN
-from crowdplan.planners.rrtx_spaces import _WALK as _WALK_COLUMN
-from crowdplan.planners.rrtx_spaces import (
+from crowdplan.planners.rrtx.graph import EdgeTable, segments_hit, subtree_mask
+from crowdplan.planners.rrtx.lazy import lazy_shortest_paths
+from crowdplan.planners.rrtx.spaces import _FWALK as _PROX_WALK_COLUMN
+from crowdplan.planners.rrtx.spaces import _WALK as _WALK_COLUMN
+from crowdplan.planners.rrtx.spaces import (
     GridIndex,
     PeopleCost,
     PlaneSpace,
@@ -531,7 +531,7 @@ class RRTXConfig:
         With ``recompute_fraction`` set, a refresh of the people prediction that takes at
         least that fraction of the edges stores their travel times (lower bounds) instead
         of their costs and finishes with a search that costs only the edges that could be
-        a node's best (module notes, "Lazy refresh"; :mod:`crowdplan.planners.rrtx_lazy`).
+        a node's best (module notes, "Lazy refresh"; :mod:`crowdplan.planners.rrtx.lazy`).
         False: every edge taken is costed.
     delta : float
         Saturation (steer) distance and largest ball radius, key units (m).
@@ -585,7 +585,7 @@ class RRTXConfig:
     prediction_weight, proxemic_weight : float
         Weights (s per s) of the collision-probability and proxemic integrals.
     probability_floor, proxemic_cutoff : float
-        Truncations of :class:`~crowdplan.planners.rrtx_spaces.PeopleCost`.
+        Truncations of :class:`~crowdplan.planners.rrtx.spaces.PeopleCost`.
     initial_samples, samples_per_update : int
         Samples drawn by the first and by each later :meth:`RRTXReplanner.update`.
     replan_rate : float
@@ -783,7 +783,7 @@ class RRTX:
     Parameters
     ----------
     space : PlaneSpace or SpaceTimeSpace
-        What a state is; see :mod:`crowdplan.planners.rrtx_spaces`.
+        What a state is; see :mod:`crowdplan.planners.rrtx.spaces`.
     root : array_like or None
         The goal state (the plane), or None for a virtual root (space-time).
     config : RRTXConfig

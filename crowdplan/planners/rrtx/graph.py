@@ -228,7 +228,7 @@ def _settle(indptr, tails, cost, dist, succ, changed, heap_d, heap_v, where, siz
     A node's distance and successor change (and ``changed`` is set) on a shorter path, or
     an equally short one through a successor of smaller id while the node is in the heap:
     a tie goes to the smallest id, whatever order the heap pops equal keys in (so the lazy
-    search, :mod:`crowdplan.planners.rrtx_lazy`, takes the same successors)."""
+    search, :mod:`crowdplan.planners.rrtx.lazy`, takes the same successors)."""
     while size:
         d, u = heap_d[0], heap_v[0]
         size = _pop(heap_d, heap_v, where, size)
@@ -427,7 +427,7 @@ class EdgeTable:
     rows; read-only, written through :meth:`set_cost`), ``length`` (key-space length,
     for culling), ``blockers`` (disc obstacles touching the edge), ``sensitive`` (cost
     involves people), ``pending`` (``base`` is only a lower bound of the cost, not yet
-    computed: :mod:`crowdplan.planners.rrtx_lazy`), ``live``, and ``ends``
+    computed: :mod:`crowdplan.planners.rrtx.lazy`), ``live``, and ``ends``
     (x_v, y_v, x_u, y_u: the motion's projection on the floor, NaN for the virtual
     root's edges).
     """

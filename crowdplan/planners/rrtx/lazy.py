@@ -1,7 +1,7 @@
 """Lazy shortest paths to the root: the whole search that costs an edge only when needed.
 
 When people's prediction is refreshed, nearly every edge of a space-time tree changes
-cost, and computing them all (the people-cost kernel, :mod:`crowdplan.planners.rrtx_spaces`)
+cost, and computing them all (the people-cost kernel, :mod:`crowdplan.planners.rrtx.spaces`)
 was most of an update. But a node's shortest path takes one out-edge, and an edge whose
 travel time alone (a lower bound on its cost: people only add to it) plus the
 cost-to-goal of its end already exceeds the node's best cannot be that edge. So the
@@ -42,8 +42,8 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from crowdplan.planners.rrtx_graph import EdgeTable, _new_heap, _pop, _push_or_lower
-from crowdplan.planners.rrtx_spaces import (
+from crowdplan.planners.rrtx.graph import EdgeTable, _new_heap, _pop, _push_or_lower
+from crowdplan.planners.rrtx.spaces import (
     _QUAD,
     SpaceTimeSpace,
     _add_sample,
@@ -104,7 +104,7 @@ def _retake(x, out_ptr, heads, pos, cost, dist, succ, via, settled, heap_d, heap
 def _lazy_settle(indptr, tails, cost, pending, out_ptr, heads, pos, X, dist, succ, via,
                  settled, heap_d, heap_v, where, size, P, par, quad, cost_dt, w_pred, w_prox,
                  sensitive, evaluated, buf, retake_top):  # fmt: skip
-    """Dijkstra's loop (:func:`~crowdplan.planners.rrtx_graph._settle`) with pending edges
+    """Dijkstra's loop (:func:`~crowdplan.planners.rrtx.graph._settle`) with pending edges
     at their lower bounds, costed when on top (module notes). Returns ``(size, k)``: ``k``
     -1 when done, else the edge (position) Python must cost before resuming with
     ``retake_top``."""

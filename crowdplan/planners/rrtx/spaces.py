@@ -690,7 +690,7 @@ class PeopleCost:
     def kernel_args(self, fast: bool = True) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The compiled kernel's per-person matrix and scalar parameters (``_edge_pass``):
         what :meth:`integrals` hands it, and the lazy search
-        (:mod:`crowdplan.planners.rrtx_lazy`) too."""
+        (:mod:`crowdplan.planners.rrtx.lazy`) too."""
         thr = max(self.probability_floor, _NEGLIGIBLE)
         # A factor Phi_c(z) with z > z_p is below thr (the slack absorbs ndtri's rounding).
         z_p = float(-ndtri(thr)) * (1.0 + 1e-9) + 1e-12
@@ -1213,7 +1213,7 @@ def _add_sample(s, j, log_free, wts, best, pred, prox):
     """Sample ``s``'s terms added to edge ``j``'s integrals (the probability of meeting
     anyone, ``1 - prod(1 - P_i)``, and the proxemic maximum, times the sample's weight).
     One expression for the whole pass and the lazy search's single edges
-    (:mod:`crowdplan.planners.rrtx_lazy`), so both give the same bits."""
+    (:mod:`crowdplan.planners.rrtx.lazy`), so both give the same bits."""
     pred[j] += -math.expm1(log_free[s]) * wts[s]
     prox[j] += best[s] * wts[s]
 
