@@ -18,7 +18,7 @@ cost past the prediction horizon, spread capped at 0.5 m, commitment, joined pat
 re-timing, cone sampling and pruning, widespread repairs recomputed), what the
 simulator runs, but with the window fixed at 60 s; ``--rules fade`` with
 ``RRTXConfig``'s defaults (people fade 1 s past the horizon, top speed 0.55 m/s), the
-setting of the session-2 figures.
+setting of the "Results with the fade" figures in ``benchmarks/README.md``.
 
 1. **Space-time replanning** (``RRTXReplanner``, the simulator's default settings
    except ``max_nodes``/``initial_samples``): the tree is first grown to 2,000,
@@ -91,8 +91,14 @@ from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.navigation import RRTX_CLOSED_LOOP
 from crowdplan.planners.base import Problem
 from crowdplan.planners.rrtstar import OMPLPlannerConfig, RRTstarPlanner
-from crowdplan.planners.rrtx import ROOT, RRTX, RRTXConfig, RRTXPlanner, RRTXReplanner
-from crowdplan.planners.rrtx.spaces import PlaneSpace
+from crowdplan.planners.rrtx import (
+    ROOT,
+    RRTX,
+    PlaneSpace,
+    RRTXConfig,
+    RRTXPlanner,
+    RRTXReplanner,
+)
 
 START, GOAL = (1.0, 4.0), (19.0, 4.0)
 ROBOT_RADIUS = 0.35

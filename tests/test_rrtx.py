@@ -36,10 +36,21 @@ from crowdplan.costmaps.proxemics import proxemic_cost
 from crowdplan.humans import LinearHumanModel, Pedestrians
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.planners.base import Problem
-from crowdplan.planners.rrtx import ROOT, RRTX, RRTXConfig, RRTXPlanner, RRTXReplanner
-from crowdplan.planners.rrtx import tree as rrtx_module
+from crowdplan.planners.rrtx import (
+    ROOT,
+    RRTX,
+    GridIndex,
+    PeopleCost,
+    PlaneSpace,
+    RRTXConfig,
+    RRTXPlanner,
+    RRTXReplanner,
+    SpaceTimeSpace,
+)
+from crowdplan.planners.rrtx import path as rrtx_path
+from crowdplan.planners.rrtx import repair as rrtx_repair
+from crowdplan.planners.rrtx import replanner as rrtx_replanner
 from crowdplan.planners.rrtx.plot import plot_rrtx_frame
-from crowdplan.planners.rrtx.spaces import GridIndex, PeopleCost, PlaneSpace, SpaceTimeSpace
 from tests.oracles import path_is_collision_free
 
 RADIUS = 0.1
@@ -288,7 +299,7 @@ def test_widespread_moves_of_an_exact_tree_are_repaired_by_a_partial_search(
     tree inexact again: the next move is a whole recompute. (The cap on the nodes a
     partial search may have to recost is lifted here; with a cap of 0 every move is a
     whole recompute.)"""
-    monkeypatch.setattr(rrtx_module, "_REPAIR_MAX_REGION", 1.0)
+    monkeypatch.setattr(rrtx_repair, "_REPAIR_MAX_REGION", 1.0)
     estimates = []  # what _repair_region said before each partial search
     estimate = RRTX._repair_region
     monkeypatch.setattr(
@@ -314,7 +325,7 @@ def test_widespread_moves_of_an_exact_tree_are_repaired_by_a_partial_search(
         check_every_node(tree)
     assert recomputes == [True, False, False, False, False, True, False, False]
     assert tree.counters.repaired > 0 and len(ids) == 2
-    monkeypatch.setattr(rrtx_module, "_REPAIR_MAX_REGION", 0.0)
+    monkeypatch.setattr(rrtx_repair, "_REPAIR_MAX_REGION", 0.0)
     repaired = tree.counters.repaired
     for _ in range(2):
         apply_event(tree, ("move", 0.4), rng)
@@ -625,8 +636,8 @@ def test_path_parts_are_integrated_on_first_access_only(monkeypatch) -> None:
     """The report's fine integration runs when a path's parts are read, once, not during
     the update (what the tracker calls at 5 Hz)."""
     calls = []
-    evaluate = rrtx_module._path_parts
-    monkeypatch.setattr(rrtx_module, "_path_parts", lambda *a: calls.append(1) or evaluate(*a))
+    evaluate = rrtx_path._path_parts
+    monkeypatch.setattr(rrtx_path, "_path_parts", lambda *a: calls.append(1) or evaluate(*a))
     planner = RRTXReplanner(
         OccupancyGrid(np.zeros((40, 80), np.int8), 0.1), goal=(7.3, 2.0), robot_radius=0.3,
         config=ST_CFG,
@@ -854,7 +865,7 @@ def test_horizon_slack_fits_the_window_to_the_goal() -> None:
     planner = RRTXReplanner(grid, goal=(7.5, 2.0), robot_radius=0.3, config=cfg)
     assert planner.time_horizon == 5.0  # until the first update
     path = planner.update((0.5, 2.0, 0.0), None, 0.0)
-    length, _ = rrtx_module._static_length(grid, np.array([0.5, 2.0]), planner.goal, 0.3,
+    length, _ = rrtx_replanner._static_length(grid, np.array([0.5, 2.0]), planner.goal, 0.3,
                                            "occupied")  # fmt: skip
     assert length > 7.0
     window = 1.5 * length / cfg.v_max
@@ -886,8 +897,8 @@ def test_no_path_reason_names_a_goal_cut_off_on_the_static_map(monkeypatch) -> N
     planner = RRTXReplanner(OccupancyGrid(data, 0.1), goal=(7.5, 2.0), robot_radius=0.3,
                             config=SMALL_CFG)  # fmt: skip
     calls = []
-    search = rrtx_module._static_length
-    monkeypatch.setattr(rrtx_module, "_static_length", lambda *a: calls.append(a) or search(*a))
+    search = rrtx_replanner._static_length
+    monkeypatch.setattr(rrtx_replanner, "_static_length", lambda *a: calls.append(a) or search(*a))
     path = planner.update((0.5, 2.0, 0.0), None, 0.0)
     assert not path.valid
     assert path.stats["reason"].startswith("no path to the goal on the static map")

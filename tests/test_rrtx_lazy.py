@@ -14,10 +14,10 @@ import pytest
 
 from crowdplan.humans import LinearHumanModel, Pedestrians
 from crowdplan.maps.grid import OccupancyGrid
-from crowdplan.planners.rrtx import ROOT, RRTXConfig, RRTXReplanner
+from crowdplan.planners.rrtx import ROOT, PeopleCost, RRTXConfig, RRTXReplanner, SpaceTimeSpace
 from crowdplan.planners.rrtx import lazy as rrtx_lazy
 from crowdplan.planners.rrtx.lazy import _edge_cost, lazy_shortest_paths
-from crowdplan.planners.rrtx.spaces import _QUAD, PeopleCost, SpaceTimeSpace, _scratch
+from crowdplan.planners.rrtx.people_kernel import _QUAD, _scratch
 from tests.test_rrtx import check_every_node, check_tree, drain
 
 HALL = OccupancyGrid(np.zeros((40, 80), np.int8), 0.1, name="hall")
@@ -180,7 +180,7 @@ def test_lazy_module_is_used_by_the_recompute(monkeypatch) -> None:
     calls = []
     search = rrtx_lazy.lazy_shortest_paths
     monkeypatch.setattr(
-        "crowdplan.planners.rrtx.tree.lazy_shortest_paths",
+        "crowdplan.planners.rrtx.repair.lazy_shortest_paths",
         lambda *a, **k: calls.append(1) or search(*a, **k),
     )
     run(dataclasses.replace(CFG, lazy_refresh=False), steps=3)

@@ -1,4 +1,4 @@
-"""The compiled people cost of :mod:`crowdplan.planners.rrtx.spaces` and its shortcuts.
+"""The compiled people cost of :mod:`crowdplan.planners.rrtx.people` and its shortcuts.
 
 The kernel's shortcuts (whole-disc quadrature at half the ``ndtr`` calls, one ``exp`` per
 proxemic maximum) must leave every edge cost within 1e-12 relative of the plain evaluation:
@@ -21,8 +21,9 @@ from scipy.special import chndtr, ndtr
 from crowdplan.costmaps.proxemics import proxemic_cost
 from crowdplan.humans import LinearHumanModel, Pedestrians
 from crowdplan.humans.occupancy import disc_overlap_probability
-from crowdplan.planners.rrtx import spaces as rrtx_spaces
-from crowdplan.planners.rrtx.spaces import _QUAD, PeopleCost, _quadrature
+from crowdplan.planners.rrtx import PeopleCost, people_kernel
+from crowdplan.planners.rrtx import people as rrtx_people
+from crowdplan.planners.rrtx.people_kernel import _QUAD, _quadrature
 
 MODEL = LinearHumanModel(speed="observed", noise="continuous")
 
@@ -177,10 +178,10 @@ def test_isotropic_pairs_beyond_the_first_pass_room_give_the_same_integrals(
     A = np.vstack([A, np.column_stack([at - np.array([0.1, 0.0]), np.full(40, 1.0)])])
     B = np.vstack([B, np.column_stack([at + np.array([0.1, 0.0]), np.full(40, 1.4)])])
     one_pass = pc.integrals(A, B)
-    monkeypatch.setattr(rrtx_spaces, "_ISO_ROWS", 5)
+    monkeypatch.setattr(rrtx_people, "_ISO_ROWS", 5)
     calls = []
-    second = rrtx_spaces._iso_pairs
-    monkeypatch.setattr(rrtx_spaces, "_iso_pairs", lambda *a: calls.append(1) or second(*a))
+    second = rrtx_people._iso_pairs
+    monkeypatch.setattr(rrtx_people, "_iso_pairs", lambda *a: calls.append(1) or second(*a))
     two_passes = pc.integrals(A, B)
     assert calls == [1]  # the room was too small
     assert np.array_equal(one_pass[0], two_passes[0]) and one_pass[0].max() > 0
@@ -195,14 +196,14 @@ def test_isotropic_series_is_scipys_noncentral_chi_square() -> None:
     var = 10 ** rng.uniform(-3, 1, 20000)
     R = rng.uniform(0.3, 1.5, 20000)
     d = rng.uniform(0, 1, 20000) * (R + 9 * np.sqrt(var))
-    got = np.array([rrtx_spaces._iso_probability(a, b, c) for a, b, c in zip(d * d, var, R * R)])
+    got = np.array([people_kernel._iso_probability(a, b, c) for a, b, c in zip(d * d, var, R * R)])
     want = chndtr(R * R / var, 2.0, d * d / var)
     inside = got >= 0
     assert inside.mean() > 0.9
     assert np.all(np.abs(got[inside] - want[inside]) <= 1e-14 + 1e-12 * want[inside])
-    assert np.all((np.maximum(R * R, d * d) / var)[~inside] > 2 * rrtx_spaces._ISO_SERIES_MAX)
-    assert rrtx_spaces._iso_probability(0.0, 1.0, 0.0) == 0.0
-    assert rrtx_spaces._iso_probability(0.0, 1.0, 4.0) == pytest.approx(1 - math.exp(-2), 1e-15)
+    assert np.all((np.maximum(R * R, d * d) / var)[~inside] > 2 * people_kernel._ISO_SERIES_MAX)
+    assert people_kernel._iso_probability(0.0, 1.0, 0.0) == 0.0
+    assert people_kernel._iso_probability(0.0, 1.0, 4.0) == pytest.approx(1 - math.exp(-2), 1e-15)
 
 
 def test_closed_loop_pairs_take_the_whole_disc_shortcut() -> None:

@@ -299,7 +299,7 @@ class _Artists:
 
     def _draw_timed(self, frame: dict[str, Any], t: float) -> None:
         """The replanner's timed path coloured by time ahead; the people's predicted ellipses."""
-        from crowdplan.planners.rrtx.plot import _draw_people
+        from crowdplan.planners.rrtx.plot import draw_people
 
         assert self.timed is not None
         for patch in self._ellipses:
@@ -318,7 +318,7 @@ class _Artists:
         people = frame.get("people")
         if people is not None and len(people):
             before = set(self.ax.patches)
-            _draw_people(self.ax, people, _ELLIPSE_TIMES, (t, t + _TIME_AHEAD), t, _TIME_CMAP)
+            draw_people(self.ax, people, _ELLIPSE_TIMES, (t, t + _TIME_AHEAD), t, _TIME_CMAP)
             # The people's discs are drawn by the animation already; keep the ellipses.
             self._ellipses = [p for p in self.ax.patches if p not in before]
 

@@ -31,7 +31,11 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["EdgeTable", "segments_hit", "subtree_mask"]
+__all__ = ["ROOT", "EdgeTable", "segments_hit", "subtree_mask"]
+
+#: The node every path of the tree runs to: the goal in the plane, the virtual root in
+#: space-time (whose children are the goal nodes).
+ROOT = 0
 
 
 @nb.njit(cache=True, nogil=True, inline="always")

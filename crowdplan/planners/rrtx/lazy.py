@@ -1,14 +1,14 @@
 """Lazy shortest paths to the root: the whole search that costs an edge only when needed.
 
 When people's prediction is refreshed, nearly every edge of a space-time tree changes
-cost, and computing them all (the people-cost kernel, :mod:`crowdplan.planners.rrtx.spaces`)
-was most of an update. But a node's shortest path takes one out-edge, and an edge whose
-travel time alone (a lower bound on its cost: people only add to it) plus the
-cost-to-goal of its end already exceeds the node's best cannot be that edge. So the
-refresh stores each edge's lower bound, marks it *pending* (``EdgeTable.pending``) and
-runs the Dijkstra from the root below, which costs a pending edge only when it is the
-best candidate of the node on top of the heap (lazy evaluation, as in LazyPRM or Lazy
-Weighted A*; here for a whole shortest-path tree):
+cost, and computing them all (the people-cost kernel,
+:mod:`crowdplan.planners.rrtx.people_kernel`) was most of an update. But a node's shortest
+path takes one out-edge, and an edge whose travel time alone (a lower bound on its cost:
+people only add to it) plus the cost-to-goal of its end already exceeds the node's best
+cannot be that edge. So the refresh stores each edge's lower bound, marks it *pending*
+(``EdgeTable.pending``) and runs the Dijkstra from the root below, which costs a pending
+edge only when it is the best candidate of the node on top of the heap (lazy evaluation,
+as in LazyPRM or Lazy Weighted A*; here for a whole shortest-path tree):
 
 * pop node ``x``; if its candidate edge is pending, cost it exactly (the kernel, one edge),
   then take ``x``'s best candidate again among its out-edges to settled nodes (pending
@@ -23,15 +23,14 @@ either way, so the minima are the same, and both give a tie to the successor of 
 id (ties are common in space-time: away from people a cost is a sum of durations, and
 two routes to the same goal node often round to the same double). Every parent edge is
 exact. Edges left pending keep their bound and flag;
-:class:`~crowdplan.planners.rrtx.RRTX` costs them when a node-by-node step could take
-them (``RRTX._resolve``). An edge the compiled evaluator cannot finish (an isotropic pair
+:class:`~crowdplan.planners.rrtx.tree.RRTX` costs them when a node-by-node step could
+take them (``TreeRepair._resolve``). An edge the compiled evaluator cannot finish (an isotropic pair
 beyond the range of its series, which needs scipy's non-central chi-square, or more
 integration pieces than its scratch holds) pauses the search: it is costed in Python
 (``SpaceTimeSpace.edge_costs``) and the search resumes where it stopped.
 
-Measured on the replanning benchmark (``benchmarks/README.md``, session 14): 17-41% of the
-edges a refresh takes are costed (24-25% at 10,000 nodes with 20 people), and the refresh
-runs 1.7-2.8x faster.
+On the replanning benchmark a refresh costs 17-41% of the edges it takes and runs
+1.7-2.8x faster (``docs/design/rrtx.md``, "Lazy refresh").
 """
 
 from __future__ import annotations
@@ -43,13 +42,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.planners.rrtx.graph import EdgeTable, _new_heap, _pop, _push_or_lower
-from crowdplan.planners.rrtx.spaces import (
-    _QUAD,
-    SpaceTimeSpace,
-    _add_sample,
-    _edge_pass,
-    _scratch,
-)
+from crowdplan.planners.rrtx.people_kernel import _QUAD, _add_sample, _edge_pass, _scratch
+from crowdplan.planners.rrtx.spaces import SpaceTimeSpace
 
 
 @nb.njit(cache=True, nogil=True)
@@ -105,7 +99,7 @@ def _lazy_settle(indptr, tails, cost, pending, out_ptr, heads, pos, X, dist, suc
                  settled, heap_d, heap_v, where, size, P, par, quad, cost_dt, w_pred, w_prox,
                  sensitive, evaluated, buf, retake_top):  # fmt: skip
     """Dijkstra's loop (:func:`~crowdplan.planners.rrtx.graph._settle`) with pending edges
-    at their lower bounds, costed when on top (module notes). Returns ``(size, k)``: ``k``
+    at their lower bounds, costed when on top (module docstring). Returns ``(size, k)``: ``k``
     -1 when done, else the edge (position) Python must cost before resuming with
     ``retake_top``."""
     work, cache = _scratch(P.shape[0], par, quad)
@@ -147,7 +141,7 @@ def lazy_shortest_paths(
     max_dt: float,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], int]:
     """What :meth:`EdgeTable.shortest_paths` gives on the exact costs, costing only the
-    pending edges that could be a node's best (module notes); those are stored in
+    pending edges that could be a node's best (module docstring); those are stored in
     ``edges`` as exact. Returns ``(dist, succ, edges costed)``.
 
     ``X`` holds the node states (row ``i`` node ``i``), ``space`` the people cost of the

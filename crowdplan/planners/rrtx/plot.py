@@ -36,7 +36,7 @@ from crowdplan.plotting import covariance_ellipse, plot_map
 if TYPE_CHECKING:
     from crowdplan.planners.rrtx import RRTX, TimedPath
 
-__all__ = ["plot_rrtx_frame"]
+__all__ = ["draw_people", "plot_rrtx_frame"]
 
 
 def plot_rrtx_frame(
@@ -74,7 +74,7 @@ def plot_rrtx_frame(
     if robot_radius > 0:
         ax.add_patch(Circle(pts[0], robot_radius, fill=False, color="tab:green", lw=1))
     if people is not None and len(people):
-        _draw_people(ax, people, ellipse_times, (norm_lo, norm_hi), t, cmap)
+        draw_people(ax, people, ellipse_times, (norm_lo, norm_hi), t, cmap)
     if not path.valid:
         ax.text(0.02, 0.95, "no path: holding", transform=ax.transAxes, color="tab:red")
     return fig
@@ -88,7 +88,7 @@ def _draw_tree(ax: Axes, tree: RRTX) -> None:
     ax.add_collection(LineCollection(segs, colors="0.6", linewidths=0.4, alpha=0.5))
 
 
-def _draw_people(
+def draw_people(
     ax: Axes,
     people: Pedestrians,
     ahead: tuple[float, ...],
@@ -96,6 +96,9 @@ def _draw_people(
     t: float,
     cmap: str,
 ) -> None:
+    """Draw each person's disc and 2-sigma predicted ellipses ``ahead`` seconds after ``t``
+    on ``ax``, coloured by their absolute time on the scale ``clim`` of colour map ``cmap``
+    (the linear model the replanner uses)."""
     pred = LinearHumanModel(speed="observed", noise="continuous").predict(
         people, times=np.asarray(ahead, dtype=float)
     )

@@ -1,0 +1,257 @@
+"""The settings of RRTX: one flat, user-facing :class:`RRTXConfig`.
+
+Users, ``make_planner("rrtx", **fields)``, the navigator's closed-loop rules and experiment
+files all name :class:`RRTXConfig`'s fields; it validates them once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+from crowdplan.core import InvalidArgument
+
+__all__ = ["RRTXConfig"]
+
+
+@dataclass(frozen=True)
+class RRTXConfig:
+    """Parameters of RRTX and of its replanner.
+
+    Parameters
+    ----------
+    epsilon : float
+        Consistency threshold (cost units: m in the plane, s in space-time).
+    orphan_threshold : float or None
+        Parent-edge rise that orphans a node (None: ``epsilon``).
+    recompute_fraction : float or None
+        A repair batch that leaves at least this fraction of the live nodes orphaned or
+        queued is finished by one shortest-path computation over the whole graph instead
+        of ``propagateDescendants`` and ``reduceInconsistency`` (design notes, "Widespread
+        changes"); None: always repaired node by node.
+    lazy_refresh : bool
+        With ``recompute_fraction`` set, a refresh of the people prediction that takes at
+        least that fraction of the edges stores their travel times (lower bounds) instead
+        of their costs and finishes with a search that costs only the edges that could be
+        a node's best (design notes, "Lazy refresh"; :mod:`crowdplan.planners.rrtx.lazy`).
+        False: every edge taken is costed.
+    delta : float
+        Saturation (steer) distance and largest ball radius, key units (m).
+    gamma : float or None
+        Ball constant; None: ``1.1 (2 (1 + 1/d))^(1/d) (mu / zeta_d)^(1/d)``.
+    max_nodes : int
+        No more samples are added beyond this many live nodes.
+    v_max : float
+        Top speed, m/s (space-time).
+    time_horizon : float
+        Time window of space-time planning, s: the goal must be reached by ``t + time_horizon``
+        (at least; see ``horizon_slack``).
+    horizon_slack : float or None
+        :class:`RRTXReplanner` (and the one-shot ``"xyt"`` plan) widens the window at the
+        first update to ``horizon_slack * L / v_max`` when that is longer, ``L`` the static
+        map's shortest path from the robot to the goal (grid A*); None (default): the
+        window is ``time_horizon``. See "Window fitted to the goal" in the design notes.
+    goal_dt : float
+        Spacing of the goal nodes in time, s.
+    prediction_horizon : float
+        People are predicted this far; later times use the last prediction, s.
+    prediction_fade : float
+        Past the prediction horizon the people terms fade linearly to 0 over this many
+        seconds (``0``: cut at the horizon; ``inf``: the frozen last prediction weighs
+        for ever). See "People beyond the prediction horizon" in the design notes.
+    prediction_tolerance, prediction_max_age : float
+        The replanner keeps its previous people prediction (and so recomputes no edge)
+        while every person's mean stays within ``prediction_tolerance`` m of a fresh
+        prediction's and the kept one is at most ``prediction_max_age`` s old; ``0``
+        tolerance refreshes at every call. See "Keeping a prediction" in the design notes.
+    standing_max_std : float
+        Cap on a standing person's predicted standard deviation, m (``inf``: the model's,
+        which grows without bound). See "Standing people" in the design notes.
+    people_max_std : float
+        Cap on every person's predicted standard deviation per axis, m (``inf``: the
+        model's). See "People beyond the prediction horizon" in the design notes.
+    commit_margin : float or None
+        Commitment of the replanner (design notes, "Commitment"): the previous path,
+        re-timed from the robot's pose and costed under the current prediction, is kept
+        unless the tree's path is cheaper by more than this many seconds. ``None``
+        (default): every update returns the tree's path.
+    join_path : bool
+        The returned path goes from the robot's pose straight to the node of its tree path
+        that minimises the cost of that motion plus the node's ``lmc`` (design notes,
+        "Joining the path"); False (default): to ``v_bot``.
+    cost_dt : float
+        Integration step of the people costs along an edge while planning, s.
+    report_dt : float
+        Integration step of the returned path's cost parts, s (finer, and with no
+        probability floor, so the reported parts are the model's integrals).
+    prediction_weight, proxemic_weight : float
+        Weights (s per s) of the collision-probability and proxemic integrals.
+    probability_floor, proxemic_cutoff : float
+        Truncations of :class:`~crowdplan.planners.rrtx.spaces.PeopleCost`.
+    initial_samples, samples_per_update : int
+        Samples drawn by the first and by each later :meth:`RRTXReplanner.update`.
+    replan_rate : float
+        Rate at which the simulator is expected to call ``update``, Hz (documentation
+        and default of the simulator's wiring; the planner itself is driven by calls).
+    reach_tolerance : float
+        Distance (m) at which the robot counts as having reached its target node.
+    goal_tolerance : float
+        Within this distance (m) of the goal the replanner returns the last leg only.
+    start_snap : float
+        A pose that is not free for the planning radius but lies within this distance (m)
+        of a free position (and whose own cell is free) is connected from the nearest such
+        position; the returned path starts at the pose (design notes, "A pose near a
+        wall"). ``0`` disables it.
+    seed_straight : bool
+        Off by default. Each replanner update inserts the top-speed straight line from the
+        robot to the goal, when it is free on the map, as a chain of states (design notes,
+        "Seeding the lower face").
+    join_turn_rate : float or None
+        With ``join_path``, each candidate of the join also pays the time to turn the chair
+        in place from its heading to the direction of the direct motion at this rate (rad/s;
+        design notes, "Joining the path"); None (default): no heading term.
+    retime_speeds : tuple of float
+        Fractions of ``v_max``: the replanner also offers the tree's path and the committed
+        one driven along the same route at each of these uniform speeds from the pose, and
+        returns the cheapest under the prediction (design notes, "Re-timing the route");
+        ``()`` (default): as they are.
+    cone_bias : float
+        Fraction of the samples drawn on the lower face of the robot's reachable cone in
+        (x, y, t) instead of from the space's sampler (design notes, "Sampling the robot's
+        cone"); ``0`` (default): none, and the generator's stream is the former one.
+    cone_slack : float
+        A cone sample at distance ``d`` from the robot gets the time
+        ``t_robot + d / v_max (1 + cone_slack u)``, ``u`` uniform in [0, 1).
+    cone_prune : float or None
+        Each replanner update deletes the nodes the robot can no longer reach, by more
+        than this many metres at ``v_max`` (design notes, "Sampling the robot's cone");
+        None (default): kept until their time passes.
+    space : {"xy", "xyt"}
+        State space of the one-shot :meth:`RRTXPlanner.plan`.
+    seed : int
+        Seed of the replanner's generator (``plan`` uses ``problem.seed``).
+    """
+
+    epsilon: float = 0.05
+    orphan_threshold: float | None = None
+    recompute_fraction: float | None = None
+    lazy_refresh: bool = True
+    delta: float = 1.5
+    gamma: float | None = None
+    max_nodes: int = 3000
+    v_max: float = 0.55
+    time_horizon: float = 60.0
+    horizon_slack: float | None = None
+    goal_dt: float = 1.0
+    prediction_horizon: float = 5.0
+    prediction_fade: float = 1.0
+    prediction_tolerance: float = 0.1
+    prediction_max_age: float = 0.6
+    standing_max_std: float = math.inf
+    people_max_std: float = math.inf
+    commit_margin: float | None = None
+    join_path: bool = False
+    cost_dt: float = 0.2
+    report_dt: float = 0.01
+    prediction_weight: float = 10.0
+    proxemic_weight: float = 1.0
+    probability_floor: float = 1e-4
+    proxemic_cutoff: float = 1e-3
+    initial_samples: int = 1500
+    samples_per_update: int = 100
+    replan_rate: float = 5.0
+    reach_tolerance: float = 0.15
+    goal_tolerance: float = 0.2
+    start_snap: float = 0.3
+    seed_straight: bool = False
+    join_turn_rate: float | None = None
+    retime_speeds: tuple[float, ...] = ()
+    cone_bias: float = 0.0
+    cone_slack: float = 0.3
+    cone_prune: float | None = None
+    space: Literal["xy", "xyt"] = "xy"
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        positive = ("delta", "v_max", "time_horizon", "goal_dt", "prediction_horizon", "cost_dt")
+        positive += ("prediction_max_age",)
+        for name in (*positive, "report_dt", "replan_rate", "reach_tolerance", "goal_tolerance"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise InvalidArgument(f"RRTXConfig.{name} must be > 0, got {value!r}")
+        names = ("epsilon", "prediction_weight", "proxemic_weight", "prediction_tolerance")
+        for name in (*names, "start_snap"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InvalidArgument(f"RRTXConfig.{name} must be >= 0, got {value!r}")
+        if not (isinstance(self.prediction_fade, int | float) and self.prediction_fade >= 0):
+            raise InvalidArgument(
+                f"RRTXConfig.prediction_fade must be >= 0 (inf: no fade), "
+                f"got {self.prediction_fade!r}"
+            )
+        if not (isinstance(self.standing_max_std, int | float) and self.standing_max_std > 0):
+            raise InvalidArgument(
+                f"RRTXConfig.standing_max_std must be > 0 (inf: uncapped), "
+                f"got {self.standing_max_std!r}"
+            )
+        if not (isinstance(self.people_max_std, int | float) and self.people_max_std > 0):
+            raise InvalidArgument(
+                f"RRTXConfig.people_max_std must be > 0 (inf: uncapped), "
+                f"got {self.people_max_std!r}"
+            )
+        if self.commit_margin is not None and not (
+            isinstance(self.commit_margin, int | float)
+            and math.isfinite(self.commit_margin)
+            and self.commit_margin >= 0
+        ):
+            raise InvalidArgument(
+                f"RRTXConfig.commit_margin must be None or a finite value >= 0 s, "
+                f"got {self.commit_margin!r}"
+            )
+        rate = self.join_turn_rate
+        if rate is not None and not (isinstance(rate, int | float) and 0 < rate < math.inf):
+            raise InvalidArgument(
+                f"RRTXConfig.join_turn_rate must be None or finite and > 0 rad/s, got {rate!r}"
+            )
+        speeds = self.retime_speeds
+        if isinstance(speeds, list):  # from a TOML or JSON file: stored as a tuple
+            speeds = tuple(speeds)
+            object.__setattr__(self, "retime_speeds", speeds)
+        if not isinstance(speeds, tuple) or not all(
+            isinstance(f, int | float) and 0 < f <= 1 for f in speeds
+        ):
+            raise InvalidArgument(
+                f"RRTXConfig.retime_speeds must be a tuple of fractions in (0, 1], got {speeds!r}"
+            )
+        if not (isinstance(self.cone_bias, int | float) and 0 <= self.cone_bias <= 1):
+            raise InvalidArgument(f"RRTXConfig.cone_bias must be in [0, 1], got {self.cone_bias!r}")
+        if not (isinstance(self.cone_slack, int | float) and 0 <= self.cone_slack < math.inf):
+            raise InvalidArgument(
+                f"RRTXConfig.cone_slack must be finite and >= 0, got {self.cone_slack!r}"
+            )
+        if self.cone_prune is not None and not (
+            isinstance(self.cone_prune, int | float) and 0 <= self.cone_prune < math.inf
+        ):
+            raise InvalidArgument(
+                f"RRTXConfig.cone_prune must be None or finite and >= 0 m, got {self.cone_prune!r}"
+            )
+        if self.orphan_threshold is not None and not self.orphan_threshold >= 0:
+            raise InvalidArgument(f"orphan_threshold must be >= 0, got {self.orphan_threshold!r}")
+        frac = self.recompute_fraction
+        if frac is not None and not (isinstance(frac, int | float) and 0 <= frac <= 1):
+            raise InvalidArgument(
+                f"RRTXConfig.recompute_fraction must be None or in [0, 1], got {frac!r}"
+            )
+        slack = self.horizon_slack
+        if slack is not None and not (isinstance(slack, int | float) and 1 <= slack < math.inf):
+            raise InvalidArgument(
+                f"RRTXConfig.horizon_slack must be None or finite and >= 1, got {slack!r}"
+            )
+        if self.gamma is not None and not self.gamma > 0:
+            raise InvalidArgument(f"gamma must be > 0, got {self.gamma!r}")
+        for name in ("max_nodes", "initial_samples", "samples_per_update"):
+            if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 0:
+                raise InvalidArgument(f"RRTXConfig.{name} must be a whole number >= 0")
+        if self.space not in ("xy", "xyt"):
+            raise InvalidArgument(f"space must be 'xy' or 'xyt', got {self.space!r}")
