@@ -1,23 +1,52 @@
-"""The settings of RRTX: one flat, user-facing :class:`RRTXConfig`.
+"""The settings of RRTX: one flat, user-facing :class:`RRTXConfig`, and a small config per role.
 
 Users, ``make_planner("rrtx", **fields)``, the navigator's closed-loop rules and experiment
-files all name :class:`RRTXConfig`'s fields; it validates them once.
+files all name :class:`RRTXConfig`'s fields, and it validates them. Each part of RRTX reads
+only the fields of its role, from a small frozen config that :class:`RRTXConfig` builds:
+
+=======================  ==============================================================
+:class:`TreeConfig`      the tree (:class:`~crowdplan.planners.rrtx.tree.RRTX`): consistency,
+                         repair, growth, cone sampling (:meth:`RRTXConfig.tree_config`)
+:class:`CostConfig`      the space-time cost: plan speed, weights, how people are predicted
+                         and integrated (:meth:`RRTXConfig.cost_config`)
+:class:`ReplanConfig`    the replanner's policy: window, samples per update, prediction
+                         keeping, start snap, join, re-timing, commitment, seeding, pruning
+                         (:meth:`RRTXConfig.replan_config`)
+=======================  ==============================================================
+
+``space`` belongs to the one-shot planner alone. A small config takes the field names of
+:class:`RRTXConfig` and is validated by its rules (the same messages).
+
+Examples
+--------
+>>> cfg = RRTXConfig(delta=0.8, v_max=0.5, commit_margin=1.0)
+>>> cfg.tree_config().delta, cfg.cost_config().v_max, cfg.replan_config().commit_margin
+(0.8, 0.5, 1.0)
+>>> TreeConfig(**{**vars(cfg.tree_config()), "delta": -1.0})
+Traceback (most recent call last):
+...
+crowdplan.core.InvalidArgument: RRTXConfig.delta must be > 0, got -1.0
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, TypeVar
 
 from crowdplan.core import InvalidArgument
 
-__all__ = ["RRTXConfig"]
+__all__ = ["CostConfig", "RRTXConfig", "ReplanConfig", "TreeConfig"]
 
 
 @dataclass(frozen=True)
 class RRTXConfig:
-    """Parameters of RRTX and of its replanner.
+    """Parameters of RRTX and of its replanner, in one flat set.
+
+    Each field belongs to the tree, the cost or the replanner's policy (``space`` to the
+    one-shot planner); :meth:`tree_config`, :meth:`cost_config` and :meth:`replan_config`
+    give each role its part.
 
     Parameters
     ----------
@@ -255,3 +284,113 @@ class RRTXConfig:
                 raise InvalidArgument(f"RRTXConfig.{name} must be a whole number >= 0")
         if self.space not in ("xy", "xyt"):
             raise InvalidArgument(f"space must be 'xy' or 'xyt', got {self.space!r}")
+
+    def tree_config(self) -> TreeConfig:
+        """The fields the tree reads."""
+        return _part(TreeConfig, self)
+
+    def cost_config(self) -> CostConfig:
+        """The fields of the space-time cost and of the people prediction."""
+        return _part(CostConfig, self)
+
+    def replan_config(self) -> ReplanConfig:
+        """The fields of the replanner's policy."""
+        return _part(ReplanConfig, self)
+
+
+@dataclass(frozen=True)
+class _Part:
+    """A role's part of :class:`RRTXConfig`: the same field names, meaning and rules."""
+
+    def __post_init__(self) -> None:
+        # One set of rules and messages: those of the flat config with these fields.
+        RRTXConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+
+
+@dataclass(frozen=True)
+class TreeConfig(_Part):
+    """What the RRTX tree reads (:class:`RRTXConfig` has each field's meaning).
+
+    ``epsilon``, ``orphan_threshold``, ``recompute_fraction`` and ``lazy_refresh`` rule the
+    repair; ``delta``, ``gamma`` and ``max_nodes`` the growth; ``reach_tolerance`` when the
+    robot has reached its target node; ``cone_bias`` and ``cone_slack`` the samples on the
+    robot's cone (at the space's ``v_max``).
+    """
+
+    epsilon: float
+    orphan_threshold: float | None
+    recompute_fraction: float | None
+    lazy_refresh: bool
+    delta: float
+    gamma: float | None
+    max_nodes: int
+    reach_tolerance: float
+    cone_bias: float
+    cone_slack: float
+
+
+@dataclass(frozen=True)
+class CostConfig(_Part):
+    """The space-time cost (:class:`RRTXConfig` has each field's meaning).
+
+    ``v_max``, ``prediction_weight`` and ``proxemic_weight`` make the
+    :class:`~crowdplan.planners.rrtx.spaces.SpaceTimeSpace`; the others the
+    :class:`~crowdplan.planners.rrtx.people.PeopleCost` of each prediction
+    (:meth:`~crowdplan.planners.rrtx.people.PeopleCost.from_config`), ``report_dt`` the
+    finer one a returned path's parts are integrated with.
+    """
+
+    v_max: float
+    prediction_weight: float
+    proxemic_weight: float
+    prediction_horizon: float
+    prediction_fade: float
+    standing_max_std: float
+    people_max_std: float
+    cost_dt: float
+    report_dt: float
+    probability_floor: float
+    proxemic_cutoff: float
+
+
+@dataclass(frozen=True)
+class ReplanConfig(_Part):
+    """The replanner's policy (:class:`RRTXConfig` has each field's meaning).
+
+    The window (``time_horizon``, ``horizon_slack``, ``goal_dt``), the samples per update
+    (``initial_samples``, ``samples_per_update``, at ``replan_rate``), keeping a prediction
+    (``prediction_tolerance``, ``prediction_max_age``), the start snap, joining, re-timing,
+    commitment, seeding and cone pruning, the goal's tolerance, the generator's ``seed``,
+    and ``v_max``, the plan speed those rules time the path with.
+    """
+
+    v_max: float
+    time_horizon: float
+    horizon_slack: float | None
+    goal_dt: float
+    initial_samples: int
+    samples_per_update: int
+    replan_rate: float
+    prediction_tolerance: float
+    prediction_max_age: float
+    goal_tolerance: float
+    start_snap: float
+    commit_margin: float | None
+    join_path: bool
+    join_turn_rate: float | None
+    retime_speeds: tuple[float, ...]
+    seed_straight: bool
+    cone_prune: float | None
+    seed: int
+
+    def __post_init__(self) -> None:
+        if isinstance(self.retime_speeds, list):  # as RRTXConfig stores it
+            object.__setattr__(self, "retime_speeds", tuple(self.retime_speeds))
+        super().__post_init__()
+
+
+_P = TypeVar("_P", bound=_Part)
+
+
+def _part(kind: type[_P], cfg: RRTXConfig) -> _P:
+    return kind(**{f.name: getattr(cfg, f.name) for f in dataclasses.fields(kind)})

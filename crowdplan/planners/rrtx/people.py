@@ -34,6 +34,7 @@ from crowdplan.core import InvalidArgument
 from crowdplan.costmaps.proxemics import PersonalSpace
 from crowdplan.humans.prediction import LinearHumanModel
 from crowdplan.humans.state import Pedestrians
+from crowdplan.planners.rrtx.config import CostConfig
 from crowdplan.planners.rrtx.people_kernel import (
     _PX,
     _PY,
@@ -141,6 +142,27 @@ class PeopleCost:
             raise InvalidArgument("cost_dt and horizon must be > 0")
         if not (0 <= self.probability_floor < 1 and 0 <= self.proxemic_cutoff < 1):
             raise InvalidArgument("probability_floor and proxemic_cutoff must be in [0, 1)")
+
+    @classmethod
+    def from_config(
+        cls, people: Pedestrians, t0: float, robot_radius: float, config: CostConfig
+    ) -> PeopleCost:
+        """The people cost of ``people`` observed at ``t0`` with the prediction and
+        integration settings of ``config`` (the replanner's; the linear model with observed
+        speed and continuous noise)."""
+        return cls(
+            people,
+            t0=t0,
+            robot_radius=robot_radius,
+            horizon=config.prediction_horizon,
+            fade=config.prediction_fade,
+            standing_max_std=config.standing_max_std,
+            max_std=config.people_max_std,
+            cost_dt=config.cost_dt,
+            probability_floor=config.probability_floor,
+            proxemic_cutoff=config.proxemic_cutoff,
+            model=LinearHumanModel(speed="observed", noise="continuous"),
+        )
 
     # -- per-person geometry -------------------------------------------------
     def _frames(self) -> tuple[NDArray, NDArray, NDArray]:

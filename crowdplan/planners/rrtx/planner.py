@@ -71,14 +71,14 @@ class RRTXPlanner:
             space: PlaneSpace | SpaceTimeSpace = PlaneSpace(
                 problem.grid, problem.robot_radius, problem.unknown, cost_layer=problem.cost
             )
-            tree = RRTX(space, goal, cfg, rng)
+            tree = RRTX(space, goal, cfg.tree_config(), rng)
             pose = start.copy()
         else:
             window = cfg.time_horizon
             if cfg.horizon_slack is not None:  # no static path: RRTX says so below
                 length, _ = _static_length(problem.grid, start, goal, problem.robot_radius,
                                            problem.unknown)  # fmt: skip
-                window = _window(cfg, length)
+                window = _window(cfg.replan_config(), length)
             space = SpaceTimeSpace(
                 problem.grid,
                 problem.robot_radius,
@@ -89,7 +89,7 @@ class RRTXPlanner:
                 start_xy=start,
                 goal_xy=goal,
             )
-            tree = RRTX(space, None, cfg, rng)
+            tree = RRTX(space, None, cfg.tree_config(), rng)
             for tk in np.arange(cfg.goal_dt, window + 1e-9, cfg.goal_dt):
                 tree.insert_goal_node([goal[0], goal[1], float(tk)])
             pose = np.array([start[0], start[1], 0.0])

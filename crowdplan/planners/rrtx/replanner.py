@@ -35,11 +35,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import GoalOccupied, InvalidArgument, PlanningError
-from crowdplan.humans.prediction import LinearHumanModel
 from crowdplan.humans.state import Pedestrians
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 from crowdplan.planners.base import Problem
-from crowdplan.planners.rrtx.config import RRTXConfig
+from crowdplan.planners.rrtx.config import ReplanConfig, RRTXConfig
 from crowdplan.planners.rrtx.path import TimedPath, _path_from_states
 from crowdplan.planners.rrtx.people import PeopleCost
 from crowdplan.planners.rrtx.people_kernel import _FWALK as _PROX_WALK_COLUMN
@@ -77,6 +76,10 @@ class RRTXReplanner:
     robot_radius : float
         Radius of the robot's disc, m.
     config : RRTXConfig
+        The flat settings, kept as :attr:`cfg`. The replanner's rules read its policy part
+        (:attr:`policy`, :meth:`RRTXConfig.replan_config`), the space and the people cost
+        their part (:attr:`costs`, :meth:`RRTXConfig.cost_config`), and the tree is given
+        :meth:`RRTXConfig.tree_config`.
 
     Notes
     -----
@@ -109,16 +112,18 @@ class RRTXReplanner:
         config: RRTXConfig | None = None,
     ) -> None:
         self.cfg = config or RRTXConfig(space="xyt")
+        self.policy = self.cfg.replan_config()
+        self.costs = self.cfg.cost_config()
         self.grid = grid
         self.goal = np.asarray(goal, dtype=float).reshape(-1)[:2].copy()
         self.robot_radius = float(robot_radius)
-        self.rng = np.random.default_rng(self.cfg.seed)
+        self.rng = np.random.default_rng(self.policy.seed)
         self.space = SpaceTimeSpace(
             grid,
             robot_radius,
-            v_max=self.cfg.v_max,
-            prediction_weight=self.cfg.prediction_weight,
-            proxemic_weight=self.cfg.proxemic_weight,
+            v_max=self.costs.v_max,
+            prediction_weight=self.costs.prediction_weight,
+            proxemic_weight=self.costs.proxemic_weight,
             goal_xy=self.goal,
         )
         if not self.space.state_free(np.array([*self.goal, 0.0])):
@@ -134,30 +139,18 @@ class RRTXReplanner:
         self._heading: float | None = None  # the chair's yaw at the last update
         #: The time window in use, s: ``config.time_horizon``, or wider from the first
         #: update on with ``config.horizon_slack``.
-        self.time_horizon = self.cfg.time_horizon
+        self.time_horizon = self.policy.time_horizon
         # The static map's shortest path from a pose: (pose, length or None, why none).
         self._static: tuple[NDArray[np.float64], float | None, str] | None = None
 
     def _people_cost(self, people: Pedestrians | None, t: float) -> PeopleCost | None:
         if people is None or len(people) == 0:
             return None
-        return PeopleCost(
-            people,
-            t0=t,
-            robot_radius=self.robot_radius,
-            horizon=self.cfg.prediction_horizon,
-            fade=self.cfg.prediction_fade,
-            standing_max_std=self.cfg.standing_max_std,
-            max_std=self.cfg.people_max_std,
-            cost_dt=self.cfg.cost_dt,
-            probability_floor=self.cfg.probability_floor,
-            proxemic_cutoff=self.cfg.proxemic_cutoff,
-            model=LinearHumanModel(speed="observed", noise="continuous"),
-        )
+        return PeopleCost.from_config(people, t, self.robot_radius, self.costs)
 
     def _add_goal_nodes(self, t: float) -> None:
         assert self.tree is not None
-        step = self.cfg.goal_dt
+        step = self.policy.goal_dt
         first = max(self._last_goal_t + step, math.ceil(t / step) * step)
         for tk in np.arange(first, t + self.time_horizon + 1e-9, step):
             self.tree.insert_goal_node([self.goal[0], self.goal[1], float(tk)])
@@ -212,8 +205,8 @@ class RRTXReplanner:
             raise InvalidArgument(
                 f"people must be a Pedestrians (or None), got {type(people).__name__}"
             )
-        if self.tree is None and self.cfg.horizon_slack is not None:
-            self.time_horizon = _window(self.cfg, self._static_path(pose[:2])[0])
+        if self.tree is None and self.policy.horizon_slack is not None:
+            self.time_horizon = _window(self.policy, self._static_path(pose[:2])[0])
         sp = self.space
         sp.t_now, sp.t_max, sp.start_xy = float(t), float(t) + self.time_horizon, pose[:2]
         before = _counts(self.tree)
@@ -221,14 +214,14 @@ class RRTXReplanner:
         refreshed = True
         if self.tree is None:
             sp.people_cost = fresh
-            self.tree = RRTX(sp, None, self.cfg, self.rng)
+            self.tree = RRTX(sp, None, self.cfg.tree_config(), self.rng)
             self._add_goal_nodes(t)
             self.tree.set_robot(pose)
-            samples = self.cfg.initial_samples
+            samples = self.policy.initial_samples
         else:
             self.tree.prune_before(float(t))
-            if self.cfg.cone_prune is not None:
-                self.tree.prune_unreachable(pose, self.cfg.cone_prune)
+            if self.policy.cone_prune is not None:
+                self.tree.prune_unreachable(pose, self.policy.cone_prune)
             self._add_goal_nodes(t)
             old = sp.people_cost
             refreshed = not self.prediction_still_holds(old, fresh, t)
@@ -243,12 +236,12 @@ class RRTXReplanner:
                 )
                 if old is not None or fresh is not None:
                     self.tree.refresh_people_costs(boxes)
-            samples = self.cfg.samples_per_update
+            samples = self.policy.samples_per_update
         tree = self.tree
         start = self._snap(pose)
         tree.set_robot(start)
         t_grow = time.perf_counter()
-        seeded = self._seed_straight(start) if self.cfg.seed_straight else 0
+        seeded = self._seed_straight(start) if self.policy.seed_straight else 0
         tree.grow(samples)
         tree.set_robot(start)
         self.updates += 1
@@ -271,7 +264,7 @@ class RRTXReplanner:
         if states is not None and start is pose:
             states, cost = self.fastest_timing(states, stats, "new")
         # A snapped start's first leg is inside the margin by design: no comparison then.
-        if states is not None and self.cfg.commit_margin is not None and start is pose:
+        if states is not None and self.policy.commit_margin is not None and start is pose:
             states = self._commit(pose, states, stats, cost)
         self._committed = states
         return self._result(pose, stats, start, states)
@@ -280,10 +273,10 @@ class RRTXReplanner:
         """The tree's path from ``pose`` as states (None: no path, or the final leg)."""
         tree = self.tree
         assert tree is not None
-        if tree.v_bot < 0 or np.hypot(*(pose[:2] - self.goal)) <= self.cfg.goal_tolerance:
+        if tree.v_bot < 0 or np.hypot(*(pose[:2] - self.goal)) <= self.policy.goal_tolerance:
             return None
         nodes = np.array(tree.tree_path(tree.v_bot), dtype=np.int64)
-        if start is pose and self.cfg.join_path:
+        if start is pose and self.policy.join_path:
             nodes = nodes[self.join_index(pose, nodes) :]
         head = pose[None] if start is pose else np.vstack([pose, start])
         return np.vstack([head, tree.X[nodes]])
@@ -303,7 +296,7 @@ class RRTXReplanner:
         """Time to turn in place from the chair's heading (the last ``update``'s
         ``robot_state[2]``) towards each target at ``join_turn_rate``; zeros without a
         rate or a heading (design notes, "Joining the path")."""
-        rate, heading = self.cfg.join_turn_rate, self._heading
+        rate, heading = self.policy.join_turn_rate, self._heading
         if rate is None or heading is None or len(targets) == 0:
             return np.zeros(len(targets))
         d = targets[:, :2] - pose[:2]
@@ -325,7 +318,7 @@ class RRTXReplanner:
         if len(rest) == 0:
             return None
         gap = float(np.hypot(*(rest[0, :2] - pose[:2])))
-        late = gap / self.cfg.v_max - (rest[0, 2] - pose[2])
+        late = gap / self.policy.v_max - (rest[0, 2] - pose[2])
         if late > 0:
             rest = rest.copy()
             rest[:, 2] += late * (1.0 + 1e-9) + 1e-9  # a hair slower: admissible
@@ -364,7 +357,7 @@ class RRTXReplanner:
             return None
         along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(P, axis=0).T))])
         # A hair slower than the speed, so every leg is admissible despite rounding.
-        t = states[0, 2] + along / (fraction * self.cfg.v_max) * (1.0 + 1e-9)
+        t = states[0, 2] + along / (fraction * self.policy.v_max) * (1.0 + 1e-9)
         t[1:] += 1e-9 * np.arange(1, len(t))
         return np.column_stack([P, t])
 
@@ -375,10 +368,10 @@ class RRTXReplanner:
         (exact costs under the prediction in use; ``stats[name + "_retimed"]`` says which
         fraction won, 0 for the path as it was), and its cost (None, not computed,
         without ``retime_speeds``)."""
-        if not self.cfg.retime_speeds:
+        if not self.policy.retime_speeds:
             return states, None
         best, best_cost, won = states, self.path_cost(states), 0.0
-        for f in self.cfg.retime_speeds:
+        for f in self.policy.retime_speeds:
             cand = self.retimed_at(states, f)
             if cand is None:
                 continue
@@ -409,7 +402,7 @@ class RRTXReplanner:
         if new_cost is None:
             new_cost = self.path_cost(states)
         old = self.retimed_previous(pose)
-        if old is not None and self.cfg.join_path:
+        if old is not None and self.policy.join_path:
             old = self.join_states(old)
         old_cost = INF
         if old is not None:
@@ -417,8 +410,8 @@ class RRTXReplanner:
             old_cost = self.path_cost(old) if known is None else known
         stats.update(committed=False, new_cost=new_cost, previous_cost=old_cost)
         if old is not None and math.isfinite(old_cost):
-            assert self.cfg.commit_margin is not None
-            if not new_cost < old_cost - self.cfg.commit_margin:
+            assert self.policy.commit_margin is not None
+            if not new_cost < old_cost - self.policy.commit_margin:
                 stats["committed"] = True
                 return old
         return states
@@ -426,19 +419,19 @@ class RRTXReplanner:
     def _seed_straight(self, start: NDArray) -> int:
         """Insert the top-speed straight line from ``start`` to the goal as a chain of states
         (design notes, "Seeding the lower face"); returns how many were inserted."""
-        tree, sp, cfg = self.tree, self.space, self.cfg
+        tree, sp, cfg = self.tree, self.space, self.policy
         assert tree is not None
         d = float(np.hypot(*(self.goal - start[:2])))
         if d <= cfg.goal_tolerance or start[2] + d / cfg.v_max > sp.t_max:
             return 0
-        if tree.n_alive >= cfg.max_nodes + 1:
+        if tree.n_alive >= tree.cfg.max_nodes + 1:
             return 0
         if not sp.checker.segments_free(start[None, :2], self.goal[None, :2])[0]:
             return 0
         r = tree.radius()
         spacing = 0.7 * r / math.sqrt(2.0)  # key length of a top-speed hop of this length
         k = max(math.ceil(d / spacing), 1)
-        room = cfg.max_nodes + 1 - tree.n_alive
+        room = tree.cfg.max_nodes + 1 - tree.n_alive
         inserted = 0
         for j in range(k - 1, 0, -1):  # from the goal end: each state finds the next one
             if inserted >= room:
@@ -459,7 +452,7 @@ class RRTXReplanner:
     def _snap(self, pose: NDArray) -> NDArray[np.float64]:
         """The state to plan from: ``pose`` if free, else the nearest free position within
         ``start_snap`` at ``t + distance / v_max`` (design notes, "A pose near a wall")."""
-        sp, reach = self.space, self.cfg.start_snap
+        sp, reach = self.space, self.policy.start_snap
         if reach <= 0 or sp.state_free(pose):
             return pose
         if not self.grid.is_free(pose[None, :2], 0.0, sp.unknown)[0]:
@@ -476,7 +469,7 @@ class RRTXReplanner:
         if not free.any():
             return pose
         j = int(np.flatnonzero(free)[np.argmin(d[free])])
-        return np.array([cand[j, 0], cand[j, 1], pose[2] + d[j] / self.cfg.v_max])
+        return np.array([cand[j, 0], cand[j, 1], pose[2] + d[j] / self.policy.v_max])
 
     def prediction_still_holds(
         self, kept: PeopleCost | None, fresh: PeopleCost | None, t: float
@@ -489,7 +482,7 @@ class RRTXReplanner:
         ``prediction_tolerance`` of the fresh prediction's (:meth:`PeopleCost.mean_deviation`,
         exact). A tolerance of 0 refreshes at every call.
         """
-        cfg = self.cfg
+        cfg = self.policy
         if kept is None or fresh is None:
             return kept is None and fresh is None
         if cfg.prediction_tolerance <= 0 or t - kept.t0 > cfg.prediction_max_age + 1e-9:
@@ -529,7 +522,7 @@ class RRTXReplanner:
         planning = self.space.people_cost
         if planning is not None:
             report.people_cost = dataclasses.replace(
-                planning, cost_dt=self.cfg.report_dt, probability_floor=0.0
+                planning, cost_dt=self.costs.report_dt, probability_floor=0.0
             )
         return report
 
@@ -551,7 +544,7 @@ class RRTXReplanner:
         length, why = self._static_path(xy)
         if length is None:
             return f"no path to the goal on the static map: {why}"
-        cfg, window = self.cfg, self.time_horizon
+        cfg, window = self.policy, self.time_horizon
         reach = cfg.v_max * window
         if length > reach:
             return (
@@ -579,8 +572,8 @@ class RRTXReplanner:
     def _path(self, pose: NDArray, stats: dict, start: NDArray, space: SpaceTimeSpace) -> TimedPath:
         tree = self.tree
         assert tree is not None
-        if np.hypot(*(pose[:2] - self.goal)) <= self.cfg.goal_tolerance:
-            dt = max(float(np.hypot(*(pose[:2] - self.goal))) / self.cfg.v_max, 1e-3)
+        if np.hypot(*(pose[:2] - self.goal)) <= self.policy.goal_tolerance:
+            dt = max(float(np.hypot(*(pose[:2] - self.goal))) / self.policy.v_max, 1e-3)
             states = np.array([pose, [*self.goal, pose[2] + dt]])
             return _path_from_states(space, states, True, stats)
         if tree.v_bot < 0:
@@ -608,7 +601,7 @@ def _static_length(
         return None, str(exc)
 
 
-def _window(cfg: RRTXConfig, length: float | None) -> float:
+def _window(cfg: ReplanConfig, length: float | None) -> float:
     """The time window for a static shortest path of ``length`` m (None: no path)."""
     if cfg.horizon_slack is None or length is None:
         return cfg.time_horizon

@@ -49,7 +49,7 @@ from itertools import chain
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from crowdplan.planners.rrtx.config import RRTXConfig
+from crowdplan.planners.rrtx.config import RRTXConfig, TreeConfig
 from crowdplan.planners.rrtx.graph import ROOT, EdgeTable, subtree_mask
 from crowdplan.planners.rrtx.index import GridIndex
 from crowdplan.planners.rrtx.repair import Disc, TreeRepair
@@ -86,7 +86,9 @@ class RRTX(TreeRepair):
         What a state is; see :mod:`crowdplan.planners.rrtx.spaces`.
     root : array_like or None
         The goal state (the plane), or None for a virtual root (space-time).
-    config : RRTXConfig
+    config : TreeConfig or RRTXConfig
+        The tree's settings (of an :class:`RRTXConfig`, its :meth:`~RRTXConfig.tree_config`);
+        kept as :attr:`cfg`.
     rng : numpy.random.Generator
         Owned by the caller; the only source of randomness.
 
@@ -105,9 +107,11 @@ class RRTX(TreeRepair):
         self,
         space: PlaneSpace | SpaceTimeSpace,
         root: ArrayLike | None,
-        config: RRTXConfig,
+        config: TreeConfig | RRTXConfig,
         rng: np.random.Generator,
     ) -> None:
+        if isinstance(config, RRTXConfig):
+            config = config.tree_config()
         self.space = space
         self.cfg = config
         self.rng = rng
@@ -557,7 +561,7 @@ class RRTX(TreeRepair):
     def sample_cone(self) -> NDArray[np.float64] | None:
         """A state near the lower face of the robot's reachable cone (design notes,
         "Sampling the robot's cone"): a free position ``p``, at the time the robot reaches
-        it at ``v_max``, later by a random fraction up to ``cone_slack`` of that travel
+        it at the space's ``v_max``, later by a random fraction up to ``cone_slack`` of that travel
         time. None when the goal cannot be reached from there in the window (or within
         the best known cost), or no free position was drawn."""
         sp, cfg = self.space, self.cfg
@@ -566,16 +570,16 @@ class RRTX(TreeRepair):
         if p is None:
             return None
         d = float(np.hypot(*(p - self.robot[:2])))
-        t = self.robot[2] + d / cfg.v_max * (1.0 + cfg.cone_slack * self.rng.uniform())
+        t = self.robot[2] + d / sp.v_max * (1.0 + cfg.cone_slack * self.rng.uniform())
         latest = min(sp.t_max, sp.t_now + sp.cost_bound)
         if sp.goal_xy is not None:
-            latest -= float(np.hypot(*(p - sp.goal_xy))) / cfg.v_max
+            latest -= float(np.hypot(*(p - sp.goal_xy))) / sp.v_max
         if not t < latest:
             return None
         return np.array([p[0], p[1], t])
 
     def prune_unreachable(self, pose: NDArray, margin: float) -> int:
-        """Delete the nodes the robot at ``pose`` cannot reach at ``v_max`` by more than
+        """Delete the nodes the robot at ``pose`` cannot reach at the space's ``v_max`` by
         ``margin`` m (space-time; the goal nodes and the virtual root stay); returns how many.
 
         Every state on a motion from the robot lies in its cone, so a node outside it is
@@ -586,7 +590,7 @@ class RRTX(TreeRepair):
         n = self.n
         ids = np.flatnonzero(self.alive[:n])
         ids = ids[(ids != ROOT) & (self.parent[ids] != ROOT)]
-        reach = self.cfg.v_max * (self.X[ids, 2] - pose[2])
+        reach = self.space.v_max * (self.X[ids, 2] - pose[2])
         ids = ids[np.hypot(*(self.X[ids, :2] - pose[:2]).T) - reach > margin]
         self.remove_nodes(ids)
         self.counters.pruned += len(ids)
