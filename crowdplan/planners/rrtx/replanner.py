@@ -19,16 +19,18 @@ policy that turns the tree's path into the returned one:
   fitted to the goal (``horizon_slack``, by grid A*) and the reason given when no path is
   known (:meth:`RRTXReplanner.no_path_reason`).
 
-Why each rule exists and what it changed in closed loop: ``docs/design/rrtx.md``,
-"Replanner policy" and "Closed loop among people".
+The replanner's clock and the people prediction in use are its own state, a
+:class:`Moment` replaced at each update; the space the tree plans in is made from it
+(:meth:`SpaceTimeSpace.at`), never written into. Why each rule exists and what it changed
+in closed loop: ``docs/design/rrtx.md``, "Replanner policy" and "Closed loop among people".
 """
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -46,7 +48,7 @@ from crowdplan.planners.rrtx.people_kernel import _WALK as _WALK_COLUMN
 from crowdplan.planners.rrtx.spaces import SpaceTimeSpace
 from crowdplan.planners.rrtx.tree import RRTX
 
-__all__ = ["RRTXReplanner"]
+__all__ = ["Moment", "RRTXReplanner"]
 
 INF = math.inf
 
@@ -62,6 +64,26 @@ def _last_least(total: NDArray[np.float64]) -> int | None:
     if not math.isfinite(best):
         return None
     return int(np.flatnonzero(total <= best + _JOIN_TIE)[-1])
+
+
+@dataclass(frozen=True)
+class Moment:
+    """The replanner's clock and people state: replaced whole at each update, never changed.
+
+    ``t`` is the time of the update (s), ``t_max`` the end of its time window, ``robot_xy``
+    the robot's position then, ``people`` the people prediction in use (kept from an
+    earlier update while it holds: design notes, "Keeping a prediction"; None: nobody).
+    """
+
+    t: float
+    t_max: float
+    robot_xy: NDArray[np.float64] | None
+    people: PeopleCost | None
+
+    def space_from(self, space: SpaceTimeSpace) -> SpaceTimeSpace:
+        """``space`` at this moment (:meth:`SpaceTimeSpace.at`)."""
+        return space.at(t_now=self.t, t_max=self.t_max, start_xy=self.robot_xy,
+                        people_cost=self.people)  # fmt: skip
 
 
 class RRTXReplanner:
@@ -118,7 +140,8 @@ class RRTXReplanner:
         self.goal = np.asarray(goal, dtype=float).reshape(-1)[:2].copy()
         self.robot_radius = float(robot_radius)
         self.rng = np.random.default_rng(self.policy.seed)
-        self.space = SpaceTimeSpace(
+        # The map and the cost; each update plans in this space at its own moment.
+        self._static_space = SpaceTimeSpace(
             grid,
             robot_radius,
             v_max=self.costs.v_max,
@@ -126,12 +149,14 @@ class RRTXReplanner:
             proxemic_weight=self.costs.proxemic_weight,
             goal_xy=self.goal,
         )
-        if not self.space.state_free(np.array([*self.goal, 0.0])):
+        if not self._static_space.state_free(np.array([*self.goal, 0.0])):
             raise GoalOccupied(
                 f"goal ({self.goal[0]:g}, {self.goal[1]:g}) is in collision for robot radius "
                 f"{robot_radius:g} m on map {grid.name}"
             )
         self.tree: RRTX | None = None
+        #: The replanner's clock and the people prediction in use (:class:`Moment`).
+        self.moment = Moment(-INF, -INF, None, None)
         self._last_goal_t = -INF
         self._last_t = -INF
         self.updates = 0
@@ -142,6 +167,12 @@ class RRTXReplanner:
         self.time_horizon = self.policy.time_horizon
         # The static map's shortest path from a pose: (pose, length or None, why none).
         self._static: tuple[NDArray[np.float64], float | None, str] | None = None
+
+    @property
+    def space(self) -> SpaceTimeSpace:
+        """The space at the replanner's moment, as the tree plans in it (it adds its best
+        known cost); before the first update, the static one."""
+        return self._static_space if self.tree is None else self.tree.space
 
     def _people_cost(self, people: Pedestrians | None, t: float) -> PeopleCost | None:
         if people is None or len(people) == 0:
@@ -207,38 +238,41 @@ class RRTXReplanner:
             )
         if self.tree is None and self.policy.horizon_slack is not None:
             self.time_horizon = _window(self.policy, self._static_path(pose[:2])[0])
-        sp = self.space
-        sp.t_now, sp.t_max, sp.start_xy = float(t), float(t) + self.time_horizon, pose[:2]
+        # The clock moves on; the people prediction is the one in use until it is replaced.
+        old = self.moment.people
+        self.moment = Moment(float(t), float(t) + self.time_horizon, pose[:2], old)
         before = _counts(self.tree)
         fresh = self._people_cost(people, t)
         refreshed = True
         if self.tree is None:
-            sp.people_cost = fresh
-            self.tree = RRTX(sp, None, self.cfg.tree_config(), self.rng)
+            self.moment = dataclasses.replace(self.moment, people=fresh)
+            space = self.moment.space_from(self._static_space)
+            self.tree = RRTX(space, None, self.cfg.tree_config(), self.rng)
             self._add_goal_nodes(t)
             self.tree.set_robot(pose)
             samples = self.policy.initial_samples
         else:
+            self.tree.use_space(self.moment.space_from(self._static_space))
             self.tree.prune_before(float(t))
             if self.policy.cone_prune is not None:
                 self.tree.prune_unreachable(pose, self.policy.cone_prune)
             self._add_goal_nodes(t)
-            old = sp.people_cost
             refreshed = not self.prediction_still_holds(old, fresh, t)
             if refreshed:
-                sp.people_cost = fresh
+                self.moment = dataclasses.replace(self.moment, people=fresh)
+                self.tree.use_space(self.moment.space_from(self._static_space))
                 boxes = (
                     []
                     if fresh is None
                     else fresh.reach_boxes(
-                        t, sp.t_max, self.tree.max_edge_xy, self.tree.max_edge_dt
+                        t, self.moment.t_max, self.tree.max_edge_xy, self.tree.max_edge_dt
                     )
                 )
                 if old is not None or fresh is not None:
                     self.tree.refresh_people_costs(boxes)
             samples = self.policy.samples_per_update
         tree = self.tree
-        start = self._snap(pose)
+        start, snapped = self._snap(pose)
         tree.set_robot(start)
         t_grow = time.perf_counter()
         seeded = self._seed_straight(start) if self.policy.seed_straight else 0
@@ -247,7 +281,7 @@ class RRTXReplanner:
         self.updates += 1
         self._last_t = float(t)
         stats = _diff(before, _counts(tree))
-        kept = sp.people_cost
+        kept = self.moment.people
         stats.update(
             seeded=seeded,
             start_snap=float(np.hypot(*(start[:2] - pose[:2]))),
@@ -259,26 +293,27 @@ class RRTXReplanner:
             prediction_age=0.0 if kept is None else float(t) - kept.t0,
             time_horizon=self.time_horizon,
         )
-        states = self._states(pose, start)
+        states = self._states(pose, start, snapped)
         cost = None
-        if states is not None and start is pose:
+        if states is not None and not snapped:
             states, cost = self.fastest_timing(states, stats, "new")
         # A snapped start's first leg is inside the margin by design: no comparison then.
-        if states is not None and self.policy.commit_margin is not None and start is pose:
+        if states is not None and self.policy.commit_margin is not None and not snapped:
             states = self._commit(pose, states, stats, cost)
         self._committed = states
-        return self._result(pose, stats, start, states)
+        return self._result(pose, stats, start, snapped, states)
 
-    def _states(self, pose: NDArray, start: NDArray) -> NDArray[np.float64] | None:
-        """The tree's path from ``pose`` as states (None: no path, or the final leg)."""
+    def _states(self, pose: NDArray, start: NDArray, snapped: bool) -> NDArray[np.float64] | None:
+        """The tree's path from ``pose`` as states (None: no path, or the final leg); a
+        ``snapped`` start (``start`` is not the pose) is its second state."""
         tree = self.tree
         assert tree is not None
         if tree.v_bot < 0 or np.hypot(*(pose[:2] - self.goal)) <= self.policy.goal_tolerance:
             return None
         nodes = np.array(tree.tree_path(tree.v_bot), dtype=np.int64)
-        if start is pose and self.policy.join_path:
+        if not snapped and self.policy.join_path:
             nodes = nodes[self.join_index(pose, nodes) :]
-        head = pose[None] if start is pose else np.vstack([pose, start])
+        head = np.vstack([pose, start]) if snapped else pose[None]
         return np.vstack([head, tree.X[nodes]])
 
     def join_index(self, pose: NDArray, nodes: NDArray[np.int64]) -> int:
@@ -449,14 +484,15 @@ class RRTXReplanner:
         tree.set_robot(start)
         return inserted
 
-    def _snap(self, pose: NDArray) -> NDArray[np.float64]:
-        """The state to plan from: ``pose`` if free, else the nearest free position within
-        ``start_snap`` at ``t + distance / v_max`` (design notes, "A pose near a wall")."""
+    def _snap(self, pose: NDArray) -> tuple[NDArray[np.float64], bool]:
+        """The state to plan from and whether it was snapped: ``pose`` if free, else the
+        nearest free position within ``start_snap`` at ``t + distance / v_max`` (design
+        notes, "A pose near a wall")."""
         sp, reach = self.space, self.policy.start_snap
         if reach <= 0 or sp.state_free(pose):
-            return pose
+            return pose, False
         if not self.grid.is_free(pose[None, :2], 0.0, sp.unknown)[0]:
-            return pose  # in the wall itself: not valid (documented)
+            return pose, False  # in the wall itself: not valid (documented)
         step = self.grid.resolution
         k = math.ceil(reach / step)
         offs = np.arange(-k, k + 1) * step
@@ -467,9 +503,9 @@ class RRTXReplanner:
         cand, d = pose[:2] + cand[keep], d[keep]
         free = sp.checker.poses_free(cand)
         if not free.any():
-            return pose
+            return pose, False
         j = int(np.flatnonzero(free)[np.argmin(d[free])])
-        return np.array([cand[j, 0], cand[j, 1], pose[2] + d[j] / self.policy.v_max])
+        return np.array([cand[j, 0], cand[j, 1], pose[2] + d[j] / self.policy.v_max]), True
 
     def prediction_still_holds(
         self, kept: PeopleCost | None, fresh: PeopleCost | None, t: float
@@ -502,29 +538,23 @@ class RRTXReplanner:
         return bool(np.all(deviation <= cfg.prediction_tolerance))
 
     def _result(
-        self,
-        pose: NDArray,
-        stats: dict,
-        start: NDArray | None = None,
-        states: NDArray | None = None,
+        self, pose: NDArray, stats: dict, start: NDArray, snapped: bool, states: NDArray | None
     ) -> TimedPath:
         space = self._report_space()
         if states is not None:
             if self.tree is not None and self.tree.v_bot >= 0:
                 stats["tree_cost"] = float(self.tree.lmc[self.tree.v_bot])
             return _path_from_states(space, states, True, stats)
-        return self._path(pose, stats, pose if start is None else start, space)
+        return self._path(pose, stats, start, snapped, space)
 
     def _report_space(self) -> SpaceTimeSpace:
-        """A shallow copy of the space whose people cost integrates at the report's fine
-        step, without truncation (the planning space keeps changing; this one does not)."""
-        report = copy.copy(self.space)
-        planning = self.space.people_cost
-        if planning is not None:
-            report.people_cost = dataclasses.replace(
-                planning, cost_dt=self.costs.report_dt, probability_floor=0.0
-            )
-        return report
+        """The space of this moment with a people cost that integrates at the report's fine
+        step, without truncation (a returned path's parts are computed from it, later)."""
+        planning = self.moment.people
+        if planning is None:
+            return self.space.at()
+        fine = dataclasses.replace(planning, cost_dt=self.costs.report_dt, probability_floor=0.0)
+        return self.space.at(people_cost=fine)
 
     def no_path_reason(self, pose: ArrayLike) -> str:
         """Why no path from ``pose`` (x, y[, ...]) may be known, for the user: the static map
@@ -569,7 +599,9 @@ class RRTXReplanner:
         self._static = (xy.copy(), length, why)
         return length, why
 
-    def _path(self, pose: NDArray, stats: dict, start: NDArray, space: SpaceTimeSpace) -> TimedPath:
+    def _path(
+        self, pose: NDArray, stats: dict, start: NDArray, snapped: bool, space: SpaceTimeSpace
+    ) -> TimedPath:
         tree = self.tree
         assert tree is not None
         if np.hypot(*(pose[:2] - self.goal)) <= self.policy.goal_tolerance:
@@ -581,7 +613,7 @@ class RRTXReplanner:
             hold = np.array([pose, [pose[0], pose[1], pose[2] + self.time_horizon]])
             return _path_from_states(space, hold, False, stats)
         nodes = tree.tree_path(tree.v_bot)
-        head = pose[None] if start is pose else np.vstack([pose, start])
+        head = np.vstack([pose, start]) if snapped else pose[None]
         states = np.vstack([head, tree.X[nodes]])
         stats["tree_cost"] = float(tree.lmc[tree.v_bot])
         return _path_from_states(space, states, True, stats)

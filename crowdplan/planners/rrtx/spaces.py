@@ -24,9 +24,11 @@ Edge ``A -> B`` is the direction *towards the goal*: in space-time ``B`` is late
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +40,9 @@ from crowdplan.maps.traversal import segment_integrals
 from crowdplan.planners.rrtx.people import PeopleCost
 
 __all__ = ["PlaneSpace", "SpaceTimeSpace"]
+
+# What SpaceTimeSpace.at may replace: the moment a space plans at.
+_MOMENT = ("t_now", "t_max", "start_xy", "people_cost", "cost_bound")
 
 
 @dataclass(eq=False)
@@ -153,6 +158,13 @@ class SpaceTimeSpace(_MapPart):
     The key of a state is ``(x, y, v_max t)``, so a full-speed edge spans as
     much time as space in the ball metric.
 
+    Besides the map and the cost, a space holds the moment it plans at: the clock
+    ``t_now``, the window's end ``t_max``, the robot's position ``start_xy``, the people
+    cost in use and the best known cost ``cost_bound`` (a hint for the sampler). The
+    planners never change them in a space they have handed out: :meth:`at` makes the space
+    of another moment (a shallow copy that shares the map part), so a returned path keeps
+    the space it was costed in.
+
     Examples
     --------
     >>> import numpy as np
@@ -162,6 +174,9 @@ class SpaceTimeSpace(_MapPart):
     >>> B = np.array([[1.0, 0.5, 1.0], [1.5, 0.5, 1.0], [0.5, 0.5, 0.0]])
     >>> st.admissible(A, B).tolist()   # at v_max; too fast; backwards in time
     [True, False, False]
+    >>> later = st.at(t_now=2.0, t_max=30.0)
+    >>> (later.t_now, st.t_now), later.checker is st.checker
+    ((2.0, 0.0), True)
     """
 
     v_max: float = 0.55
@@ -185,10 +200,23 @@ class SpaceTimeSpace(_MapPart):
         X = np.asarray(X, dtype=float)
         return np.concatenate([X[..., :2], self.v_max * X[..., 2:3]], axis=-1)
 
-    def set_cost_bound(self, cost: float) -> None:
-        """The best known path cost from the robot now: no better path reaches the goal
-        after ``t_now + cost`` (travel time is part of every cost), so sample before it."""
-        self.cost_bound = float(cost)
+    def at(self, **moment: Any) -> SpaceTimeSpace:
+        """This space at another moment: a shallow copy with some of ``t_now``, ``t_max``,
+        ``start_xy``, ``people_cost`` and ``cost_bound`` replaced; the map part (grid, disc
+        checker) and the cost's weights are shared, not rebuilt."""
+        unknown = sorted(set(moment) - set(_MOMENT))
+        if unknown:
+            raise InvalidArgument(f"SpaceTimeSpace.at takes {', '.join(_MOMENT)}, got {unknown}")
+        new = copy.copy(self)
+        for name, value in moment.items():
+            setattr(new, name, value)
+        return new
+
+    def with_cost_bound(self, cost: float) -> SpaceTimeSpace:
+        """This space knowing the best path cost from the robot now: no better path reaches
+        the goal after ``t_now + cost`` (travel time is part of every cost), so
+        :meth:`sample` samples before it."""
+        return self.at(cost_bound=float(cost))
 
     def sample(self, rng: np.random.Generator) -> NDArray[np.float64] | None:
         """A free position, then a time in the double cone (reachable from the robot now,

@@ -49,6 +49,7 @@ from itertools import chain
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from crowdplan.core import InvalidArgument
 from crowdplan.planners.rrtx.config import RRTXConfig, TreeConfig
 from crowdplan.planners.rrtx.graph import ROOT, EdgeTable, subtree_mask
 from crowdplan.planners.rrtx.index import GridIndex
@@ -158,6 +159,14 @@ class RRTX(TreeRepair):
         state = np.full(self.dim, np.nan) if root is None else np.asarray(root, dtype=float)
         v = self._new_node(state, indexed=not self.virtual_root)
         self.g[v] = self.lmc[v] = 0.0
+
+    def use_space(self, space: PlaneSpace | SpaceTimeSpace) -> None:
+        """Plan from now on in ``space``: the same map and cost at another moment (the
+        replanner's next clock or people prediction, :meth:`SpaceTimeSpace.at`). Costs
+        already stored are not touched: the caller refreshes those that change."""
+        if space.dim != self.dim or space.checker is not self.space.checker:
+            raise InvalidArgument("RRTX.use_space needs the same map and state space")
+        self.space = space
 
     # ------------------------------------------------------------ storage
     def _default_gamma(self) -> float:
@@ -610,16 +619,17 @@ class RRTX(TreeRepair):
 
     def _inform(self) -> None:
         """Tell the space the best known cost, so it can stop sampling where no better
-        path can pass (space-time: the cost is at least the travel time)."""
-        bound = getattr(self.space, "set_cost_bound", None)
-        if bound is None or self.robot is None:
+        path can pass (space-time: the cost is at least the travel time); the tree then
+        samples in that space (:meth:`SpaceTimeSpace.with_cost_bound`)."""
+        bounded = getattr(self.space, "with_cost_bound", None)
+        if bounded is None or self.robot is None:
             return
         best = INF
         if self.v_bot >= 0:
             best = float(self._robot_edge(self.robot, np.array([self.v_bot]))[0]) + float(
                 self.lmc[self.v_bot]
             )
-        bound(best)
+        self.space = bounded(best)
 
     # ------------------------------------------------------------ pruning
     def remove_node(self, v: int) -> None:
