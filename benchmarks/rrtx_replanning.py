@@ -48,8 +48,8 @@ setting of the "Results with the fade" figures in ``benchmarks/README.md``.
    path from the robot's actual position. RRTX finishes a batch that would repair a
    tenth of its tree or more by one Dijkstra (``--recompute-fraction``, the closed-loop
    rules' value; ``none``: the paper's node-by-node repair only), and once its tree is
-   exact every batch by a search, partial where the change is local (module notes of
-   ``crowdplan.planners.rrtx``, "Widespread changes"). ``--plane-seeds k``
+   exact every batch by a search, partial where the change is local
+   (``docs/design/rrtx.md``, "Widespread changes"). ``--plane-seeds k``
    pools the walks of ``k`` seeds per cell (tree, people and OMPL seeds). An update
    without a path (someone stands on the goal: ``path`` counts the others) is timed but
    not compared. Target: RRTX at least 10x faster.

@@ -1,4 +1,21 @@
-"""RRTX (Otte & Frazzoli, IJRR 2016): a goal-rooted tree repaired on the fly."""
+"""RRTX (Otte & Frazzoli, IJRR 2016): a goal-rooted tree repaired on the fly, (x, y) or (x, y, t).
+
+:class:`RRTXReplanner` replans in space-time among predicted people at a fixed rate and
+returns a :class:`TimedPath`; :class:`RRTXPlanner` is the one-shot planner registered as
+``"rrtx"``; :class:`RRTX` is the tree itself, over a :class:`PlaneSpace` or a
+:class:`SpaceTimeSpace`. :class:`RRTXConfig` holds every setting. One module per role: the
+settings (``config``), the node index (``index``), the edge table (``graph``), the people
+cost (``people``, ``people_kernel``), the spaces (``spaces``), the lazy search (``lazy``),
+the tree and its repair (``tree``, ``repair``), the timed path (``path``), the replanner's
+policy (``replanner``), the one-shot planner (``planner``) and a plot (``plot``, not
+imported here: it needs matplotlib). Design notes and measurements: ``docs/design/rrtx.md``.
+
+Examples
+--------
+>>> from crowdplan.planners import make_planner
+>>> type(make_planner("rrtx", delta=0.6, space="xyt")).__name__
+'RRTXPlanner'
+"""
 
 from __future__ import annotations
 

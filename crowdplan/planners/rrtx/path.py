@@ -5,6 +5,14 @@ clock, the first row the robot's pose at the call. Its :class:`PathParts` (lengt
 duration, the unweighted prediction and proxemic integrals, and the cost the planner
 minimises) are integrated at the report's fine step only when first read, since the
 tracker, called at the replanning rate, never reads them.
+
+Examples
+--------
+>>> import numpy as np
+>>> parts = PathParts(length=1.0, duration=2.0, prediction=0.01, proxemic=0.2, cost=2.3)
+>>> path = TimedPath(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([0.0, 2.0]), parts)
+>>> path.duration, path.cost_breakdown(prediction_weight=10.0, proxemic_weight=1.0).total
+(2.0, 2.3)
 """
 
 from __future__ import annotations

@@ -24,6 +24,24 @@ Every batch ends with ``propagateDescendants``, ``verifyQueue(v_bot)`` and
 ``reduceInconsistency`` (:meth:`~TreeRepair._finish_batch`), or with a search. The rules,
 their thresholds and the measurements behind them: ``docs/design/rrtx.md``, "Widespread
 changes" and "Lazy refresh".
+
+Examples
+--------
+A disc across the straight line to the goal: the tree goes round it, and back once it is
+removed (the edges it blocked were kept).
+
+>>> import numpy as np
+>>> from crowdplan.maps.grid import OccupancyGrid
+>>> from crowdplan.planners.rrtx import RRTX, PlaneSpace, RRTXConfig
+>>> space = PlaneSpace(OccupancyGrid(np.zeros((20, 40), np.int8), 0.1), robot_radius=0.1)
+>>> tree = RRTX(space, [3.5, 1.0], RRTXConfig(delta=0.5, epsilon=0.0), np.random.default_rng(1))
+>>> tree.grow(400); tree.set_robot([0.5, 1.0]); free = float(tree.g[tree.v_bot])
+>>> oid = tree.add_obstacle([2.0, 1.0], 0.4)
+>>> tree.set_robot([0.5, 1.0]); path = tree.X[tree.tree_path(tree.v_bot)]
+>>> bool(tree.g[tree.v_bot] > free), bool(np.hypot(*(path - [2.0, 1.0]).T).min() > 0.5)
+(True, True)
+>>> tree.remove_obstacle(oid); tree.set_robot([0.5, 1.0]); float(tree.g[tree.v_bot]) == free
+True
 """
 
 from __future__ import annotations
@@ -129,7 +147,7 @@ class TreeRepair:
         return points_in_boxes(self.K[: self.n], lo, hi)
 
     def change_edge_costs(self, edges: ArrayLike, new_base: ArrayLike) -> None:
-        """General edge-cost changes (section 2.8): falls like removals, parent rises orphan.
+        """General edge-cost changes: falls like removals, parent rises orphan (design notes).
 
         ``edges`` are ``(v, u)`` pairs (k, 2), ``new_base`` their new finite costs;
         blocked edges stay infinite, pairs not stored are ignored. A batch that would
