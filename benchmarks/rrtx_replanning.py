@@ -18,7 +18,7 @@ cost past the prediction horizon, spread capped at 0.5 m, commitment, joined pat
 re-timing, cone sampling and pruning, widespread repairs recomputed), what the
 simulator runs, but with the window fixed at 60 s; ``--rules fade`` with
 ``RRTXConfig``'s defaults (people fade 1 s past the horizon, top speed 0.55 m/s), the
-setting of the session-2 figures.
+setting of the "Results with the fade" figures in ``benchmarks/README.md``.
 
 1. **Space-time replanning** (``RRTXReplanner``, the simulator's default settings
    except ``max_nodes``/``initial_samples``): the tree is first grown to 2,000,
@@ -48,8 +48,8 @@ setting of the session-2 figures.
    path from the robot's actual position. RRTX finishes a batch that would repair a
    tenth of its tree or more by one Dijkstra (``--recompute-fraction``, the closed-loop
    rules' value; ``none``: the paper's node-by-node repair only), and once its tree is
-   exact every batch by a search, partial where the change is local (module notes of
-   ``crowdplan.planners.rrtx``, "Widespread changes"). ``--plane-seeds k``
+   exact every batch by a search, partial where the change is local
+   (``docs/design/rrtx.md``, "Widespread changes"). ``--plane-seeds k``
    pools the walks of ``k`` seeds per cell (tree, people and OMPL seeds). An update
    without a path (someone stands on the goal: ``path`` counts the others) is timed but
    not compared. Target: RRTX at least 10x faster.
@@ -91,8 +91,14 @@ from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.navigation import RRTX_CLOSED_LOOP
 from crowdplan.planners.base import Problem
 from crowdplan.planners.rrtstar import OMPLPlannerConfig, RRTstarPlanner
-from crowdplan.planners.rrtx import ROOT, RRTX, RRTXConfig, RRTXPlanner, RRTXReplanner
-from crowdplan.planners.rrtx_spaces import PlaneSpace
+from crowdplan.planners.rrtx import (
+    ROOT,
+    RRTX,
+    PlaneSpace,
+    RRTXConfig,
+    RRTXPlanner,
+    RRTXReplanner,
+)
 
 START, GOAL = (1.0, 4.0), (19.0, 4.0)
 ROBOT_RADIUS = 0.35

@@ -31,7 +31,11 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["EdgeTable", "segments_hit", "subtree_mask"]
+__all__ = ["ROOT", "EdgeTable", "segments_hit", "subtree_mask"]
+
+#: The node every path of the tree runs to: the goal in the plane, the virtual root in
+#: space-time (whose children are the goal nodes).
+ROOT = 0
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -228,7 +232,7 @@ def _settle(indptr, tails, cost, dist, succ, changed, heap_d, heap_v, where, siz
     A node's distance and successor change (and ``changed`` is set) on a shorter path, or
     an equally short one through a successor of smaller id while the node is in the heap:
     a tie goes to the smallest id, whatever order the heap pops equal keys in (so the lazy
-    search, :mod:`crowdplan.planners.rrtx_lazy`, takes the same successors)."""
+    search, :mod:`crowdplan.planners.rrtx.lazy`, takes the same successors)."""
     while size:
         d, u = heap_d[0], heap_v[0]
         size = _pop(heap_d, heap_v, where, size)
@@ -427,7 +431,7 @@ class EdgeTable:
     rows; read-only, written through :meth:`set_cost`), ``length`` (key-space length,
     for culling), ``blockers`` (disc obstacles touching the edge), ``sensitive`` (cost
     involves people), ``pending`` (``base`` is only a lower bound of the cost, not yet
-    computed: :mod:`crowdplan.planners.rrtx_lazy`), ``live``, and ``ends``
+    computed: :mod:`crowdplan.planners.rrtx.lazy`), ``live``, and ``ends``
     (x_v, y_v, x_u, y_u: the motion's projection on the floor, NaN for the virtual
     root's edges).
     """
