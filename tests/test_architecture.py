@@ -16,12 +16,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "crowdplan"
 
 #: Modules allowed over the 1,000-line limit, with the reason; the list only shrinks.
 LONG_MODULES: dict[str, str] = {
-    "crowdplan.planners.rrtx": "being split into a package (issue 24, item 1)",
-    "crowdplan.planners.rrtx_spaces": "being split into a package (issue 24, item 1)",
     "crowdplan.planners.primitives": "design notes to move out (issue 24, item 7)",
     "crowdplan.tracking.wheelchair": "design notes to move out, kernels to split (item 7)",
-    "crowdplan.tracking.mpc": "design notes to move out, kernels to split (item 7)",
-    "crowdplan.bench.experiment": "design notes to move out (issue 24, item 7)",
 }
 
 #: Layers that must not be imported by a package (DESIGN.md, "Imports run one way").
@@ -73,13 +69,6 @@ FORBIDDEN = {
     "crowdplan.bench": ("crowdplan.cli",),
 }
 ALLOWED_INSIDE = {"crowdplan.core": ("crowdplan.core",), "crowdplan.robots": ("crowdplan.core",)}
-
-#: Imports of ``humans`` by ``planners`` still to move behind ``costmaps`` (issue 24, item 2).
-PLANNERS_REACHING_HUMANS = {
-    "crowdplan.planners.rrtx",
-    "crowdplan.planners.rrtx_plot",
-    "crowdplan.planners.rrtx_spaces",
-}
 
 
 def _modules() -> dict[str, Path]:
@@ -186,7 +175,7 @@ def test_planners_reach_people_only_through_costmaps():
         if name.startswith("crowdplan.planners")
         and any(d.startswith("crowdplan.humans") for d in deps)
     }
-    assert reaching <= PLANNERS_REACHING_HUMANS, reaching - PLANNERS_REACHING_HUMANS
+    assert reaching == set()
 
 
 def test_no_module_over_a_thousand_lines():

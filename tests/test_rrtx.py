@@ -31,6 +31,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from crowdplan.core import GoalOccupied, InvalidArgument, NoValidPathFound
+from crowdplan.costmaps.people_cost import PeopleCost
 from crowdplan.costmaps.predicted import PredictedOccupancy
 from crowdplan.costmaps.proxemics import proxemic_cost
 from crowdplan.humans import LinearHumanModel, Pedestrians
@@ -40,7 +41,6 @@ from crowdplan.planners.rrtx import (
     ROOT,
     RRTX,
     GridIndex,
-    PeopleCost,
     PlaneSpace,
     RRTXConfig,
     RRTXPlanner,
@@ -50,7 +50,7 @@ from crowdplan.planners.rrtx import (
 from crowdplan.planners.rrtx import path as rrtx_path
 from crowdplan.planners.rrtx import repair as rrtx_repair
 from crowdplan.planners.rrtx import replanner as rrtx_replanner
-from crowdplan.planners.rrtx.plot import plot_rrtx_frame
+from crowdplan.sim.rrtx_frame import plot_rrtx_frame
 from tests.oracles import path_is_collision_free
 
 RADIUS = 0.1

@@ -12,12 +12,13 @@ import dataclasses
 import numpy as np
 import pytest
 
+from crowdplan.costmaps.people_cost import PeopleCost
+from crowdplan.costmaps.people_kernel import QUAD, scratch
 from crowdplan.humans import LinearHumanModel, Pedestrians
 from crowdplan.maps.grid import OccupancyGrid
-from crowdplan.planners.rrtx import ROOT, PeopleCost, RRTXConfig, RRTXReplanner, SpaceTimeSpace
+from crowdplan.planners.rrtx import ROOT, RRTXConfig, RRTXReplanner, SpaceTimeSpace
 from crowdplan.planners.rrtx import lazy as rrtx_lazy
 from crowdplan.planners.rrtx.lazy import _edge_cost, lazy_shortest_paths
-from crowdplan.planners.rrtx.people_kernel import _QUAD, _scratch
 from tests.test_rrtx import check_every_node, check_tree, drain
 
 HALL = OccupancyGrid(np.zeros((40, 80), np.int8), 0.1, name="hall")
@@ -157,10 +158,10 @@ def test_compiled_one_edge_cost_is_edge_costs() -> None:
         space.people_cost = cost_model
         want, want_sens = space.edge_costs(A, B)
         P, par = cost_model.kernel_args()
-        work, cache = _scratch(P.shape[0], par, _QUAD)
+        work, cache = scratch(P.shape[0], par, QUAD)
         buf = np.zeros((3, 64))
         got = [
-            _edge_cost(a, b, P, par, _QUAD, pc.cost_dt, space.prediction_weight,
+            _edge_cost(a, b, P, par, QUAD, pc.cost_dt, space.prediction_weight,
                        space.proxemic_weight, buf, work, cache)
             for a, b in zip(A, B)
         ]  # fmt: skip

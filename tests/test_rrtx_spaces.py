@@ -1,4 +1,4 @@
-"""The compiled people cost of :mod:`crowdplan.planners.rrtx.people` and its shortcuts.
+"""The compiled people cost of :mod:`crowdplan.costmaps.people_cost` and its shortcuts.
 
 The kernel's shortcuts (whole-disc quadrature at half the ``ndtr`` calls, one ``exp`` per
 proxemic maximum) must leave every edge cost within 1e-12 relative of the plain evaluation:
@@ -18,12 +18,13 @@ from hypothesis import strategies as st
 from scipy import integrate
 from scipy.special import chndtr, ndtr
 
+from crowdplan.costmaps import people_cost as rrtx_people
+from crowdplan.costmaps import people_kernel
+from crowdplan.costmaps.people_cost import PeopleCost
+from crowdplan.costmaps.people_kernel import QUAD, _quadrature
 from crowdplan.costmaps.proxemics import proxemic_cost
 from crowdplan.humans import LinearHumanModel, Pedestrians
 from crowdplan.humans.occupancy import disc_overlap_probability
-from crowdplan.planners.rrtx import PeopleCost, people_kernel
-from crowdplan.planners.rrtx import people as rrtx_people
-from crowdplan.planners.rrtx.people_kernel import _QUAD, _quadrature
 
 MODEL = LinearHumanModel(speed="observed", noise="continuous")
 
@@ -52,14 +53,14 @@ def _edge_cost(A: np.ndarray, B: np.ndarray, pred: np.ndarray, prox: np.ndarray)
 # ---------------------------------------------------------------- disc integral
 def _plain_full(c1: float, c2: float, s1: float, s2: float, r: float) -> float:
     """The node-by-node sum of ``_quadrature`` over the whole disc (the code before)."""
-    return _quadrature(c1, c2, s1, s2, r, _QUAD, np.empty(0))
+    return _quadrature(c1, c2, s1, s2, r, QUAD, np.empty(0))
 
 
 def _fast(c1: float, c2: float, s1: float, s2: float, r: float, cache=None) -> float:
     """``_quadrature`` with the shortcuts, on a fresh node cache unless one is given."""
     if cache is None:
-        cache = np.full(_QUAD.shape[1] // 2 + 2, np.nan)
-    return _quadrature(c1, c2, s1, s2, r, _QUAD, cache)
+        cache = np.full(QUAD.shape[1] // 2 + 2, np.nan)
+    return _quadrature(c1, c2, s1, s2, r, QUAD, cache)
 
 
 @settings(max_examples=300, deadline=None)
@@ -81,7 +82,7 @@ def test_full_window_quadrature_equals_the_node_by_node_sum(c1, c2, s1, ratio, r
     plain = _plain_full(c1, c2, s1, s2, r)
     assert abs(fast - plain) <= 1e-14
     # A node cache filled for another spread or radius is refreshed, one for the same kept.
-    cache = np.full(_QUAD.shape[1] // 2 + 2, np.nan)
+    cache = np.full(QUAD.shape[1] // 2 + 2, np.nan)
     _fast(0.1, 0.0, s1 * 1.5, s2, r, cache)
     assert _fast(c1, c2, s1, s2, r, cache) == fast
     _fast(0.1, 0.0, s1, s2, r + 0.1, cache)
@@ -96,7 +97,7 @@ def test_full_window_quadrature_equals_the_node_by_node_sum(c1, c2, s1, ratio, r
     # spread well inside the disc).
     cov = np.diag([s1 * s1, s2 * s2])
     lib = disc_overlap_probability([c1, c2], cov, [0.0, 0.0], r, method="quadrature")
-    bound = 2 * (_QUAD.shape[1] + 8) * np.finfo(float).eps * max(1.0, float(lib))
+    bound = 2 * (QUAD.shape[1] + 8) * np.finfo(float).eps * max(1.0, float(lib))
     assert abs(min(max(fast, 0.0), 1.0) - float(lib)) <= bound
 
 

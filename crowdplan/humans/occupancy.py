@@ -52,9 +52,9 @@ _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(QUADRATURE_NODES)
 
 # Covariances whose eigenvalues differ by less than this (relative) use the
 # exact isotropic formula.
-_ISOTROPIC_RTOL = 1e-9
+ISOTROPIC_RTOL = 1e-9
 # Half-width, in standard deviations, of the major-axis window integrated.
-_WINDOW_SIGMAS = 8.0
+WINDOW_SIGMAS = 8.0
 
 Method = Literal["auto", "isotropic", "quadrature"]
 
@@ -81,8 +81,8 @@ def _quadrature(
     c1 = np.sum(offset * axis, axis=-1)
     c2 = offset[..., 1] * axis[..., 0] - offset[..., 0] * axis[..., 1]
     s1, s2 = np.sqrt(major), np.sqrt(minor)
-    lo = np.clip((c1 - _WINDOW_SIGMAS * s1) / radius, -1.0, 1.0)
-    hi = np.clip((c1 + _WINDOW_SIGMAS * s1) / radius, -1.0, 1.0)
+    lo = np.clip((c1 - WINDOW_SIGMAS * s1) / radius, -1.0, 1.0)
+    hi = np.clip((c1 + WINDOW_SIGMAS * s1) / radius, -1.0, 1.0)
     th_lo, th_hi = np.arcsin(lo)[..., None], np.arcsin(hi)[..., None]
     half = 0.5 * (th_hi - th_lo)
     theta = th_lo + half * (_NODES + 1.0)
@@ -153,12 +153,12 @@ def disc_overlap_probability(
         return _isotropic(d2, 0.5 * (major + minor), r * r)
     if method not in ("auto", "quadrature"):
         raise InvalidArgument(f"unknown method {method!r}")
-    iso = (major - minor <= _ISOTROPIC_RTOL * major) & (method == "auto")
+    iso = (major - minor <= ISOTROPIC_RTOL * major) & (method == "auto")
     result = np.zeros(shape)
     result[iso] = _isotropic(d2[iso], major[iso], r[iso] ** 2)
     # A disc farther than 8 major standard deviations holds < 1e-15: leave it at 0, which
     # skips the quadrature for most (point, person) pairs of a real crowd.
-    near = np.sqrt(d2) - r < _WINDOW_SIGMAS * np.sqrt(major)
+    near = np.sqrt(d2) - r < WINDOW_SIGMAS * np.sqrt(major)
     rest = ~iso & near
     result[rest] = _quadrature(offset[rest], major[rest], minor[rest], axis[rest], r[rest])
     return np.clip(result, 0.0, 1.0)

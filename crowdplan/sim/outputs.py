@@ -208,7 +208,7 @@ def animate_run(
     driven by a replanner (RRTX) also shows its current timed path in (x, y),
     coloured by the time ahead (0-10 s, the colour bar), and each person's
     2-sigma predicted ellipses 1, 2 and 3 s ahead on the same colour scale
-    (:mod:`crowdplan.planners.rrtx.plot`'s drawing, the linear model the
+    (:mod:`crowdplan.sim.rrtx_frame`'s drawing, the linear model the
     planner uses).
 
     Raises
@@ -299,7 +299,7 @@ class _Artists:
 
     def _draw_timed(self, frame: dict[str, Any], t: float) -> None:
         """The replanner's timed path coloured by time ahead; the people's predicted ellipses."""
-        from crowdplan.planners.rrtx.plot import draw_people
+        from crowdplan.sim.rrtx_frame import draw_people
 
         assert self.timed is not None
         for patch in self._ellipses:

@@ -4,11 +4,12 @@
 returns a :class:`TimedPath`; :class:`RRTXPlanner` is the one-shot planner registered as
 ``"rrtx"``; :class:`RRTX` is the tree itself, over a :class:`PlaneSpace` or a
 :class:`SpaceTimeSpace`. :class:`RRTXConfig` holds every setting. One module per role: the
-settings (``config``), the node index (``index``), the edge table (``graph``), the people
-cost (``people``, ``people_kernel``), the spaces (``spaces``), the lazy search (``lazy``),
-the tree and its repair (``tree``, ``repair``), the timed path (``path``), the replanner's
-policy (``replanner``), the one-shot planner (``planner``) and a plot (``plot``, not
-imported here: it needs matplotlib). Design notes and measurements: ``docs/design/rrtx.md``.
+settings (``config``), the node index (``index``), the edge table (``graph``), the spaces
+(``spaces``), the lazy search (``lazy``), the tree and its repair (``tree``, ``repair``),
+the timed path (``path``), the replanner's policy (``replanner``) and the one-shot planner
+(``planner``). The people cost the spaces integrate lives with the other costs, in
+:mod:`crowdplan.costmaps.people_cost`; a frame of the tree among people is drawn by
+:mod:`crowdplan.sim.rrtx_frame`. Design notes and measurements: ``docs/design/rrtx.md``.
 
 Examples
 --------
@@ -23,7 +24,6 @@ from crowdplan.planners.rrtx.config import RRTXConfig
 from crowdplan.planners.rrtx.graph import ROOT, EdgeTable
 from crowdplan.planners.rrtx.index import GridIndex
 from crowdplan.planners.rrtx.path import PathParts, TimedPath
-from crowdplan.planners.rrtx.people import PeopleCost
 from crowdplan.planners.rrtx.planner import RRTXPlanner
 from crowdplan.planners.rrtx.replanner import RRTXReplanner
 from crowdplan.planners.rrtx.spaces import PlaneSpace, SpaceTimeSpace
@@ -35,7 +35,6 @@ __all__ = [
     "EdgeTable",
     "GridIndex",
     "PathParts",
-    "PeopleCost",
     "PlaneSpace",
     "RRTXConfig",
     "RRTXPlanner",

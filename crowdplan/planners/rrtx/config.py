@@ -335,8 +335,8 @@ class CostConfig(_Part):
 
     ``v_max``, ``prediction_weight`` and ``proxemic_weight`` make the
     :class:`~crowdplan.planners.rrtx.spaces.SpaceTimeSpace`; the others the
-    :class:`~crowdplan.planners.rrtx.people.PeopleCost` of each prediction
-    (:meth:`~crowdplan.planners.rrtx.people.PeopleCost.from_config`), ``report_dt`` the
+    :class:`~crowdplan.costmaps.people_cost.PeopleCost` of each prediction
+    (built by the replanner, with the default linear model), ``report_dt`` the
     finer one a returned path's parts are integrated with.
     """
 

@@ -2,7 +2,7 @@
 
 When people's prediction is refreshed, nearly every edge of a space-time tree changes
 cost, and computing them all (the people-cost kernel,
-:mod:`crowdplan.planners.rrtx.people_kernel`) was most of an update. But a node's shortest
+:mod:`crowdplan.costmaps.people_kernel`) was most of an update. But a node's shortest
 path takes one out-edge, and an edge whose travel time alone (a lower bound on its cost:
 people only add to it) plus the cost-to-goal of its end already exceeds the node's best
 cannot be that edge. So the refresh stores each edge's lower bound, marks it *pending*
@@ -41,8 +41,8 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
+from crowdplan.costmaps.people_kernel import QUAD, add_sample, edge_pass, scratch
 from crowdplan.planners.rrtx.graph import EdgeTable, _new_heap, _pop, _push_or_lower
-from crowdplan.planners.rrtx.people_kernel import _QUAD, _add_sample, _edge_pass, _scratch
 from crowdplan.planners.rrtx.spaces import SpaceTimeSpace
 
 
@@ -64,13 +64,13 @@ def _edge_cost(a, b, P, par, quad, cost_dt, w_pred, w_prox, buf, work, cache):
     seg = np.empty(k, np.int64)
     wts, log_free, best = buf[0], buf[1], buf[2]
     iso = np.empty((0, 4))
-    n_iso = _edge_pass(0, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, -1,
+    n_iso = edge_pass(0, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, -1,
                        work, cache)  # fmt: skip
     if n_iso:
         return 0.0, False, False
     pred, prox = np.zeros(1), np.zeros(1)
     for s in range(k):  # the whole pass's sums (_edge_sums), in the same order
-        _add_sample(s, 0, log_free, wts, best, pred, prox)
+        add_sample(s, 0, log_free, wts, best, pred, prox)
     people = w_pred * pred[0] + w_prox * prox[0]
     return dt + people, people > 0, True
 
@@ -102,7 +102,7 @@ def _lazy_settle(indptr, tails, cost, pending, out_ptr, heads, pos, X, dist, suc
     at their lower bounds, costed when on top (module docstring). Returns ``(size, k)``: ``k``
     -1 when done, else the edge (position) Python must cost before resuming with
     ``retake_top``."""
-    work, cache = _scratch(P.shape[0], par, quad)
+    work, cache = scratch(P.shape[0], par, quad)
     if retake_top:
         size = _retake(heap_v[0], out_ptr, heads, pos, cost, dist, succ, via, settled, heap_d,
                        heap_v, where, size)  # fmt: skip
@@ -165,7 +165,7 @@ def lazy_shortest_paths(
     buf = np.zeros((3, math.ceil(max(max_dt, 0.0) / pc.cost_dt) + 2))
     args = (space.prediction_weight, space.proxemic_weight, sensitive, evaluated, buf)
     size, k = _lazy_settle(st.indptr, st.tails, st.cost, pending, out_ptr, heads, pos, X, dist,
-                           succ, via, settled, heap_d, heap_v, where, size, P, par, _QUAD,
+                           succ, via, settled, heap_d, heap_v, where, size, P, par, QUAD,
                            pc.cost_dt, *args, False)  # fmt: skip
     while k >= 0:  # an edge for Python: cost it, resume
         x = int(heap_v[0])
@@ -173,7 +173,7 @@ def lazy_shortest_paths(
         st.cost[k], sensitive[k], pending[k], evaluated[k] = c[0], s[0], False, True
         size, k = _lazy_settle(st.indptr, st.tails, st.cost, pending, out_ptr, heads, pos, X,
                                dist, succ, via, settled, heap_d, heap_v, where, size, P, par,
-                               _QUAD, pc.cost_dt, *args, True)  # fmt: skip
+                               QUAD, pc.cost_dt, *args, True)  # fmt: skip
     done = np.flatnonzero(evaluated)
     edges.store_exact(st.rows[done], st.cost[done], sensitive[done])
     return dist, succ, len(done)

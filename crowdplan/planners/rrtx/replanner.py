@@ -37,14 +37,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import GoalOccupied, InvalidArgument, PlanningError
-from crowdplan.humans.state import Pedestrians
+from crowdplan.costmaps.people_cost import Pedestrians, PeopleCost
+from crowdplan.costmaps.people_kernel import FWALK as _PROX_WALK_COLUMN
+from crowdplan.costmaps.people_kernel import WALK as _WALK_COLUMN
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 from crowdplan.planners.base import Problem
 from crowdplan.planners.rrtx.config import ReplanConfig, RRTXConfig
 from crowdplan.planners.rrtx.path import TimedPath, _path_from_states
-from crowdplan.planners.rrtx.people import PeopleCost
-from crowdplan.planners.rrtx.people_kernel import _FWALK as _PROX_WALK_COLUMN
-from crowdplan.planners.rrtx.people_kernel import _WALK as _WALK_COLUMN
 from crowdplan.planners.rrtx.spaces import SpaceTimeSpace
 from crowdplan.planners.rrtx.tree import RRTX
 
@@ -177,7 +176,19 @@ class RRTXReplanner:
     def _people_cost(self, people: Pedestrians | None, t: float) -> PeopleCost | None:
         if people is None or len(people) == 0:
             return None
-        return PeopleCost.from_config(people, t, self.robot_radius, self.costs)
+        cfg = self.costs  # the prediction and integration settings; the default linear model
+        return PeopleCost(
+            people,
+            t0=t,
+            robot_radius=self.robot_radius,
+            horizon=cfg.prediction_horizon,
+            fade=cfg.prediction_fade,
+            standing_max_std=cfg.standing_max_std,
+            max_std=cfg.people_max_std,
+            cost_dt=cfg.cost_dt,
+            probability_floor=cfg.probability_floor,
+            proxemic_cutoff=cfg.proxemic_cutoff,
+        )
 
     def _add_goal_nodes(self, t: float) -> None:
         assert self.tree is not None

@@ -34,10 +34,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.costmaps.people_cost import PeopleCost
 from crowdplan.maps.collision import DiscChecker
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 from crowdplan.maps.traversal import segment_integrals
-from crowdplan.planners.rrtx.people import PeopleCost
 
 __all__ = ["PlaneSpace", "SpaceTimeSpace"]
 

@@ -15,7 +15,7 @@ so the overlap probability is at most ``Phi_c(z_long) Phi_c(z_lat)`` with
 skipped when that bound is below ``probability_floor`` (``0`` keeps every pair above
 1e-15, which matches ``PredictedOccupancy`` to rounding), and the proxemic Gaussian the
 same way by ``proxemic_cutoff``. The per-(sample, person) work is the compiled kernel of
-:mod:`crowdplan.planners.rrtx.people_kernel`; ``docs/design/rrtx.md`` ("Spaces and the
+:mod:`crowdplan.costmaps.people_kernel`; ``docs/design/rrtx.md`` ("Spaces and the
 people cost") has the bounds, the fade past the horizon and the spread caps.
 """
 
@@ -31,22 +31,23 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.special import chndtr, ndtri
 
 from crowdplan.core import InvalidArgument
-from crowdplan.costmaps.proxemics import PersonalSpace
-from crowdplan.humans.prediction import LinearHumanModel
-from crowdplan.humans.state import Pedestrians
-from crowdplan.planners.rrtx.config import CostConfig
-from crowdplan.planners.rrtx.people_kernel import (
+from crowdplan.costmaps.people_kernel import (
     _PX,
     _PY,
-    _QUAD,
     _VX,
     _VY,
+    QUAD,
     _edge_sums,
     _integrals_kernel,
     _iso_pairs,
 )
+from crowdplan.costmaps.proxemics import PersonalSpace
+from crowdplan.humans.prediction import LinearHumanModel
+from crowdplan.humans.state import Pedestrians
 
-__all__ = ["PeopleCost"]
+#: ``Pedestrians`` (defined in :mod:`crowdplan.humans.state`) is what the cost is made
+#: from; planners take it from here, as they reach people only through ``costmaps``.
+__all__ = ["Pedestrians", "PeopleCost"]
 
 # Below this bound a pair's overlap probability is rounding noise (Phi_c(8) ~ 6e-16).
 _NEGLIGIBLE = 1e-15
@@ -142,27 +143,6 @@ class PeopleCost:
             raise InvalidArgument("cost_dt and horizon must be > 0")
         if not (0 <= self.probability_floor < 1 and 0 <= self.proxemic_cutoff < 1):
             raise InvalidArgument("probability_floor and proxemic_cutoff must be in [0, 1)")
-
-    @classmethod
-    def from_config(
-        cls, people: Pedestrians, t0: float, robot_radius: float, config: CostConfig
-    ) -> PeopleCost:
-        """The people cost of ``people`` observed at ``t0`` with the prediction and
-        integration settings of ``config`` (the replanner's; the linear model with observed
-        speed and continuous noise)."""
-        return cls(
-            people,
-            t0=t0,
-            robot_radius=robot_radius,
-            horizon=config.prediction_horizon,
-            fade=config.prediction_fade,
-            standing_max_std=config.standing_max_std,
-            max_std=config.people_max_std,
-            cost_dt=config.cost_dt,
-            probability_floor=config.probability_floor,
-            proxemic_cutoff=config.proxemic_cutoff,
-            model=LinearHumanModel(speed="observed", noise="continuous"),
-        )
 
     # -- per-person geometry -------------------------------------------------
     def _frames(self) -> tuple[NDArray, NDArray, NDArray]:
@@ -326,13 +306,13 @@ class PeopleCost:
         # Room for every pair the first pass can write (at most one per sample and person;
         # np.empty only reserves it), up to a cap past which a second pass writes them.
         iso = np.empty((min(S * len(P), _ISO_ROWS), 4))
-        n_iso = _integrals_kernel(A, B, k, first, P, par, _QUAD, seg, w, log_free, best, iso,
+        n_iso = _integrals_kernel(A, B, k, first, P, par, QUAD, seg, w, log_free, best, iso,
                                   iso_count)  # fmt: skip
         if n_iso > len(iso):  # beyond the cap: the edges with such pairs again, writing all
             edges = np.flatnonzero(iso_count)
             offsets = np.cumsum(iso_count[edges]) - iso_count[edges]
             iso = np.empty((n_iso, 4))
-            _iso_pairs(edges, offsets, A, B, k, first, P, par, _QUAD, seg, w, log_free, best, iso)
+            _iso_pairs(edges, offsets, A, B, k, first, P, par, QUAD, seg, w, log_free, best, iso)
         if n_iso:  # isotropic pairs: their probabilities from scipy's non-central chi-square
             iso = iso[:n_iso]
             s_i, i_i = iso[:, 0].astype(np.int64), iso[:, 1].astype(np.int64)
@@ -344,7 +324,7 @@ class PeopleCost:
         return _edge_sums(seg, log_free, w, best, E)
 
     def kernel_args(self, fast: bool = True) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The compiled kernel's per-person matrix and scalar parameters (``_edge_pass``):
+        """The compiled kernel's per-person matrix and scalar parameters (``edge_pass``):
         what :meth:`integrals` hands it, and the lazy search
         (:mod:`crowdplan.planners.rrtx.lazy`) too."""
         thr = max(self.probability_floor, _NEGLIGIBLE)

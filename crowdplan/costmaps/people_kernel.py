@@ -1,6 +1,6 @@
 """The compiled people-cost kernel: predicted overlap probability and proxemic cost per sample.
 
-:class:`~crowdplan.planners.rrtx.people.PeopleCost` integrates both along space-time
+:class:`~crowdplan.costmaps.people_cost.PeopleCost` integrates both along space-time
 edges by the midpoint rule; the per-(sample, person) work runs here, in one numba pass.
 It reproduces, pair by pair, :func:`crowdplan.humans.occupancy.disc_overlap_probability`
 ("auto": eigenframe of the covariance, 48-point Gauss-Legendre along the major axis, zero
@@ -18,8 +18,8 @@ transcendental calls (:func:`_quadrature_full`) and one ``exp`` per proxemic max
 
 The kernel reads a per-person matrix (columns ``_PX`` ... ``_REACH2``) and a scalar
 parameter vector (entries ``_T0`` ... ``_FAST``), both made by
-:meth:`~crowdplan.planners.rrtx.people.PeopleCost.kernel_args`; the lazy search
-(:mod:`crowdplan.planners.rrtx.lazy`) calls :func:`_edge_pass` and :func:`_add_sample` on
+:meth:`~crowdplan.costmaps.people_cost.PeopleCost.kernel_args`; the lazy search
+(:mod:`crowdplan.planners.rrtx.lazy`) calls :func:`edge_pass` and :func:`add_sample` on
 single edges.
 
 Examples
@@ -37,7 +37,7 @@ import numpy as np
 
 # The kernel must evaluate exactly the library's disc integral: same node count, window and
 # isotropy test (private constants, imported rather than copied so they cannot drift).
-from crowdplan.humans.occupancy import _ISOTROPIC_RTOL, _WINDOW_SIGMAS, QUADRATURE_NODES
+from crowdplan.humans.occupancy import ISOTROPIC_RTOL, QUADRATURE_NODES, WINDOW_SIGMAS
 
 _SQRTH = math.sqrt(0.5)
 _SQRT_2PI = math.sqrt(2.0 * math.pi)
@@ -48,14 +48,12 @@ _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(QUADRATURE_NODES)
 _TH_LO = math.asin(-1.0)
 _HALF = 0.5 * (math.asin(1.0) - _TH_LO)
 _FULL_THETA = _TH_LO + _HALF * (_GL_NODES + 1.0)
-_QUAD = np.ascontiguousarray(
+QUAD = np.ascontiguousarray(
     np.stack([_GL_NODES, _GL_WEIGHTS, np.sin(_FULL_THETA), np.cos(_FULL_THETA)])
 )
 
 # Columns of the per-person matrix handed to the kernel.
-_PX, _PY, _VX, _VY, _EX, _EY, _WALK, _RAD, _FX, _FY, _FWALK, _FRONT, _SIDE, _REAR, _REACH2 = range(
-    15
-)
+_PX, _PY, _VX, _VY, _EX, _EY, WALK, _RAD, _FX, _FY, FWALK, _FRONT, _SIDE, _REAR, _REACH2 = range(15)
 # Entries of the scalar parameter vector.
 # _FAST: 1 takes the shortcuts (full-window quadrature, one exp per proxemic maximum), 0 the
 # plain node-by-node and person-by-person evaluation they are tested against.
@@ -144,8 +142,8 @@ def _quadrature(c1, c2, s1, s2, r, quad, cache):
     factors, ``quad.shape[1] // 2 + 2`` values; NaN-filled to start); an empty
     ``cache`` keeps the plain node-by-node sum (the tests' reference).
     """
-    lo = min(max((c1 - _WINDOW_SIGMAS * s1) / r, -1.0), 1.0)
-    hi = min(max((c1 + _WINDOW_SIGMAS * s1) / r, -1.0), 1.0)
+    lo = min(max((c1 - WINDOW_SIGMAS * s1) / r, -1.0), 1.0)
+    hi = min(max((c1 + WINDOW_SIGMAS * s1) / r, -1.0), 1.0)
     full = lo == -1.0 and hi == 1.0
     if full and cache.shape[0] > 0 and quad.shape[1] % 2 == 0:
         return _quadrature_full(c1, c2, s1, s2, r, quad, cache)
@@ -202,7 +200,7 @@ def _iso_probability(d2: float, var: float, radius2: float) -> float:
 @nb.njit(cache=True, nogil=True, inline="always")
 def _fade_weight(elapsed: float, horizon: float, fade: float) -> float:
     """Weight of the people terms ``elapsed`` s after the observation (as
-    :meth:`~crowdplan.planners.rrtx.people.PeopleCost.fade_weight`)."""
+    :meth:`~crowdplan.costmaps.people_cost.PeopleCost.fade_weight`)."""
     if elapsed <= horizon:
         return 1.0
     if fade == math.inf:
@@ -219,7 +217,7 @@ def _piece_min(f0: float, f1: float) -> float:
 
 
 @nb.njit(cache=True, nogil=True)
-def _edge_pass(
+def edge_pass(
     j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, iso_at, work, cache
 ):
     """Samples of edge ``j``: weights, ``sum log(1 - P_i)`` and the proxemic maximum.
@@ -269,7 +267,7 @@ def _edge_pass(
         # Variances never shrink with time: the largest is at the edge's end.
         vt = q * tau_b**3 / 3.0
         vl = (sigma_speed * tau_b) ** 2
-        if P[i, _WALK] > 0:
+        if P[i, WALK] > 0:
             vl, vt = min(vl, var_cap) + floor_var, min(vt, var_cap) + floor_var
         else:
             vl = vt = min(vl + vt, stand_cap, var_cap) + floor_var
@@ -304,7 +302,7 @@ def _edge_pass(
         vl, vt = min(vl0, var_cap) + floor_var, min(vt0, var_cap) + floor_var
         lat_major = vt >= vl
         major, minor = (vt, vl) if lat_major else (vl, vt)
-        iso_walk = major - minor <= _ISOTROPIC_RTOL * major
+        iso_walk = major - minor <= ISOTROPIC_RTOL * major
         s_major, s_minor = math.sqrt(major), math.sqrt(minor)
         var_stand = min(vl0 + vt0, stand_cap, var_cap) + floor_var
         s_stand = math.sqrt(var_stand)
@@ -316,7 +314,7 @@ def _edge_pass(
             oy = P[i, _PY] + tau * P[i, _VY] - py
             d2 = ox * ox + oy * oy
             if near_p[i]:
-                if P[i, _WALK] > 0:
+                if P[i, WALK] > 0:
                     e0, e1 = P[i, _EX], P[i, _EY]
                     u0, u1 = (-e1, e0) if lat_major else (e0, e1)
                     s1, s2, isotropic, var = s_major, s_minor, iso_walk, major
@@ -340,7 +338,7 @@ def _edge_pass(
                         if iso_at >= 0 and r < iso.shape[0]:
                             iso[r, 0], iso[r, 1], iso[r, 2], iso[r, 3] = s, i, d2, var
                         n_iso += 1
-                elif math.sqrt(d2) - R < _WINDOW_SIGMAS * s1:
+                elif math.sqrt(d2) - R < WINDOW_SIGMAS * s1:
                     p = min(max(_quadrature(c1, c2, s1, s2, R, quad, cache), 0.0), 1.0)
                     lf += -math.inf if p >= 1.0 else math.log1p(-p)
             if near_x[i] and d2 <= P[i, _REACH2]:  # else provably below the cutoff
@@ -348,7 +346,7 @@ def _edge_pass(
                 mm = -ox * fx - oy * fy
                 lat = ox * fy - oy * fx
                 side = P[i, _SIDE]
-                if P[i, _FWALK] > 0:
+                if P[i, FWALK] > 0:
                     s_long = P[i, _FRONT] if mm > 0 else P[i, _REAR]
                 else:
                     s_long = side
@@ -370,7 +368,7 @@ def _edge_pass(
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _add_sample(s, j, log_free, wts, best, pred, prox):
+def add_sample(s, j, log_free, wts, best, pred, prox):
     """Sample ``s``'s terms added to edge ``j``'s integrals (the probability of meeting
     anyone, ``1 - prod(1 - P_i)``, and the proxemic maximum, times the sample's weight).
     One expression for the whole pass and the lazy search's single edges
@@ -384,13 +382,13 @@ def _edge_sums(seg, log_free, wts, best, n_edges):
     """The edges' ``(prediction, proxemic)`` integrals from their samples, in sample order."""
     pred, prox = np.zeros(n_edges), np.zeros(n_edges)
     for s in range(seg.shape[0]):
-        _add_sample(s, seg[s], log_free, wts, best, pred, prox)
+        add_sample(s, seg[s], log_free, wts, best, pred, prox)
     return pred, prox
 
 
 @nb.njit(cache=True, nogil=True)
-def _scratch(n, par, quad):
-    """``_edge_pass``'s reusable arrays: person flags, and the node cache (NaN: none yet;
+def scratch(n, par, quad):
+    """``edge_pass``'s reusable arrays: person flags, and the node cache (NaN: none yet;
     empty when ``par[_FAST]`` is 0, which keeps the plain quadrature)."""
     size = quad.shape[1] // 2 + 2 if par[_FAST] > 0 else 0
     return np.zeros((2, n), dtype=np.bool_), np.full(size, np.nan)
@@ -404,10 +402,10 @@ def _integrals_kernel(A, B, k_of, first, P, par, quad, seg, wts, log_free, best,
     Serial on purpose: the planner calls this hundreds of times per update on a
     few dozen edges (``extend``), where starting threads costs more than it saves.
     """
-    work, cache = _scratch(P.shape[0], par, quad)
+    work, cache = scratch(P.shape[0], par, quad)
     at = 0
     for j in range(A.shape[0]):
-        iso_count[j] = _edge_pass(
+        iso_count[j] = edge_pass(
             j, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, at, work, cache
         )
         at += iso_count[j]
@@ -417,9 +415,9 @@ def _integrals_kernel(A, B, k_of, first, P, par, quad, seg, wts, log_free, best,
 @nb.njit(cache=True, nogil=True)
 def _iso_pairs(edges, offsets, A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso):
     """Second pass over the few edges with isotropic pairs, writing those pairs out."""
-    work, cache = _scratch(P.shape[0], par, quad)
+    work, cache = scratch(P.shape[0], par, quad)
     for r in range(edges.shape[0]):
-        _edge_pass(
+        edge_pass(
             edges[r], A, B, k_of, first, P, par, quad, seg, wts, log_free, best, iso, offsets[r],
             work, cache,
         )  # fmt: skip
