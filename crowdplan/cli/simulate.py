@@ -193,7 +193,7 @@ def add_parser(sub: Any) -> None:
         type=float,
         metavar="S",
         help="RRTX's time window, s (RRTXConfig.time_horizon), fixed: the goal must be "
-        "reachable within it at the plan speed (navigation.RRTX_PLAN_SPEED), else the chair "
+        "reachable within it at the plan speed (RRTX_PLAN_SPEED), else the chair "
         "holds and a warning says why (default: 60 s, widened to 1.5 times the static map's "
         "shortest path at the plan speed when that is longer)",
     )

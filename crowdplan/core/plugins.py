@@ -52,7 +52,7 @@ for _name, _module in (
     PLANNERS.declare(_name, _module)
 
 REPLANNERS: Registry[Any] = Registry("replanner", "crowdplan.replanners")
-REPLANNERS.declare("rrtx", "crowdplan.navigation.replanners")
+REPLANNERS.declare("rrtx", "crowdplan.planners.rrtx.closed_loop")
 
 TRACKERS: Registry[Any] = Registry("tracker", "crowdplan.trackers")
 TRACKERS.declare("mpc", "crowdplan.tracking.wheelchair")

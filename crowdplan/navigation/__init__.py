@@ -48,8 +48,6 @@ from crowdplan.navigation.perception import scan_segments
 from crowdplan.navigation.planner_loop import PlannerNavigator
 from crowdplan.navigation.replanner_loop import ReplannerNavigator
 from crowdplan.navigation.replanners import (
-    RRTX_CLOSED_LOOP,
-    RRTX_PLAN_SPEED,
     Replanner,
     ReplannerFactory,
     TimedPathLike,
@@ -57,6 +55,7 @@ from crowdplan.navigation.replanners import (
     replanner_names,
 )
 from crowdplan.planners.base import corner_waypoints  # the one waypoint rule, re-exported
+from crowdplan.planners.rrtx.closed_loop import RRTX_CLOSED_LOOP, RRTX_PLAN_SPEED  # "rrtx"
 
 __all__ = [
     "RRTX_CLOSED_LOOP",

@@ -8,8 +8,8 @@ each goal) or a :class:`Replanner` object (for its own fixed goal); see
 :mod:`crowdplan.navigation.replanner_loop`.
 
 The ``"rrtx"`` entry, :class:`crowdplan.planners.rrtx.RRTXReplanner` with the
-closed-loop rules it needs among people, is the block at the end of this
-module; it depends on nothing else of the navigation package.
+closed-loop rules it needs among people, lives next to RRTX
+(:mod:`crowdplan.planners.rrtx.closed_loop`) and is imported on first use.
 
 Examples
 --------
@@ -19,7 +19,6 @@ True
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
@@ -29,11 +28,8 @@ from numpy.typing import ArrayLike, NDArray
 from crowdplan.core import InvalidArgument
 from crowdplan.core.plugins import REPLANNERS
 from crowdplan.humans.state import Pedestrians
-from crowdplan.maps.grid import OccupancyGrid
 
 __all__ = [
-    "RRTX_CLOSED_LOOP",
-    "RRTX_PLAN_SPEED",
     "Replanner",
     "ReplannerFactory",
     "TimedPathLike",
@@ -97,45 +93,3 @@ def replanner_names() -> list[str]:
 def replanner_factory(name: str) -> ReplannerFactory | None:
     """The factory registered under ``name``, or None."""
     return REPLANNERS.get(name).obj if isinstance(name, str) and name in REPLANNERS else None
-
-
-# ---------------------------------------------------------------------------------------
-# RRTX in the closed loop: the "rrtx" factory and its policy. This block uses nothing of
-# the navigation package but register_replanner; it is meant to move next to RRTX.
-# Why these values: docs/design/navigation.md, "The rrtx factory".
-# ---------------------------------------------------------------------------------------
-
-#: Top speed the ``"rrtx"`` replanner plans its schedule with unless ``v_max`` is given, m/s.
-RRTX_PLAN_SPEED = 0.5
-#: :class:`~crowdplan.planners.rrtx.RRTXConfig` fields the ``"rrtx"`` factory sets unless
-#: given: its closed-loop rules among people (``docs/design/navigation.md``).
-RRTX_CLOSED_LOOP: dict[str, Any] = {
-    "space": "xyt",
-    "v_max": RRTX_PLAN_SPEED,
-    "prediction_fade": math.inf,
-    "people_max_std": 0.5,
-    "commit_margin": 1.0,
-    "join_path": True,
-    "join_turn_rate": 0.5,
-    "retime_speeds": (1.0, 0.8),
-    "cone_bias": 0.5,
-    "cone_prune": 1.0,
-    "recompute_fraction": 0.1,
-    "horizon_slack": 1.5,
-}
-
-
-def _make_rrtx(
-    grid: OccupancyGrid, goal: NDArray, robot_radius: float, *, seed: int = 0, **options: Any
-) -> Replanner:
-    """The ``"rrtx"`` factory: :data:`RRTX_CLOSED_LOOP` updated by ``seed`` and ``options``."""
-    from crowdplan.planners.rrtx import RRTXConfig, RRTXReplanner
-
-    try:
-        config = RRTXConfig(**{**RRTX_CLOSED_LOOP, "seed": seed, **options})
-    except TypeError as exc:
-        raise InvalidArgument(f"planner 'rrtx': {exc}") from None
-    return RRTXReplanner(grid, goal, robot_radius, config)
-
-
-register_replanner("rrtx", _make_rrtx)
