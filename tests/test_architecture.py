@@ -15,10 +15,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "crowdplan"
 
 #: Modules allowed over the 1,000-line limit, with the reason; the list only shrinks.
-LONG_MODULES: dict[str, str] = {
-    "crowdplan.planners.primitives": "design notes to move out (issue 24, item 7)",
-    "crowdplan.tracking.wheelchair": "design notes to move out, kernels to split (item 7)",
-}
+LONG_MODULES: dict[str, str] = {}
 
 #: Layers that must not be imported by a package (DESIGN.md, "Imports run one way").
 FORBIDDEN = {

@@ -28,7 +28,8 @@ lengths it traverses (for the crowd cost).  Files are ``.npz`` with a JSON
 ``meta`` that loading checks (:class:`LibraryMismatch`).
 
 The model, the OCP, the lattice, the neighbourhood, the symmetry and the file
-format in full: ``docs/design/primitives-and-lattice.md``.
+format in full: ``docs/design/primitives-and-lattice.md``; the model, lattice and settings
+themselves are :mod:`crowdplan.planners.primitive_spec` (re-exported here).
 
 Examples
 --------
@@ -42,7 +43,6 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import io
 import json
 import math
@@ -55,16 +55,39 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument
 from crowdplan.fileio import atomic_write_bytes
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.maps.traversal import touched_cells, traversed_cells
+from crowdplan.planners.primitive_spec import (
+    _BOUND_MARGIN,
+    _CELL_SUBSAMPLES,
+    _D4,
+    _SLIVER_M,
+    END_TOLERANCE,
+    LIMIT_TOLERANCE,
+    LatticeSpec,
+    LibraryConfig,
+    LibraryMismatch,
+    UnicycleModel,
+    _heading_permutations,
+    _limits_ok,
+    _orbit_representatives,
+    _step,
+    _transform_keys,
+    _wrap_steps,
+    enumerate_targets,
+    integrate_controls,
+)
 
+# The spec's public names are re-exported: a library user needs one import.
 __all__ = [
     "DEFAULT_LIBRARY_PATH",
+    "END_TOLERANCE",
     "FORMAT_VERSION",
+    "LIMIT_TOLERANCE",
     "LatticeSpec",
     "LibraryConfig",
     "LibraryMismatch",
@@ -83,375 +106,7 @@ __all__ = [
 FORMAT_VERSION = 1
 DEFAULT_LIBRARY_PATH = Path(__file__).resolve().parent / "data" / "rrtstar_mp_default.npz"
 
-# Integer direction vectors of the 16 rational-slope headings, counter-clockwise
-# from +x; the 8 and 4 heading sets are every second and fourth of them.
-_HEADING_VECTORS_16 = (
-    (1, 0), (2, 1), (1, 1), (1, 2), (0, 1), (-1, 2), (-1, 1), (-2, 1),
-    (-1, 0), (-2, -1), (-1, -1), (-1, -2), (0, -1), (1, -2), (1, -1), (2, -1),
-)  # fmt: skip
 
-# Gauss-Legendre nodes and weights on [0, 1] (6 points: exact for degree 11).
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(6)
-_GL_NODES = 0.5 * (_GL_X + 1.0)
-_GL_WEIGHTS = 0.5 * _GL_W
-
-# Accept a solution whose re-integrated end state is this close to the lattice state.
-END_TOLERANCE = 1e-6
-# Limits must hold on the re-integrated knots up to this round-off.
-LIMIT_TOLERANCE = 1e-9
-# Relative margin of the OCP's interior state bounds inside the model's limits.
-_BOUND_MARGIN = 1e-7
-# Centreline pieces shorter than this (metres) are round-off at cell corners.
-_SLIVER_M = 1e-9
-# Samples per control interval of the polyline used for the cells.
-_CELL_SUBSAMPLES = 8
-
-# The 8 symmetries of the square: integer matrices acting on (x, y).
-_D4 = tuple(
-    np.array(m, dtype=np.int64)
-    for m in (
-        [[1, 0], [0, 1]], [[0, -1], [1, 0]], [[-1, 0], [0, -1]], [[0, 1], [-1, 0]],
-        [[1, 0], [0, -1]], [[0, 1], [1, 0]], [[-1, 0], [0, 1]], [[0, -1], [-1, 0]],
-    )
-)  # fmt: skip
-
-
-class LibraryMismatch(InvalidArgument):
-    """A primitive library does not fit the map, model or format it is used with."""
-
-
-# --------------------------------------------------------------------- specs
-@dataclass(frozen=True)
-class UnicycleModel:
-    """Limits and cost weights of the second-order unicycle (see the module docstring).
-
-    Examples
-    --------
-    >>> UnicycleModel().v_max
-    0.55
-    """
-
-    v_max: float = 0.55
-    v_min: float = 0.0
-    omega_max: float = 1.0
-    a_max: float = 0.2
-    alpha_max: float = 1.0
-    w_a: float = 2.5
-    w_alpha: float = 0.1
-
-    def __post_init__(self) -> None:
-        for name in ("v_max", "omega_max", "a_max", "alpha_max"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise InvalidArgument(f"model {name} must be a finite number > 0, got {value!r}")
-        if not (math.isfinite(self.v_min) and self.v_min <= 0):
-            raise InvalidArgument(f"model v_min must be <= 0 (rest is a state), got {self.v_min}")
-        for name in ("w_a", "w_alpha"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                raise InvalidArgument(f"model {name} must be >= 0, got {getattr(self, name)!r}")
-
-
-@dataclass(frozen=True)
-class LatticeSpec:
-    """The state lattice: position spacing, map resolution, headings and speeds.
-
-    Parameters
-    ----------
-    spacing : float
-        Distance between neighbouring lattice points, metres; an integer
-        multiple of ``resolution``.
-    resolution : float
-        Cell size of the maps the library's cells are made for, metres.
-    n_headings : {4, 8, 16}
-        Number of (rational-slope) headings.
-    speeds : tuple of float
-        Speeds of lattice states, m/s; the first is 0 (rest).
-    """
-
-    spacing: float = 0.3
-    resolution: float = 0.05
-    n_headings: int = 16
-    speeds: tuple[float, ...] = (0.0, 0.5)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "speeds", tuple(float(s) for s in self.speeds))
-        if not (self.spacing > 0 and self.resolution > 0):
-            raise InvalidArgument(
-                f"lattice spacing and resolution must be > 0, got {self.spacing}, {self.resolution}"
-            )
-        ratio = self.spacing / self.resolution
-        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
-            raise InvalidArgument(
-                f"lattice spacing {self.spacing:g} m is not an integer multiple of the map "
-                f"resolution {self.resolution:g} m"
-            )
-        if self.n_headings not in (4, 8, 16):
-            raise InvalidArgument(f"n_headings must be 4, 8 or 16, got {self.n_headings!r}")
-        if not self.speeds or self.speeds[0] != 0.0 or any(s <= 0 for s in self.speeds[1:]):
-            raise InvalidArgument(f"speeds must start with 0 then be > 0, got {self.speeds}")
-
-    @property
-    def cells_per_step(self) -> int:
-        """Map cells per lattice step, ``spacing / resolution``."""
-        return round(self.spacing / self.resolution)
-
-    @property
-    def heading_vectors(self) -> NDArray[np.int64]:
-        """Integer direction vectors (n_headings, 2) of the headings."""
-        step = 16 // self.n_headings
-        return np.array(_HEADING_VECTORS_16[::step], dtype=np.int64)
-
-    @property
-    def heading_angles(self) -> NDArray[np.float64]:
-        """Heading angles in [-pi, pi), radians."""
-        vec = self.heading_vectors
-        ang = np.arctan2(vec[:, 1], vec[:, 0]).astype(np.float64)
-        return np.where(ang >= np.pi, ang - 2 * np.pi, ang)
-
-    @property
-    def n_speeds(self) -> int:
-        """Number of lattice speeds."""
-        return len(self.speeds)
-
-    @property
-    def n_shapes(self) -> int:
-        """Number of (heading, speed) pairs."""
-        return self.n_headings * self.n_speeds
-
-
-@dataclass(frozen=True)
-class LibraryConfig:
-    """Everything that defines a library: model, lattice, neighbourhood and OCP size.
-
-    Parameters
-    ----------
-    model : UnicycleModel
-    lattice : LatticeSpec
-    rest_radius : float
-        Largest displacement, lattice units, of a rest-to-rest primitive.
-    move_radius : float
-        Largest displacement, lattice units, of the other primitives.
-    max_turn : int
-        Largest heading change, in heading steps, of a primitive that moves.
-    intervals : int
-        Control intervals per primitive.
-    max_duration : float
-        Upper bound on a primitive's duration, seconds.
-    """
-
-    model: UnicycleModel = field(default_factory=UnicycleModel)
-    lattice: LatticeSpec = field(default_factory=LatticeSpec)
-    rest_radius: float = 3.0
-    move_radius: float = 4.0
-    max_turn: int = 2
-    intervals: int = 20
-    max_duration: float = 20.0
-
-    def __post_init__(self) -> None:
-        if not (self.rest_radius >= 1 and self.move_radius >= 1):
-            raise InvalidArgument("rest_radius and move_radius must be >= 1 lattice step")
-        if not (0 <= self.max_turn <= self.lattice.n_headings // 2):
-            raise InvalidArgument(f"max_turn must be in [0, n_headings / 2], got {self.max_turn}")
-        if not (2 <= self.intervals <= 200):
-            raise InvalidArgument(f"intervals must be in [2, 200], got {self.intervals}")
-        if not self.max_duration > 0:
-            raise InvalidArgument(f"max_duration must be > 0, got {self.max_duration}")
-        if self.lattice.speeds[-1] > self.model.v_max:
-            raise InvalidArgument(
-                f"lattice speed {self.lattice.speeds[-1]} exceeds v_max {self.model.v_max}"
-            )
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready dictionary."""
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> LibraryConfig:
-        """Inverse of :meth:`to_dict`.
-
-        Examples
-        --------
-        >>> c = LibraryConfig(rest_radius=2.0)
-        >>> LibraryConfig.from_dict(c.to_dict()) == c
-        True
-        """
-        d = dict(data)
-        d["model"] = UnicycleModel(**d["model"])
-        lat = dict(d["lattice"])
-        lat["speeds"] = tuple(lat["speeds"])
-        d["lattice"] = LatticeSpec(**lat)
-        return cls(**d)
-
-    def digest(self) -> str:
-        """Short hash of the configuration (cache file names)."""
-        text = json.dumps(self.to_dict(), sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-# ---------------------------------------------------------------- the model
-def _step(state: Any, a: Any, alpha: Any, h: Any, cos: Any, sin: Any) -> tuple[Any, ...]:
-    """Exact step of the model over a duration ``h`` with constant (a, alpha).
-
-    Written once for numpy arrays and CasADi expressions alike (``cos``/``sin``
-    from either); ``state`` is the tuple ``(x, y, theta, v, omega)``.
-    """
-    x, y, th, v, w = state
-    sx = 0.0
-    sy = 0.0
-    for c, wt in zip(_GL_NODES.tolist(), _GL_WEIGHTS.tolist()):
-        t = c * h
-        ang = th + w * t + 0.5 * alpha * t * t
-        speed = v + a * t
-        sx = sx + wt * speed * cos(ang)
-        sy = sy + wt * speed * sin(ang)
-    return (
-        x + h * sx,
-        y + h * sy,
-        th + w * h + 0.5 * alpha * h * h,
-        v + a * h,
-        w + alpha * h,
-    )
-
-
-def integrate_controls(
-    start: ArrayLike, controls: ArrayLike, duration: float, substeps: int = 1
-) -> NDArray[np.float64]:
-    """States of the model under piecewise-constant controls, exactly (see the module docstring).
-
-    Parameters
-    ----------
-    start : array_like, shape (5,)
-        ``(x, y, theta, v, omega)`` at time 0.
-    controls : array_like, shape (N, 2)
-        ``(a, alpha)`` on each of ``N`` equal intervals.
-    duration : float
-        Total duration ``T``.
-    substeps : int
-        Samples per interval: the result has ``N * substeps + 1`` rows, each
-        sample computed from its interval's first knot in one step.
-
-    Returns
-    -------
-    ndarray, shape (N * substeps + 1, 5)
-
-    Examples
-    --------
-    >>> s = integrate_controls([0, 0, 0, 0, 0], [[0.2, 0.0], [-0.2, 0.0]], 2.0)
-    >>> s[:, [0, 3]].round(12).tolist()
-    [[0.0, 0.0], [0.1, 0.2], [0.2, 0.0]]
-    """
-    u = np.asarray(controls, dtype=np.float64).reshape(-1, 2)
-    n = len(u)
-    h = float(duration) / n
-    knots = np.empty((n + 1, 5))
-    knots[0] = np.asarray(start, dtype=np.float64).reshape(5)
-    for k in range(n):
-        knots[k + 1] = _step(tuple(knots[k]), u[k, 0], u[k, 1], h, np.cos, np.sin)
-    if substeps == 1:
-        return knots
-    frac = np.arange(substeps) / substeps
-    base = np.repeat(knots[:-1], substeps, axis=0)
-    a = np.repeat(u[:, 0], substeps)
-    al = np.repeat(u[:, 1], substeps)
-    dt = np.tile(frac, n) * h
-    out = _step(tuple(base.T), a, al, dt, np.cos, np.sin)
-    return np.vstack([np.column_stack(out), knots[-1:]])
-
-
-def _limits_ok(knots: NDArray[np.float64], controls: NDArray[np.float64], m: UnicycleModel) -> bool:
-    """Whether knots (K, 5) and controls (N, 2) respect the model's limits (to round-off)."""
-    tol = LIMIT_TOLERANCE
-    v, w = knots[:, 3], knots[:, 4]
-    return bool(
-        np.all(v <= m.v_max + tol)
-        and np.all(v >= m.v_min - tol)
-        and np.all(np.abs(w) <= m.omega_max + tol)
-        and np.all(np.abs(controls[:, 0]) <= m.a_max)
-        and np.all(np.abs(controls[:, 1]) <= m.alpha_max)
-    )
-
-
-# ---------------------------------------------------------------- symmetry
-def _heading_permutations(lattice: LatticeSpec) -> NDArray[np.int64]:
-    """(8, n_headings): the heading index each D4 element maps each heading to."""
-    vec = lattice.heading_vectors
-    lookup = {tuple(v): k for k, v in enumerate(vec.tolist())}
-    return np.array([[lookup[tuple(g @ v)] for v in vec.tolist()] for g in _D4], dtype=np.int64)
-
-
-def _wrap_steps(dk: NDArray[np.int64] | int, n: int) -> Any:
-    """Heading-index difference wrapped to (-n/2, n/2]."""
-    return (np.asarray(dk) + n // 2 - 1) % n - n // 2 + 1
-
-
-def enumerate_targets(config: LibraryConfig) -> NDArray[np.int64]:
-    """All primitive keys of the neighbourhood (see the module docstring).
-
-    Returns
-    -------
-    ndarray of int, shape (P, 6)
-        Rows ``(start_heading, start_speed, di, dj, end_heading, end_speed)``.
-
-    Examples
-    --------
-    >>> keys = enumerate_targets(LibraryConfig(lattice=LatticeSpec(n_headings=4, speeds=(0.0,)),
-    ...                                        rest_radius=1.0, max_turn=0))
-    >>> keys[keys[:, 0] == 0].tolist()  # from heading +x: one step ahead, three turns
-    [[0, 0, 0, 0, 1, 0], [0, 0, 0, 0, 2, 0], [0, 0, 0, 0, 3, 0], [0, 0, 1, 0, 0, 0]]
-    """
-    lat, nh = config.lattice, config.lattice.n_headings
-    vec = lat.heading_vectors
-    r = math.ceil(max(config.rest_radius, config.move_radius))
-    di, dj = np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1), indexing="ij")
-    d = np.column_stack([di.ravel(), dj.ravel()])
-    dist = np.hypot(d[:, 0], d[:, 1])
-    speeds = np.asarray(lat.speeds)
-    rows = []
-    for ka in range(nh):
-        for kb in range(nh):
-            dk = int(_wrap_steps(kb - ka, nh))
-            ahead = (d @ vec[ka] > 0) & (d @ vec[kb] > 0)
-            for va in range(lat.n_speeds):
-                for vb in range(lat.n_speeds):
-                    rest = va == 0 and vb == 0
-                    need = abs(speeds[vb] ** 2 - speeds[va] ** 2) / (2 * config.model.a_max)
-                    radius = config.rest_radius if rest else config.move_radius
-                    ok = ahead & (dist <= radius + 1e-9) & (dist * lat.spacing >= need - 1e-12)
-                    ok &= abs(dk) <= config.max_turn
-                    for i, j in d[ok].tolist():
-                        rows.append((ka, va, i, j, kb, vb))
-                    if rest and dk != 0:
-                        rows.append((ka, va, 0, 0, kb, vb))  # turn on the spot
-    keys = np.array(sorted(set(rows)), dtype=np.int64).reshape(-1, 6)
-    return keys
-
-
-def _transform_keys(keys: NDArray[np.int64], g: int, perm: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Image of primitive keys (P, 6) under D4 element ``g``."""
-    out = keys.copy()
-    out[:, 0] = perm[g][keys[:, 0]]
-    out[:, 4] = perm[g][keys[:, 4]]
-    out[:, 2:4] = keys[:, 2:4] @ _D4[g].T
-    return out
-
-
-def _orbit_representatives(keys: NDArray[np.int64], lattice: LatticeSpec) -> NDArray[np.int64]:
-    """The smallest key (lexicographic) of each D4 orbit of ``keys``."""
-    perm = _heading_permutations(lattice)
-    images = np.stack([_transform_keys(keys, g, perm) for g in range(8)])  # (8, P, 6)
-    # lexicographic minimum over the 8 images of every key
-    best = images[0].copy()
-    for g in range(1, 8):
-        cand = images[g]
-        diff = cand != best
-        first = np.argmax(diff, axis=1)
-        rows = np.arange(len(keys))
-        smaller = diff.any(axis=1) & (cand[rows, first] < best[rows, first])
-        best[smaller] = cand[smaller]
-    return np.unique(best, axis=0)
-
-
-# ---------------------------------------------------------------------- OCP
 class _OcpSolver:
     """One CasADi/IPOPT multiple-shooting NLP, reused for every primitive of a library."""
 
