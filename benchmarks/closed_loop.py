@@ -34,8 +34,8 @@ import numpy as np
 from crowdplan.fileio import write_json
 from crowdplan.maps.bundled import load_map
 from crowdplan.maps.ros import load_ros_map
-from crowdplan.navigation import NavigatorConfig
 from crowdplan.planners import Problem, make_planner
+from crowdplan.robots import RobotGeometry
 from crowdplan.sim import SimConfig, simulate
 from crowdplan.sim.world import boxes_on_path, random_start_goal
 
@@ -51,7 +51,7 @@ def _config(grid: Any, start: Any, goal: Any, tracker: str, radius: float, **kw:
         start=tuple(start),
         goal=tuple(goal),
         tracker=tracker,
-        navigator=NavigatorConfig(robot_radius=radius),
+        geometry=RobotGeometry(planning_radius=radius),
         record_scans=False,
         **kw,
     )
@@ -175,7 +175,7 @@ def _box_collision(result: Any, boxes: list) -> bool:
     dx = np.maximum(np.maximum(ix[None, :] - uv[:, :1], uv[:, :1] - (ix[None, :] + 1)), 0)
     dy = np.maximum(np.maximum(iy[None, :] - uv[:, 1:], uv[:, 1:] - (iy[None, :] + 1)), 0)
     d = np.hypot(dx, dy).min(axis=1) * grid.resolution
-    return bool((d <= result.config.robot.radius).any())
+    return bool((d <= result.config.geometry.body_radius).any())
 
 
 def _print_maps(table: dict[str, Any]) -> None:

@@ -95,7 +95,7 @@ def test_spec_passes_the_planner_through_to_the_simulator(campaign_file):
     # the cap is RRT*'s (A* would count expanded cells against it)
     caps = {r.planner.label: sim_config(r).navigator.planner_max_iterations for r in runs}
     assert caps == {"astar": None, "rrt_pp": 400}
-    assert config.navigator.robot_radius == 0.6
+    assert config.geometry.planning_radius == 0.6
     assert (config.scenario, config.n_people, config.time_limit) == ("circle_crossing", 3, 20.0)
     assert config.start == (20.0, 1.5) and config.goal == (20.0, 5.0)
 

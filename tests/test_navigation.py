@@ -10,6 +10,7 @@ from crowdplan.costmaps.density import Camera, CameraLayout
 from crowdplan.humans.state import Pedestrians
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.navigation import Navigator, NavigatorConfig, scan_segments
+from crowdplan.robots import RobotGeometry
 from crowdplan.tracking.base import Command
 from crowdplan.tracking.obstacles import extract_obstacles
 
@@ -52,8 +53,9 @@ def _nav(**cfg) -> tuple[Navigator, RecordingTracker]:
         _room(),
         tracker,
         "astar",
-        NavigatorConfig(robot_radius=0.5, **cfg),
+        NavigatorConfig(**cfg),
         planner_options={"shortcut": True},
+        geometry=RobotGeometry(planning_radius=0.5),
     )
     nav.set_goal((10.0, 3.0, 0.0))
     return nav, tracker
@@ -89,7 +91,7 @@ def test_the_trackers_prepare_is_called_once_when_made_and_is_optional():
             return 0
 
     tracker = Preparing()
-    nav = Navigator(_room(), tracker, "astar", NavigatorConfig(robot_radius=0.5))
+    nav = Navigator(_room(), tracker, "astar", geometry=RobotGeometry(planning_radius=0.5))
     nav.set_goal((10.0, 3.0, 0.0))
     nav.step((1.0, 3.0, 0.0), 0.0)
     assert tracker.prepared == 1
@@ -104,7 +106,7 @@ def test_a_tracker_with_set_people_gets_the_grown_discs_every_step():
             handed.append(None if discs is None else (np.array(discs), np.array(speeds)))
 
     tracker = PeopleAware()
-    nav = Navigator(_room(), tracker, "astar", NavigatorConfig(robot_radius=0.5))
+    nav = Navigator(_room(), tracker, "astar", geometry=RobotGeometry(planning_radius=0.5))
     nav.set_goal((10.0, 3.0, 0.0))
     crowd = Pedestrians([0, 1], [[5.0, 3.0], [6.0, 2.0]], [[0.0, 0.0], [0.3, 0.4]], [0.3, 0.25])
     nav.step((1.0, 3.0, 0.0), 0.0, people=crowd)
@@ -195,13 +197,14 @@ def test_people_cost_trigger_and_density():
     layout = CameraLayout(_room(), [Camera.rectangle("all", 0.0, 0.0, 12.0, 6.0)])
     tracker = RecordingTracker()
     cfg = NavigatorConfig(
-        robot_radius=0.5,
         replan_people_cost=True,
         people_weight=2.0,
         people_cost_change=0.05,
         density_weight=1.0,
     )
-    nav = Navigator(_room(), tracker, "astar", cfg, cameras=layout)
+    nav = Navigator(
+        _room(), tracker, "astar", cfg, cameras=layout, geometry=RobotGeometry(planning_radius=0.5)
+    )
     nav.set_goal((10.0, 3.0))
     nav.step((1.0, 3.0, 0.0), 0.0, camera_counts=[0])
     crowd = Pedestrians([0, 1], [[5.0, 3.0], [6.0, 3.2]], [[-1.0, 0.0], [-1.0, 0.0]], 0.3)
@@ -260,7 +263,8 @@ def test_first_plan_failure_raises():
     data = np.zeros((60, 120), np.int8)
     data[:, 60] = 100
     tracker = RecordingTracker()
-    nav = Navigator(OccupancyGrid(data, 0.1), tracker, config=NavigatorConfig(robot_radius=0.3))
+    chair = RobotGeometry(body_radius=0.3, planning_radius=0.3)
+    nav = Navigator(OccupancyGrid(data, 0.1), tracker, geometry=chair)
     nav.set_goal((10.0, 3.0))
     with pytest.raises(NoValidPathFound):
         nav.step((1.0, 3.0, 0.0), 0.0)
@@ -362,7 +366,7 @@ def test_every_refused_field_is_named_and_defaults_are_accepted():
     with pytest.raises(InvalidArgument, match=r"replan_period = 1\.0, people_weight = 2\.0"):
         Navigator(_room(), RecordingTracker(), "rrtx", config)
     # Fields given at their defaults, and fields both loops read, are fine either way.
-    shared = NavigatorConfig(robot_radius=0.5, seed=3, final_approach=0.3, people_margin=0.1)
+    shared = NavigatorConfig(seed=3, final_approach=0.3, people_margin=0.1)
     defaults = NavigatorConfig(replan_period=None, people_weight=0.0, replan_rate=None)
     for config in (shared, defaults):
         Navigator(_room(), RecordingTracker(), "rrtx", config)
@@ -379,3 +383,29 @@ def test_every_config_field_belongs_to_one_loop_or_both():
     assert not PLANNER_FIELDS & REPLANNER_FIELDS
     with pytest.raises(InvalidArgument, match="loop must be"):
         NavigatorConfig().inapplicable("both")  # type: ignore[arg-type]
+
+
+# ------------------------------------------- one geometry for planner and tracker
+def test_the_navigator_hands_its_geometry_to_the_tracker():
+    from crowdplan.tracking import OmniMPC, WheelchairMPC, WheelchairParams
+
+    chair = RobotGeometry(body_radius=0.35, planning_radius=0.5, p_margin=0.3)
+    mpc = WheelchairMPC()
+    nav = Navigator(_room(), mpc, "astar", geometry=chair)
+    assert (mpc.params.robot_radius, mpc.params.body_radius) == (0.3, 0.35)
+    nav.set_goal((10.0, 3.0))
+    out = nav.step((1.0, 3.0, 0.0), 0.0)
+    assert out.plan.stats.planner == "astar"
+    # the plan keeps the planning radius from the walls (y = 0.05 and 5.95 cell centres)
+    assert np.all(np.abs(out.path[:, 1] - 3.0) <= 3.0 - 0.05 - 0.5 + 1e-9)
+    omni = OmniMPC()
+    Navigator(_room(), omni, "astar", geometry=chair)
+    assert omni.params.robot_radius == 0.35  # the platform's centre keeps the body's radius
+    # Body planes turned off stay off; a radius set to something else is refused.
+    off = WheelchairMPC(WheelchairParams(body_radius=None))
+    Navigator(_room(), off, "astar", geometry=chair)
+    assert (off.params.robot_radius, off.params.body_radius) == (0.3, None)
+    with pytest.raises(InvalidArgument, match=r"robot_radius is 0\.25 but .* p_margin 0\.3"):
+        Navigator(_room(), WheelchairMPC(WheelchairParams(robot_radius=0.25)), geometry=chair)
+    with pytest.raises(InvalidArgument, match="geometry must be a RobotGeometry"):
+        Navigator(_room(), RecordingTracker(), geometry=0.4)

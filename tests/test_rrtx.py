@@ -1081,10 +1081,11 @@ def test_pose_within_the_planning_margin_of_a_wall_snaps_out() -> None:
     (module notes, "A pose near a wall"): plan from the nearest free position within
     ``start_snap``; the path starts at the pose, and the rest is free for the planning radius."""
     from crowdplan.humans.scenarios import corridor_head_on
-    from crowdplan.navigation import RRTX_PLAN_SPEED, NavigatorConfig
+    from crowdplan.navigation import RRTX_PLAN_SPEED
+    from crowdplan.robots import RobotGeometry
 
     grid = corridor_head_on(1, seed=0).grid
-    radius = NavigatorConfig().robot_radius
+    radius = RobotGeometry().planning_radius
     cfg = RRTXConfig(
         space="xyt",
         seed=0,

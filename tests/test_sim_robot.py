@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from crowdplan.core import InvalidArgument
-from crowdplan.robots import unicycle_arc, wrap_angle
+from crowdplan.robots import RobotGeometry, unicycle_arc, wrap_angle
 from crowdplan.sim.robot import Wheelchair, WheelchairModel
 from crowdplan.tracking.base import Command
 from crowdplan.tracking.wheelchair import MU_X, MU_Y_BACKWARD, MU_Y_FORWARD
@@ -71,12 +71,25 @@ def test_no_lag_follows_at_once_and_angles_wrap():
     assert -math.pi <= states[-1, 2] < math.pi
 
 
-@pytest.mark.parametrize(
-    "kwargs", [{"radius": 0.0}, {"lag": -1.0}, {"dt": 0.0}, {"footprint": [[0, 0], [1, 0]]}]
-)
+@pytest.mark.parametrize("kwargs", [{"lag": -1.0}, {"dt": 0.0}])
 def test_bad_model(kwargs):
     with pytest.raises(InvalidArgument):
         WheelchairModel(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"body_radius": 0.0}, "body_radius"),
+        ({"p_margin": -0.1}, "p_margin"),
+        ({"planning_radius": 0.3}, "at least the body_radius"),  # body 0.4
+        ({"footprint": [[0, 0], [1, 0]]}, "footprint"),
+    ],
+)
+def test_bad_geometry(kwargs, field):
+    """The chair's shape (moved from WheelchairModel to RobotGeometry) is checked as before."""
+    with pytest.raises(InvalidArgument, match=field):
+        RobotGeometry(**kwargs)
 
 
 def test_bad_pose_and_command():

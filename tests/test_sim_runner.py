@@ -14,8 +14,9 @@ from crowdplan.costmaps.density import occupancy_probability
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.maps.ros import load_ros_map
 from crowdplan.navigation import NavigatorConfig
+from crowdplan.robots import RobotGeometry
 from crowdplan.sim import SimConfig, simulate
-from crowdplan.sim.outputs import TRAJECTORY_COLUMNS, write_outputs
+from crowdplan.sim.outputs import TRAJECTORY_COLUMNS, write_metrics, write_outputs
 from crowdplan.sim.world import random_start_goal, tile_cameras
 from crowdplan.tracking.base import Command
 from tests.conftest import ROSMAPS_DIR
@@ -247,7 +248,7 @@ def _real_map_runs(name: str, pairs: int) -> list[dict]:
             start=tuple(start),
             goal=tuple(goal),
             tracker="mpc",
-            navigator=NavigatorConfig(robot_radius=0.6),
+            geometry=RobotGeometry(planning_radius=0.6),
             record_scans=False,
         )
         out.append(simulate(cfg, progress=False).metrics)
@@ -313,3 +314,23 @@ def test_unmapped_obstacles_keep_out():
         )
         collisions += simulate(cfg, progress=False).metrics["wall_collision"]
     assert collisions == 0
+
+
+def test_one_geometry_reaches_the_chair_the_navigator_and_the_tracker(tmp_path):
+    """SimConfig.geometry is the simulated body, the planning radius and the MPC's radii."""
+    from crowdplan.tracking import WheelchairMPC
+
+    built = []
+
+    def tracker():
+        built.append(WheelchairMPC())
+        return built[-1]
+
+    chair = RobotGeometry(body_radius=0.3, planning_radius=0.45, p_margin=0.35)
+    cfg = SimConfig(map="station", scenario=None, tracker=tracker, geometry=chair,
+                    time_limit=2.0, record_scans=False)  # fmt: skip
+    result = simulate(cfg, progress=False)
+    assert (built[0].params.robot_radius, built[0].params.body_radius) == (0.35, 0.3)
+    written = json.loads(write_metrics(tmp_path / "run.json", result).read_text())
+    settings = written["run"]
+    assert (settings["robot_radius"], settings["planning_radius"]) == (0.3, 0.45)

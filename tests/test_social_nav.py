@@ -39,10 +39,12 @@ from crowdplan.navigation import (
     replanner_names,
 )
 from crowdplan.planners.rrtx import PathParts, RRTXReplanner, TimedPath
+from crowdplan.robots import RobotGeometry
 from crowdplan.sim import SimConfig, simulate
 from crowdplan.tracking.base import Command
 from tests.oracles import path_is_collision_free
 
+CHAIR = RobotGeometry(planning_radius=0.4)  # planning with the body's own radius
 SMALL_RRTX = {"initial_samples": 400, "samples_per_update": 10, "max_nodes": 1200}
 
 
@@ -167,8 +169,8 @@ def test_registered_factory_is_made_for_each_goal():
     register_replanner("scripted-test", factory)
     assert "scripted-test" in replanner_names()
     nav = Navigator(
-        _room(), RecordingTracker(), "scripted-test", NavigatorConfig(robot_radius=0.5, seed=3),
-        planner_options={"knob": 1},
+        _room(), RecordingTracker(), "scripted-test", NavigatorConfig(seed=3),
+        planner_options={"knob": 1}, geometry=RobotGeometry(planning_radius=0.5),
     )  # fmt: skip
     nav.set_goal((4.0, 0.0))
     nav.step((-4.0, 0.0, 0.0), 0.0)
@@ -387,10 +389,8 @@ def test_rrtx_passes_twenty_people_at_the_plan_speed():
 def test_astar_baseline_keeps_inflated_people_out_and_replans_at_5_hz():
     grid = _room()
     tracker = RecordingTracker()
-    cfg = NavigatorConfig(
-        robot_radius=0.4, people_as_obstacles=True, replan_period=0.2, min_replan_interval=0.2
-    )
-    nav = Navigator(grid, tracker, "astar", cfg, planner_options={"shortcut": True})
+    cfg = NavigatorConfig(people_as_obstacles=True, replan_period=0.2, min_replan_interval=0.2)
+    nav = Navigator(grid, tracker, "astar", cfg, planner_options={"shortcut": True}, geometry=CHAIR)
     nav.set_goal((4.0, 0.0))
     person = Pedestrians([1], [[0.0, 0.0]], [[0.0, 0.0]], 0.3)
     outs = [nav.step((-4.0, 0.0, 0.0), round(0.2 * k, 9), people=person) for k in range(4)]
@@ -401,16 +401,14 @@ def test_astar_baseline_keeps_inflated_people_out_and_replans_at_5_hz():
     # person radius 0.3 + inflation 0.2 + planning radius 0.4, less a cell of discretisation
     assert clearance >= 0.3 + 0.2 + 0.4 - grid.resolution
     # Without people as obstacles, A* goes straight through the person.
-    plain = Navigator(grid, RecordingTracker(), "astar", NavigatorConfig(robot_radius=0.4))
+    plain = Navigator(grid, RecordingTracker(), "astar", geometry=CHAIR)
     plain.set_goal((4.0, 0.0))
     assert np.abs(plain.step((-4.0, 0.0, 0.0), 0.0, people=person).path[:, 1]).max() < 0.05
 
 
 def test_astar_baseline_first_plan_ignores_a_person_on_the_goal():
-    cfg = NavigatorConfig(
-        robot_radius=0.4, people_as_obstacles=True, replan_period=0.2, min_replan_interval=0.2
-    )
-    nav = Navigator(_room(), RecordingTracker(), "astar", cfg)
+    cfg = NavigatorConfig(people_as_obstacles=True, replan_period=0.2, min_replan_interval=0.2)
+    nav = Navigator(_room(), RecordingTracker(), "astar", cfg, geometry=CHAIR)
     nav.set_goal((4.0, 0.0))
     on_goal = Pedestrians([1], [[4.0, 0.0]], [[0.0, 0.0]])
     first = nav.step((-4.0, 0.0, 0.0), 0.0, people=on_goal)
@@ -443,7 +441,7 @@ def test_astar_baseline_at_5_hz_finishes_on_the_goal(goal):
 
 def test_people_outside_the_map_are_ignored_by_the_astar_baseline():
     nav = Navigator(_room(), RecordingTracker(), "astar", NavigatorConfig(
-        robot_radius=0.4, people_as_obstacles=True))  # fmt: skip
+        people_as_obstacles=True), geometry=CHAIR)  # fmt: skip
     nav.set_goal((4.0, 0.0))
     far = Pedestrians([1, 2], [[50.0, 0.0], [-6.0, 0.0]], [[0.0, 0.0], [1.0, 0.0]])
     out = nav.step((-4.0, 0.0, 0.0), 0.0, people=far)
@@ -494,7 +492,7 @@ def test_goal_unreachable_within_the_horizon_brakes_and_holds():
 def test_robot_off_the_tree_reconnects_or_holds():
     grid = _room()
     tracker = RecordingTracker()
-    nav = Navigator(grid, tracker, "rrtx", NavigatorConfig(robot_radius=0.4),
+    nav = Navigator(grid, tracker, "rrtx", geometry=CHAIR,
                     planner_options=SMALL_RRTX)  # fmt: skip
     nav.set_goal((4.0, 0.0))
     assert nav.step((-4.0, 0.0, 0.0), 0.0).replan_error is None
@@ -520,7 +518,7 @@ def test_people_with_nan_or_of_the_wrong_type_are_refused():
 
 def test_rrtx_with_people_outside_the_map_still_plans():
     grid = _room()
-    nav = Navigator(grid, RecordingTracker(), "rrtx", NavigatorConfig(robot_radius=0.4),
+    nav = Navigator(grid, RecordingTracker(), "rrtx", geometry=CHAIR,
                     planner_options=SMALL_RRTX)  # fmt: skip
     nav.set_goal((4.0, 0.0))
     outside = Pedestrians([1, 2], [[30.0, 30.0], [0.0, -5.0]], [[1.0, 0.0], [0.0, 1.0]])

@@ -565,7 +565,8 @@ def test_axle_on_the_goal_counts_as_reached_whatever_p():
 
 def test_navigator_replans_when_the_tracker_is_stalled():
     from crowdplan.maps.grid import OccupancyGrid
-    from crowdplan.navigation import Navigator, NavigatorConfig
+    from crowdplan.navigation import Navigator
+    from crowdplan.robots import RobotGeometry
     from crowdplan.tracking import PurePursuit
 
     class Stalling(PurePursuit):
@@ -573,7 +574,7 @@ def test_navigator_replans_when_the_tracker_is_stalled():
 
     tracker = Stalling()
     grid = OccupancyGrid(np.zeros((60, 100), np.int8), 0.1)
-    nav = Navigator(grid, tracker, "astar", NavigatorConfig(robot_radius=0.4))
+    nav = Navigator(grid, tracker, "astar", geometry=RobotGeometry(planning_radius=0.4))
     nav.set_goal((8.0, 3.0))
     assert nav.step((1.0, 3.0, 0.0), t=0.0).replan_reason == "start"
     assert nav.step((1.0, 3.0, 0.0), t=1.2).replan_reason is None

@@ -62,6 +62,7 @@ import yaml
 
 from crowdplan.core import CrowdplanError
 from crowdplan.maps.grid import OccupancyGrid
+from crowdplan.robots.geometry import RobotGeometry
 
 __all__ = [
     "Budget",
@@ -441,10 +442,19 @@ class _Parser:
         reps = self.get(raw, "repetitions", "", "int", 1)
         if reps < 1:
             raise self.fail("repetitions", f"must be >= 1, got {reps}")
-        # closed loop: the navigator's planning radius (NavigatorConfig's default)
-        radius = self.get(raw, "robot_radius", "", "float", 0.6 if closed else 0.45)
+        # closed loop: the chair's planning radius (RobotGeometry's default)
+        body = RobotGeometry().body_radius
+        radius = self.get(
+            raw, "robot_radius", "", "float", RobotGeometry().planning_radius if closed else 0.45
+        )
         if radius < 0:
             raise self.fail("robot_radius", f"must be >= 0 metres, got {radius:g}")
+        if closed and radius < body:
+            raise self.fail(
+                "robot_radius",
+                f"is the planning radius of the simulated chair, at least its body's {body:g} m; "
+                f"got {radius:g}",
+            )
         unknown = self.get(raw, "unknown", "", "str", "occupied")
         if unknown not in ("occupied", "free"):
             raise self.fail("unknown", f"must be 'occupied' or 'free', got {unknown!r}")

@@ -348,10 +348,11 @@ def sim_config(spec: RunSpec) -> Any:
     >>> cfg = sim_config(campaign.runs()[0])
     >>> cfg.planner, cfg.tracker, cfg.scenario, cfg.n_people, cfg.seed, cfg.time_limit
     ('rrtstar', 'pure_pursuit', 'circle_crossing', 4, 5, 20.0)
-    >>> cfg.navigator.planner_time_limit, cfg.navigator.robot_radius
+    >>> cfg.navigator.planner_time_limit, cfg.geometry.planning_radius
     (0.5, 0.6)
     """
     from crowdplan.navigation import NavigatorConfig, replanner_names
+    from crowdplan.robots import RobotGeometry
     from crowdplan.sim import SimConfig
 
     exp = spec.experiment
@@ -363,15 +364,11 @@ def sim_config(spec: RunSpec) -> Any:
             "planner_max_iterations": spec.max_iterations,
             "unknown": spec.unknown,
         }
-    navigator = NavigatorConfig(
-        **dict(spec.navigator or ()),
-        robot_radius=spec.robot_radius,
-        seed=spec.seed,
-        **planning,
-    )
+    navigator = NavigatorConfig(**dict(spec.navigator or ()), seed=spec.seed, **planning)
     extra = {} if crowd.people_see_robot is None else {"people_see_robot": crowd.people_see_robot}
     return SimConfig(
         map=exp.map,
+        geometry=RobotGeometry(planning_radius=spec.robot_radius),
         scenario=None if crowd.scenario == "none" else crowd.scenario,
         n_people=crowd.people if crowd.scenario != "none" else 0,
         seed=spec.seed,
@@ -512,8 +509,8 @@ def proxemic_violations(result: Any) -> int:
     --------
     >>> from types import SimpleNamespace
     >>> from crowdplan.sim.metrics import MetricLimits
-    >>> from crowdplan.sim.robot import WheelchairModel
-    >>> cfg = SimpleNamespace(robot=WheelchairModel(radius=0.4), limits=MetricLimits())
+    >>> from crowdplan.robots import RobotGeometry
+    >>> cfg = SimpleNamespace(geometry=RobotGeometry(), limits=MetricLimits())
     >>> states = np.zeros((4, 5))
     >>> people = np.array([[[3.0, 0]], [[1.0, 0]], [[3.0, 0]], [[1.5, 0]]])  # out, in, out, in
     >>> proxemic_violations(SimpleNamespace(config=cfg, states=states, people=people,
@@ -528,7 +525,7 @@ def proxemic_violations(result: Any) -> int:
         return 0
     radii = np.asarray(result.people_radii, dtype=np.float64)
     d = people_boundary_distances(
-        result.states[:, :3], people, radii, cfg.robot.radius, cfg.robot.footprint
+        result.states[:, :3], people, radii, cfg.geometry.body_radius, cfg.geometry.footprint
     )
     inside = (d + radii[None, :]) < cfg.limits.personal_space
     padded = np.vstack([np.zeros((1, inside.shape[1]), bool), inside])

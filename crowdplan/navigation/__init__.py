@@ -31,9 +31,11 @@ Examples
 --------
 >>> import numpy as np
 >>> from crowdplan.maps.grid import OccupancyGrid
+>>> from crowdplan.robots import RobotGeometry
 >>> from crowdplan.tracking import PurePursuit
 >>> grid = OccupancyGrid(np.zeros((60, 100), np.int8), 0.1)  # an empty 10 m x 6 m room
->>> nav = Navigator(grid, PurePursuit(), "astar", NavigatorConfig(robot_radius=0.4))
+>>> chair = RobotGeometry(body_radius=0.3, planning_radius=0.4)
+>>> nav = Navigator(grid, PurePursuit(), "astar", NavigatorConfig(), geometry=chair)
 >>> nav.set_goal((8.0, 3.0))
 >>> out = nav.step((1.0, 3.0, 0.0), t=0.0)
 >>> out.replanned, out.replan_reason, out.command.status

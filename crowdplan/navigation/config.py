@@ -67,11 +67,12 @@ class NavigatorConfig:
     *replanner* only to a replanner (:data:`REPLANNER_FIELDS`); the others to
     both. The loops and their triggers: :mod:`crowdplan.navigation`.
 
+    The radius the planner inflates the map by is the robot's, not the
+    navigator's: :class:`~crowdplan.robots.RobotGeometry` (``Navigator(...,
+    geometry=...)``, ``SimConfig.geometry``).
+
     Parameters
     ----------
-    robot_radius : float
-        Radius the map is inflated by for planning, m (the chair's radius plus
-        a safety margin).
     waypoint_spacing : float
         Distance between the intermediate goals handed to the tracker, m (a
         replanner's path only with ``timed_tracking=False``).
@@ -144,7 +145,6 @@ class NavigatorConfig:
         followed geometrically.
     """
 
-    robot_radius: float = 0.6
     waypoint_spacing: float = 1.0
     replan_period: float | None = None
     replan_when_blocked: bool = True
@@ -171,7 +171,7 @@ class NavigatorConfig:
     timed_tracking: bool = True
 
     def __post_init__(self) -> None:
-        positive = ("robot_radius", "waypoint_spacing", "blocked_lookahead", "obstacle_memory")
+        positive = ("waypoint_spacing", "blocked_lookahead", "obstacle_memory")
         for name in positive:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):

@@ -34,6 +34,7 @@ from crowdplan.navigation.config import Loop, NavigatorConfig
 from crowdplan.navigation.perception import perceive
 from crowdplan.navigation.replanners import Replanner, replanner_factory
 from crowdplan.planners.base import Planner, PlanResult
+from crowdplan.robots.geometry import RobotGeometry
 from crowdplan.tracking.base import Command, Tracker
 
 __all__ = ["Navigator", "NavigatorOutput"]
@@ -114,9 +115,14 @@ class Navigator:
         (built with ``planner_options``), a planner (``plan(problem)``) or a
         replanner (``update(robot_state, people, t)``, for its own fixed goal).
     config : NavigatorConfig, optional
-        Planning radius, spacing and replanning policy; a field the chosen
-        loop cannot read must keep its default
+        Waypoint spacing and replanning policy; a field the chosen loop cannot
+        read must keep its default
         (:meth:`~crowdplan.navigation.NavigatorConfig.check_loop`).
+    geometry : RobotGeometry, optional
+        The robot's radii (default :class:`~crowdplan.robots.RobotGeometry`):
+        the planner inflates the map by ``planning_radius``, and a tracker
+        with ``set_geometry`` (the MPC trackers) is given it here, so the
+        planner and the tracker work with one body.
     planner_options : mapping, optional
         Options for :func:`crowdplan.planners.make_planner` or the replanner's
         factory when ``planner`` is a name.
@@ -130,7 +136,8 @@ class Navigator:
     InvalidArgument
         Not a grid, a tracker without ``set_path``, ``step`` or ``reset``, a
         planner with neither ``plan`` nor ``update``, options for a planner
-        object, or a config field the loop cannot read.
+        object, a config field the loop cannot read, or a tracker whose own
+        radii contradict ``geometry``.
     """
 
     #: Which loop this class is (set by each loop's class statement).
@@ -154,7 +161,7 @@ class Navigator:
         *,
         planner_options: Mapping[str, Any] | None = None,
         **kwargs: Any,
-    ) -> Navigator:
+    ) -> Navigator:  # the remaining keywords are __init__'s
         if cls is Navigator:
             cls = Navigator._loops[_loop_of(planner, planner_options)]
         return super().__new__(cls)
@@ -169,6 +176,7 @@ class Navigator:
         planner_options: Mapping[str, Any] | None = None,
         cameras: CameraLayout | None = None,
         density_window: int = 10,
+        geometry: RobotGeometry | None = None,
     ) -> None:
         if not isinstance(grid, OccupancyGrid):
             raise InvalidArgument(f"grid must be an OccupancyGrid, got {type(grid).__name__}")
@@ -177,8 +185,17 @@ class Navigator:
                 raise InvalidArgument(f"tracker {tracker!r} has no {method}() method")
         config = config or NavigatorConfig()
         config.check_loop(self.loop, planner if isinstance(planner, str) else "")
+        geometry = RobotGeometry() if geometry is None else geometry
+        if not isinstance(geometry, RobotGeometry):
+            raise InvalidArgument(
+                f"geometry must be a RobotGeometry, got {type(geometry).__name__}"
+            )
         self.grid = grid
+        self.geometry = geometry
         self.tracker = tracker
+        set_geometry = getattr(tracker, "set_geometry", None)
+        if callable(set_geometry):
+            set_geometry(geometry)
         prepare = getattr(tracker, "prepare", None)
         if callable(prepare):
             prepare()  # solver set-ups now, not in the first control cycles

@@ -160,7 +160,7 @@ class PlannerNavigator(Navigator, loop="planner"):
         lam = np.clip((rel * ab).sum(2) / np.maximum((ab * ab).sum(1), 1e-18), 0, 1)
         d = np.linalg.norm(rel - lam[..., None] * ab, axis=2).min(axis=1)
         # One cell of slack: the new plan keeps cell centres, not points, at the radius.
-        return bool((d < self.config.robot_radius - self.grid.resolution).any())
+        return bool((d < self.geometry.planning_radius - self.grid.resolution).any())
 
     def _people_cost(self, ahead: NDArray, people: Pedestrians | None) -> float:
         """Mean people's cost per metre along the path ahead (proxemic and density)."""
@@ -239,9 +239,9 @@ class PlannerNavigator(Navigator, loop="planner"):
         assert self.goal is not None and self.planner is not None
         problem = Problem(
             grid,
-            _snap_start(grid, state[:3], self.config),
+            _snap_start(grid, state[:3], self.config, self.geometry.planning_radius),
             self.goal,
-            robot_radius=self.config.robot_radius,
+            robot_radius=self.geometry.planning_radius,
             cost=self._cost_layer(people),
             unknown=self.config.unknown,
             seed=self.config.seed,
@@ -289,11 +289,13 @@ def _disc_mask(grid: OccupancyGrid, people: Pedestrians, margin: float) -> NDArr
     return mask
 
 
-def _snap_start(grid: OccupancyGrid, pose: NDArray, cfg: NavigatorConfig) -> NDArray[np.float64]:
-    """``pose`` itself if free for planning, else the nearest free cell centre within reach."""
-    if grid.is_free(pose[:2], cfg.robot_radius, cfg.unknown)[0] or cfg.start_snap == 0:
+def _snap_start(
+    grid: OccupancyGrid, pose: NDArray, cfg: NavigatorConfig, radius: float
+) -> NDArray[np.float64]:
+    """``pose`` if free for a disc of ``radius``, else the nearest free cell centre in reach."""
+    if grid.is_free(pose[:2], radius, cfg.unknown)[0] or cfg.start_snap == 0:
         return pose
-    blocked = grid.inflated_mask(cfg.robot_radius, cfg.unknown)
+    blocked = grid.inflated_mask(radius, cfg.unknown)
     k = int(np.ceil(cfg.start_snap / grid.resolution))
     ix, iy = grid.world_to_cell(pose[:2])[0]
     x0, y0 = max(ix - k, 0), max(iy - k, 0)

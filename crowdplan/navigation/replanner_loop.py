@@ -153,7 +153,7 @@ class ReplannerNavigator(Navigator, loop="replanner"):
             self.replanner = self._replanner_factory(
                 self.grid,
                 self.goal[:2].copy(),
-                self.config.robot_radius,
+                self.geometry.planning_radius,
                 seed=self.config.seed,
                 **self._replanner_options,
             )

@@ -68,7 +68,8 @@ def register_replanner(name: str, factory: ReplannerFactory) -> None:
 
     The factory is called at the first step after each
     :meth:`~crowdplan.navigation.Navigator.set_goal` as
-    ``factory(grid, goal_xy, robot_radius, seed=config.seed, **planner_options)``.
+    ``factory(grid, goal_xy, robot_radius, seed=config.seed, **planner_options)``
+    with the geometry's ``planning_radius``.
     Registering a name again replaces it. The registry is
     :data:`crowdplan.core.plugins.REPLANNERS`; a package can also add one
     through the ``crowdplan.replanners`` entry-point group.

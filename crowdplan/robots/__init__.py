@@ -3,6 +3,7 @@
 ==========================  ===================================================
 module                      model
 ==========================  ===================================================
+:mod:`.geometry`            the robot's body, planning and point-P radii
 :mod:`.unicycle`            differential drive: exact arc, angle wrapping
 :mod:`.wheelchair`          the chair's static joystick map and point P
 :mod:`.omni`                the omnidirectional base: world/body velocities
@@ -11,6 +12,7 @@ module                      model
 
 from __future__ import annotations
 
+from crowdplan.robots.geometry import RobotGeometry
 from crowdplan.robots.omni import world_to_body
 from crowdplan.robots.unicycle import unicycle_arc, wrap_angle
 from crowdplan.robots.wheelchair import (
@@ -28,6 +30,7 @@ __all__ = [
     "MU_X",
     "MU_Y_BACKWARD",
     "MU_Y_FORWARD",
+    "RobotGeometry",
     "joystick_to_velocity",
     "p_velocity_to_unicycle",
     "point_p",

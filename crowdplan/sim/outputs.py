@@ -85,8 +85,8 @@ def _summary(result: SimResult) -> dict[str, Any]:
         "start": result.start.tolist(),
         "goal": result.goal.tolist(),
         "boxes": [list(b) for b in cfg.boxes],
-        "robot_radius": cfg.robot.radius,
-        "planning_radius": cfg.navigator.robot_radius,
+        "robot_radius": cfg.geometry.body_radius,
+        "planning_radius": cfg.geometry.planning_radius,
         "control_dt": cfg.control_dt,
         "integration_dt": cfg.robot.dt,
     }
@@ -170,7 +170,7 @@ def plot_run(result: SimResult) -> Figure:
     lines.set_array(np.abs(result.states[1:, 3]))
     ax.add_collection(lines)
     fig.colorbar(lines, ax=ax, label="speed [m/s]", shrink=0.7)
-    ax.add_patch(Circle(tuple(xy[-1]), result.config.robot.radius, fill=False, color="k"))
+    ax.add_patch(Circle(tuple(xy[-1]), result.config.geometry.body_radius, fill=False, color="k"))
     ax.plot(*result.start[:2], "o", color="tab:green", ms=7, label="start")
     ax.plot(*result.goal[:2], "*", color="tab:red", ms=12, label="goal")
     m = result.metrics
@@ -244,7 +244,7 @@ class _Artists:
     def __init__(self, ax: Axes, result: SimResult) -> None:
         self.ax, self.result = ax, result
         self.fine_index = np.searchsorted(result.t, result.control["t"] - 1e-9)
-        r = result.config.robot.radius
+        r = result.config.geometry.body_radius
         self.robot = Circle((0, 0), r, fill=False, color="tab:blue", lw=1.5)
         ax.add_patch(self.robot)
         (self.heading,) = ax.plot([], [], "-", color="tab:blue", lw=1.5)
@@ -273,7 +273,7 @@ class _Artists:
         i = int(self.fine_index[k])
         x, y, th = res.states[i, :3]
         self.robot.center = (x, y)
-        r = res.config.robot.radius
+        r = res.config.geometry.body_radius
         self.heading.set_data([x, x + r * np.cos(th)], [y, y + r * np.sin(th)])
         self.trail.set_data(res.states[: i + 1, 0], res.states[: i + 1, 1])
         plans = [p for t, p in res.paths if t <= res.control["t"][k] + 1e-9]

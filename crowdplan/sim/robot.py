@@ -49,15 +49,11 @@ __all__ = ["Wheelchair", "WheelchairModel"]
 
 @dataclass(frozen=True)
 class WheelchairModel:
-    """Parameters of the simulated chair.
+    """How the simulated chair moves (its shape is the run's
+    :class:`~crowdplan.robots.RobotGeometry`, ``SimConfig.geometry``).
 
     Parameters
     ----------
-    radius : float
-        Radius of the disc footprint used for collisions, m.
-    footprint : array_like or None
-        Optional polygon footprint (M, 2) in the robot frame; collisions then
-        use it instead of the disc (``radius`` should contain it).
     joystick_in_loop : bool
         Apply the command's joystick through the joystick model (default) or
         its ``(v, w)`` directly.
@@ -67,25 +63,15 @@ class WheelchairModel:
         Integration step, s.
     """
 
-    radius: float = 0.4
-    footprint: NDArray[np.float64] | None = None
     joystick_in_loop: bool = True
     lag: float = 0.0
     dt: float = 0.02
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.radius) and self.radius > 0):
-            raise InvalidArgument(f"robot radius must be > 0 m, got {self.radius!r}")
         if not (np.isfinite(self.lag) and self.lag >= 0):
             raise InvalidArgument(f"actuator lag must be >= 0 s, got {self.lag!r}")
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise InvalidArgument(f"integration step must be > 0 s, got {self.dt!r}")
-        if self.footprint is not None:
-            fp = np.array(self.footprint, dtype=np.float64)
-            if fp.ndim != 2 or fp.shape[1] != 2 or len(fp) < 3:
-                raise InvalidArgument(f"footprint must be (M >= 3, 2) vertices, got {fp.shape}")
-            fp.setflags(write=False)
-            object.__setattr__(self, "footprint", fp)
 
 
 class Wheelchair:
@@ -94,7 +80,7 @@ class Wheelchair:
     Parameters
     ----------
     model : WheelchairModel
-        Footprint, joystick, lag and integration step.
+        Joystick, lag and integration step.
     pose : array_like
         Initial ``(x, y, th)``; the chair starts at rest.
     """

@@ -50,6 +50,7 @@ from crowdplan.costmaps.density import CameraLayout
 from crowdplan.humans.simulation import RobotState
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.navigation import Navigator, NavigatorConfig
+from crowdplan.robots.geometry import RobotGeometry
 from crowdplan.sim.lidar import DEFAULT_MOUNTS, LaserConfig, LaserMount, LaserScanner
 from crowdplan.sim.metrics import (
     MetricLimits,
@@ -123,9 +124,13 @@ class SimConfig:
     tracker : str or callable
         ``"mpc"``, ``"pure_pursuit"`` or a zero-argument factory of a tracker.
     navigator : NavigatorConfig
-        Planning radius, waypoint spacing, replanning policy.
+        Waypoint spacing, replanning policy.
+    geometry : RobotGeometry
+        The chair's body (collisions; the footprint if given), the planning
+        radius and P's margin: one definition the navigator and the tracker
+        are given (a tracker factory's radii must agree with it).
     robot : WheelchairModel
-        Footprint, joystick in the loop, lag, integration step.
+        Joystick in the loop, lag, integration step.
     lasers : tuple of LaserMount
         Where the scanners sit on the chair; ``laser`` their beams and noise.
     boxes : tuple of (xmin, ymin, xmax, ymax)
@@ -166,6 +171,7 @@ class SimConfig:
     planner_options: Mapping[str, Any] = field(default_factory=lambda: {"shortcut": True})
     tracker: str | Callable[[], Any] = "mpc"
     navigator: NavigatorConfig = field(default_factory=NavigatorConfig)
+    geometry: RobotGeometry = field(default_factory=RobotGeometry)
     robot: WheelchairModel = field(default_factory=WheelchairModel)
     lasers: tuple[LaserMount, ...] = DEFAULT_MOUNTS
     laser: LaserConfig = field(default_factory=LaserConfig)
@@ -205,6 +211,10 @@ class SimConfig:
             )
         if not self.lasers:
             raise InvalidArgument("at least one laser mount is needed")
+        if not isinstance(self.geometry, RobotGeometry):
+            raise InvalidArgument(
+                f"SimConfig.geometry must be a RobotGeometry, got {type(self.geometry).__name__}"
+            )
         object.__setattr__(self, "boxes", tuple(tuple(b) for b in self.boxes))
         if self.cameras is None:
             object.__setattr__(self, "cameras", self.navigator.density_weight > 0)
@@ -391,6 +401,7 @@ def simulate(config: SimConfig, progress: bool = True) -> SimResult:
         cfg.navigator,
         planner_options=cfg.planner_options,
         cameras=cameras,
+        geometry=cfg.geometry,
     )
     nav.set_goal(goal)
     chair = Wheelchair(cfg.robot, start)
@@ -426,19 +437,19 @@ def _crowd_and_endpoints(
             base,
             start,
             goal,
-            cfg.robot.radius,
+            cfg.geometry.body_radius,
             map_name=map_name,
         )
         return scenario, base, start, goal
     scenario, grid = build_scenario(
-        cfg.scenario, cfg.n_people, cfg.seed, None, None, None, cfg.robot.radius
+        cfg.scenario, cfg.n_people, cfg.seed, None, None, None, cfg.geometry.body_radius
     )
     if grid is None:
         raise InvalidArgument(
             f"scenario {cfg.scenario!r} brings no map of its own: give a map for it"
         )
     start, goal = _endpoints(cfg, grid, grid.name)
-    return clear_of_robot(scenario, start, cfg.robot.radius), grid, start, goal
+    return clear_of_robot(scenario, start, cfg.geometry.body_radius), grid, start, goal
 
 
 def _run(
@@ -558,7 +569,7 @@ def _integrate(
 ) -> bool:
     """One crowd step and the chair's steps inside it; whether a collision happened."""
     x, y, th, v, _ = chair.state
-    robot = RobotState([x, y], [v * math.cos(th), v * math.sin(th)], cfg.robot.radius)
+    robot = RobotState([x, y], [v * math.cos(th), v * math.sin(th)], cfg.geometry.body_radius)
     before, after = crowd.step(cfg.crowd_dt, robot)
     fine = chair.advance(cfg.crowd_dt)
     frac = np.arange(1, len(fine) + 1)[:, None, None] / len(fine)
@@ -589,8 +600,8 @@ def _collides(
     cfg: SimConfig, world: OccupancyGrid, states: NDArray, people: NDArray, radii: NDArray
 ) -> int:
     """Index (into ``states[1:]``) of the first step in collision, or -1."""
-    r = cfg.robot.radius
-    fp = cfg.robot.footprint
+    r = cfg.geometry.body_radius
+    fp = cfg.geometry.footprint
     if fp is None:
         hit = disc_wall_distance(world, states[1:, :2], r + 0.1) <= r
     else:
@@ -639,7 +650,7 @@ def _result(
         states=states,
         people=people,
         people_radii=crowd.radii,
-        robot_radius=cfg.robot.radius,
+        robot_radius=cfg.geometry.body_radius,
         start=start,
         goal=goal,
         outcome=outcome,
@@ -652,7 +663,7 @@ def _result(
         half_planes=log.half_planes,
         replans=nav.replans,
         planned_length=_length(log.paths[0][1]) if log.paths else None,
-        footprint=cfg.robot.footprint,
+        footprint=cfg.geometry.footprint,
         limits=cfg.limits,
     )
     metrics["n_people"] = crowd.n

@@ -23,6 +23,7 @@ Conventions
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -43,6 +44,7 @@ __all__ = [
     "as_state",
     "as_time",
     "check_params",
+    "params_with_geometry",
 ]
 
 #: Every value :attr:`Command.status` can take.
@@ -162,9 +164,12 @@ class Tracker(Protocol):
     A tracker may also have ``prepare()``, not part of the protocol: the
     one-off work its first steps would do (solver set-ups, compiled code),
     done before the control loop.  :class:`crowdplan.navigation.Navigator`
-    calls it when present; and ``set_people(discs, speeds=...)``, the tracked
-    people's discs and speeds for the next steps (the wheelchair MPC's fallback
-    QP), which the navigator calls before every step.
+    calls it when present; ``set_geometry(geometry)``, the robot's radii
+    (:class:`crowdplan.robots.RobotGeometry`), which the navigator calls once so
+    the tracker keeps off obstacles the body the planner planned for; and
+    ``set_people(discs, speeds=...)``, the tracked people's discs and speeds for
+    the next steps (the wheelchair MPC's fallback QP), which the navigator calls
+    before every step.
     """
 
     def set_path(
@@ -354,6 +359,51 @@ def as_obstacles(obstacles: Sequence[ArrayLike]) -> list[NDArray[np.float64]]:
         bad = next(i for i, a in enumerate(out) if not np.isfinite(a).all())
         raise InvalidArgument(f"obstacle {bad} has non-finite vertices")
     return out
+
+
+def params_with_geometry(params: Any, geometry: Any, fields: dict[str, str]) -> Any:
+    """``params`` with the radii that ``geometry`` gives.
+
+    ``fields`` maps each radius field of the parameter class to the geometry
+    attribute it takes (e.g. ``{"robot_radius": "p_margin"}``). A field left at
+    its class default takes the geometry's value; a field set to ``None``
+    (a feature turned off, such as the wheelchair MPC's body planes) stays
+    ``None``; a field set to another value contradicts the geometry and is an
+    error, never silently replaced.
+
+    Raises
+    ------
+    InvalidArgument
+        Naming the field, its value and the geometry's.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> from types import SimpleNamespace
+    >>> @dataclass(frozen=True)
+    ... class P:
+    ...     robot_radius: float = 0.4
+    >>> params_with_geometry(P(), SimpleNamespace(p_margin=0.3), {"robot_radius": "p_margin"})
+    P(robot_radius=0.3)
+    >>> params_with_geometry(P(0.2), SimpleNamespace(p_margin=0.3), {"robot_radius": "p_margin"})
+    Traceback (most recent call last):
+    ...
+    crowdplan.core.InvalidArgument: P.robot_radius is 0.2 but the robot's geometry gives \
+p_margin 0.3: set the radius through the geometry
+    """
+    defaults = {f.name: f.default for f in dataclasses.fields(params)}
+    changes = {}
+    for name, attr in fields.items():
+        value, wanted = getattr(params, name), getattr(geometry, attr)
+        if value is None or value == wanted:
+            continue
+        if value != defaults[name]:
+            raise InvalidArgument(
+                f"{type(params).__name__}.{name} is {value!r} but the robot's geometry gives "
+                f"{attr} {wanted!r}: set the radius through the geometry"
+            )
+        changes[name] = wanted
+    return dataclasses.replace(params, **changes) if changes else params
 
 
 def check_params(

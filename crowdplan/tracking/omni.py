@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.robots.geometry import RobotGeometry
 from crowdplan.robots.omni import world_to_body
 from crowdplan.robots.unicycle import wrap_angle
 from crowdplan.tracking._goals import advance_goal, approach, brake_plan, tangents, timed_reference
@@ -48,6 +49,7 @@ from crowdplan.tracking.base import (
     as_state,
     as_time,
     check_params,
+    params_with_geometry,
 )
 from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig
 from crowdplan.tracking.obstacles import nearest_planes, planes_unchecked
@@ -154,6 +156,10 @@ class OmniMPC:
         )  # fmt: skip
         self._speed = _speed_polygon(p.v_max, p.speed_polygon_sides)
         self.reset()
+
+    def set_geometry(self, geometry: RobotGeometry) -> None:
+        """Keep the platform's centre ``body_radius`` of the geometry from every obstacle."""
+        self.params = params_with_geometry(self.params, geometry, {"robot_radius": "body_radius"})
 
     def set_path(
         self,

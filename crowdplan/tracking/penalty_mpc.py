@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.robots.geometry import RobotGeometry
 from crowdplan.robots.unicycle import wrap_angle
 from crowdplan.tracking.base import (
     Command,
@@ -55,6 +56,7 @@ from crowdplan.tracking.base import (
     as_state,
     as_time,
     check_params,
+    params_with_geometry,
 )
 from crowdplan.tracking.wheelchair import (
     p_velocity_to_unicycle,
@@ -214,6 +216,20 @@ class PenaltyMPC:
         self.reset()
 
     # -- the NLP, built once ------------------------------------------------
+
+    def set_geometry(self, geometry: RobotGeometry) -> None:
+        """Take P's margin and the body's radius from the robot's geometry (see the wheelchair MPC).
+
+        The optimisation problem holds the radii, so it is built again when they change.
+        """
+        params = params_with_geometry(
+            self.params, geometry, {"robot_radius": "p_margin", "body_radius": "body_radius"}
+        )
+        if params is not self.params:
+            self.params = params
+            self._build()
+            self.reset()
+
     def _build(self) -> None:
         import casadi as ca  # imported here: only this tracker needs it at run time
 

@@ -51,6 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
 from crowdplan.core.plugins import TRACKERS
+from crowdplan.robots.geometry import RobotGeometry
 from crowdplan.robots.unicycle import wrap_angle
 from crowdplan.robots.wheelchair import (
     MU_X,
@@ -79,6 +80,7 @@ from crowdplan.tracking.base import (
     as_path,
     as_state,
     as_time,
+    params_with_geometry,
 )
 from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig, MPCSolution
 from crowdplan.tracking.obstacles import nearest_planes, pack_polygons, planes_unchecked
@@ -325,6 +327,18 @@ class WheelchairMPC:
         self.reset()
 
     # -- Tracker protocol -------------------------------------------------
+    def set_geometry(self, geometry: RobotGeometry) -> None:
+        """Take P's margin and the body's radius from the robot's geometry.
+
+        The navigator calls it, so the tracker keeps off obstacles the body the
+        planner and the simulator use. A radius set in the params to another
+        value than the geometry's raises (:func:`~crowdplan.tracking.base.params_with_geometry`);
+        body planes turned off (``body_radius=None``) stay off.
+        """
+        self.params = params_with_geometry(
+            self.params, geometry, {"robot_radius": "p_margin", "body_radius": "body_radius"}
+        )
+
     def set_path(
         self,
         positions: ArrayLike,
