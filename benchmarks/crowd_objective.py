@@ -56,8 +56,8 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from sampling_planners import forest_512  # noqa: E402
 
 from crowdplan.core import PlanningError  # noqa: E402
+from crowdplan.costmaps.edge_kernels import edge_cost, edge_cost_packed  # noqa: E402
 from crowdplan.planners import rrtstar  # noqa: E402
-from crowdplan.planners._crowd_objective import edge_cost, edge_cost_packed  # noqa: E402
 from crowdplan.planners.base import Problem, make_planner  # noqa: E402
 
 VARIANTS = ["crowd", "crowd-dispatch", "crowd-traversal", "python-length"]

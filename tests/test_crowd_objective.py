@@ -10,14 +10,12 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from crowdplan.core import InvalidArgument
-from crowdplan.maps.traversal import _line_params, segment_integral_scalar
-from crowdplan.planners._crowd_objective import (
+from crowdplan.costmaps.edge_kernels import CrowdEdgeCost, edge_cost, edge_cost_fast
+from crowdplan.maps.traversal import (
     TILE,
-    CrowdEdgeCost,
     _first_after,
-    edge_cost,
-    edge_cost_fast,
-    skipping_integral,
+    _line_params,
+    segment_integral_scalar,
     uniform_tiles,
 )
 
@@ -116,7 +114,7 @@ v_lattice = st.integers(-2, 2 * H + 2).map(lambda k: k / 2)
 def test_skipping_walk_equals_traversal(k, u0, v0, u1, v1):
     field = FIELDS[k]
     tiles = uniform_tiles(field)
-    got = skipping_integral(field, tiles, u0, v0, u1, v1)
+    got = segment_integral_scalar(field, u0, v0, u1, v1, True, tiles)
     expected = segment_integral_scalar(field, u0, v0, u1, v1, True)
     assert same_cost(k, got, expected)
 

@@ -31,12 +31,14 @@ from numpy.typing import ArrayLike, NDArray
 from crowdplan.core import InvalidArgument
 
 __all__ = [
+    "TILE",
     "segment_cell_sums",
     "segment_integral_scalar",
     "segment_integrals",
     "segments_touch_mask",
     "touched_cells",
     "traversed_cells",
+    "uniform_tiles",
 ]
 
 TOUCH_EPS = 1e-9
@@ -233,13 +235,69 @@ def _line_params(p0, p1):  # pragma: no cover - compiled
 _SUM_MIN_STEP = 1e-9
 
 
+#: Side of the square tiles, in cells, that the walk can jump over (``tiles``).
+TILE = 16
+
+
 @nb.njit(cache=True, nogil=True)
-def segment_integral_scalar(values, u0, v0, u1, v1, weighted):  # pragma: no cover - compiled
+def _exit_param(p0, p1, tile_index, t0, dt, n):  # pragma: no cover - compiled
+    """Parameter of the grid line that ends tile ``tile_index`` along one axis.
+
+    The value is computed as the traversal computes its crossing ``k``
+    (``t0 + k * dt``), so it is one of the traversal's own event times; 2.0
+    if the segment ends before that line (or does not move on this axis),
+    -1.0 if the line lies behind the start (a midpoint rounded into the
+    tile: the caller then does not jump).
+    """
+    d = p1 - p0
+    if d > 0:
+        k = (tile_index + 1) * TILE - (math.floor(p0) + 1)
+    elif d < 0:
+        k = (math.ceil(p0) - 1) - tile_index * TILE
+    else:
+        return 2.0
+    if k < 0:
+        return -1.0
+    if k >= n:
+        return 2.0
+    return t0 + k * dt
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _first_after(t0, dt, n, k, t):  # pragma: no cover - compiled
+    """The first crossing index ``>= k`` whose time ``t0 + index * dt`` exceeds ``t`` (or ``n``).
+
+    The times are non-decreasing in the index; start from the estimate
+    ``(t - t0) / dt + 1`` and correct it by exact comparisons, so the answer
+    is the one a scan from ``k`` would give, in O(1) steps.
+    """
+    if k >= n or not t0 + k * dt <= t:  # (a NaN time stops the scan too)
+        return k
+    m = min(n, max(k + 1, int((t - t0) / dt) + 1))
+    while m > k + 1 and t0 + (m - 1) * dt > t:
+        m -= 1
+    while m < n and t0 + m * dt <= t:
+        m += 1
+    return m
+
+
+@nb.njit(cache=True, nogil=True)
+def segment_integral_scalar(values, u0, v0, u1, v1, weighted, tiles=None):  # pragma: no cover
     """One segment's integral (``weighted``) or cell sum, for other compiled kernels.
 
     The same walk as ``traversed_cells`` without allocating (the two sequences
     of grid-line crossings are merged on the fly); ``inf`` outside the grid.
     Call it from numba code; from Python use :func:`segment_integrals`.
+
+    ``tiles`` (weighted integrals only): the :func:`uniform_tiles` of ``values``.
+    Where a piece's cell lies in a tile whose entry is not NaN (the tile and a
+    one-cell ring around it are inside the map and hold that one value) the
+    walk jumps to the tile's exit crossing and adds ``value * length inside``.
+    The pieces jumped over all lie in the widened tile (rounding moves a
+    midpoint by far less than a cell), so each had that value: over a zero
+    tile each would have added an exact zero and the sum is the same bit for
+    bit; over a non-zero tile one product replaces a sum of products, equal up
+    to rounding (a few ulps per tile). Without ``tiles`` the jump is compiled out.
     """
     h, w = values.shape
     tx, dtx, nx = _line_params(u0, u1)
@@ -264,6 +322,23 @@ def segment_integral_scalar(values, u0, v0, u1, v1, weighted):  # pragma: no cov
             r = math.floor(v0 + tm * (v1 - v0))
             if c < 0 or r < 0 or c >= w or r >= h:
                 return np.inf
+            if tiles is not None:
+                tile_value = tiles[r // TILE, c // TILE]
+                if tile_value == tile_value:  # not NaN: a uniform tile, jump over it
+                    t_exit = min(
+                        _exit_param(u0, u1, c // TILE, tx, dtx, nx),
+                        _exit_param(v0, v1, r // TILE, ty, dty, ny),
+                    )
+                    # t_exit is an event time, so it is <= t_prev (rounding: no jump) or >= t.
+                    if t_exit > t_prev:
+                        if t_exit >= 1.0:
+                            return total + tile_value * ((1.0 - t_prev) * length)
+                        total += tile_value * ((t_exit - t_prev) * length)
+                        # The state the traversal has once it has passed every event <= t_exit.
+                        i = _first_after(tx, dtx, nx, i, t_exit)
+                        j = _first_after(ty, dty, ny, j, t_exit)
+                        t_prev = t_exit
+                        continue
             total += values[r, c] * ((t - t_prev) * length if weighted else 1.0)
         if t >= 1.0:
             return total
@@ -320,4 +395,47 @@ def _run_integrals(values: ArrayLike, uv0: ArrayLike, uv1: ArrayLike, weighted: 
     a, b = _segments(uv0, uv1)
     out = np.empty(len(a), dtype=np.float64)
     _integrals_kernel(vals, a, b, weighted, out)
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _uniform_tiles_kernel(values, out):  # pragma: no cover - compiled
+    h, w = values.shape
+    for tr in range(out.shape[0]):
+        for tc in range(out.shape[1]):
+            r0, r1 = tr * TILE - 1, (tr + 1) * TILE + 1
+            c0, c1 = tc * TILE - 1, (tc + 1) * TILE + 1
+            out[tr, tc] = np.nan
+            if r0 < 0 or c0 < 0 or r1 > h or c1 > w:
+                continue
+            first = values[r0, c0]
+            if not math.isfinite(first):
+                continue
+            same = True
+            for r in range(r0, r1):
+                for c in range(c0, c1):
+                    if values[r, c] != first:
+                        same = False
+                        break
+                if not same:
+                    break
+            if same:
+                out[tr, tc] = first
+
+
+def uniform_tiles(values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The value of each tile (``TILE`` cells square) the fast walk may jump over, else NaN.
+
+    A tile qualifies when it and the ring of cells around it lie inside the
+    map and all hold one finite value. Shape ``(ceil(h / TILE), ceil(w / TILE))``.
+
+    Examples
+    --------
+    >>> field = np.zeros((80, 80)); field[47:65, 47:65] = 2.0
+    >>> uniform_tiles(field)[1:4, :4].tolist()  # border tiles' rings leave the map: NaN
+    [[nan, 0.0, 0.0, 0.0], [nan, 0.0, nan, nan], [nan, 0.0, nan, 2.0]]
+    """
+    h, w = values.shape
+    out = np.empty((-(-h // TILE), -(-w // TILE)))
+    _uniform_tiles_kernel(np.ascontiguousarray(values, dtype=np.float64), out)
     return out

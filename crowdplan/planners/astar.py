@@ -27,7 +27,6 @@ and its speed against peers: ``docs/design/grid-astar.md``.
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 import weakref
@@ -39,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument, NoValidPathFound, PlannerTimedOut
+from crowdplan.costmaps.edge_kernels import SQRT2, diagonal_step, straight_step
 from crowdplan.maps.collision import DiscChecker
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 from crowdplan.maps.traversal import segment_integrals
@@ -60,7 +60,6 @@ __all__ = [
     "shortcut_path",
 ]
 
-SQRT2 = math.sqrt(2.0)
 
 TieBreak = Literal["max_g", "min_g"]
 
@@ -326,19 +325,19 @@ def _search(
         m = _U0
         if fe:
             v = u + _U1
-            ng = gu + 1.0 + 0.5 * (cu + cost[ci + _U1]) if has_cost else d1
+            ng = straight_step(gu, cu, cost[ci + _U1]) if has_cost else d1
             m = _relax(
                 state, gs, ck, cn, m, v, ng, rx + 1, ry, open_tag, tag, 0, tie_scale, tie_flip
             )
         if fw:
             v = u - _U1
-            ng = gu + 1.0 + 0.5 * (cu + cost[ci - _U1]) if has_cost else d1
+            ng = straight_step(gu, cu, cost[ci - _U1]) if has_cost else d1
             m = _relax(
                 state, gs, ck, cn, m, v, ng, rx - 1, ry, open_tag, tag, 1, tie_scale, tie_flip
             )
         if fn:
             v = u + uwp
-            ng = gu + 1.0 + 0.5 * (cu + cost[ci + uw]) if has_cost else d1
+            ng = straight_step(gu, cu, cost[ci + uw]) if has_cost else d1
             m = _relax(
                 state, gs, ck, cn, m, v, ng, rx, ry + 1, open_tag, tag, 2, tie_scale, tie_flip
             )
@@ -346,7 +345,7 @@ def _search(
                 v = u + uwp + _U1
                 if (state[v] & blocked_bit) == 0:
                     if has_cost:
-                        ng = gu + SQRT2 * (1.0 + 0.5 * (cu + cost[ci + uw + _U1]))
+                        ng = diagonal_step(gu, cu, cost[ci + uw + _U1])
                     else:
                         ng = d2
                     m = _relax(
@@ -369,7 +368,7 @@ def _search(
                 v = u + uwp - _U1
                 if (state[v] & blocked_bit) == 0:
                     if has_cost:
-                        ng = gu + SQRT2 * (1.0 + 0.5 * (cu + cost[ci + uw - _U1]))
+                        ng = diagonal_step(gu, cu, cost[ci + uw - _U1])
                     else:
                         ng = d2
                     m = _relax(
@@ -390,7 +389,7 @@ def _search(
                     )
         if fs:
             v = u - uwp
-            ng = gu + 1.0 + 0.5 * (cu + cost[ci - uw]) if has_cost else d1
+            ng = straight_step(gu, cu, cost[ci - uw]) if has_cost else d1
             m = _relax(
                 state, gs, ck, cn, m, v, ng, rx, ry - 1, open_tag, tag, 3, tie_scale, tie_flip
             )
@@ -398,7 +397,7 @@ def _search(
                 v = u - uwp + _U1
                 if (state[v] & blocked_bit) == 0:
                     if has_cost:
-                        ng = gu + SQRT2 * (1.0 + 0.5 * (cu + cost[ci - uw + _U1]))
+                        ng = diagonal_step(gu, cu, cost[ci - uw + _U1])
                     else:
                         ng = d2
                     m = _relax(
@@ -421,7 +420,7 @@ def _search(
                 v = u - uwp - _U1
                 if (state[v] & blocked_bit) == 0:
                     if has_cost:
-                        ng = gu + SQRT2 * (1.0 + 0.5 * (cu + cost[ci - uw - _U1]))
+                        ng = diagonal_step(gu, cu, cost[ci - uw - _U1])
                     else:
                         ng = d2
                     m = _relax(

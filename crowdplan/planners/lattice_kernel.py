@@ -27,6 +27,8 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
+from crowdplan.costmaps.edge_kernels import cells_integral
+
 __all__ = ["PackedTemplates", "astar_run", "best_parent", "improved_children", "pack"]
 
 # Status codes of astar_run.
@@ -108,14 +110,6 @@ def _edge_free(blocked, base, touch_ptr, touch, e):  # pragma: no cover - compil
         if blocked[base + touch[k]]:
             return False
     return True
-
-
-@nb.njit(cache=True, inline="always")
-def _edge_crowd(field, base, centre_ptr, centre, centre_len, e):  # pragma: no cover - compiled
-    s = 0.0
-    for k in range(centre_ptr[e], centre_ptr[e + 1]):
-        s += field[base + centre[k]] * centre_len[k]
-    return s
 
 
 # ------------------------------------------------------------------- heap
@@ -212,7 +206,9 @@ def astar_run(
                 continue
             c = base_cost[e]
             if has_field:
-                c = c + crowd_weight * _edge_crowd(field, base, centre_ptr, centre, centre_len, e)
+                c = c + crowd_weight * cells_integral(
+                    field, base, centre_ptr, centre, centre_len, e
+                )
             ng = gu + c
             if not ng < g[v]:
                 continue
@@ -255,7 +251,7 @@ def best_parent(
             continue
         c = base_cost[e]
         if has_field:
-            c = c + crowd_weight * _edge_crowd(field, base, centre_ptr, centre, centre_len, e)
+            c = c + crowd_weight * cells_integral(field, base, centre_ptr, centre, centre_len, e)
         total = cx + c
         if total < best:
             best, best_x, best_p = total, x, prims[e]
@@ -293,7 +289,7 @@ def improved_children(
             continue
         c = base_cost[e]
         if has_field:
-            c = c + crowd_weight * _edge_crowd(field, base, centre_ptr, centre, centre_len, e)
+            c = c + crowd_weight * cells_integral(field, base, centre_ptr, centre, centre_len, e)
         new = cz + c
         if new < old - rtol * new:
             out_nodes[k] = y

@@ -59,9 +59,9 @@ from ompl import util as ou
 from scipy import ndimage
 
 from crowdplan.core import InvalidArgument, NoValidPathFound, PlannerTimedOut
+from crowdplan.costmaps.edge_kernels import CrowdEdgeCost
 from crowdplan.maps.collision import DiscChecker
 from crowdplan.maps.traversal import segment_integrals
-from crowdplan.planners._crowd_objective import CrowdEdgeCost
 from crowdplan.planners.astar import astar_grid, shortcut_path
 from crowdplan.planners.base import (
     CostBreakdown,
@@ -318,7 +318,7 @@ class _CrowdObjective(ob.OptimizationObjective):
     Every overridden method is defined here, in the class that is
     instantiated: the bindings look overrides up in its own ``__dict__``.
     ``combineCosts`` and ``isCostBetterThan`` are not overridden, so they stay
-    C++ calls. The edge cost is :class:`~crowdplan.planners._crowd_objective.CrowdEdgeCost`'s
+    C++ calls. The edge cost is :class:`~crowdplan.costmaps.edge_kernels.CrowdEdgeCost`'s
     compiled kernel, called directly from ``motionCost`` (one Python frame per
     call, no array made).
     """
