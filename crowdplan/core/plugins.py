@@ -11,11 +11,11 @@ here; a third-party package uses the entry-point group instead.
 registry           entry-point group                 entry
 =================  ================================  ===========================
 PLANNERS           ``crowdplan.planners``            factory taking a config
-REPLANNERS         ``crowdplan.replanners``          factory(grid, goal, radius,
-                                                     seed=..., **options)
+REPLANNERS         ``crowdplan.replanners``          ``factory(grid, goal, radius,
+                                                     seed=..., **options)``
 TRACKERS           ``crowdplan.trackers``            tracker class (no argument)
-CROWD_SIMULATORS   ``crowdplan.crowd_simulators``    simulator(config, **kwargs)
-SCENARIOS          ``crowdplan.scenarios``           generator(n=, seed=, ...)
+CROWD_SIMULATORS   ``crowdplan.crowd_simulators``    ``simulator(config, **kwargs)``
+SCENARIOS          ``crowdplan.scenarios``           ``generator(n=, seed=, ...)``
 MAPS               ``crowdplan.maps``                a ``BundledMap`` record
 =================  ================================  ===========================
 

@@ -491,7 +491,7 @@ def rrt_run(
     it, it_end, best_cost, opts, tree, goals, free_points, best_path, n_best, sx, sy, rtol,
     out_nodes, out_prims, out_cost, tin, tout, mapargs, geo,
 ):  # fmt: skip  # pragma: no cover - compiled
-    """RRT*-MP iterations ``it + 1 .. it_end`` (see :mod:`crowdplan.planners.rrtstar_mp`).
+    """RRT*-MP iterations ``it + 1`` to ``it_end`` (see :mod:`crowdplan.planners.rrtstar_mp`).
 
     ``opts`` is ``(goal_bias, expand_bias, path_bias, frontier_bias,
     tournament, informed, steer_bias)``; ``tree`` the arrays ``(cost, parent,
