@@ -223,7 +223,7 @@ def edge_pass(
     """Samples of edge ``j``: weights, ``sum log(1 - P_i)`` and the proxemic maximum.
 
     Isotropic pairs are counted; with ``iso_at >= 0`` they are also written to
-    ``iso`` rows ``iso_at, iso_at + 1, ...`` (sample, person, |offset|^2, variance), as
+    ``iso`` rows ``iso_at, iso_at + 1, ...`` (sample, person, ``|offset|^2``, variance), as
     far as ``iso`` has rows.
     Returns the count. ``work`` (2, N) holds the per-person flags and ``cache``
     :func:`_quadrature_full`'s node factors (empty: the plain sum), both reused

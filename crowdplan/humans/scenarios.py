@@ -6,21 +6,21 @@ plays it.  The generators follow CrowdNav's definitions (``vita-epfl/CrowdNav``,
 discomfort gap of 0.2 m kept between people when they are placed, and the robot
 invisible to people by default (a deliberately hard setting for a planner).
 
-========================  =====================================  ===========
-name                      what it is                             on arrival
-========================  =====================================  ===========
-``circle_crossing``       start near a circle, goal opposite     stop
-``square_crossing``       start in one half of a square, goal    stop
-                          in the other half
-``corridor_flow``         two opposing streams in a walled       swap
-                          corridor (bidirectional flow)
-``corridor_head_on``      everybody walks west in a walled       stop
-                          corridor, against a robot heading east
-``perpendicular_crossing`` people cross the x axis along y,      swap
-                          back and forth
-``random_destinations``   walk between random destinations on    random
-                          a map (the bundled station by default)
-========================  =====================================  ===========
+==========================  ======================================  ==========
+name                        what it is                              on arrival
+==========================  ======================================  ==========
+``circle_crossing``         start near a circle, goal opposite      stop
+``square_crossing``         start in one half of a square, goal     stop
+                            in the other half
+``corridor_flow``           two opposing streams in a walled        swap
+                            corridor (bidirectional flow)
+``corridor_head_on``        everybody walks west in a walled        stop
+                            corridor, against a robot heading east
+``perpendicular_crossing``  people cross the x axis along y,        swap
+                            back and forth
+``random_destinations``     walk between random destinations on     random
+                            a map (the bundled station by default)
+==========================  ======================================  ==========
 
 On arrival ``"stop"`` stays, ``"swap"`` walks back to the start, ``"random"``
 draws another destination.  Every generator owns a generator made from its

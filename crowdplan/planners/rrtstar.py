@@ -3,15 +3,15 @@
 Five planners of OMPL 2.x (``ompl.geometric``), all with the same configuration
 (:class:`OMPLPlannerConfig`), validity check and objective:
 
-==================  =====================  ===========================================
-name                OMPL class             what ``problem.max_iterations`` counts
-==================  =====================  ===========================================
-``rrtstar``         ``RRTstar``            RRT* loop iterations (``numIterations()``)
-``informed-rrtstar`` ``InformedRRTstar``   the same
-``bitstar``         ``BITstar``            BIT* iterations (``numIterations()``)
-``prmstar``         ``PRMstar``            roadmap milestones, checked between solves
-``fmt``             ``FMT``                the number of samples (FMT* is one-shot)
-==================  =====================  ===========================================
+====================  =====================  ===========================================
+name                  OMPL class             what ``problem.max_iterations`` counts
+====================  =====================  ===========================================
+``rrtstar``           ``RRTstar``            RRT* loop iterations (``numIterations()``)
+``informed-rrtstar``  ``InformedRRTstar``    the same
+``bitstar``           ``BITstar``            BIT* iterations (``numIterations()``)
+``prmstar``           ``PRMstar``            roadmap milestones, checked between solves
+``fmt``               ``FMT``                the number of samples (FMT* is one-shot)
+====================  =====================  ===========================================
 
 The robot's centre moves in the map's metric frame; a state is valid when its
 cell is free in :meth:`Problem.blocked`.  Every returned path is checked with

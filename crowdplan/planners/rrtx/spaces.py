@@ -3,19 +3,19 @@
 The RRTX tree (:class:`crowdplan.planners.rrtx.tree.RRTX`) is generic: everything that
 depends on what a state *is* lives in a small space object,
 
-===================  ==========================================================
-``dim``              state dimension (2 or 3)
-``key(X)``           coordinates of the spatial index and of the ball metric
-``sample(rng)``      a random state in the useful part of the space, or None
-``steer(a, b, d)``   ``b`` saturated to key-distance ``d`` from ``a``
-``state_free(x)``    whether a state is valid on the static map
-``admissible(A,B)``  kinematic admissibility of the straight edges ``A -> B``
-``edges_valid(A,B)`` admissible and collision-free on the static map
-``edge_costs(A,B)``  ``(cost, people_sensitive)``, vectorised over edges
-``edge_parts(A,B)``  the cost split into its parts (for reporting)
-``cost_lower_bound`` a cheap ``(A, B)`` bound at most ``edge_costs``' cost (``-inf``: none)
-``measure()``        volume of the key space (for the radius constant gamma)
-===================  ==========================================================
+====================  ======================================================================
+``dim``               state dimension (2 or 3)
+``key(X)``            coordinates of the spatial index and of the ball metric
+``sample(rng)``       a random state in the useful part of the space, or None
+``steer(a, b, d)``    ``b`` saturated to key-distance ``d`` from ``a``
+``state_free(x)``     whether a state is valid on the static map
+``admissible(A,B)``   kinematic admissibility of the straight edges ``A -> B``
+``edges_valid(A,B)``  admissible and collision-free on the static map
+``edge_costs(A,B)``   ``(cost, people_sensitive)``, vectorised over edges
+``edge_parts(A,B)``   the cost split into its parts (for reporting)
+``cost_lower_bound``  a cheap ``(A, B)`` bound at most ``edge_costs``' cost (``-inf``: none)
+``measure()``         volume of the key space (for the radius constant gamma)
+====================  ======================================================================
 
 Edge ``A -> B`` is the direction *towards the goal*: in space-time ``B`` is later than
 ``A``. Why these spaces, their costs and what the space-time sampler favours:
