@@ -16,6 +16,7 @@ import numpy as np
 from crowdplan.humans import Pedestrians
 from crowdplan.maps.bundled import load_map
 from crowdplan.navigation import Navigator, NavigatorConfig, NavigatorOutput
+from crowdplan.robots import RobotGeometry
 from crowdplan.sim.lidar import DEFAULT_MOUNTS, LaserScanner
 from crowdplan.tracking import WheelchairMPC
 
@@ -30,8 +31,9 @@ class NavigationNode:
             grid,  # the static map (a map_server YAML: crowdplan.maps.bundled.load_map)
             WheelchairMPC(),  # the tracker; the navigator calls its prepare() now
             "astar",  # a registered planner name, or any object with plan(problem)
-            NavigatorConfig(robot_radius=0.6, replan_period=2.0),
+            NavigatorConfig(replan_period=2.0),
             planner_options={"shortcut": True},
+            geometry=RobotGeometry(body_radius=0.4, planning_radius=0.6),  # the chair
         )
 
     def on_goal(self, x: float, y: float) -> None:  # /goal_pose
