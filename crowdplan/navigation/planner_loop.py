@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument, PlanningError
+from crowdplan.costmaps.compose import CostLayer, PlanningCost
 from crowdplan.costmaps.proxemics import proxemic_cost, proxemic_layer
 from crowdplan.humans.state import Pedestrians
 from crowdplan.maps.grid import OCCUPIED, OccupancyGrid
@@ -181,14 +182,18 @@ class PlannerNavigator(Navigator, loop="planner"):
 
     # ------------------------------------------------------- planning
     def _cost_layer(self, people: Pedestrians | None) -> NDArray[np.float64] | None:
+        """The planner's per-metre cost field: the weighted proxemic and crowd-density layers."""
         cfg = self.config
-        layer = np.zeros(self.grid.shape)
+        layers = []
         if cfg.people_weight > 0 and people is not None and len(people):
-            layer += cfg.people_weight * proxemic_layer(
-                self.grid, people.positions, people.velocities
-            )
+            prox = proxemic_layer(self.grid, people.positions, people.velocities)
+            layers.append(CostLayer("people", prox, cfg.people_weight, "proxemic", "per_metre"))
         if cfg.density_weight > 0 and self.density is not None:
-            layer += cfg.density_weight * self.density.probabilities()
+            density = self.density.probabilities()
+            layers.append(CostLayer("cameras", density, cfg.density_weight, "crowd", "per_metre"))
+        if not layers:
+            return None
+        layer = PlanningCost(self.grid, layers).per_metre()
         return layer if layer.any() else None
 
     def _planning_grid(self, people: Pedestrians | None = None) -> OccupancyGrid:
