@@ -480,3 +480,20 @@ def test_simulate_help_states_the_fallback_default(capsys):
         main(["simulate", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert f"slower than {WheelchairParams().fallback_person_speed:g} m/s" in text
+
+
+def test_set_parses_each_option_by_its_declared_type():
+    """``--set`` reads a field's annotation (``float | None``), not its default's type."""
+    from crowdplan.cli.plan import _parse_option
+    from crowdplan.core import InvalidArgument
+    from crowdplan.planners import planner_config_type
+
+    rrt = planner_config_type("rrtstar")  # range: float | None = None
+    assert _parse_option("range=2.0", rrt, "rrtstar") == ("range", 2.0)
+    assert _parse_option("range=none", rrt, "rrtstar") == ("range", None)
+    assert _parse_option("simplify=false", rrt, "rrtstar") == ("simplify", False)
+    with pytest.raises(InvalidArgument, match=r"range='abc' is not a valid float or none"):
+        _parse_option("range=abc", rrt, "rrtstar")
+    astar = planner_config_type("astar")
+    with pytest.raises(InvalidArgument, match="not a valid bool"):
+        _parse_option("shortcut=maybe", astar, "astar")

@@ -409,3 +409,8 @@ def test_the_navigator_hands_its_geometry_to_the_tracker():
         Navigator(_room(), WheelchairMPC(WheelchairParams(robot_radius=0.25)), geometry=chair)
     with pytest.raises(InvalidArgument, match="geometry must be a RobotGeometry"):
         Navigator(_room(), RecordingTracker(), geometry=0.4)
+
+
+def test_a_replanners_seed_comes_from_the_config_not_its_options():
+    with pytest.raises(InvalidArgument, match=r"may not set 'seed': NavigatorConfig\.seed"):
+        Navigator(_room(), RecordingTracker(), "rrtx", planner_options={"seed": 0})

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import types
+import typing
 from pathlib import Path
 from typing import Any
 
@@ -34,23 +36,50 @@ def _parse_option(text: str, config_type: type | None, planner: str) -> tuple[st
         raise InvalidArgument(
             f"planner {planner!r} has no option {key!r}; options: {', '.join(sorted(fields))}"
         )
-    default = getattr(config_type(), key)
+    kinds = _declared_kinds(config_type, key)
+    if type(None) in kinds and raw.lower() == "none":
+        return key, None
+    for kind in (bool, int, float):
+        if kind in kinds:
+            try:
+                return key, _parse_scalar(raw, kind)
+            except ValueError:
+                continue
+    if str in kinds or not kinds & {bool, int, float}:
+        return key, raw
+    names = {bool: "bool", int: "int", float: "float", type(None): "none"}
+    wanted = " or ".join(names[k] for k in names if k in kinds)
+    raise InvalidArgument(f"option {key}={raw!r} is not a valid {wanted}") from None
+
+
+def _parse_scalar(raw: str, kind: type) -> Any:
+    if kind is bool:
+        if raw.lower() not in ("true", "false", "1", "0", "yes", "no"):
+            raise ValueError(raw)
+        return raw.lower() in ("true", "1", "yes")
+    return kind(raw)
+
+
+def _declared_kinds(config_type: type, key: str) -> set[type]:
+    """The value types a config field declares (``float | None`` -> {float, NoneType})."""
     try:
-        if isinstance(default, bool):
-            if raw.lower() not in ("true", "false", "1", "0", "yes", "no"):
-                raise ValueError(raw)
-            value: Any = raw.lower() in ("true", "1", "yes")
-        elif isinstance(default, int):
-            value = int(raw)
-        elif isinstance(default, float):
-            value = float(raw)
-        else:
-            value = raw
-    except ValueError:
-        raise InvalidArgument(
-            f"option {key}={raw!r} is not a valid {type(default).__name__}"
-        ) from None
-    return key, value
+        annotation = typing.get_type_hints(config_type)[key]
+    except Exception:  # an annotation that does not resolve: go by the default's type
+        return {type(getattr(config_type(), key))}
+    out: set[type] = set()
+    stack = [annotation]
+    while stack:
+        a = stack.pop()
+        origin = typing.get_origin(a)
+        if origin in (typing.Union, types.UnionType):
+            stack.extend(typing.get_args(a))
+        elif origin is typing.Literal:
+            out.update(type(v) for v in typing.get_args(a))
+        elif isinstance(a, type):
+            out.add(a)
+        elif a is None:
+            out.add(type(None))
+    return out
 
 
 def _write_path_file(path: str, result: Any, summary: dict, waypoints: np.ndarray) -> None:

@@ -70,6 +70,11 @@ class ReplannerNavigator(Navigator, loop="replanner"):
                     f"no replanner named {planner!r}; replanners: {', '.join(replanner_names())}"
                 )
             self._replanner_factory = factory
+            if "seed" in options:
+                raise InvalidArgument(
+                    f"planner_options of {planner!r} may not set 'seed': NavigatorConfig.seed "
+                    "seeds the replanner of every goal"
+                )
         elif options:
             raise InvalidArgument("planner_options are only for a planner given by name")
         elif not callable(getattr(planner, "update", None)):
