@@ -11,23 +11,24 @@ statement of the same rule.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numba as nb
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    from crowdplan.tracking.mpc import LinearMPCConfig
-
 _INF = np.inf
 
 
 class _Layout:
-    """Row blocks of the constraint matrix and where the variable entries sit."""
+    """Row blocks of the constraint matrix and where the variable entries sit.
 
-    def __init__(self, cfg: LinearMPCConfig, n_state: int, n_soft: int) -> None:
+    ``cfg`` is the controller's :class:`~crowdplan.tracking.mpc.LinearMPCConfig` (read for
+    its sizes and limits; not imported here, so the layout sits below the controller).
+    """
+
+    def __init__(self, cfg: Any, n_state: int, n_soft: int) -> None:
         nx, nu, n = cfg.nx, cfg.nu, cfg.N
         self.n_state, self.n_soft = n_state, n_soft
         # The slack columns exist whenever the config has soft slots (a size
@@ -105,7 +106,7 @@ class _Layout:
         self.row += height
         return s
 
-    def _dynamics(self, cfg: LinearMPCConfig) -> slice:
+    def _dynamics(self, cfg: Any) -> slice:
         nx, nu, n = cfg.nx, cfg.nu, cfg.N
         self._nx, self._nu, self._ux0, self._n = nx, nu, (n + 1) * nx, n
         rows = self._block((n + 1) * nx)
@@ -123,7 +124,7 @@ class _Layout:
             self._add(r0 + eye, self.xcol(k + 1) + eye, -1.0)
         return rows
 
-    def _box(self, cfg: LinearMPCConfig) -> slice:
+    def _box(self, cfg: Any) -> slice:
         rows = self._block(cfg.N * cfg.nu)
         idx = np.arange(cfg.N * cfg.nu)
         self._add(rows.start + idx, self._ux0 + idx, 1.0)
@@ -139,7 +140,7 @@ class _Layout:
             self._add(r, c, 0.0, var=True)  # explicit zeros keep the pattern
         return rows
 
-    def _rate(self, cfg: LinearMPCConfig) -> slice:
+    def _rate(self, cfg: Any) -> slice:
         nu, n = cfg.nu, cfg.N
         rows = self._block(n * nu)
         idx = np.arange(n * nu)
