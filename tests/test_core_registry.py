@@ -142,3 +142,20 @@ def test_entry_point_planner_plans_through_the_cli(plugin_dist, tmp_path):
         PYTHONPATH=pythonpath,
     )
     assert listed.stdout.strip() == "straight"
+
+
+def test_an_astar_plan_command_loads_only_what_it_uses():
+    """Start-up: ``crowdplan plan`` with A* imports no OMPL, RRTX, people models or plotting."""
+    proc = _python(
+        "import io, contextlib, sys\n"
+        "from crowdplan.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    code = main(['plan', '--map', 'station', '--start', '20', '1.5', '--goal', '27.5',"
+        " '23.8'])\n"
+        "heavy = ('ompl', 'crowdplan.planners.rrtx', 'crowdplan.humans', 'crowdplan.sim',"
+        " 'crowdplan.navigation', 'crowdplan.tracking', 'matplotlib', 'shapely', 'fcl', 'osqp',"
+        " 'casadi')\n"
+        "print(code, sorted(m for m in heavy if m in sys.modules))\n"
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split("\n")[-2] == "0 []"
