@@ -159,3 +159,29 @@ def test_an_astar_plan_command_loads_only_what_it_uses():
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split("\n")[-2] == "0 []"
+
+
+def test_entry_point_tracker_is_found_by_the_simulator_config(tmp_path):
+    """A tracker from another package's entry point is a valid ``SimConfig.tracker`` name."""
+    (tmp_path / "stop_tracker.py").write_text(
+        textwrap.dedent(
+            '''
+            from crowdplan.tracking import PurePursuit
+
+            class Stop(PurePursuit):
+                """Pure pursuit under another name (a test plugin)."""
+            '''
+        )
+    )
+    info = tmp_path / "stop_tracker-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: stop-tracker\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text("[crowdplan.trackers]\nstop = stop_tracker:Stop\n")
+    proc = _python(
+        "from crowdplan.sim import SimConfig, make_tracker, tracker_names\n"
+        "SimConfig(tracker='stop')\n"
+        "print(tracker_names()[-1], type(make_tracker('stop')).__name__)\n",
+        PYTHONPATH=os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]),
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["stop", "Stop"]
