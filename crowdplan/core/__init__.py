@@ -1,10 +1,12 @@
-"""What every crowdplan module may import: the errors and the one registry mechanism.
+"""What every crowdplan module may import: the errors, field rules and the one registry.
 
 :mod:`crowdplan.core.errors` holds the error hierarchy (each error with the CLI
-exit code it maps to), :mod:`crowdplan.core.registry` the :class:`Registry`
-class, and :mod:`crowdplan.core.plugins` the registries themselves: planners,
-replanners, trackers, crowd simulators, scenarios and bundled maps, with the
-modules that provide the built-in ones.
+exit code it maps to), :mod:`crowdplan.core.fields` the rules a config
+dataclass declares with its fields (``v_max: float = positive(0.55)``) and the
+``validate`` its ``__post_init__`` calls, :mod:`crowdplan.core.registry` the
+:class:`Registry` class, and :mod:`crowdplan.core.plugins` the registries
+themselves: planners, replanners, trackers, crowd simulators, scenarios and
+bundled maps, with the modules that provide the built-in ones.
 """
 
 from __future__ import annotations
