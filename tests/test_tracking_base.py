@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 
@@ -11,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import rules
 from crowdplan.tracking import (
     STATUSES,
     Command,
@@ -257,9 +259,50 @@ def test_single_point_path(cls):
     ],
 )
 def test_every_trackers_params_name_the_bad_field(cls, field, value):
-    # One shared check (base.check_params) for every tracker's parameters.
+    # One declaration of each shared field (base.TrackerParams and its subclasses).
     module = {"WheelchairParams": "wheelchair", "PenaltyParams": "penalty_mpc",
               "OmniParams": "omni", "PurePursuitParams": "pure_pursuit"}[cls]  # fmt: skip
     params = getattr(importlib.import_module(f"crowdplan.tracking.{module}"), cls)
     with pytest.raises(InvalidArgument, match=rf"{cls}\.{field} must be"):
         params(**{field: value})
+
+
+TRACKER_PARAMS = ("WheelchairParams", "OmniParams", "PurePursuitParams", "PenaltyParams")
+
+
+@pytest.mark.parametrize("name", TRACKER_PARAMS)
+def test_tracker_params_share_one_declaration_of_the_common_fields(name):
+    import crowdplan.tracking as tracking
+    from crowdplan.tracking.base import MPCParams, PointPParams, TrackerParams
+    from crowdplan.tracking.penalty_mpc import PenaltyParams
+
+    cls = getattr(tracking, name, None) or PenaltyParams
+    assert issubclass(cls, TrackerParams)
+    for base in (TrackerParams, MPCParams, PointPParams):
+        if issubclass(cls, base):
+            for f in dataclasses.fields(base):
+                if not (cls is PenaltyParams and f.name == "approach_speed"):  # no None there
+                    assert rules(cls)[f.name] is rules(base)[f.name], f.name
+
+
+def test_each_tracker_keeps_its_own_defaults_of_the_shared_fields():
+    from crowdplan.tracking import OmniParams, PurePursuitParams, WheelchairParams
+    from crowdplan.tracking.penalty_mpc import PenaltyParams
+
+    shared = ("v_max", "a_max", "goal_tolerance", "yaw_tolerance")
+    assert [getattr(PurePursuitParams(), n) for n in shared] == [0.55, 0.2, 0.1, 0.05]
+    assert [getattr(OmniParams(), n) for n in shared] == [0.5, 0.5, 0.05, 0.05]
+    mpc = ("tau", "N", "switch_radius", "approach_speed", "robot_radius")
+    assert [getattr(OmniParams(), n) for n in mpc] == [0.2, 15, 1.0, 0.5, 0.4]
+    for cls in (WheelchairParams, PenaltyParams):
+        assert [getattr(cls(), n) for n in shared + mpc] == [
+            0.55, 0.2, 0.1, 0.05, 0.2, 15, 1.2, 0.55, 0.4
+        ]  # fmt: skip
+    assert PenaltyParams.__dataclass_fields__["approach_speed"].type == "float"  # never None
+
+
+def test_the_omni_base_margin_is_checked_like_the_others():
+    from crowdplan.tracking import OmniParams
+
+    with pytest.raises(InvalidArgument, match=r"OmniParams\.robot_radius must be >= 0"):
+        OmniParams(robot_radius=-0.1)

@@ -1,9 +1,12 @@
-"""The tracker interface shared by every path follower, and input validation.
+"""The tracker interface shared by every path follower, input validation, parameter bases.
 
 A tracker turns a path (numpy arrays, as every planner returns it) into one
 velocity command per control cycle.  Every tracker in :mod:`crowdplan.tracking`
 implements the :class:`Tracker` protocol, so navigation code and the simulator
-can swap an MPC for a baseline without changing a line.
+can swap an MPC for a baseline without changing a line.  The trackers'
+parameter classes share their common fields (limits, tolerances, horizon,
+references, radii), each declared once with its rule and meaning, through
+:class:`TrackerParams`, :class:`MPCParams` and :class:`PointPParams`.
 
 Conventions
 -----------
@@ -33,17 +36,20 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import integer, nonnegative, one_of, positive, validate
 
 __all__ = [
     "STATUSES",
     "Command",
+    "MPCParams",
     "PathArrays",
+    "PointPParams",
     "Tracker",
+    "TrackerParams",
     "as_obstacles",
     "as_path",
     "as_state",
     "as_time",
-    "check_params",
     "params_with_geometry",
 ]
 
@@ -127,15 +133,14 @@ class Command:
     v: float
     w: float
     joystick: tuple[float, float] | None = None
-    status: str = "tracking"
+    status: str = one_of(*STATUSES, default="tracking")
     solve_time_s: float = 0.0
     info: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
     vx: float = 0.0
     vy: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.status not in STATUSES:
-            raise InvalidArgument(f"Command status {self.status!r} is not one of {STATUSES}")
+        validate(self)
 
     @property
     def is_braking(self) -> bool:
@@ -406,50 +411,100 @@ p_margin 0.3: set the radius through the geometry
     return dataclasses.replace(params, **changes) if changes else params
 
 
-def check_params(
-    params: Any,
-    positive: Sequence[str] = (),
-    nonnegative: Sequence[str] = (),
-    positive_or_none: Sequence[str] = (),
-) -> None:
-    """Validate the real-valued fields of a trackers' parameter dataclass.
+# ------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class TrackerParams:
+    """What every tracker's parameters hold: its limits and its arrival tolerances.
 
-    Shared by the parameter classes of every tracker, so bad values get the
-    same clear error (class, field and value) everywhere.
+    Each field is declared (rule and default) once here; a tracker whose default
+    differs re-declares the field with its own default and keeps the rule. A
+    subclass's ``__post_init__`` calls this one's first, then checks the rules
+    that tie its fields together.
 
-    Parameters
+    Attributes
     ----------
-    params : dataclass instance
-    positive, nonnegative : sequence of str
-        Fields that must be finite and ``> 0`` (``>= 0``).
-    positive_or_none : sequence of str
-        Fields that must be ``None`` or finite and ``> 0``.
-
-    Raises
-    ------
-    InvalidArgument
-        Naming the first bad field, e.g. ``WheelchairParams.v_max must be > 0, got 0.0``.
+    v_max : float
+        Speed limit, m/s (of P for the wheelchair's point-P trackers).
+    a_max : float
+        Per-axis acceleration limit, m/s^2 (``a_max tau`` per step for the MPCs).
+    goal_tolerance : float
+        Distance to the final reference that counts as arrived, m.
+    yaw_tolerance : float
+        Final heading tolerance, rad.
 
     Examples
     --------
-    >>> from dataclasses import dataclass
-    >>> @dataclass
-    ... class P:
-    ...     a: float = 1.0
-    >>> check_params(P(a=-1.0), positive=("a",))
+    >>> from crowdplan.tracking import OmniParams, PurePursuitParams
+    >>> PurePursuitParams().v_max, OmniParams().v_max  # this default; the omni base's own
+    (0.55, 0.5)
+    >>> OmniParams(v_max=0.0)  # the rule declared here
     Traceback (most recent call last):
     ...
-    crowdplan.core.InvalidArgument: P.a must be > 0, got -1.0
+    crowdplan.core.InvalidArgument: OmniParams.v_max must be > 0, got 0.0
     """
-    cls = type(params).__name__
-    for names, test, what in (
-        (positive, lambda v: v > 0, "> 0"),
-        (nonnegative, lambda v: v >= 0, ">= 0"),
-        (positive_or_none, lambda v: v > 0, "> 0 or None"),
-    ):
-        for name in names:
-            value = getattr(params, name)
-            if value is None and names is positive_or_none:
-                continue
-            if not (value is not None and math.isfinite(value) and test(value)):
-                raise InvalidArgument(f"{cls}.{name} must be {what}, got {value!r}")
+
+    v_max: float = positive(0.55)
+    a_max: float = positive(0.2)
+    goal_tolerance: float = positive(0.1)
+    yaw_tolerance: float = positive(0.05)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+@dataclass(frozen=True)
+class MPCParams(TrackerParams):
+    """A :class:`TrackerParams` with what the MPC trackers add: the horizon and the references.
+
+    Attributes
+    ----------
+    tau : float
+        Sampling time, s.
+    N : int
+        Horizon (15 steps = 3 s, longer than stopping from ``v_max``).
+    switch_radius : float
+        Waypoint switching radius, m (:mod:`crowdplan.tracking.wheelchair`).
+    approach_speed : float or None
+        Speed of the stage references towards the intermediate goal, m/s;
+        ``None`` for a constant reference.
+    robot_radius : float
+        Obstacle margin around the controlled point, m.
+    """
+
+    tau: float = positive(0.2)
+    N: int = integer(15, ge=1)
+    switch_radius: float = positive(1.2)
+    approach_speed: float | None = positive(0.55, none=True)
+    robot_radius: float = nonnegative(0.4)
+
+
+@dataclass(frozen=True)
+class PointPParams(MPCParams):
+    """A :class:`MPCParams` with what the wheelchair's point-P trackers add: P and the body.
+
+    Attributes
+    ----------
+    epsilon : float
+        Distance of P ahead of the axle, m (0.5: the footboard).
+    K_theta : float
+        Gain of the final-heading controller, 1/s.
+    w_max_heading : float
+        Yaw-rate limit of the final-heading phase, rad/s.
+    body_radius : float or None
+        Radius of the chair's disc footprint about the axle centre, m (the
+        ``body_radius`` of the robot's :class:`~crowdplan.robots.RobotGeometry`);
+        ``None``: P only.
+    body_margin : float
+        Extra clearance of the axle beyond ``body_radius``, m.
+    """
+
+    epsilon: float = positive(0.5)
+    K_theta: float = positive(1.0)
+    w_max_heading: float = positive(0.5)
+    body_radius: float | None = positive(0.4, none=True)
+    body_margin: float = nonnegative(0.05)
+
+    @property
+    def du_max(self) -> float:
+        """Largest per-axis change of P's velocity in one step, m/s."""
+        return self.a_max * self.tau

@@ -36,19 +36,19 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import integer, positive
 from crowdplan.robots.geometry import RobotGeometry
 from crowdplan.robots.omni import world_to_body
 from crowdplan.robots.unicycle import wrap_angle
 from crowdplan.tracking._goals import advance_goal, approach, brake_plan, tangents, timed_reference
 from crowdplan.tracking.base import (
     Command,
+    MPCParams,
     PathArrays,
     as_obstacles,
     as_path,
     as_state,
     as_time,
-    check_params,
     params_with_geometry,
 )
 from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig
@@ -58,59 +58,45 @@ __all__ = ["OmniMPC", "OmniParams"]
 
 
 @dataclass(frozen=True)
-class OmniParams:
+class OmniParams(MPCParams):
     """Settings of :class:`OmniMPC` (SI units).
+
+    The limits, tolerances, horizon and references are
+    :class:`~crowdplan.tracking.base.MPCParams`' fields (``v_max``, ``a_max``
+    per axis, ``goal_tolerance``, ``yaw_tolerance``, ``tau``, ``N``,
+    ``switch_radius``, ``approach_speed``, ``robot_radius`` the margin around
+    the centre), with the platform's own defaults for ``v_max`` (0.5),
+    ``a_max`` (0.5), ``goal_tolerance`` (0.05), ``switch_radius`` (1.0) and
+    ``approach_speed`` (0.5).
 
     Attributes
     ----------
-    tau, N : float, int
-        Sampling time and horizon.
-    v_max, a_max : float
-        Translational speed and per-axis acceleration limits.
     w_max, alpha_max : float
         Yaw-rate and yaw-acceleration limits.
     q_pos, q_yaw, r_vel, r_yaw, terminal_factor : float
         Weights: ``Q = diag(q_pos, q_pos, q_yaw)``, ``R = diag(r_vel, r_vel,
         r_yaw)``, ``P = terminal_factor Q``.
-    goal_tolerance, yaw_tolerance : float
-        Arrival tolerances, m and rad.
-    switch_radius : float
-        Waypoint switching radius, m.
-    approach_speed : float or None
-        Speed of the stage references towards the intermediate goal.
-    robot_radius : float
-        Obstacle margin around the centre, m.
     max_obstacles : int
         Half-plane slots.
     speed_polygon_sides : int
         Sides of the translational speed polygon.
     """
 
-    tau: float = 0.2
-    N: int = 15
+    # MPCParams' fields with the platform's own defaults (their rules stay MPCParams')
     v_max: float = 0.5
     a_max: float = 0.5
-    w_max: float = 1.0
-    alpha_max: float = 1.0
-    q_pos: float = 1.0
+    goal_tolerance: float = 0.05
+    switch_radius: float = 1.0
+    approach_speed: float | None = 0.5
+    w_max: float = positive(1.0)
+    alpha_max: float = positive(1.0)
+    q_pos: float = positive(1.0)
     q_yaw: float = 0.5
     r_vel: float = 0.1
     r_yaw: float = 0.05
-    terminal_factor: float = 10.0
-    goal_tolerance: float = 0.05
-    yaw_tolerance: float = 0.05
-    switch_radius: float = 1.0
-    approach_speed: float | None = 0.5
-    robot_radius: float = 0.4
-    max_obstacles: int = 20
-    speed_polygon_sides: int = 12
-
-    def __post_init__(self) -> None:
-        positive = ("tau", "v_max", "a_max", "w_max", "alpha_max", "goal_tolerance",
-                    "yaw_tolerance", "switch_radius", "q_pos", "terminal_factor")  # fmt: skip
-        check_params(self, positive, positive_or_none=("approach_speed",))
-        if self.N < 1 or self.max_obstacles < 0 or self.speed_polygon_sides < 3:
-            raise InvalidArgument("need N >= 1, max_obstacles >= 0, speed_polygon_sides >= 3")
+    terminal_factor: float = positive(10.0)
+    max_obstacles: int = integer(20, ge=0)
+    speed_polygon_sides: int = integer(12, ge=3)
 
     @property
     def du_max(self) -> NDArray[np.float64]:

@@ -46,16 +46,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import integer, nonnegative, positive
 from crowdplan.robots.geometry import RobotGeometry
 from crowdplan.robots.unicycle import wrap_angle
 from crowdplan.tracking.base import (
     Command,
     PathArrays,
+    PointPParams,
     as_obstacles,
     as_path,
     as_state,
     as_time,
-    check_params,
     params_with_geometry,
 )
 from crowdplan.tracking.wheelchair import (
@@ -71,77 +72,39 @@ _FAR = 1e4  # m: where unused obstacle slots are parked (their penalty is exactl
 
 
 @dataclass(frozen=True)
-class PenaltyParams:
+class PenaltyParams(PointPParams):
     """Settings of :class:`PenaltyMPC`; shared ones default as :class:`WheelchairParams`.
+
+    Point P, the limits, tolerances, horizon, references and radii are
+    :class:`~crowdplan.tracking.base.PointPParams`' fields (``epsilon``,
+    ``tau``, ``N``, ``v_max``, ``a_max``, ``switch_radius``,
+    ``approach_speed``, ``goal_tolerance``, ``yaw_tolerance``, ``K_theta``,
+    ``w_max_heading``, ``robot_radius`` the clearance ``r`` of P from every
+    obstacle, ``body_radius`` and ``body_margin``: the axle's clearance is
+    ``body_radius + body_margin``, and ``body_radius`` None is P only, as the
+    report), with its defaults; ``approach_speed`` cannot be None here.
 
     Attributes
     ----------
-    epsilon, tau, N, v_max, a_max : float, float, int, float, float
-        Point P's distance ahead of the axle (m), sampling time (s), horizon,
-        speed limit of P (m/s), per-axis acceleration limit of P (m/s^2).
     q, r, p_terminal : float
         Stage weight of P's position error, weight of P's velocity, terminal
         weight (isotropic: the report's ``Q``, ``R`` and terminal cost).
     S : float
         Penalty weight of the report's eq. (20), per m^2 and per stage and
         obstacle segment.
-    robot_radius : float
-        Clearance ``r`` of P from every obstacle, m.
-    body_radius : float or None
-        Radius of the chair's disc about the axle, m; the axle's clearance is
-        ``body_radius + body_margin``.  None: P only, as the report.
-    body_margin : float
-        Extra clearance of the axle, m.
     max_segments : int
         Obstacle segments in the problem (the nearest to the axle).
-    switch_radius, approach_speed : float
-        Waypoint switching radius (m) and speed of the stage references (m/s).
-    goal_tolerance, yaw_tolerance : float
-        Arrival tolerances of P (m) and of the final heading (rad).
-    K_theta, w_max_heading : float
-        Final-heading controller gain (1/s) and yaw-rate limit (rad/s).
     max_iter : int
         IPOPT iteration limit per step.
     """
 
-    epsilon: float = 0.5
-    tau: float = 0.2
-    N: int = 15
-    v_max: float = 0.55
-    a_max: float = 0.2
-    q: float = 1.0
-    r: float = 0.1
-    p_terminal: float = 10.0
-    S: float = 1e3
-    robot_radius: float = 0.4
-    body_radius: float | None = 0.4
-    body_margin: float = 0.05
-    max_segments: int = 30
-    switch_radius: float = 1.2
-    approach_speed: float = 0.55
-    goal_tolerance: float = 0.1
-    yaw_tolerance: float = 0.05
-    K_theta: float = 1.0
-    w_max_heading: float = 0.5
-    max_iter: int = 200
-
-    def __post_init__(self) -> None:
-        positive = ("epsilon", "tau", "v_max", "a_max", "q", "p_terminal", "switch_radius",
-                    "approach_speed", "goal_tolerance", "yaw_tolerance", "K_theta",
-                    "w_max_heading")  # fmt: skip
-        check_params(
-            self,
-            positive,
-            nonnegative=("r", "S", "robot_radius", "body_margin"),
-            positive_or_none=("body_radius",),
-        )
-        if not (self.N >= 1 and self.max_segments >= 1 and self.max_iter >= 1):
-            raise InvalidArgument("need N >= 1, max_segments >= 1 and max_iter >= 1")
-
-    @property
-    def du_max(self) -> float:
-        """Largest per-axis change of P's velocity in one step, m/s."""
-        return self.a_max * self.tau
+    approach_speed: float = positive(0.55)  # a speed: the report has no constant reference
+    q: float = positive(1.0)
+    r: float = nonnegative(0.1)
+    p_terminal: float = positive(10.0)
+    S: float = nonnegative(1e3)
+    max_segments: int = integer(30, ge=1)
+    max_iter: int = integer(200, ge=1)
 
 
 def obstacle_segments(obstacles: Sequence[ArrayLike]) -> NDArray[np.float64]:

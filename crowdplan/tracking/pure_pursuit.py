@@ -37,39 +37,38 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from crowdplan.core.fields import positive
 from crowdplan.core.plugins import TRACKERS
 from crowdplan.robots.unicycle import wrap_angle
 from crowdplan.robots.wheelchair import velocity_to_joystick
 from crowdplan.tracking.base import (
     Command,
     PathArrays,
+    TrackerParams,
     as_obstacles,
     as_path,
     as_state,
     as_time,
-    check_params,
 )
 
 __all__ = ["PurePursuit", "PurePursuitParams"]
 
 
 @dataclass(frozen=True)
-class PurePursuitParams:
+class PurePursuitParams(TrackerParams):
     """Settings of :class:`PurePursuit` (SI units).
+
+    The speed and acceleration limits (the wheelchair's comfort limits) and the
+    tolerances are :class:`~crowdplan.tracking.base.TrackerParams`' fields
+    (``v_max``, ``a_max``, ``goal_tolerance`` of the axle centre to the last
+    waypoint, ``yaw_tolerance``), with its defaults.
 
     Attributes
     ----------
     lookahead : float
         Look-ahead distance along the path, m.
-    v_max, a_max : float
-        Speed and acceleration limits (the wheelchair's comfort limits).
     w_max : float
         Yaw-rate limit, rad/s.
-    goal_tolerance : float
-        Distance of the axle centre to the last waypoint at which the position
-        counts as reached, m.
-    yaw_tolerance : float
-        Final heading tolerance, rad.
     k_theta : float
         Gain of the final-heading controller, 1/s.
     dt_nominal : float
@@ -80,21 +79,12 @@ class PurePursuitParams:
         How far ahead along the path (m) the progress is searched each step.
     """
 
-    lookahead: float = 0.8
-    v_max: float = 0.55
-    a_max: float = 0.2
-    w_max: float = 1.0
-    goal_tolerance: float = 0.1
-    yaw_tolerance: float = 0.05
-    k_theta: float = 1.0
-    dt_nominal: float = 0.2
+    lookahead: float = positive(0.8)
+    w_max: float = positive(1.0)
+    k_theta: float = positive(1.0)
+    dt_nominal: float = positive(0.2)
     joystick: bool = True
     search_window: float = 2.0
-
-    def __post_init__(self) -> None:
-        positive = ("lookahead", "v_max", "a_max", "w_max", "goal_tolerance", "yaw_tolerance",
-                    "k_theta", "dt_nominal")  # fmt: skip
-        check_params(self, positive)
 
 
 @TRACKERS.register("pure_pursuit", summary="geometric pure pursuit, no obstacle handling")

@@ -1,7 +1,9 @@
 """Settings of the wheelchair's point-P MPC tracker (:class:`~crowdplan.tracking.WheelchairMPC`).
 
-One frozen dataclass, validated on construction (each bad field is named with
-its value): the case study's model and limits (``epsilon``, ``tau``,
+One frozen dataclass on the trackers' shared base
+(:class:`~crowdplan.tracking.base.PointPParams`), each field's rule declared with
+it and checked on construction (each bad field is named with its value): the
+case study's model and limits (``epsilon``, ``tau``,
 ``v_max``, ``a_max``), the goal and waypoint rules, the obstacle margins of P
 and of the body, the QP's size and solver settings, the stall watch, and the
 fallback QP that lets the chair give way to slow people. Defaults are the
@@ -15,7 +17,8 @@ import math
 from dataclasses import dataclass
 
 from crowdplan.core import InvalidArgument
-from crowdplan.tracking.base import check_params
+from crowdplan.core.fields import integer, nonnegative, positive, real
+from crowdplan.tracking.base import PointPParams
 
 __all__ = ["WheelchairParams"]
 
@@ -23,58 +26,40 @@ _EYE2 = ((1.0, 0.0), (0.0, 1.0))
 
 
 @dataclass(frozen=True)
-class WheelchairParams:
+class WheelchairParams(PointPParams):
     """Settings of :class:`WheelchairMPC`; defaults are the case study's values.
+
+    The limits, tolerances, horizon, references and P's and the body's radii
+    are :class:`~crowdplan.tracking.base.PointPParams`' fields (``v_max``,
+    ``a_max``, ``goal_tolerance``, ``yaw_tolerance``, ``tau``, ``N``,
+    ``switch_radius``, ``approach_speed``, ``robot_radius``, ``epsilon``,
+    ``K_theta``, ``w_max_heading``, ``body_radius``, ``body_margin``), with
+    their defaults; here ``robot_radius`` is P's margin (the source's
+    half-planes on P; at least the Douglas-Peucker tolerance of the obstacle
+    extraction, 0.05), ``switch_radius`` follows the design notes and
+    ``approach_speed`` ``None`` is the source's constant reference.
 
     Attributes
     ----------
-    epsilon : float
-        Distance of P ahead of the axle, m (0.5: the footboard).
-    tau : float
-        Sampling time, s.
-    N : int
-        Horizon (15 steps = 3 s, longer than stopping from v_max).
-    v_max : float
-        Speed limit of P, m/s.
-    a_max : float
-        Per-axis acceleration limit of P, m/s^2 (``a_max tau`` per step).
     Q, R, P : 2x2 nested tuples
         Stage weights on the position error and on the velocity, terminal weight.
-    K_theta : float
-        Gain of the final-heading controller, 1/s.
-    w_max_heading : float
-        Yaw-rate limit of the final-heading phase, rad/s.
-    goal_tolerance : float
-        Distance of P to its final reference that counts as arrived, m.
-    yaw_tolerance : float
-        Final heading tolerance, rad.
-    switch_radius : float
-        Waypoint switching radius, m (see the design notes).
-    robot_radius : float
-        Obstacle margin around P, m (the source's half-planes on P; at least
-        the Douglas-Peucker tolerance of the obstacle extraction, 0.05).
-    body_radius : float or None
-        Radius of the chair's disc footprint about the axle centre, m (the
-        simulator's :class:`crowdplan.sim.robot.WheelchairModel` ``radius``);
-        the axle is kept ``body_radius + body_hard_margin`` from every obstacle
-        by hard half-planes, and ``body_radius + body_margin`` by soft ones,
-        all linearised through the predicted heading (design notes).
-        ``None``: P only, the source's formulation.
-    body_margin : float
-        Desired extra clearance of the axle, m (soft: the slack of the band
-        between it and the hard margin is penalised by ``soft_quadratic`` and
-        ``soft_linear``); it covers the error of the predicted heading and of
-        the zero-order hold of ``(v, w)``.
+    body_hard_margin : float
+        Extra clearance of the axle that is never given up, m
+        (``<= body_margin``): the axle is kept ``body_radius +
+        body_hard_margin`` from every obstacle by hard half-planes, and
+        ``body_radius + body_margin`` by soft ones, all linearised through the
+        predicted heading (design notes).  Inside the hard margin the plane
+        lets the axle move parallel to the obstacle or away, never closer.
+        ``body_margin`` is soft: the slack of the band between it and the hard
+        margin is penalised by ``soft_quadratic`` and ``soft_linear``; it
+        covers the error of the predicted heading and of the zero-order hold
+        of ``(v, w)``.
     axle_weight : float
         Weight of the axle's distance to its own stage reference on the path
         (per m^2, stage and terminal; ``body_radius`` set only).  P alone
         tracking the path lets the axle cut every corner (it trails P like a
         towed trailer); this keeps the body on the path the planner cleared.
         0: P only, as the source.
-    body_hard_margin : float
-        Extra clearance of the axle that is never given up, m
-        (``<= body_margin``).  Inside it the hard plane lets the axle move
-        parallel to the obstacle or away, never closer.
     soft_quadratic, soft_linear : float
         Penalty of the stage slack of the soft body planes (per m^2, per m).
     max_obstacles : int
@@ -84,9 +69,6 @@ class WheelchairParams:
         Faces of the speed-limit polygon.
     speed_face_halfwidth : float
         Half-angle of its front face, rad.
-    approach_speed : float or None
-        Speed of the stage references towards the intermediate goal, m/s;
-        ``None`` for the source's constant reference.
     align_angle : float or None
         At the start of a path, with the chair at rest, a heading more than
         this far (rad) from the direction to the first intermediate goal is
@@ -147,111 +129,56 @@ class WheelchairParams:
         Default 0.5; ``None``: every person given.
     """
 
-    epsilon: float = 0.5
-    tau: float = 0.2
-    N: int = 15
-    v_max: float = 0.55
-    a_max: float = 0.2
     Q: tuple[tuple[float, float], tuple[float, float]] = _EYE2
     R: tuple[tuple[float, float], tuple[float, float]] = ((0.1, 0.0), (0.0, 0.1))
     P: tuple[tuple[float, float], tuple[float, float]] = ((10.0, 0.0), (0.0, 10.0))
-    K_theta: float = 1.0
-    w_max_heading: float = 0.5
-    goal_tolerance: float = 0.1
-    yaw_tolerance: float = 0.05
-    switch_radius: float = 1.2
-    robot_radius: float = 0.4
-    body_radius: float | None = 0.4
-    body_margin: float = 0.05
-    body_hard_margin: float = 0.02
-    axle_weight: float = 0.5
+    body_hard_margin: float = nonnegative(0.02)
+    axle_weight: float = nonnegative(0.5)
     soft_quadratic: float = 1e3
     soft_linear: float = 10.0
-    max_obstacles: int = 20
-    speed_polygon_sides: int = 8
-    speed_face_halfwidth: float = math.radians(3.0)
-    approach_speed: float | None = 0.55
-    align_angle: float | None = math.radians(60.0)
-    align_tolerance: float = math.radians(10.0)
-    solver_max_iter: int = 2000
-    solver_time_limit: float = 0.0
+    max_obstacles: int = integer(20, ge=0)
+    speed_polygon_sides: int = integer(8, ge=4)
+    speed_face_halfwidth: float = positive(math.radians(3.0))
+    align_angle: float | None = real(math.radians(60.0), gt=0.0, le=math.pi, none=True)
+    align_tolerance: float = positive(math.radians(10.0))
+    solver_max_iter: int = integer(2000, ge=1)
+    solver_time_limit: float = nonnegative(0.0, finite=False)
     solver_polish: bool = False
-    solver_eps: float = 2e-4
-    stall_steps: int | None = 5
-    stall_radius: float = 0.3
-    stall_window: int = 15
-    stall_move: float = 0.1
-    v_reverse_max: float | None = 0.0
+    solver_eps: float = real(2e-4, gt=0.0, lt=1e-2)
+    stall_steps: int | None = integer(5, ge=1, none=True)
+    stall_radius: float = positive(0.3)
+    stall_window: int = integer(15, ge=1)
+    stall_move: float = positive(0.1)
+    v_reverse_max: float | None = nonnegative(0.0, none=True)
     turn_drift: bool = True
-    fallback_robot_radius: float | None = 0.1
-    fallback_speed: float = 0.2
-    fallback_person_speed: float | None = 0.5
+    fallback_robot_radius: float | None = nonnegative(0.1, none=True)
+    fallback_speed: float = positive(0.2)
+    fallback_person_speed: float | None = positive(0.5, none=True)
 
     def __post_init__(self) -> None:
-        positive = (
-            "epsilon",
-            "tau",
-            "v_max",
-            "a_max",
-            "K_theta",
-            "w_max_heading",
-            "goal_tolerance",
-            "yaw_tolerance",
-            "switch_radius",
-            "stall_radius",
-            "stall_move",
-            "align_tolerance",
-        )
-        check_params(
-            self,
-            positive,
-            nonnegative=("body_margin", "body_hard_margin", "axle_weight"),
-            positive_or_none=("approach_speed", "body_radius", "fallback_person_speed"),
-        )
-        if not (self.robot_radius >= 0 and self.N >= 1 and self.max_obstacles >= 0):
-            raise InvalidArgument("need robot_radius >= 0, N >= 1, max_obstacles >= 0")
+        super().__post_init__()
+        name = type(self).__name__
         fb = self.fallback_robot_radius
-        if fb is not None and not (math.isfinite(fb) and 0 <= fb < self.robot_radius):
+        if fb is not None and not fb < self.robot_radius:
             raise InvalidArgument(
-                f"WheelchairParams.fallback_robot_radius must be in [0, robot_radius) or None,"
-                f" got {fb}"
+                f"{name}.fallback_robot_radius must be in [0, robot_radius) or None, got {fb}"
+                f" (robot_radius {self.robot_radius})"
             )
-        if not 0 < self.fallback_speed <= self.v_max:
+        if not self.fallback_speed <= self.v_max:
             raise InvalidArgument(
-                f"WheelchairParams.fallback_speed must be in (0, v_max], got {self.fallback_speed}"
+                f"{name}.fallback_speed must be in (0, v_max], got {self.fallback_speed}"
+                f" (v_max {self.v_max})"
             )
         if self.body_hard_margin > self.body_margin:
-            raise InvalidArgument("WheelchairParams.body_hard_margin must be <= body_margin")
-        if self.align_angle is not None and not self.align_tolerance < self.align_angle <= math.pi:
+            raise InvalidArgument(f"{name}.body_hard_margin must be <= body_margin")
+        if self.align_angle is not None and not self.align_tolerance < self.align_angle:
             raise InvalidArgument(
-                "WheelchairParams.align_angle must be in (align_tolerance, pi] or None"
-            )
-        if not (self.solver_max_iter >= 1 and self.solver_time_limit >= 0):
-            raise InvalidArgument("need solver_max_iter >= 1 and solver_time_limit >= 0")
-        if not (0 < self.solver_eps < 1e-2):
-            raise InvalidArgument(
-                f"WheelchairParams.solver_eps must be in (0, 0.01), got {self.solver_eps}"
-            )
-        if not self.stall_window >= 1:
-            raise InvalidArgument(
-                f"WheelchairParams.stall_window must be >= 1, got {self.stall_window}"
-            )
-        if self.stall_steps is not None and not self.stall_steps >= 1:
-            raise InvalidArgument(
-                f"WheelchairParams.stall_steps must be >= 1 or None, got {self.stall_steps}"
-            )
-        if self.speed_polygon_sides < 4:
-            raise InvalidArgument("speed_polygon_sides must be >= 4")
-        rev = self.v_reverse_max
-        if rev is not None and not (math.isfinite(rev) and rev >= 0):
-            raise InvalidArgument(
-                f"WheelchairParams.v_reverse_max must be >= 0 and finite or None, got {rev}"
+                f"{name}.align_angle must be in (align_tolerance, pi] or None,"
+                f" got {self.align_angle}"
             )
         gap = 2 * math.pi / self.speed_polygon_sides
-        if not 0 < self.speed_face_halfwidth <= gap / 2:
-            raise InvalidArgument(f"speed_face_halfwidth must be in (0, {gap / 2:.4f}]")
-
-    @property
-    def du_max(self) -> float:
-        """Largest per-axis change of P's velocity in one step, m/s."""
-        return self.a_max * self.tau
+        if not self.speed_face_halfwidth <= gap / 2:
+            raise InvalidArgument(
+                f"{name}.speed_face_halfwidth must be in (0, {gap / 2:.4f}],"
+                f" got {self.speed_face_halfwidth}"
+            )
