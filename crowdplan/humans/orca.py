@@ -49,6 +49,7 @@ import pyrvo
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import integer, nonnegative, positive, validate
 from crowdplan.core.plugins import CROWD_SIMULATORS
 from crowdplan.humans.scenarios import Scenario
 from crowdplan.humans.simulation import CrowdSimulator, RobotState, obstacle_polygons
@@ -83,26 +84,17 @@ class OrcaConfig:
         Magnitude (m/s) of the seeded random perturbation of preferred velocities.
     """
 
-    neighbor_dist: float = 10.0
-    max_neighbors: int = 20
-    time_horizon: float = 5.0
-    time_horizon_obst: float = 5.0
-    radius_margin: float = 0.05
-    robot_margin: float = 0.05
-    max_speed_factor: float = 1.0
-    jitter: float = 1e-3
+    neighbor_dist: float = positive(10.0)
+    max_neighbors: int = integer(20, ge=1)
+    time_horizon: float = positive(5.0)
+    time_horizon_obst: float = positive(5.0)
+    radius_margin: float = nonnegative(0.05)
+    robot_margin: float = nonnegative(0.05)
+    max_speed_factor: float = positive(1.0)
+    jitter: float = nonnegative(1e-3)
 
     def __post_init__(self) -> None:
-        for name in ("neighbor_dist", "time_horizon", "time_horizon_obst", "max_speed_factor"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise InvalidArgument(f"OrcaConfig.{name} must be > 0, got {v!r}")
-        for name in ("radius_margin", "robot_margin", "jitter"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise InvalidArgument(f"OrcaConfig.{name} must be >= 0, got {v!r}")
-        if int(self.max_neighbors) != self.max_neighbors or self.max_neighbors < 1:
-            raise InvalidArgument("OrcaConfig.max_neighbors must be an integer >= 1")
+        validate(self)
 
 
 @CROWD_SIMULATORS.register("orca", summary="ORCA reciprocal velocity obstacles (RVO2)")

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import nonnegative, one_of, positive, validate
 from crowdplan.humans.state import Pedestrians
 
 __all__ = ["NOMINAL_SPEED", "ConstantVelocity", "LinearHumanModel", "NoiseForm", "Prediction"]
@@ -152,24 +153,17 @@ class LinearHumanModel:
     """
 
     speed: float | Literal["observed"] = NOMINAL_SPEED
-    sigma_lat: float = 0.5
-    tau: float = 0.4
-    noise: NoiseForm = "discrete"
-    sigma_speed: float = 0.0
-    speed_threshold: float = 0.2
-    min_std: float = 0.05
+    sigma_lat: float = nonnegative(0.5)
+    tau: float = positive(0.4)
+    noise: NoiseForm = one_of(NoiseForm, default="discrete")
+    sigma_speed: float = nonnegative(0.0)
+    speed_threshold: float = nonnegative(0.2)
+    min_std: float = nonnegative(0.05)
 
     def __post_init__(self) -> None:
         if self.speed != "observed" and not (np.isfinite(self.speed) and self.speed >= 0):
             raise InvalidArgument(f"speed must be >= 0 or 'observed', got {self.speed!r}")
-        if self.noise not in ("discrete", "continuous"):
-            raise InvalidArgument(f"noise must be 'discrete' or 'continuous', got {self.noise!r}")
-        if not (np.isfinite(self.tau) and self.tau > 0):
-            raise InvalidArgument(f"tau must be > 0, got {self.tau}")
-        for name in ("sigma_lat", "sigma_speed", "speed_threshold", "min_std"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise InvalidArgument(f"{name} must be finite and >= 0, got {value}")
+        validate(self)
 
     @property
     def noise_intensity(self) -> float:
@@ -250,14 +244,11 @@ class ConstantVelocity:
     [[1.2, 0.2], [1.4, 0.4]]
     """
 
-    tau: float = 0.4
-    min_std: float = 0.05
+    tau: float = positive(0.4)
+    min_std: float = positive(0.05)
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.tau) and self.tau > 0):
-            raise InvalidArgument(f"tau must be > 0, got {self.tau}")
-        if not (np.isfinite(self.min_std) and self.min_std > 0):
-            raise InvalidArgument(f"min_std must be > 0, got {self.min_std}")
+        validate(self)
 
     def predict(
         self, people: Pedestrians, steps: int | None = None, *, times: ArrayLike | None = None

@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import one_of, validate
 from crowdplan.core.plugins import SCENARIOS
 from crowdplan.maps.grid import OCCUPIED, OccupancyGrid
 
@@ -74,7 +75,6 @@ __all__ = [
 ]
 
 DestinationPolicy = Literal["stop", "swap", "random"]
-_POLICIES = ("stop", "swap", "random")
 
 #: Preferred walking speed, m/s (CrowdNav's ``v_pref``).
 DEFAULT_SPEED: float = 1.0
@@ -164,7 +164,7 @@ class Scenario:
     radii: NDArray[np.float64] | float = _PERSON_RADIUS
     grid: OccupancyGrid | None = None
     robot_visible: bool = False
-    destination_policy: DestinationPolicy = "stop"
+    destination_policy: DestinationPolicy = one_of(DestinationPolicy, default="stop")
     destinations: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
     goal_tolerance: float = 0.3
 
@@ -182,10 +182,7 @@ class Scenario:
         if not (np.isfinite(tol) and tol > 0):
             raise InvalidArgument(f"goal_tolerance must be > 0, got {self.goal_tolerance!r}")
         set_(self, "goal_tolerance", tol)
-        if self.destination_policy not in _POLICIES:
-            raise InvalidArgument(
-                f"destination_policy must be one of {_POLICIES}, got {self.destination_policy!r}"
-            )
+        validate(self)
         if self.destination_policy == "random" and len(self.destinations) < 2:
             raise InvalidArgument(
                 "the 'random' destination policy needs at least 2 destinations, "

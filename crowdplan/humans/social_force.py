@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 from scipy.ndimage import distance_transform_edt
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import integer, nonnegative, positive, validate
 from crowdplan.core.plugins import CROWD_SIMULATORS
 from crowdplan.humans.scenarios import Scenario
 from crowdplan.humans.simulation import CrowdSimulator, RobotState
@@ -78,39 +79,20 @@ class SocialForceConfig:
         stop as soon as nothing overlaps.
     """
 
-    tau: float = 0.5
-    a: float = 4.5
-    gamma: float = 0.35
-    n: float = 2.0
-    n_prime: float = 3.0
-    lam: float = 2.0
-    wall_strength: float = 10.0
-    wall_range: float = 0.2
-    max_speed_factor: float = 1.3
-    cutoff: float = 8.0
-    contact_iterations: int = 40
+    tau: float = positive(0.5)
+    a: float = positive(4.5)
+    gamma: float = positive(0.35)
+    n: float = positive(2.0)
+    n_prime: float = positive(3.0)
+    lam: float = positive(2.0)
+    wall_strength: float = nonnegative(10.0)
+    wall_range: float = positive(0.2)
+    max_speed_factor: float = positive(1.3)
+    cutoff: float = positive(8.0)
+    contact_iterations: int = integer(40, ge=0)
 
     def __post_init__(self) -> None:
-        for name in (
-            "tau",
-            "a",
-            "gamma",
-            "n",
-            "n_prime",
-            "lam",
-            "wall_range",
-            "max_speed_factor",
-            "cutoff",
-        ):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise InvalidArgument(f"SocialForceConfig.{name} must be > 0, got {v!r}")
-        if not (np.isfinite(self.wall_strength) and self.wall_strength >= 0):
-            raise InvalidArgument(
-                f"SocialForceConfig.wall_strength must be >= 0, got {self.wall_strength!r}"
-            )
-        if int(self.contact_iterations) != self.contact_iterations or self.contact_iterations < 0:
-            raise InvalidArgument("SocialForceConfig.contact_iterations must be an integer >= 0")
+        validate(self)
 
 
 class _Walls:

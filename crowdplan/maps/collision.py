@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import one_of, validate
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 from crowdplan.maps.traversal import segments_touch_mask
 
@@ -161,7 +162,7 @@ class FootprintChecker:
     grid: OccupancyGrid
     footprint: NDArray[np.float64]
     unknown: UnknownPolicy = "occupied"
-    backend: Literal["fcl", "shapely"] = "fcl"
+    backend: Literal["fcl", "shapely"] = one_of("fcl", "shapely", default="fcl")
     _state: dict = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -169,8 +170,7 @@ class FootprintChecker:
         if fp.ndim != 2 or fp.shape[1] != 2 or len(fp) < 3:
             raise InvalidArgument(f"footprint must be (M >= 3, 2) vertices, got {fp.shape}")
         object.__setattr__(self, "footprint", fp)
-        if self.backend not in ("fcl", "shapely"):
-            raise InvalidArgument(f"backend must be 'fcl' or 'shapely', got {self.backend!r}")
+        validate(self)
         boxes = self._boxes_local()
         if self.backend == "fcl":
             import fcl

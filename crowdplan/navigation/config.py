@@ -24,15 +24,16 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, Literal
 
-import numpy as np
-
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import integer, nonnegative, one_of, positive, validate
 from crowdplan.maps.grid import UnknownPolicy
 
-__all__ = ["PLANNER_FIELDS", "REPLANNER_FIELDS", "Loop", "NavigatorConfig"]
+__all__ = ["PLANNER_FIELDS", "REPLANNER_FIELDS", "Loop", "NavigatorConfig", "ObstacleModel"]
 
 #: The two ways a navigator drives its planner.
 Loop = Literal["planner", "replanner"]
+#: How scans become convex obstacles (:attr:`NavigatorConfig.obstacle_model`).
+ObstacleModel = Literal["segments", "clusters"]
 
 #: Fields only the planner loop reads (replan triggers, the planner's problem and cost).
 PLANNER_FIELDS = frozenset(
@@ -145,66 +146,33 @@ class NavigatorConfig:
         followed geometrically.
     """
 
-    waypoint_spacing: float = 1.0
-    replan_period: float | None = None
+    waypoint_spacing: float = positive(1.0)
+    replan_period: float | None = positive(None, none=True, finite=False, unit="s")
     replan_when_blocked: bool = True
-    blocked_lookahead: float = 6.0
+    blocked_lookahead: float = positive(6.0)
     replan_people_cost: bool = False
-    people_cost_change: float = 0.2
-    people_weight: float = 0.0
-    density_weight: float = 0.0
-    min_replan_interval: float = 1.0
-    obstacle_memory: float = 3.0
-    known_tolerance: float = 0.15
-    people_margin: float = 0.2
-    start_snap: float = 1.0
+    people_cost_change: float = nonnegative(0.2)
+    people_weight: float = nonnegative(0.0)
+    density_weight: float = nonnegative(0.0)
+    min_replan_interval: float = nonnegative(1.0)
+    obstacle_memory: float = positive(3.0)
+    known_tolerance: float = nonnegative(0.15)
+    people_margin: float = nonnegative(0.2)
+    start_snap: float = nonnegative(1.0)
     unknown: UnknownPolicy = "occupied"
     planner_time_limit: float | None = None
     seed: int = 0
-    obstacle_model: Literal["segments", "clusters"] = "segments"
-    planner_max_iterations: int | None = None
+    obstacle_model: ObstacleModel = one_of(ObstacleModel, default="segments")
+    planner_max_iterations: int | None = integer(None, ge=1, none=True)
     people_as_obstacles: bool = False
-    people_inflation: float = 0.2
-    replan_rate: float | None = None
-    invalid_hold: float = 1.0
-    final_approach: float = 0.4
+    people_inflation: float = nonnegative(0.2)
+    replan_rate: float | None = positive(None, none=True, unit="Hz")
+    invalid_hold: float = nonnegative(1.0)
+    final_approach: float = nonnegative(0.4)
     timed_tracking: bool = True
 
     def __post_init__(self) -> None:
-        positive = ("waypoint_spacing", "blocked_lookahead", "obstacle_memory")
-        for name in positive:
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise InvalidArgument(f"NavigatorConfig.{name} must be > 0, got {value!r}")
-        non_negative = (
-            "people_cost_change",
-            "people_weight",
-            "density_weight",
-            "min_replan_interval",
-            "known_tolerance",
-            "people_margin",
-            "start_snap",
-            "people_inflation",
-            "invalid_hold",
-            "final_approach",
-        )
-        for name in non_negative:
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise InvalidArgument(f"NavigatorConfig.{name} must be >= 0, got {value!r}")
-        if self.obstacle_model not in ("segments", "clusters"):
-            raise InvalidArgument(
-                f"obstacle_model must be 'segments' or 'clusters', got {self.obstacle_model!r}"
-            )
-        if self.replan_rate is not None and not (
-            np.isfinite(self.replan_rate) and self.replan_rate > 0
-        ):
-            raise InvalidArgument(f"replan_rate must be > 0 Hz or None, got {self.replan_rate!r}")
-        it = self.planner_max_iterations
-        if it is not None and (isinstance(it, bool) or not isinstance(it, int) or it < 1):
-            raise InvalidArgument(f"planner_max_iterations must be an integer >= 1, got {it!r}")
-        if self.replan_period is not None and not self.replan_period > 0:
-            raise InvalidArgument(f"replan_period must be > 0 s or None, got {self.replan_period}")
+        validate(self)
         if self.replan_people_cost and self.people_weight == 0 and self.density_weight == 0:
             raise InvalidArgument(
                 "replan_people_cost needs people_weight or density_weight > 0: "

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument, NoValidPathFound, PlannerTimedOut
+from crowdplan.core.fields import integer, one_of, validate
 from crowdplan.maps.collision import DiscChecker
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 from crowdplan.maps.traversal import segment_integrals
@@ -790,14 +791,11 @@ class AStarConfig:
     """
 
     shortcut: bool = False
-    tie_break: TieBreak = "max_g"
-    shortcut_window: int = 32
+    tie_break: TieBreak = one_of(TieBreak, default="max_g")
+    shortcut_window: int = integer(32, ge=1)
 
     def __post_init__(self) -> None:
-        if self.tie_break not in ("max_g", "min_g"):
-            raise InvalidArgument(f"tie_break must be 'max_g' or 'min_g', got {self.tie_break!r}")
-        if int(self.shortcut_window) < 1:
-            raise InvalidArgument(f"shortcut_window must be >= 1, got {self.shortcut_window!r}")
+        validate(self)
 
 
 @register_planner(

@@ -26,6 +26,7 @@ from crowdplan.core import (
     StartOccupied,
     StartOutsideMapBounds,
 )
+from crowdplan.core.fields import integer, positive, validate
 from crowdplan.core.plugins import PLANNERS
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
 
@@ -91,8 +92,8 @@ class Problem:
     cost: NDArray[np.float64] | None = None
     unknown: UnknownPolicy = "occupied"
     seed: int = 0
-    time_limit: float | None = None
-    max_iterations: int | None = None
+    time_limit: float | None = positive(None, none=True, finite=False, unit="seconds")
+    max_iterations: int | None = integer(None, ge=1, none=True)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _pose(self.start, "start"))
@@ -117,10 +118,7 @@ class Problem:
                 raise InvalidArgument("cost layer values must be finite and >= 0")
             cost.setflags(write=False)
             object.__setattr__(self, "cost", cost)
-        if self.time_limit is not None and not self.time_limit > 0:
-            raise InvalidArgument(f"time_limit must be > 0 seconds, got {self.time_limit!r}")
-        if self.max_iterations is not None and self.max_iterations < 1:
-            raise InvalidArgument(f"max_iterations must be >= 1, got {self.max_iterations!r}")
+        validate(self)
 
     def blocked(self) -> NDArray[np.bool_]:
         """Cells the robot's centre may not occupy: the grid inflated by the radius."""

@@ -43,6 +43,7 @@ from crowdplan.core import (
     PlannerTimedOut,
     StartOccupied,
 )
+from crowdplan.core.fields import integer, nonnegative, validate
 from crowdplan.planners import lattice_kernel as K
 from crowdplan.planners.base import (
     CostBreakdown,
@@ -416,18 +417,13 @@ class LatticeAStarConfig:
     """
 
     library: str | None = None
-    crowd_weight: float = 1.0
-    heading_tolerance: float = 1e-3
-    substeps: int = 4
+    crowd_weight: float = nonnegative(1.0)
+    heading_tolerance: float = nonnegative(1e-3, finite=False)
+    substeps: int = integer(4, ge=1)
     record_tree: bool = False
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.crowd_weight) and self.crowd_weight >= 0):
-            raise InvalidArgument(f"crowd_weight must be >= 0, got {self.crowd_weight!r}")
-        if not self.heading_tolerance >= 0:
-            raise InvalidArgument(f"heading_tolerance must be >= 0, got {self.heading_tolerance}")
-        if int(self.substeps) < 1:
-            raise InvalidArgument(f"substeps must be >= 1, got {self.substeps!r}")
+        validate(self)
 
 
 @register_planner(

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import integer, nonnegative, one_of, positive, real, validate
 
 __all__ = [
     "END_TOLERANCE",
@@ -82,24 +83,16 @@ class UnicycleModel:
     0.55
     """
 
-    v_max: float = 0.55
-    v_min: float = 0.0
-    omega_max: float = 1.0
-    a_max: float = 0.2
-    alpha_max: float = 1.0
-    w_a: float = 2.5
-    w_alpha: float = 0.1
+    v_max: float = positive(0.55)
+    v_min: float = real(0.0, le=0.0, note="rest is a state")
+    omega_max: float = positive(1.0)
+    a_max: float = positive(0.2)
+    alpha_max: float = positive(1.0)
+    w_a: float = nonnegative(2.5)
+    w_alpha: float = nonnegative(0.1)
 
     def __post_init__(self) -> None:
-        for name in ("v_max", "omega_max", "a_max", "alpha_max"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise InvalidArgument(f"model {name} must be a finite number > 0, got {value!r}")
-        if not (math.isfinite(self.v_min) and self.v_min <= 0):
-            raise InvalidArgument(f"model v_min must be <= 0 (rest is a state), got {self.v_min}")
-        for name in ("w_a", "w_alpha"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                raise InvalidArgument(f"model {name} must be >= 0, got {getattr(self, name)!r}")
+        validate(self)
 
 
 @dataclass(frozen=True)
@@ -119,25 +112,20 @@ class LatticeSpec:
         Speeds of lattice states, m/s; the first is 0 (rest).
     """
 
-    spacing: float = 0.3
-    resolution: float = 0.05
-    n_headings: int = 16
+    spacing: float = positive(0.3, unit="m")
+    resolution: float = positive(0.05, unit="m")
+    n_headings: int = one_of(4, 8, 16, default=16)
     speeds: tuple[float, ...] = (0.0, 0.5)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "speeds", tuple(float(s) for s in self.speeds))
-        if not (self.spacing > 0 and self.resolution > 0):
-            raise InvalidArgument(
-                f"lattice spacing and resolution must be > 0, got {self.spacing}, {self.resolution}"
-            )
+        validate(self)
         ratio = self.spacing / self.resolution
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
             raise InvalidArgument(
                 f"lattice spacing {self.spacing:g} m is not an integer multiple of the map "
                 f"resolution {self.resolution:g} m"
             )
-        if self.n_headings not in (4, 8, 16):
-            raise InvalidArgument(f"n_headings must be 4, 8 or 16, got {self.n_headings!r}")
         if not self.speeds or self.speeds[0] != 0.0 or any(s <= 0 for s in self.speeds[1:]):
             raise InvalidArgument(f"speeds must start with 0 then be > 0, got {self.speeds}")
 
@@ -192,21 +180,19 @@ class LibraryConfig:
 
     model: UnicycleModel = field(default_factory=UnicycleModel)
     lattice: LatticeSpec = field(default_factory=LatticeSpec)
-    rest_radius: float = 3.0
-    move_radius: float = 4.0
-    max_turn: int = 2
-    intervals: int = 20
-    max_duration: float = 20.0
+    rest_radius: float = real(3.0, ge=1.0, finite=False, unit="lattice step")
+    move_radius: float = real(4.0, ge=1.0, finite=False, unit="lattice step")
+    max_turn: int = integer(2, ge=0)
+    intervals: int = integer(20, ge=2, le=200)
+    max_duration: float = positive(20.0, finite=False, unit="s")
 
     def __post_init__(self) -> None:
-        if not (self.rest_radius >= 1 and self.move_radius >= 1):
-            raise InvalidArgument("rest_radius and move_radius must be >= 1 lattice step")
-        if not (0 <= self.max_turn <= self.lattice.n_headings // 2):
-            raise InvalidArgument(f"max_turn must be in [0, n_headings / 2], got {self.max_turn}")
-        if not (2 <= self.intervals <= 200):
-            raise InvalidArgument(f"intervals must be in [2, 200], got {self.intervals}")
-        if not self.max_duration > 0:
-            raise InvalidArgument(f"max_duration must be > 0, got {self.max_duration}")
+        validate(self)
+        if not self.max_turn <= self.lattice.n_headings // 2:
+            raise InvalidArgument(
+                f"LibraryConfig.max_turn must be in [0, n_headings / 2], got {self.max_turn}"
+                f" (n_headings {self.lattice.n_headings})"
+            )
         if self.lattice.speeds[-1] > self.model.v_max:
             raise InvalidArgument(
                 f"lattice speed {self.lattice.speeds[-1]} exceeds v_max {self.model.v_max}"

@@ -59,6 +59,7 @@ from ompl import util as ou
 from scipy import ndimage
 
 from crowdplan.core import InvalidArgument, NoValidPathFound, PlannerTimedOut
+from crowdplan.core.fields import fraction, integer, nonnegative, positive, real, validate
 from crowdplan.maps.collision import DiscChecker
 from crowdplan.maps.traversal import segment_integrals
 from crowdplan.planners._crowd_objective import CrowdEdgeCost
@@ -140,59 +141,25 @@ class OMPLPlannerConfig:
     >>> OMPLPlannerConfig(goal_bias=2.0)
     Traceback (most recent call last):
     ...
-    crowdplan.core.InvalidArgument: goal_bias must be in [0, 1], got 2.0
+    crowdplan.core.InvalidArgument: OMPLPlannerConfig.goal_bias must be in [0, 1], got 2.0
     """
 
-    range: float | None = None
-    goal_bias: float = 0.05
-    rewire_factor: float = 1.1
+    range: float | None = positive(None, none=True, unit="metres")
+    goal_bias: float = fraction(0.05)
+    rewire_factor: float = positive(1.1)
     k_nearest: bool = False
     simplify: bool = False
-    goal_tolerance: float = 0.0
-    check_resolution: float = 0.5
-    samples_per_batch: int = 100
-    num_samples: int = 1000
-    time_limit: float = 1.0
-    poll_interval: float = 0.05
+    goal_tolerance: float = nonnegative(0.0)
+    check_resolution: float = real(0.5, gt=0.0, le=1.0, unit="cells")
+    samples_per_batch: int = integer(100, ge=1)
+    num_samples: int = integer(1000, ge=1)
+    time_limit: float = positive(1.0, unit="seconds")
+    poll_interval: float = positive(0.05, unit="seconds")
     record_tree: bool = False
-    cost_threshold: float | None = None
+    cost_threshold: float | None = real(None, none=True)
 
     def __post_init__(self) -> None:
-        checks = [
-            ("range", self.range is None or _positive(self.range), "> 0 metres or None"),
-            ("goal_bias", _finite(self.goal_bias) and 0 <= self.goal_bias <= 1, "in [0, 1]"),
-            ("rewire_factor", _positive(self.rewire_factor), "> 0"),
-            ("goal_tolerance", _finite(self.goal_tolerance) and self.goal_tolerance >= 0, ">= 0"),
-            (
-                "check_resolution",
-                _positive(self.check_resolution) and self.check_resolution <= 1,
-                "in (0, 1] cells",
-            ),
-            ("samples_per_batch", _count(self.samples_per_batch), "an integer >= 1"),
-            ("num_samples", _count(self.num_samples), "an integer >= 1"),
-            ("time_limit", _positive(self.time_limit), "> 0 seconds"),
-            ("poll_interval", _positive(self.poll_interval), "> 0 seconds"),
-            (
-                "cost_threshold",
-                self.cost_threshold is None or _finite(self.cost_threshold),
-                "a finite number or None",
-            ),
-        ]
-        for name, ok, what in checks:
-            if not ok:
-                raise InvalidArgument(f"{name} must be {what}, got {getattr(self, name)!r}")
-
-
-def _finite(x: Any) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
-
-
-def _positive(x: Any) -> bool:
-    return _finite(x) and x > 0
-
-
-def _count(x: Any) -> bool:
-    return isinstance(x, int) and not isinstance(x, bool) and x >= 1
+        validate(self)
 
 
 # --------------------------------------------------------------- path cost

@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument, PlannerTimedOut
+from crowdplan.core.fields import fraction, integer, nonnegative, validate
 from crowdplan.planners import lattice_kernel as K
 from crowdplan.planners.base import PlanResult, PlanTree, Problem, register_planner
 from crowdplan.planners.lattice_astar import LatticeGraph, lattice_path_result, primitive_tree
@@ -108,35 +109,26 @@ class RRTStarMPConfig:
     """
 
     library: str | None = None
-    crowd_weight: float = 1.0
-    goal_bias: float = 0.05
-    expand_bias: float = 0.5
-    frontier_bias: float = 0.0
-    path_bias: float = 0.3
-    steer_bias: float = 0.5
+    crowd_weight: float = nonnegative(1.0)
+    goal_bias: float = fraction(0.05)
+    expand_bias: float = fraction(0.5)
+    frontier_bias: float = fraction(0.0)
+    path_bias: float = fraction(0.3)
+    steer_bias: float = fraction(0.5)
     informed: bool = True
-    expand_tournament: int = 1
-    max_iterations: int = 20000
-    heading_tolerance: float = 1e-3
-    substeps: int = 4
+    expand_tournament: int = integer(1, ge=1)
+    max_iterations: int = integer(20000, ge=1)
+    heading_tolerance: float = nonnegative(1e-3, finite=False)
+    substeps: int = integer(4, ge=1)
     record_tree: bool = False
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.crowd_weight) and self.crowd_weight >= 0):
-            raise InvalidArgument(f"crowd_weight must be >= 0, got {self.crowd_weight!r}")
-        for name in ("goal_bias", "expand_bias", "frontier_bias", "path_bias", "steer_bias"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise InvalidArgument(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
+        validate(self)
         if self.goal_bias + self.expand_bias > 1:
-            raise InvalidArgument("goal_bias + expand_bias must be <= 1")
-        if int(self.expand_tournament) < 1:
-            raise InvalidArgument(f"expand_tournament must be >= 1, got {self.expand_tournament!r}")
-        if int(self.max_iterations) < 1:
-            raise InvalidArgument(f"max_iterations must be >= 1, got {self.max_iterations!r}")
-        if not self.heading_tolerance >= 0:
-            raise InvalidArgument(f"heading_tolerance must be >= 0, got {self.heading_tolerance}")
-        if int(self.substeps) < 1:
-            raise InvalidArgument(f"substeps must be >= 1, got {self.substeps!r}")
+            raise InvalidArgument(
+                f"RRTStarMPConfig.goal_bias + expand_bias must be <= 1, got "
+                f"{self.goal_bias} + {self.expand_bias}"
+            )
 
 
 class _Tree:

@@ -27,13 +27,13 @@ Examples
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import nonnegative, positive, validate
 
 __all__ = ["RobotGeometry"]
 
@@ -54,18 +54,13 @@ class RobotGeometry:
         Polygon (M, 2) in the robot frame for the simulator's collision test.
     """
 
-    body_radius: float = 0.4
-    planning_radius: float = 0.6
-    p_margin: float = 0.4
+    body_radius: float = positive(0.4, unit="m")
+    planning_radius: float = positive(0.6, unit="m")
+    p_margin: float = nonnegative(0.4, unit="m")
     footprint: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
-        for name, low in (("body_radius", None), ("planning_radius", None), ("p_margin", 0.0)):
-            value = getattr(self, name)
-            ok = math.isfinite(value) and (value > 0 if low is None else value >= low)
-            if not ok:
-                bound = "> 0" if low is None else ">= 0"
-                raise InvalidArgument(f"RobotGeometry.{name} must be {bound} m, got {value!r}")
+        validate(self)
         if self.footprint is not None:
             fp = np.array(self.footprint, dtype=np.float64)
             if fp.ndim != 2 or fp.shape[1] != 2 or len(fp) < 3:

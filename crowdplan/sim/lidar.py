@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import nonnegative, positive, real, validate
 from crowdplan.maps.grid import OccupancyGrid
 
 __all__ = [
@@ -66,13 +67,12 @@ __all__ = [
 class LaserMount:
     """Pose of a scanner in the robot frame: ``x`` forward, ``y`` left (m), ``yaw`` (rad)."""
 
-    x: float
-    y: float
-    yaw: float
+    x: float = real()
+    y: float = real()
+    yaw: float = real()
 
     def __post_init__(self) -> None:
-        if not all(np.isfinite([self.x, self.y, self.yaw])):
-            raise InvalidArgument(f"laser mount must be finite, got {self}")
+        validate(self)
 
 
 #: Two scanners on opposite corners of the chair, turned outwards, so the two
@@ -104,22 +104,18 @@ class LaserConfig:
     (819,)
     """
 
-    aperture: float = math.radians(270.0)
-    resolution: float = math.radians(0.33)
-    max_range: float = 8.0
-    noise_std: float = 0.0
+    aperture: float = real(math.radians(270.0), gt=0.0, le=2 * math.pi, unit="rad")
+    resolution: float = positive(math.radians(0.33), unit="rad")
+    max_range: float = positive(8.0, unit="m")
+    noise_std: float = nonnegative(0.0, unit="m")
 
     def __post_init__(self) -> None:
-        if not 0 < self.aperture <= 2 * math.pi:
-            raise InvalidArgument(f"laser aperture must be in (0, 2 pi] rad, got {self.aperture}")
-        if not 0 < self.resolution <= self.aperture:
+        validate(self)
+        if not self.resolution <= self.aperture:
             raise InvalidArgument(
-                f"laser resolution must be in (0, aperture], got {self.resolution}"
+                f"LaserConfig.resolution must be in (0, aperture], got {self.resolution}"
+                f" (aperture {self.aperture})"
             )
-        if not (np.isfinite(self.max_range) and self.max_range > 0):
-            raise InvalidArgument(f"laser max_range must be > 0 m, got {self.max_range}")
-        if not (np.isfinite(self.noise_std) and self.noise_std >= 0):
-            raise InvalidArgument(f"laser noise_std must be >= 0 m, got {self.noise_std}")
 
     @property
     def angles(self) -> NDArray[np.float64]:

@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import nonnegative, positive, validate
 from crowdplan.robots.unicycle import unicycle_arc, wrap_angle
 from crowdplan.robots.wheelchair import joystick_to_velocity
 
@@ -64,14 +65,11 @@ class WheelchairModel:
     """
 
     joystick_in_loop: bool = True
-    lag: float = 0.0
-    dt: float = 0.02
+    lag: float = nonnegative(0.0, unit="s")
+    dt: float = positive(0.02, unit="s")
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.lag) and self.lag >= 0):
-            raise InvalidArgument(f"actuator lag must be >= 0 s, got {self.lag!r}")
-        if not (np.isfinite(self.dt) and self.dt > 0):
-            raise InvalidArgument(f"integration step must be > 0 s, got {self.dt!r}")
+        validate(self)
 
 
 class Wheelchair:

@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import integer, positive, validate
 from crowdplan.core.plugins import TRACKERS
 from crowdplan.costmaps.density import CameraLayout
 from crowdplan.humans.simulation import RobotState
@@ -161,7 +162,7 @@ class SimConfig:
 
     map: str | OccupancyGrid | None = "station"
     scenario: str | None = "random_destinations"
-    n_people: int = 10
+    n_people: int = integer(10, ge=0)
     seed: int = 0
     crowd_simulator: str = "orca"
     people_see_robot: bool | None = True
@@ -177,12 +178,12 @@ class SimConfig:
     laser: LaserConfig = field(default_factory=LaserConfig)
     boxes: tuple[Box, ...] = ()
     cameras: bool | None = None
-    camera_size: float = 5.0
+    camera_size: float = positive(5.0)
     people_tracks: bool = True
-    control_dt: float = 0.2
-    crowd_dt: float = 0.1
-    time_limit: float | None = None
-    goal_tolerance: float = 0.3
+    control_dt: float = positive(0.2)
+    crowd_dt: float = positive(0.1)
+    time_limit: float | None = positive(None, none=True, finite=False, unit="s")
+    goal_tolerance: float = positive(0.3)
     stop_on_collision: bool = True
     record_scans: bool = True
     limits: MetricLimits = field(default_factory=MetricLimits)
@@ -192,16 +193,7 @@ class SimConfig:
             raise InvalidArgument(
                 f"no tracker named {self.tracker!r}; trackers: {', '.join(TRACKERS.names())}"
             )
-        if isinstance(self.n_people, bool) or not isinstance(self.n_people, int | np.integer):
-            raise InvalidArgument(f"n_people must be an integer >= 0, got {self.n_people!r}")
-        if self.n_people < 0:
-            raise InvalidArgument(f"n_people must be an integer >= 0, got {self.n_people!r}")
-        for name in ("control_dt", "crowd_dt", "goal_tolerance", "camera_size"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise InvalidArgument(f"SimConfig.{name} must be > 0, got {value!r}")
-        if self.time_limit is not None and not self.time_limit > 0:
-            raise InvalidArgument(f"time_limit must be > 0 s, got {self.time_limit!r}")
+        validate(self)
         if not _divides(self.crowd_dt, self.control_dt) or not _divides(
             self.robot.dt, self.crowd_dt
         ):

@@ -48,6 +48,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import integer, nonnegative, positive, validate
 from crowdplan.tracking._mpc_qp import (
     _cost_kernel,
     _Layout,
@@ -143,29 +144,29 @@ class LinearMPCConfig:
 
     A: NDArray[np.float64]
     B: NDArray[np.float64]
-    N: int
+    N: int = integer(ge=1)
     Q: NDArray[np.float64]
     R: NDArray[np.float64]
     P: NDArray[np.float64]
     u_min: NDArray[np.float64] | None = None
     u_max: NDArray[np.float64] | None = None
-    n_input_planes: int = 0
+    n_input_planes: int = integer(0, ge=0)
     du_max: NDArray[np.float64] | None = None
-    n_state_planes: int = 0
-    n_soft_state_planes: int = 0
-    soft_quadratic: float = 1e3
-    soft_linear: float = 10.0
+    n_state_planes: int = integer(0, ge=0)
+    n_soft_state_planes: int = integer(0, ge=0)
+    soft_quadratic: float = nonnegative(1e3, finite=False)
+    soft_linear: float = nonnegative(10.0, finite=False)
     time_varying_B: bool = False
-    eps_abs: float = 1e-4
-    eps_rel: float = 1e-4
-    eps_retry: float = 1e-5
-    max_violation: float = 1e-4
+    eps_abs: float = positive(1e-4, finite=False)
+    eps_rel: float = positive(1e-4, finite=False)
+    eps_retry: float = positive(1e-5, finite=False)
+    max_violation: float = positive(1e-4, finite=False)
     backoff: float = 3e-4
     max_iter: int = 1000
-    time_limit: float = 0.0
+    time_limit: float = nonnegative(0.0)
     refine_unpolished: bool = True
     shift_warm_start: bool = True
-    slot_step: int | None = 4
+    slot_step: int | None = integer(4, ge=1, none=True)
     osqp_options: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -191,37 +192,15 @@ class LinearMPCConfig:
             object.__setattr__(self, name, value)
         for name in ("Q", "R", "P"):
             _check_psd(getattr(self, name), name)
-        self._check_scalars()
-
-    def _check_scalars(self) -> None:
-        if int(self.N) != self.N or self.N < 1:
-            raise InvalidArgument(f"LinearMPCConfig.N must be a positive integer, got {self.N}")
-        if (
-            self.soft_quadratic < 0
-            or self.soft_linear < 0
-            or (self.soft_quadratic == 0 and self.soft_linear == 0)
-        ):
-            raise InvalidArgument("soft_quadratic, soft_linear must be >= 0, not both 0")
-        if self.n_input_planes < 0 or self.n_state_planes < 0 or self.n_soft_state_planes < 0:
-            raise InvalidArgument("plane slot counts must be >= 0")
-        if self.slot_step is not None and not (
-            int(self.slot_step) == self.slot_step and self.slot_step >= 1
-        ):
-            raise InvalidArgument(
-                "LinearMPCConfig.slot_step must be a positive integer or None, "
-                f"got {self.slot_step}"
-            )
+        validate(self)
+        if self.soft_quadratic == 0 and self.soft_linear == 0:
+            raise InvalidArgument("LinearMPCConfig.soft_quadratic, soft_linear must not both be 0")
         if (self.u_min is None) != (self.u_max is None):
             raise InvalidArgument("give both u_min and u_max, or neither")
         if self.u_min is not None and np.any(self.u_min > self.u_max):
             raise InvalidArgument("u_min must be <= u_max")
         if self.du_max is not None and np.any(self.du_max < 0):
             raise InvalidArgument("du_max must be >= 0")
-        for name in ("eps_abs", "eps_rel", "eps_retry", "max_violation"):
-            if not getattr(self, name) > 0:
-                raise InvalidArgument(f"LinearMPCConfig.{name} must be > 0")
-        if not (math.isfinite(self.time_limit) and self.time_limit >= 0):
-            raise InvalidArgument(f"LinearMPCConfig.time_limit must be >= 0, got {self.time_limit}")
 
     @property
     def nx(self) -> int:

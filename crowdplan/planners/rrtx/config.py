@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from typing import Literal, TypeVar
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import fraction, integer, nonnegative, one_of, positive, real, validate
 
 __all__ = ["CostConfig", "RRTXConfig", "ReplanConfig", "TreeConfig"]
 
@@ -162,128 +163,49 @@ class RRTXConfig:
         Seed of the replanner's generator (``plan`` uses ``problem.seed``).
     """
 
-    epsilon: float = 0.05
-    orphan_threshold: float | None = None
-    recompute_fraction: float | None = None
+    epsilon: float = nonnegative(0.05)
+    orphan_threshold: float | None = nonnegative(None, none=True, finite=False)
+    recompute_fraction: float | None = fraction(None, none=True)
     lazy_refresh: bool = True
-    delta: float = 1.5
-    gamma: float | None = None
-    max_nodes: int = 3000
-    v_max: float = 0.55
-    time_horizon: float = 60.0
-    horizon_slack: float | None = None
-    goal_dt: float = 1.0
-    prediction_horizon: float = 5.0
-    prediction_fade: float = 1.0
-    prediction_tolerance: float = 0.1
-    prediction_max_age: float = 0.6
-    standing_max_std: float = math.inf
-    people_max_std: float = math.inf
-    commit_margin: float | None = None
+    delta: float = positive(1.5)
+    gamma: float | None = positive(None, none=True, finite=False)
+    max_nodes: int = integer(3000, ge=0)
+    v_max: float = positive(0.55)
+    time_horizon: float = positive(60.0)
+    horizon_slack: float | None = real(None, ge=1.0, none=True)
+    goal_dt: float = positive(1.0)
+    prediction_horizon: float = positive(5.0)
+    prediction_fade: float = nonnegative(1.0, finite=False, note="inf: no fade")
+    prediction_tolerance: float = nonnegative(0.1)
+    prediction_max_age: float = positive(0.6)
+    standing_max_std: float = positive(math.inf, finite=False, note="inf: uncapped")
+    people_max_std: float = positive(math.inf, finite=False, note="inf: uncapped")
+    commit_margin: float | None = nonnegative(None, none=True, unit="s")
     join_path: bool = False
-    cost_dt: float = 0.2
-    report_dt: float = 0.01
-    prediction_weight: float = 10.0
-    proxemic_weight: float = 1.0
+    cost_dt: float = positive(0.2)
+    report_dt: float = positive(0.01)
+    prediction_weight: float = nonnegative(10.0)
+    proxemic_weight: float = nonnegative(1.0)
     probability_floor: float = 1e-4
     proxemic_cutoff: float = 1e-3
-    initial_samples: int = 1500
-    samples_per_update: int = 100
-    replan_rate: float = 5.0
-    reach_tolerance: float = 0.15
-    goal_tolerance: float = 0.2
-    start_snap: float = 0.3
+    initial_samples: int = integer(1500, ge=0)
+    samples_per_update: int = integer(100, ge=0)
+    replan_rate: float = positive(5.0)
+    reach_tolerance: float = positive(0.15)
+    goal_tolerance: float = positive(0.2)
+    start_snap: float = nonnegative(0.3)
     seed_straight: bool = False
-    join_turn_rate: float | None = None
+    join_turn_rate: float | None = positive(None, none=True, unit="rad/s")
     retime_speeds: tuple[float, ...] = ()
-    cone_bias: float = 0.0
-    cone_slack: float = 0.3
-    cone_prune: float | None = None
-    space: Literal["xy", "xyt"] = "xy"
+    cone_bias: float = fraction(0.0)
+    cone_slack: float = nonnegative(0.3)
+    cone_prune: float | None = nonnegative(None, none=True, unit="m")
+    space: Literal["xy", "xyt"] = one_of("xy", "xyt", default="xy")
     seed: int = 0
 
     def __post_init__(self) -> None:
-        positive = ("delta", "v_max", "time_horizon", "goal_dt", "prediction_horizon", "cost_dt")
-        positive += ("prediction_max_age",)
-        for name in (*positive, "report_dt", "replan_rate", "reach_tolerance", "goal_tolerance"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise InvalidArgument(f"RRTXConfig.{name} must be > 0, got {value!r}")
-        names = ("epsilon", "prediction_weight", "proxemic_weight", "prediction_tolerance")
-        for name in (*names, "start_snap"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise InvalidArgument(f"RRTXConfig.{name} must be >= 0, got {value!r}")
-        if not (isinstance(self.prediction_fade, int | float) and self.prediction_fade >= 0):
-            raise InvalidArgument(
-                f"RRTXConfig.prediction_fade must be >= 0 (inf: no fade), "
-                f"got {self.prediction_fade!r}"
-            )
-        if not (isinstance(self.standing_max_std, int | float) and self.standing_max_std > 0):
-            raise InvalidArgument(
-                f"RRTXConfig.standing_max_std must be > 0 (inf: uncapped), "
-                f"got {self.standing_max_std!r}"
-            )
-        if not (isinstance(self.people_max_std, int | float) and self.people_max_std > 0):
-            raise InvalidArgument(
-                f"RRTXConfig.people_max_std must be > 0 (inf: uncapped), "
-                f"got {self.people_max_std!r}"
-            )
-        if self.commit_margin is not None and not (
-            isinstance(self.commit_margin, int | float)
-            and math.isfinite(self.commit_margin)
-            and self.commit_margin >= 0
-        ):
-            raise InvalidArgument(
-                f"RRTXConfig.commit_margin must be None or a finite value >= 0 s, "
-                f"got {self.commit_margin!r}"
-            )
-        rate = self.join_turn_rate
-        if rate is not None and not (isinstance(rate, int | float) and 0 < rate < math.inf):
-            raise InvalidArgument(
-                f"RRTXConfig.join_turn_rate must be None or finite and > 0 rad/s, got {rate!r}"
-            )
-        speeds = self.retime_speeds
-        if isinstance(speeds, list):  # from a TOML or JSON file: stored as a tuple
-            speeds = tuple(speeds)
-            object.__setattr__(self, "retime_speeds", speeds)
-        if not isinstance(speeds, tuple) or not all(
-            isinstance(f, int | float) and 0 < f <= 1 for f in speeds
-        ):
-            raise InvalidArgument(
-                f"RRTXConfig.retime_speeds must be a tuple of fractions in (0, 1], got {speeds!r}"
-            )
-        if not (isinstance(self.cone_bias, int | float) and 0 <= self.cone_bias <= 1):
-            raise InvalidArgument(f"RRTXConfig.cone_bias must be in [0, 1], got {self.cone_bias!r}")
-        if not (isinstance(self.cone_slack, int | float) and 0 <= self.cone_slack < math.inf):
-            raise InvalidArgument(
-                f"RRTXConfig.cone_slack must be finite and >= 0, got {self.cone_slack!r}"
-            )
-        if self.cone_prune is not None and not (
-            isinstance(self.cone_prune, int | float) and 0 <= self.cone_prune < math.inf
-        ):
-            raise InvalidArgument(
-                f"RRTXConfig.cone_prune must be None or finite and >= 0 m, got {self.cone_prune!r}"
-            )
-        if self.orphan_threshold is not None and not self.orphan_threshold >= 0:
-            raise InvalidArgument(f"orphan_threshold must be >= 0, got {self.orphan_threshold!r}")
-        frac = self.recompute_fraction
-        if frac is not None and not (isinstance(frac, int | float) and 0 <= frac <= 1):
-            raise InvalidArgument(
-                f"RRTXConfig.recompute_fraction must be None or in [0, 1], got {frac!r}"
-            )
-        slack = self.horizon_slack
-        if slack is not None and not (isinstance(slack, int | float) and 1 <= slack < math.inf):
-            raise InvalidArgument(
-                f"RRTXConfig.horizon_slack must be None or finite and >= 1, got {slack!r}"
-            )
-        if self.gamma is not None and not self.gamma > 0:
-            raise InvalidArgument(f"gamma must be > 0, got {self.gamma!r}")
-        for name in ("max_nodes", "initial_samples", "samples_per_update"):
-            if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 0:
-                raise InvalidArgument(f"RRTXConfig.{name} must be a whole number >= 0")
-        if self.space not in ("xy", "xyt"):
-            raise InvalidArgument(f"space must be 'xy' or 'xyt', got {self.space!r}")
+        validate(self)
+        _check_retime_speeds(self)
 
     def tree_config(self) -> TreeConfig:
         """The fields the tree reads."""
@@ -304,7 +226,7 @@ class _Part:
 
     def __post_init__(self) -> None:
         # One set of rules and messages: those of the flat config with these fields.
-        RRTXConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+        validate(self, like=RRTXConfig)
 
 
 @dataclass(frozen=True)
@@ -384,12 +306,25 @@ class ReplanConfig(_Part):
     seed: int
 
     def __post_init__(self) -> None:
-        if isinstance(self.retime_speeds, list):  # as RRTXConfig stores it
-            object.__setattr__(self, "retime_speeds", tuple(self.retime_speeds))
         super().__post_init__()
+        _check_retime_speeds(self)
 
 
 _P = TypeVar("_P", bound=_Part)
+
+
+def _check_retime_speeds(cfg: RRTXConfig | ReplanConfig) -> None:
+    """``retime_speeds``: a tuple of fractions in (0, 1] (a list from a file is stored as one)."""
+    speeds = cfg.retime_speeds
+    if isinstance(speeds, list):  # from a TOML or JSON file: stored as a tuple
+        speeds = tuple(speeds)
+        object.__setattr__(cfg, "retime_speeds", speeds)
+    if not isinstance(speeds, tuple) or not all(
+        isinstance(f, int | float) and 0 < f <= 1 for f in speeds
+    ):
+        raise InvalidArgument(
+            f"RRTXConfig.retime_speeds must be a tuple of fractions in (0, 1], got {speeds!r}"
+        )
 
 
 def _part(kind: type[_P], cfg: RRTXConfig) -> _P:

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument
+from crowdplan.core.fields import positive, validate
 from crowdplan.costmaps.people_cost import PeopleCost
 from crowdplan.maps.collision import DiscChecker
 from crowdplan.maps.grid import OccupancyGrid, UnknownPolicy
@@ -179,7 +180,7 @@ class SpaceTimeSpace(_MapPart):
     ((2.0, 0.0), True)
     """
 
-    v_max: float = 0.55
+    v_max: float = positive(0.55, finite=False)
     people_cost: PeopleCost | None = None
     prediction_weight: float = 10.0
     proxemic_weight: float = 1.0
@@ -192,8 +193,7 @@ class SpaceTimeSpace(_MapPart):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not self.v_max > 0:
-            raise InvalidArgument(f"v_max must be > 0, got {self.v_max!r}")
+        validate(self)
 
     def key(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
         """Index coordinates ``(x, y, v_max t)``."""
