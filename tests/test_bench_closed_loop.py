@@ -327,6 +327,12 @@ def test_closed_loop_on_a_local_dask_cluster_gives_the_same_results(
         ("replan_period = 2.0", "seed = 1", "navigator.seed", "each run's seed"),
         ("replan_period = 2.0", 'replan_period = "2"', "navigator.replan_period", "must be"),
         (
+            "replan_period = 2.0",
+            "replan_period = -2.0",
+            "navigator.replan_period",  # the field's own declaration, named at the field
+            "must be > 0 s or None, got -2.0",
+        ),
+        (
             'scenario = "circle_crossing"',
             'scenario = "corridor_flow"',
             "crowds[0].scenario",

@@ -96,7 +96,7 @@ def test_yaml_file_is_the_same_campaign(experiment_file):
         ('map = "room.map"', 'map = "nowhere.map"', "maps[0].map", "does not exist"),
         ("repetitions = 2", 'repetitions = "two"', "repetitions", "must be an integer"),
         ("time_limit = 0.5", "time_limit = -1.0", "budgets[0].time_limit", "must be > 0"),
-        ("range = 2.0", 'range = "far"', "planners[1].options", "must be float | None"),
+        ("range = 2.0", 'range = "far"', "planners[1].options", "must be > 0 metres or None"),
         ("range = 2.0", "rnage = 2.0", "planners[1].options", "no option(s) ['rnage']"),
         ("seed = 3", "sead = 3", "sead", "unknown field"),
         ("people = 5", "people = 5.5", "crowds[1].people", "must be an integer"),

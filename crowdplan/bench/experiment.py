@@ -61,6 +61,7 @@ import numpy as np
 import yaml
 
 from crowdplan.core import CrowdplanError
+from crowdplan.core.fields import problem
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.robots.geometry import RobotGeometry
 
@@ -507,7 +508,8 @@ class _Parser:
         )
 
     def navigator(self, table: dict) -> tuple[tuple[str, Any], ...]:
-        """``[navigator]``: fields of :class:`crowdplan.navigation.NavigatorConfig`."""
+        """``[navigator]``: fields of :class:`crowdplan.navigation.NavigatorConfig`, each
+        checked by its declaration (:func:`crowdplan.core.fields.problem`)."""
         from crowdplan.navigation import NavigatorConfig
 
         known = {f.name for f in dataclasses.fields(NavigatorConfig)}
@@ -517,11 +519,10 @@ class _Parser:
             if key not in known:
                 allowed = ", ".join(sorted(known - set(_NAVIGATOR_OWN)))
                 raise self.fail(f"navigator.{key}", f"unknown field; allowed: {allowed}")
-            try:
-                _check_option_types(NavigatorConfig, {key: table[key]}, "navigator")
-            except TypeError as exc:
-                raise self.fail(f"navigator.{key}", str(exc)) from None
-        try:
+            reason = problem(NavigatorConfig, key, table[key])
+            if reason is not None:
+                raise self.fail(f"navigator.{key}", reason)
+        try:  # the rules that tie fields together
             NavigatorConfig(**table)
         except (CrowdplanError, ValueError, TypeError) as exc:
             raise self.fail("navigator", str(exc)) from None
@@ -894,7 +895,7 @@ def check_planner(spec: PlannerSpec) -> None:
     if spec.is_ompl:
         _check_ompl_planner(spec.planner[len(OMPL_PREFIX) :], options)
         return
-    from crowdplan.core import InvalidPlanner
+    from crowdplan.core import InvalidArgument, InvalidPlanner
     from crowdplan.planners.base import make_planner, planner_config_type
 
     try:
@@ -902,31 +903,13 @@ def check_planner(spec: PlannerSpec) -> None:
     except InvalidPlanner as exc:
         exc.bad_name = True  # type: ignore[attr-defined]
         raise
-    if config_type is not None:
-        _check_option_types(config_type, options, spec.planner)
+    if config_type is not None:  # each option by its declaration: the same rule as Python's
+        known = {f.name for f in dataclasses.fields(config_type)}
+        for name in sorted(set(options) & known):
+            reason = problem(config_type, name, options[name])
+            if reason is not None:
+                raise InvalidArgument(f"option {name!r} of planner {spec.planner!r} {reason}")
     make_planner(spec.planner, **options)
-
-
-def _check_option_types(config_type: type, options: dict[str, Any], planner: str) -> None:
-    """Reject options whose value does not match the dataclass annotation (simple types)."""
-    kinds = {"float": (int, float), "int": (int,), "bool": (bool,), "str": (str,)}
-    for f in dataclasses.fields(config_type):
-        if f.name not in options:
-            continue
-        value = options[f.name]
-        parts = [p.strip() for p in str(f.type).split("|")]
-        if value is None and "None" in parts:
-            continue
-        allowed = [kinds[p] for p in parts if p in kinds]
-        if not allowed:
-            continue  # paths, literals...: the dataclass validates them itself
-        ok = any(isinstance(value, t) for ts in allowed for t in ts)
-        if ok and isinstance(value, bool) and "bool" not in parts:
-            ok = False  # True is an int in Python, never a number in a config
-        if not ok:
-            raise TypeError(
-                f"option {f.name!r} of planner {planner!r} must be {f.type}, got {value!r}"
-            )
 
 
 def _check_ompl_planner(name: str, options: dict[str, Any]) -> None:
