@@ -127,3 +127,32 @@ def test_counts_and_repr():
     grid = OccupancyGrid(data, 1.0, name="tiny")
     assert grid.counts() == {"free": 3, "occupied": 1, "unknown": 1, "intermediate": 1}
     assert "tiny: 3x2 cells" in repr(grid)
+
+
+@pytest.mark.parametrize(
+    ("data", "shown"),
+    [
+        (
+            np.where(np.arange(40)[None, :].repeat(40, 0) == 20, 0.99, 0.0),
+            "0.99 at (row 0, col 20)",
+        ),
+        (np.full((3, 3), np.nan), "nan at (row 0, col 0)"),
+        (np.full((3, 3), 200, np.int16), "200 at"),  # int8 would read it as -56 (unknown)
+        (np.full((3, 3), 300, np.int32), "300 at"),  # int8 would read it as 44 (a cost)
+        (np.full((2, 2), -56, np.int8), "-56 at"),
+    ],
+)
+def test_values_a_grid_cannot_represent_are_refused(data, shown):
+    """A wall of 0.99 used to become free cells (an A* path went straight through it)."""
+    with pytest.raises(InvalidArgument, match=r"0\.\.100 or -1") as info:
+        OccupancyGrid(data, 0.1)
+    assert shown in str(info.value)
+    with pytest.raises(InvalidArgument, match="use 0 for free and 100 for occupied"):
+        OccupancyGrid(np.zeros((3, 3), bool), 0.1)
+
+
+def test_any_numeric_array_of_occupancy_values_is_taken_exactly():
+    values = [[0, 100, -1], [50, 1, 99]]
+    for dtype in (np.int8, np.int16, np.int32, np.int64, float):
+        grid = OccupancyGrid(np.array(values, dtype=dtype), 0.1)
+        assert grid.data.dtype == np.int8 and grid.data.tolist() == values

@@ -410,9 +410,8 @@ def test_save_rejects_bad_requests(tmp_path):
         save_ros_map(grid, tmp_path / "a.yaml", mode="trinary")
     with pytest.raises(InvalidArgument, match="alpha"):
         save_ros_map(grid, tmp_path / "a.yaml", mode="scale", image_format="pgm")
-    odd = OccupancyGrid(np.array([[120]], np.int8), resolution=1.0)
-    with pytest.raises(InvalidArgument, match="120"):
-        save_ros_map(odd, tmp_path / "a.yaml")
+    with pytest.raises(InvalidArgument, match="120"):  # no file format holds it: refused at once
+        save_ros_map(OccupancyGrid(np.array([[120]], np.int8), resolution=1.0), tmp_path / "a.yaml")
     with pytest.raises(InvalidArgument, match="overwritten"):
         save_ros_map(grid, tmp_path / "a.pgm")
     assert list(tmp_path.iterdir()) == []

@@ -43,14 +43,49 @@ UnknownPolicy = Literal["occupied", "free"]
 _DISTANCE_SLACK_CELLS = 1e-4
 
 
+def _occupancy_values(values: ArrayLike, name: str) -> NDArray[np.int8]:
+    """``values`` as an int8 copy, if every value is 0..100 or -1 (else an error naming some)."""
+    raw = np.asarray(values)
+    where = f" of {name}" if name else ""
+    if raw.ndim != 2 or raw.size == 0:
+        raise InvalidArgument(
+            f"grid data{where} must be a non-empty 2-D array, got shape {raw.shape}"
+        )
+    if raw.dtype == np.int8:  # the common case (map files, grids made from grids): range only
+        bad = (raw < UNKNOWN) | (raw > OCCUPIED)
+    elif raw.dtype.kind in "iuf":
+        with np.errstate(invalid="ignore"):
+            bad = ~(((raw >= 0) & (raw <= OCCUPIED) & (raw == np.floor(raw))) | (raw == UNKNOWN))
+    else:
+        raise InvalidArgument(
+            f"grid data{where} must be numbers 0..100 or -1, got an array of {raw.dtype}"
+            + (" (use 0 for free and 100 for occupied)" if raw.dtype == bool else "")
+        )
+    if bad.any():
+        rows, cols = np.nonzero(bad)
+        first = zip(rows[:3], cols[:3], strict=True)
+        shown = ", ".join(f"{raw[r, c].item()!r} at (row {r}, col {c})" for r, c in first)
+        raise InvalidArgument(
+            f"grid data{where} must hold occupancy values 0..100 or -1 (unknown); "
+            f"{len(rows)} cell(s) do not: {shown}" + (" ..." if len(rows) > 3 else "")
+        )
+    out = raw.astype(np.int8, copy=True)
+    out.setflags(write=False)
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class OccupancyGrid:
     """An immutable 2-D occupancy grid in the ROS ``map_server`` convention.
 
     Parameters
     ----------
-    data : array_like of int8, shape (H, W)
-        Cell values, row 0 at the bottom. Copied and made read-only.
+    data : array_like, shape (H, W)
+        Cell values as ``nav_msgs/OccupancyGrid`` has them: 0 (free) to 100
+        (occupied), -1 (unknown); row 0 at the bottom. Any integer or float
+        array holding only those values is accepted; anything else (0.99, NaN,
+        200, booleans) is refused, since casting it to ``int8`` would change
+        what the cell means. Copied and made read-only.
     resolution : float
         Cell edge in metres, > 0.
     origin : tuple of float
@@ -81,12 +116,7 @@ class OccupancyGrid:
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        data = np.array(self.data, dtype=np.int8, copy=True)
-        if data.ndim != 2 or data.size == 0:
-            raise InvalidArgument(
-                f"grid data must be a non-empty 2-D array, got shape {data.shape}"
-            )
-        data.setflags(write=False)
+        data = _occupancy_values(self.data, self.name)
         object.__setattr__(self, "data", data)
         resolution = float(self.resolution)
         if not np.isfinite(resolution) or resolution <= 0:
