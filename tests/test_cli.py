@@ -497,3 +497,16 @@ def test_set_parses_each_option_by_its_declared_type():
     astar = planner_config_type("astar")
     with pytest.raises(InvalidArgument, match="not a valid bool"):
         _parse_option("shortcut=maybe", astar, "astar")
+
+
+def test_a_picture_format_matplotlib_cannot_write_is_refused_before_the_work(
+    capsys, room, tmp_path
+):
+    """``--plot path.txt`` used to plan, then die in savefig with a traceback (exit 1)."""
+    plot = tmp_path / "path.txt"
+    code, summary, err = run(capsys, "plan", "--map", str(room), *ROOM_PLAN, "--plot", str(plot))
+    assert code == 14 and summary["error"] == "InvalidArgument"
+    assert "--plot" in summary["message"] and ".png" in summary["message"]
+    assert "Traceback" not in err and not plot.exists()
+    code, summary, _ = run(capsys, "demo", "--no-loop", "--plot", str(tmp_path / "demo.pgm"))
+    assert code == 14 and "cannot write a pgm picture" in summary["message"]

@@ -19,6 +19,7 @@ __all__ = [
     "EXIT_CODES",
     "add_command",
     "asdict",
+    "check_figure_path",
     "check_outputs",
     "emit",
     "log",
@@ -73,12 +74,28 @@ def _map_files(spec: str) -> set[Path]:
     return files
 
 
+def check_figure_path(path: str | None, flag: str = "--plot") -> None:
+    """Refuse, before any work, a picture path whose suffix matplotlib cannot write."""
+    if path is None:
+        return
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = Path(path).suffix.lstrip(".").lower()
+    if suffix not in formats:
+        raise InvalidArgument(
+            f"{flag} {path}: cannot write a {suffix or 'suffix-less'} picture; "
+            f"use one of {', '.join('.' + f for f in sorted(formats))}"
+        )
+
+
 def check_outputs(args: argparse.Namespace) -> None:
     inputs = _map_files(args.map)
     for flag in ("out", "plot"):
         target = getattr(args, flag, None)
         if target is not None and Path(target).resolve() in inputs:
             raise OutputError(f"--{flag} {target} would overwrite an input file")
+    check_figure_path(getattr(args, "plot", None))
     if args.out is not None and Path(args.out).suffix.lower() not in (".json", ".csv"):
         raise InvalidArgument(f"--out must end in .json or .csv, got {args.out}")
 

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from crowdplan.cli.common import add_command, emit, log
+from crowdplan.cli.common import add_command, check_figure_path, emit, log
 from crowdplan.core import InvalidArgument
 
 
@@ -59,6 +59,7 @@ def run_predict(args: argparse.Namespace) -> int:
         models = {k: v for k, v in models.items() if k.startswith(wanted)}
     if args.out and Path(args.out).suffix.lower() not in (".json", ".csv"):
         raise InvalidArgument(f"--out must end in .json or .csv, got {args.out}")
+    check_figure_path(args.plot)
     log.info("evaluating %s on %s from %s", ", ".join(models), ", ".join(scenes), root)
     table = evaluate(root, scenes, models, train_root=root if args.fit else None)
     rows = _rows_as_dicts(table)
