@@ -510,3 +510,13 @@ def test_a_picture_format_matplotlib_cannot_write_is_refused_before_the_work(
     assert "Traceback" not in err and not plot.exists()
     code, summary, _ = run(capsys, "demo", "--no-loop", "--plot", str(tmp_path / "demo.pgm"))
     assert code == 14 and "cannot write a pgm picture" in summary["message"]
+
+
+@pytest.mark.parametrize("workers", ["-2", "0"])
+def test_bench_refuses_a_worker_count_below_one_before_anything_runs(capsys, tmp_path, workers):
+    """``--workers -2`` gave a traceback and left an empty folder; ``0`` was taken silently."""
+    out = tmp_path / "campaign"
+    example = Path(__file__).resolve().parents[1] / "examples" / "bench_station.toml"
+    code, summary, err = run(capsys, "bench", str(example), "--out", str(out), "--workers", workers)
+    assert code == 14 and f"workers must be a whole number >= 1, got {workers}" in err
+    assert summary["error"] == "InvalidArgument" and not out.exists()

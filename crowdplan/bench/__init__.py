@@ -41,7 +41,7 @@ from typing import Any
 
 from crowdplan.bench.experiment import Campaign, ExperimentError, load_experiment
 from crowdplan.bench.runner import ExecutorName, ResultStore, make_executor, run_pending
-from crowdplan.core import OutputError
+from crowdplan.core import InvalidArgument, OutputError
 
 __all__ = ["BenchReport", "ExperimentError", "load_experiment", "run_bench", "run_campaign"]
 
@@ -160,9 +160,15 @@ def run_bench(
     ------
     ExperimentError
         The file is invalid (exit code 17); nothing has run.
+    InvalidArgument
+        ``workers`` is not a whole number >= 1 (exit code 14); nothing has run.
     OutputError
         An output cannot be written.
     """
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
+        raise InvalidArgument(f"workers must be a whole number >= 1, got {workers!r}")
     campaign = load_experiment(experiment_file)
     out = Path(out_dir) if out_dir is not None else Path(f"bench-{campaign.name}")
     return run_campaign(

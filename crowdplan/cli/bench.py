@@ -40,8 +40,20 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("experiment", help="experiment file (.toml, .yaml); see examples/")
     p.add_argument("--out", default=None, help="output folder (default bench-<name>)")
-    p.add_argument("--executor", choices=("process", "dask", "serial"), default="process")
-    p.add_argument("--workers", type=int, default=None, help="parallel workers (default: cores)")
+    p.add_argument(
+        "--executor",
+        choices=("process", "dask", "serial"),
+        default="process",
+        help="where runs execute: a process pool here, a Dask cluster, or this process "
+        "(default %(default)s)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="worker processes, >= 1 (default: the CPUs less one)",
+    )
     p.add_argument("--dask-address", default=None, help="scheduler address of a Dask cluster")
     p.add_argument("--restart", action="store_true", help="discard finished runs and start over")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
