@@ -520,3 +520,25 @@ def test_bench_refuses_a_worker_count_below_one_before_anything_runs(capsys, tmp
     code, summary, err = run(capsys, "bench", str(example), "--out", str(out), "--workers", workers)
     assert code == 14 and f"workers must be a whole number >= 1, got {workers}" in err
     assert summary["error"] == "InvalidArgument" and not out.exists()
+
+
+def test_outputs_never_overwrite_the_map_or_the_bundled_data(capsys, tmp_path):
+    """simulate --out DIR/building_31 wrote building_31.png over the map's image (exit 0), and
+    plan --plot <the package's building_31.png> overwrote the bundled map."""
+    from crowdplan.maps.bundled import bundled_map_path
+
+    yaml_path = bundled_map_path("building_31")
+    image = yaml_path.with_suffix(".png")
+    before = image.read_bytes()
+    copy = tmp_path / "building_31.yaml"
+    shutil.copy(yaml_path, copy)
+    shutil.copy(image, tmp_path / image.name)
+    code, _, err = run(
+        capsys, "simulate", "--map", str(copy), "--out", str(tmp_path / "building_31")
+    )
+    assert code == 15 and "an input of this run" in err
+    plan = ("plan", "--map", "building_31", "--start", "4", "2", "--goal", "-11", "9")
+    code, _, err = run(capsys, *plan, "--plot", str(image))
+    assert code == 15 and "overwrite an input" in err
+    assert image.read_bytes() == before
+    assert (tmp_path / image.name).read_bytes() == before

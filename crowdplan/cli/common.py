@@ -23,6 +23,7 @@ __all__ = [
     "check_outputs",
     "emit",
     "log",
+    "map_files",
     "names_help",
     "pose_arg",
 ]
@@ -63,9 +64,15 @@ def pose_arg(values: list[float], flag: str) -> np.ndarray:
     return np.array(values, dtype=float)
 
 
-def _map_files(spec: str) -> set[Path]:
-    """Files a map spec reads, so outputs never overwrite them."""
-    path = Path(spec)
+def map_files(spec: str) -> set[Path]:
+    """Files a map spec reads (a bundled name: its files), so outputs never overwrite them."""
+    from crowdplan.core import MapNotFound
+    from crowdplan.maps.bundled import bundled_map_path
+
+    try:
+        path = bundled_map_path(spec) if "/" not in spec and not Path(spec).suffix else Path(spec)
+    except MapNotFound:
+        path = Path(spec)
     files = {path.resolve()}
     if path.suffix in (".yaml", ".yml") and path.is_file():
         from crowdplan.maps.ros import read_map_yaml
@@ -90,7 +97,7 @@ def check_figure_path(path: str | None, flag: str = "--plot") -> None:
 
 
 def check_outputs(args: argparse.Namespace) -> None:
-    inputs = _map_files(args.map)
+    inputs = map_files(args.map)
     for flag in ("out", "plot"):
         target = getattr(args, flag, None)
         if target is not None and Path(target).resolve() in inputs:

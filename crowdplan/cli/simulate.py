@@ -8,9 +8,23 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from crowdplan.cli.common import DEFAULT_MAP, add_command, emit, names_help, pose_arg
+from crowdplan.cli.common import DEFAULT_MAP, add_command, emit, map_files, names_help, pose_arg
 from crowdplan.core import InvalidArgument, OutputError
 from crowdplan.core.plugins import CROWD_SIMULATORS, PLANNERS, REPLANNERS, SCENARIOS, TRACKERS
+
+
+def _check_not_inputs(args: argparse.Namespace) -> None:
+    """Refuse outputs that would overwrite the map file, its image or a bundled map's files."""
+    if args.map is None or str(args.map).lower() == "none":
+        return
+    inputs = map_files(args.map)
+    outputs = [Path(args.animate)] if args.animate else []
+    if args.out:  # STEM.json, STEM.csv, STEM.png (names appended, as write_outputs does)
+        outputs += [Path(f"{args.out}{suffix}") for suffix in (".json", ".csv", ".png")]
+    for target in outputs:
+        if target.resolve() in inputs:
+            flag = "--animate" if args.animate and target == Path(args.animate) else "--out"
+            raise OutputError(f"{flag} would write {target}, an input of this run (the map)")
 
 
 def run_simulate(args: argparse.Namespace) -> int:
@@ -25,6 +39,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         raise InvalidArgument(
             f"--animate writes a GIF (no ffmpeg here): use .gif, got {args.animate}"
         )
+    _check_not_inputs(args)
     from crowdplan.navigation import NavigatorConfig, replanner_names
 
     nav_options: dict[str, Any] = {}
