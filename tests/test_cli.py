@@ -542,3 +542,33 @@ def test_outputs_never_overwrite_the_map_or_the_bundled_data(capsys, tmp_path):
     assert code == 15 and "overwrite an input" in err
     assert image.read_bytes() == before
     assert (tmp_path / image.name).read_bytes() == before
+
+
+def _options(parser, path=()):
+    """Every (command path, action) with an option string, nested subcommands included."""
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _options(sub, (*path, name))
+        elif action.option_strings and action.dest != "help":
+            yield path, action
+
+
+def test_every_option_has_help_and_says_its_default():
+    """Issue 25's list of options without help or default (--seed, primitives --v-max, ...)."""
+    import argparse
+
+    from crowdplan.cli import build_parser
+
+    missing, silent = [], []
+    for path, action in _options(build_parser()):
+        name = " ".join((*path, action.option_strings[-1]))
+        if not action.help:
+            missing.append(name)
+        elif action.default not in (None, False, (), argparse.SUPPRESS) and (
+            "default" not in action.help
+        ):
+            silent.append(f"{name} (default {action.default!r})")
+    assert missing == [] and silent == []

@@ -334,9 +334,15 @@ def _add_plan_arguments(p: argparse.ArgumentParser) -> None:
         help="per-cell occupancy probabilities (rows, cols) aligned with the map, row 0 at "
         "the bottom",
     )
-    crowd.add_argument("--people", type=int, default=60, help="people in the simulated crowd")
     crowd.add_argument(
-        "--crowd-seconds", type=float, default=40.0, metavar="S", help="seconds of crowd observed"
+        "--people", type=int, default=60, help="people in the simulated crowd (default %(default)s)"
+    )
+    crowd.add_argument(
+        "--crowd-seconds",
+        type=float,
+        default=40.0,
+        metavar="S",
+        help="seconds of crowd the cameras observe, s (default %(default)s)",
     )
     crowd.add_argument(
         "--crowd-weight",

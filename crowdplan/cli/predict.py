@@ -115,13 +115,17 @@ def add_parser(sub: Any) -> None:
         "published Social-GAN 'Linear' row.",
     )
     p.add_argument(
-        "--scene", default="all", choices=("eth", "hotel", "univ", "zara1", "zara2", "all")
+        "--scene",
+        default="all",
+        choices=("eth", "hotel", "univ", "zara1", "zara2", "all"),
+        help="the ETH/UCY scene to score, or all five (default %(default)s)",
     )
     p.add_argument(
         "--model",
         default="all",
         choices=("a", "b", "c", "all"),
-        help="a: source model at 1.2 m/s, b: at the observed speed, c: constant velocity",
+        help="a: source model at 1.2 m/s, b: at the observed speed, c: constant velocity "
+        "(default %(default)s)",
     )
     p.add_argument(
         "--data",

@@ -64,12 +64,14 @@ def add_parser(sub: Any) -> None:
         "build",
         help="solve the primitives and write the library (versioned .npz, no pickle)",
     )
-    b.add_argument("--resolution", type=float, default=0.05, help="map resolution, m")
+    b.add_argument(
+        "--resolution", type=float, default=0.05, help="map resolution, m (default %(default)s)"
+    )
     b.add_argument(
         "--spacing",
         type=float,
         default=0.3,
-        help="lattice spacing, m: an integer multiple of the resolution",
+        help="lattice spacing, m: an integer multiple of the resolution (default %(default)s)",
     )
     b.add_argument(
         "--speeds",
@@ -79,11 +81,22 @@ def add_parser(sub: Any) -> None:
         metavar="V",
         help="lattice speeds besides 0, m/s (default 0.5)",
     )
-    b.add_argument("--v-max", type=float, default=0.55)
-    b.add_argument("--omega-max", type=float, default=1.0)
-    b.add_argument("--a-max", type=float, default=0.2)
-    b.add_argument("--alpha-max", type=float, default=1.0)
-    b.add_argument("--workers", type=int, default=2, help="parallel solver processes")
+    b.add_argument("--v-max", type=float, default=0.55, help="top speed, m/s (default %(default)s)")
+    b.add_argument(
+        "--omega-max", type=float, default=1.0, help="top turn rate, rad/s (default %(default)s)"
+    )
+    b.add_argument(
+        "--a-max", type=float, default=0.2, help="largest acceleration, m/s^2 (default %(default)s)"
+    )
+    b.add_argument(
+        "--alpha-max",
+        type=float,
+        default=1.0,
+        help="largest turn acceleration, rad/s^2 (default %(default)s)",
+    )
+    b.add_argument(
+        "--workers", type=int, default=2, help="parallel solver processes (default %(default)s)"
+    )
     b.add_argument(
         "--output",
         metavar="FILE.npz",

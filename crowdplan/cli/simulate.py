@@ -220,7 +220,12 @@ def add_parser(sub: Any) -> None:
         help="X Y [YAW] (default: the map's demo start)",
     )
     p.add_argument("--goal", nargs="+", type=float, metavar="X", help="X Y [YAW]")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seeds the scenario, the crowd simulator and the laser noise (default %(default)s)",
+    )
     p.add_argument(
         "--time-limit",
         type=float,
