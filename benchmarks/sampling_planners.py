@@ -81,7 +81,7 @@ budget, for rows stored before the check existed.
 between random destinations for 40 s, counted by 5 m ceiling cameras,
 converted to expected people met per metre, weight 5 m per person). The
 crowd-on planners rerun every query with that layer as ``Problem.cost``
-(lattice planners with ``crowd_weight = 1 / v_max``, so one metre of crowd
+(lattice planners with ``cost_field_weight = 1 / v_max``, so one metre of crowd
 cost weighs as much as one metre driven at top speed); their paths are
 compared with the same planner's length-only path of the quality stage (same
 query, seed and budget). Both paths are scored by the same exact traversal
@@ -387,7 +387,7 @@ def run_one(case: MapCase, planner: str, q: int, budget: float, stage: str) -> d
     options = {}
     lattice = planner in LATTICE_PLANNERS
     if lattice:
-        options = {"library": case.library, "crowd_weight": 1.0 / V_MAX}
+        options = {"library": case.library, "cost_field_weight": 1.0 / V_MAX}
         s, g = case.to_lattice(pair)
         field = case.field / case.lattice_scale if crowd_on else None
         problem = replace(problem, grid=case.lattice_grid, start=(*s, 0.0), goal=g, cost=field)
@@ -661,7 +661,7 @@ def first_solution(cases: list[MapCase], n: int, max_iterations: int) -> list[di
             problem = Problem(case.lattice_grid, (*s, 0.0), g, case.radius,
                               max_iterations=max_iterations, seed=q + 1)  # fmt: skip
             for name, fields in FIRST_SOLUTION_VARIANTS.items():
-                cfg = RRTStarMPConfig(library=case.library, crowd_weight=1.0 / V_MAX, **fields)
+                cfg = RRTStarMPConfig(library=case.library, cost_field_weight=1.0 / V_MAX, **fields)
                 row = {"map": case.name, "query": q, "ref": case.refs[q], "variant": name}
                 try:
                     hist = RRTStarMP(cfg).plan(problem).stats.extra["history"]

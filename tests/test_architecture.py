@@ -182,3 +182,32 @@ def test_no_module_over_a_thousand_lines():
         if (n := len(path.read_text(encoding="utf-8").splitlines())) > 1000
     }
     assert set(long) <= set(LONG_MODULES), {m: long[m] for m in set(long) - set(LONG_MODULES)}
+
+
+def _weight_names(tree: ast.AST) -> set[str]:
+    """Names ending in ``_weight`` that a user sets: fields, parameters, keywords, options."""
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            names.add(node.target.id)
+        elif isinstance(node, ast.arg):
+            names.add(node.arg)
+        elif isinstance(node, ast.keyword) and node.arg:
+            names.add(node.arg)
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+            if node.value.startswith("--"):
+                names.add(node.value[2:].replace("-", "_"))
+    return {n for n in names if n.endswith("_weight")}
+
+
+def test_every_weight_has_its_one_name():
+    from crowdplan.core.weights import WEIGHTS
+
+    used = {
+        name: sorted(_weight_names(ast.parse(path.read_text(encoding="utf-8"))))
+        for name, path in MODULES.items()
+    }
+    unknown = {m: [n for n in ns if n not in WEIGHTS] for m, ns in used.items()}
+    assert {m: ns for m, ns in unknown.items() if ns} == {}
+    # ... and every name in the table is used somewhere.
+    assert set(WEIGHTS) == {n for ns in used.values() for n in ns}

@@ -92,14 +92,17 @@ def test_plan_on_a_movingai_map(capsys):
 
 
 def test_demo_runs_on_the_bundled_default(capsys, tmp_path):
-    code, summary, _ = run(capsys, "demo", "--plot", str(tmp_path / "demo.png"))
+    out = tmp_path / "demo.json"
+    code, summary, _ = run(capsys, "demo", "--plot", str(tmp_path / "demo.png"), "--out", str(out))
     assert code == 0 and summary["map"] == "station" and summary["n_waypoints"] > 10
     assert (tmp_path / "demo.png").stat().st_size > 10_000
     # The README's main job also drives the chair on that trip among walking people.
     loop = summary["closed_loop"]
     assert loop["outcome"] == "success", loop
     # Its cameras count those people and its A* pays for their density, as the plan does.
-    assert loop["cameras"] is True and loop["density_weight"] > 0
+    assert loop["cameras"] is True and loop["crowd_weight"] == 5.0
+    # The --out file holds what was printed, the closed loop included.
+    assert json.loads(out.read_text())["closed_loop"] == loop
     assert loop["first_plan_crowd_cost"] > 0
     assert loop["people_collisions"] == 0 and loop["wall_collision"] is False
     assert loop["peak_speed"] <= 0.55 + 1e-3 and loop["peak_p_delta"] <= 0.2 * 0.2 + 1e-3

@@ -198,9 +198,9 @@ def test_people_cost_trigger_and_density():
     tracker = RecordingTracker()
     cfg = NavigatorConfig(
         replan_people_cost=True,
-        people_weight=2.0,
+        proxemic_weight=2.0,
         people_cost_change=0.05,
-        density_weight=1.0,
+        crowd_weight=0.00625,  # 1 per unit of probability: 0.1 m cells, a 1.6 m band
     )
     nav = Navigator(
         _room(), tracker, "astar", cfg, cameras=layout, geometry=RobotGeometry(planning_radius=0.5)
@@ -326,8 +326,8 @@ def test_navigator_picks_the_loop_and_both_are_navigators():
 @pytest.mark.parametrize(
     "field, value",
     [
-        ("people_weight", 1.0),
-        ("density_weight", 1.0),
+        ("proxemic_weight", 1.0),
+        ("crowd_weight", 1.0),
         ("replan_period", 0.2),
         ("replan_when_blocked", False),
         ("min_replan_interval", 0.2),
@@ -362,12 +362,12 @@ def test_a_replanner_field_set_for_a_planner_is_refused_by_name(field, value):
 
 
 def test_every_refused_field_is_named_and_defaults_are_accepted():
-    config = NavigatorConfig(people_weight=2.0, replan_period=1.0)
-    with pytest.raises(InvalidArgument, match=r"replan_period = 1\.0, people_weight = 2\.0"):
+    config = NavigatorConfig(proxemic_weight=2.0, replan_period=1.0)
+    with pytest.raises(InvalidArgument, match=r"replan_period = 1\.0, proxemic_weight = 2\.0"):
         Navigator(_room(), RecordingTracker(), "rrtx", config)
     # Fields given at their defaults, and fields both loops read, are fine either way.
     shared = NavigatorConfig(seed=3, final_approach=0.3, people_margin=0.1)
-    defaults = NavigatorConfig(replan_period=None, people_weight=0.0, replan_rate=None)
+    defaults = NavigatorConfig(replan_period=None, proxemic_weight=0.0, replan_rate=None)
     for config in (shared, defaults):
         Navigator(_room(), RecordingTracker(), "rrtx", config)
         Navigator(_room(), RecordingTracker(), "astar", config)

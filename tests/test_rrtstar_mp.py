@@ -298,7 +298,7 @@ def test_crowd_cost_is_the_line_integral_of_the_field():
     rng = np.random.default_rng(0)
     cost = rng.uniform(0.0, 3.0, grid.shape)
     problem = Problem(grid, start=(0.5, 0.5, 0.0), goal=(3.5, 2.3), robot_radius=0.2, cost=cost)
-    result = LatticeAStar(LatticeAStarConfig(crowd_weight=2.0)).plan(problem)
+    result = LatticeAStar(LatticeAStarConfig(cost_field_weight=2.0)).plan(problem)
     lib = P.default_library()
     states = result.stats.extra["states"]
     ref = 0.0
@@ -423,8 +423,8 @@ def test_unreachable_goal_is_no_valid_path():
 def test_bad_options_are_refused():
     with pytest.raises(InvalidArgument, match="goal_bias"):
         RRTStarMPConfig(goal_bias=0.7, expand_bias=0.5)
-    with pytest.raises(InvalidArgument, match="crowd_weight"):
-        LatticeAStarConfig(crowd_weight=-1.0)
+    with pytest.raises(InvalidArgument, match="cost_field_weight"):
+        LatticeAStarConfig(cost_field_weight=-1.0)
     with pytest.raises(InvalidArgument, match="no option"):
         make_planner("rrtstar-mp", radius=3)
 

@@ -149,9 +149,9 @@ def test_station_with_cameras_and_a_crowd():
     assert r.people.shape == (len(r.t), r.metrics["n_people"], 2)
 
 
-def _camera_run(cameras, density_weight):
+def _camera_run(cameras, crowd_weight):
     """3 s on the station among 10 people, replanning every second."""
-    nav = NavigatorConfig(density_weight=density_weight, replan_period=1.0)
+    nav = NavigatorConfig(crowd_weight=crowd_weight, replan_period=1.0)
     cfg = SimConfig(
         n_people=10,
         cameras=cameras,
@@ -164,7 +164,7 @@ def _camera_run(cameras, density_weight):
 
 
 def test_camera_counts_reach_the_navigator_and_its_plans():
-    r = _camera_run(None, 3000.0)  # cameras=None: on, since density_weight > 0
+    r = _camera_run(None, 5.0)  # cameras=None: on, since crowd_weight > 0
     assert r.config.cameras is True
     # The navigator's layer is the window mean of the per-step counts of the true people.
     cams = tile_cameras(r.planner_map, r.config.camera_size)
@@ -188,8 +188,8 @@ def test_camera_counts_reach_the_navigator_and_its_plans():
         assert cost.total == pytest.approx(cost.length + cost.crowd)
 
 
-def test_without_cameras_the_density_weight_changes_nothing():
-    weighted = _camera_run(False, 3000.0)
+def test_without_cameras_the_crowd_weight_changes_nothing():
+    weighted = _camera_run(False, 5.0)
     plain = _camera_run(False, 0.0)
     assert weighted.density is None and weighted.config.cameras is False
     assert [p.cost.crowd for p in weighted.plans] == [0.0] * len(weighted.paths)

@@ -63,7 +63,7 @@ import yaml
 from crowdplan.core import CrowdplanError
 from crowdplan.core.fields import problem
 from crowdplan.maps.grid import OccupancyGrid
-from crowdplan.robots.geometry import RobotGeometry
+from crowdplan.robots.geometry import ONE_SHOT_PLANNING_RADIUS, RobotGeometry
 
 __all__ = [
     "Budget",
@@ -445,9 +445,8 @@ class _Parser:
             raise self.fail("repetitions", f"must be >= 1, got {reps}")
         # closed loop: the chair's planning radius (RobotGeometry's default)
         body = RobotGeometry().body_radius
-        radius = self.get(
-            raw, "robot_radius", "", "float", RobotGeometry().planning_radius if closed else 0.45
-        )
+        default = RobotGeometry().planning_radius if closed else ONE_SHOT_PLANNING_RADIUS
+        radius = self.get(raw, "robot_radius", "", "float", default)
         if radius < 0:
             raise self.fail("robot_radius", f"must be >= 0 metres, got {radius:g}")
         if closed and radius < body:
@@ -463,7 +462,7 @@ class _Parser:
             raise self.fail(
                 "crowd_weights",
                 "closed-loop campaigns take no crowd weights: set the navigator's "
-                "people_weight / density_weight in [navigator]",
+                "proxemic_weight / crowd_weight in [navigator]",
             )
         if not closed and "navigator" in raw:
             raise self.fail(

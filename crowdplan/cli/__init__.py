@@ -24,7 +24,6 @@ from crowdplan.cli.main import (
     DEMO_LOOP_PEOPLE,
     DEMO_PEOPLE,
     build_parser,
-    demo_density_weight,
     entry,
     main,
 )
@@ -35,7 +34,6 @@ __all__ = [
     "DEMO_LOOP_PEOPLE",
     "DEMO_PEOPLE",
     "build_parser",
-    "demo_density_weight",
     "entry",
     "main",
 ]

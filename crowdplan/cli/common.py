@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from crowdplan.core import InvalidArgument, OutputError
+from crowdplan.robots.geometry import ONE_SHOT_PLANNING_RADIUS
 
 __all__ = [
     "DEFAULT_MAP",
@@ -34,7 +35,7 @@ log = logging.getLogger("crowdplan")
 DEFAULT_MAP = "station"
 
 
-DEFAULT_ROBOT_RADIUS = 0.45  # half the width of a powered wheelchair plus a margin, metres
+DEFAULT_ROBOT_RADIUS = ONE_SHOT_PLANNING_RADIUS  # m, the chair's body plus 5 cm
 
 
 EXIT_CODES = """\

@@ -6,8 +6,6 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from crowdplan.cli.common import DEFAULT_MAP, DEFAULT_ROBOT_RADIUS, add_command, emit, log
 from crowdplan.cli.plan import add_output_arguments, plan
 
@@ -46,8 +44,21 @@ def run_demo(args: argparse.Namespace) -> int:
     summary = plan(args)
     if not args.no_loop:
         summary["closed_loop"] = _demo_closed_loop(args)
+        if args.out and Path(args.out).suffix.lower() == ".json":
+            _add_to_json(args.out, "closed_loop", summary["closed_loop"])
     emit(summary)
     return 0
+
+
+def _add_to_json(path: str, key: str, value: Any) -> None:
+    """Add ``key`` to the JSON object the plan wrote to ``path`` (rewritten whole)."""
+    import json
+
+    from crowdplan.fileio import write_json
+
+    with open(path, encoding="utf-8") as f:
+        data = json.load(f)
+    write_json(path, {**data, key: value})
 
 
 #: What the demo's closed loop reports of the run's metrics.
@@ -65,46 +76,22 @@ _DEMO_LOOP_METRICS = (
 )
 
 
-def demo_density_weight(crowd_weight: float, robot_radius: float, resolution: float) -> float:
-    """The navigator's ``density_weight`` that prices the camera layer as the plan's crowd layer.
-
-    The plan's layer costs ``crowd_weight`` per expected person met per metre
-    (:func:`crowdplan.costmaps.crowd_layer.crowd_layer`); the navigator adds
-    ``density_weight`` times the cell's occupancy probability per metre. One
-    probability unit meets ``people_per_metre(1)`` people per metre, so this is
-    ``crowd_weight`` times that.
-
-    Examples
-    --------
-    >>> round(demo_density_weight(5.0, 0.45, 0.05), 9)  # 5 m/person, 1.5 m band, 5 cm cells
-    3000.0
-    """
-    from crowdplan.costmaps.compose import people_per_metre
-    from crowdplan.costmaps.crowd_layer import PERSON_RADIUS
-
-    band = 2.0 * (robot_radius + PERSON_RADIUS)
-    return float(crowd_weight * people_per_metre(np.ones(1), resolution**2, band)[0])
-
-
 def _demo_closed_loop(args: argparse.Namespace) -> dict[str, Any]:
     """The wheelchair driving the same trip among walking people (``crowdplan simulate``).
 
     A* waypoints, the MPC tracker and two laser scanners, among ``DEMO_LOOP_PEOPLE``
     people of the plan's scenario (random destinations, ORCA, seed 0). The same
     5 m ceiling cameras count them every control step; the navigator's A* weighs
-    their density layer as the plan weighs its layer (:func:`demo_density_weight`:
-    ``--crowd-weight`` metres per person met) whenever it plans, and it replans when
+    their density layer with the plan's ``crowd_weight`` (metres of detour per
+    expected person met, at the loop's planning radius) whenever it plans, and it replans when
     that cost along the path ahead rises (``replan_people_cost``). With
     ``--plot FILE`` the run's picture goes to ``FILE``'s stem plus ``_run`` beside it.
     """
-    from crowdplan.maps.bundled import load_map
     from crowdplan.navigation import NavigatorConfig
     from crowdplan.plotting import save_figure
     from crowdplan.sim import SimConfig, simulate
     from crowdplan.sim.outputs import plot_run
 
-    resolution = load_map(DEFAULT_MAP).resolution
-    weight = demo_density_weight(args.crowd_weight, args.robot_radius, resolution)
     config = SimConfig(
         map=DEFAULT_MAP,
         scenario="random_destinations",
@@ -115,7 +102,7 @@ def _demo_closed_loop(args: argparse.Namespace) -> dict[str, Any]:
         tracker="mpc",
         # Replan when the crowd cost along the path ahead rises: a path priced once at the
         # start kept the chair at a gate among people until it timed out (measured, seed 0).
-        navigator=NavigatorConfig(density_weight=weight, replan_people_cost=True),
+        navigator=NavigatorConfig(crowd_weight=args.crowd_weight, replan_people_cost=True),
         cameras=True,
     )
     log.info(
@@ -127,7 +114,7 @@ def _demo_closed_loop(args: argparse.Namespace) -> dict[str, Any]:
     loop: dict[str, Any] = {
         "people": DEMO_LOOP_PEOPLE,
         "cameras": True,
-        "density_weight": weight,
+        "crowd_weight": args.crowd_weight,
         "first_plan_crowd_cost": None if first is None else first.cost.crowd,
         "outcome": result.outcome,
         **{k: result.metrics[k] for k in _DEMO_LOOP_METRICS},

@@ -26,7 +26,7 @@ from crowdplan.cli.common import (
     emit,
     log,
 )
-from crowdplan.cli.demo import DEMO_LOOP_PEOPLE, DEMO_PEOPLE, demo_density_weight
+from crowdplan.cli.demo import DEMO_LOOP_PEOPLE, DEMO_PEOPLE
 from crowdplan.cli.demo import add_parser as add_demo
 from crowdplan.cli.plan import add_parser as add_plan
 from crowdplan.cli.predict import add_parser as add_predict
@@ -40,7 +40,6 @@ __all__ = [
     "DEMO_LOOP_PEOPLE",
     "DEMO_PEOPLE",
     "build_parser",
-    "demo_density_weight",
     "main",
 ]
 

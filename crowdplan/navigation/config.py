@@ -12,10 +12,10 @@ silently ignored.
 
 Examples
 --------
->>> NavigatorConfig(people_weight=2.0).check_loop("replanner", "rrtx")  # doctest: +ELLIPSIS
+>>> NavigatorConfig(proxemic_weight=2.0).check_loop("replanner", "rrtx")  # doctest: +ELLIPSIS
 Traceback (most recent call last):
 ...
-crowdplan.core.InvalidArgument: NavigatorConfig.people_weight = 2.0 applies only to a planner, ...
+crowdplan.core.InvalidArgument: NavigatorConfig.proxemic_weight = 2.0 applies only to a planner, ...
 """
 
 from __future__ import annotations
@@ -43,8 +43,8 @@ PLANNER_FIELDS = frozenset(
         "blocked_lookahead",
         "replan_people_cost",
         "people_cost_change",
-        "people_weight",
-        "density_weight",
+        "proxemic_weight",
+        "crowd_weight",
         "min_replan_interval",
         "obstacle_memory",
         "known_tolerance",
@@ -88,9 +88,14 @@ class NavigatorConfig:
         ``people_cost_change``.
     people_cost_change : float
         *Planner.* Threshold of the ``"people_cost"`` trigger (cost per metre).
-    people_weight, density_weight : float
-        *Planner.* Weights of the proxemic layer and the crowd-density layer in
-        the planner's cost (extra cost per metre); 0 leaves them out.
+    proxemic_weight : float
+        *Planner.* Metres of path worth one metre driven through a tracked
+        person's full personal-space cost (the proxemic layer); 0 leaves it out.
+    crowd_weight : float
+        *Planner.* Metres of detour worth avoiding one expected person met, for the
+        cameras' crowd-density layer, converted at the navigator's planning radius
+        and map resolution (:func:`crowdplan.costmaps.crowd_layer.crowd_layer`: the
+        unit of ``crowdplan plan --crowd-weight``); 0 leaves it out.
     min_replan_interval : float
         *Planner.* Least time between two replans (except the first plan), s.
     obstacle_memory : float
@@ -152,8 +157,8 @@ class NavigatorConfig:
     blocked_lookahead: float = positive(6.0)
     replan_people_cost: bool = False
     people_cost_change: float = nonnegative(0.2)
-    people_weight: float = nonnegative(0.0)
-    density_weight: float = nonnegative(0.0)
+    proxemic_weight: float = nonnegative(0.0)
+    crowd_weight: float = nonnegative(0.0)
     min_replan_interval: float = nonnegative(1.0)
     obstacle_memory: float = positive(3.0)
     known_tolerance: float = nonnegative(0.15)
@@ -173,9 +178,9 @@ class NavigatorConfig:
 
     def __post_init__(self) -> None:
         validate(self)
-        if self.replan_people_cost and self.people_weight == 0 and self.density_weight == 0:
+        if self.replan_people_cost and self.proxemic_weight == 0 and self.crowd_weight == 0:
             raise InvalidArgument(
-                "replan_people_cost needs people_weight or density_weight > 0: "
+                "replan_people_cost needs proxemic_weight or crowd_weight > 0: "
                 "otherwise replanning cannot change the path"
             )
 

@@ -19,8 +19,8 @@ and hands the tracker corner-keeping waypoints
     planning radius (less one cell) of a remembered unmapped point;
 ``"people_cost"``
     the people's cost along the rest of the path (mean proxemic cost at points
-    0.25 m apart times ``people_weight``, plus the crowd density times
-    ``density_weight``) has grown by more than ``people_cost_change`` since the
+    0.25 m apart times ``proxemic_weight``, plus the expected people met per metre
+    times ``crowd_weight``) has grown by more than ``people_cost_change`` since the
     path was planned.
 
 Apart from ``"start"``, replans are at least ``min_replan_interval`` apart and
@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument, PlanningError
 from crowdplan.costmaps.compose import CostLayer, PlanningCost
+from crowdplan.costmaps.crowd_layer import crowd_layer
 from crowdplan.costmaps.proxemics import proxemic_cost, proxemic_layer
 from crowdplan.humans.state import Pedestrians
 from crowdplan.maps.grid import OCCUPIED, OccupancyGrid
@@ -169,28 +170,39 @@ class PlannerNavigator(Navigator, loop="planner"):
             return 0.0
         samples = resample_path(ahead, _COST_SAMPLE, include_start=True)
         cost = np.zeros(len(samples))
-        if self.config.people_weight > 0 and people is not None and len(people):
-            cost += self.config.people_weight * proxemic_cost(
+        if self.config.proxemic_weight > 0 and people is not None and len(people):
+            cost += self.config.proxemic_weight * proxemic_cost(
                 samples, people.positions, people.velocities
             )
-        if self.config.density_weight > 0 and self.density is not None:
+        crowd = self._crowd_layer()
+        if crowd is not None:
             cells = self.grid.world_to_cell(samples)
             ok = self.grid.cells_in_bounds(cells)
-            layer = self.density.probabilities()
-            cost[ok] += self.config.density_weight * layer[cells[ok, 1], cells[ok, 0]]
+            cost[ok] += crowd.weight * crowd.values[cells[ok, 1], cells[ok, 0]]
         return float(cost.mean())
+
+    def _crowd_layer(self) -> CostLayer | None:
+        """The cameras' layer in expected people met per metre (None: no cameras or weight)."""
+        if self.config.crowd_weight == 0 or self.density is None:
+            return None
+        return crowd_layer(
+            self.density.probabilities(),
+            self.grid,
+            self.geometry.planning_radius,
+            self.config.crowd_weight,
+        )
 
     # ------------------------------------------------------- planning
     def _cost_layer(self, people: Pedestrians | None) -> NDArray[np.float64] | None:
         """The planner's per-metre cost field: the weighted proxemic and crowd-density layers."""
         cfg = self.config
         layers = []
-        if cfg.people_weight > 0 and people is not None and len(people):
+        if cfg.proxemic_weight > 0 and people is not None and len(people):
             prox = proxemic_layer(self.grid, people.positions, people.velocities)
-            layers.append(CostLayer("people", prox, cfg.people_weight, "proxemic", "per_metre"))
-        if cfg.density_weight > 0 and self.density is not None:
-            density = self.density.probabilities()
-            layers.append(CostLayer("cameras", density, cfg.density_weight, "crowd", "per_metre"))
+            layers.append(CostLayer("people", prox, cfg.proxemic_weight, "proxemic", "per_metre"))
+        crowd = self._crowd_layer()
+        if crowd is not None:
+            layers.append(crowd)
         if not layers:
             return None
         layer = PlanningCost(self.grid, layers).per_metre()

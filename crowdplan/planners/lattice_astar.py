@@ -6,7 +6,7 @@ Nodes are lattice states ``(i, j, heading, speed)`` of a
 the edges out of a node are the library's primitives that start in its shape.
 An edge is free when none of its touched cells is set in
 :meth:`Problem.blocked` (the disc footprint's test; off the map is blocked); it
-costs ``J + crowd_weight * sum(field[cell] * length_in_cell)``, ``J`` the
+costs ``J + cost_field_weight * sum(field[cell] * length_in_cell)``, ``J`` the
 primitive's time-plus-effort cost in seconds.
 
 The start and the goal are snapped to the nearest lattice point, at rest (snap
@@ -93,7 +93,7 @@ class LatticeGraph:
 
     library: PrimitiveLibrary
     problem: Problem
-    crowd_weight: float
+    cost_field_weight: float
     m: int
     ni: int
     nj: int
@@ -110,11 +110,11 @@ class LatticeGraph:
 
     @classmethod
     def from_problem(
-        cls, problem: Problem, library: PrimitiveLibrary, crowd_weight: float = 1.0
+        cls, problem: Problem, library: PrimitiveLibrary, cost_field_weight: float = 1.0
     ) -> LatticeGraph:
         """Lay ``library`` on ``problem.grid``; raise ``LibraryMismatch`` on another resolution."""
-        if not (math.isfinite(crowd_weight) and crowd_weight >= 0):
-            raise InvalidArgument(f"crowd_weight must be >= 0, got {crowd_weight!r}")
+        if not (math.isfinite(cost_field_weight) and cost_field_weight >= 0):
+            raise InvalidArgument(f"cost_field_weight must be >= 0, got {cost_field_weight!r}")
         grid = problem.grid
         library.check_grid(grid)
         lat = library.config.lattice
@@ -129,7 +129,7 @@ class LatticeGraph:
         wp = w + 2 * pad
         blocked = np.pad(problem.blocked(), pad, constant_values=True)
         fld = None
-        if problem.cost is not None and crowd_weight > 0:
+        if problem.cost is not None and cost_field_weight > 0:
             fld = np.pad(problem.cost, pad, constant_values=0.0).ravel()
         node_free = ~problem.blocked()[::m, ::m][:nj, :ni]
         out_t, in_t = [], []
@@ -137,7 +137,7 @@ class LatticeGraph:
             out_t.append(_template(library, library.outgoing(s), wp, m, forward=True))
             in_t.append(_template(library, library.incoming(s), wp, m, forward=False))
         return cls(
-            library, problem, float(crowd_weight), m, ni, nj, lat.n_shapes, pad, wp,
+            library, problem, float(cost_field_weight), m, ni, nj, lat.n_shapes, pad, wp,
             blocked.ravel(), fld, node_free, out_t, in_t, pack(out_t), pack(in_t),
         )  # fmt: skip
 
@@ -146,7 +146,7 @@ class LatticeGraph:
         packed = self.out_packed if forward else self.in_packed
         fld = self.field if self.field is not None else np.zeros(1)
         return (
-            *packed.arrays(), self.blocked, fld, self.field is not None, self.crowd_weight,
+            *packed.arrays(), self.blocked, fld, self.field is not None, self.cost_field_weight,
             self.ni, self.nj, self.n_shapes, self.m, self.pad, self.wp,
         )  # fmt: skip
 
@@ -216,7 +216,7 @@ class LatticeGraph:
         cost = t.base_cost
         if self.field is not None:
             crowd = np.add.reduceat(self.field[base + t.centre] * t.centre_len, t.centre_seg)
-            cost = cost + self.crowd_weight * crowd
+            cost = cost + self.cost_field_weight * crowd
         others = self.encode(oi[ok], oj[ok], t.other_shape[ok])
         return t.prims[ok], others, cost[ok]
 
@@ -231,7 +231,7 @@ class LatticeGraph:
             base = (self.m * int(j) + self.pad) * self.wp + (self.m * int(i) + self.pad)
             cells = lib.centre_cells[lib.centre_ptr[p] : lib.centre_ptr[p + 1]]
             lens = lib.centre_len[lib.centre_ptr[p] : lib.centre_ptr[p + 1]]
-            out[k] = self.crowd_weight * float(
+            out[k] = self.cost_field_weight * float(
                 (self.field[base + cells[:, 1] * self.wp + cells[:, 0]] * lens).sum()
             )
         return out
@@ -404,8 +404,10 @@ class LatticeAStarConfig:
     ----------
     library : str, optional
         Path of a primitive library ``.npz``; the shipped default if None.
-    crowd_weight : float
-        Weight of the crowd cost against the primitive cost ``J`` (seconds).
+    cost_field_weight : float
+        Seconds of the primitive cost ``J`` worth one unit of ``Problem.cost``'s
+        integral (a metre of path for a crowd layer: ``1 / v_max`` prices it as a
+        metre of detour at cruise speed), s/m; the field itself is already weighted.
     heading_tolerance : float
         Largest distance, radians, of a goal yaw from a lattice heading.
     substeps : int
@@ -417,7 +419,7 @@ class LatticeAStarConfig:
     """
 
     library: str | None = None
-    crowd_weight: float = nonnegative(1.0)
+    cost_field_weight: float = nonnegative(1.0)
     heading_tolerance: float = nonnegative(1e-3, finite=False)
     substeps: int = integer(4, ge=1)
     record_tree: bool = False
@@ -455,7 +457,7 @@ class LatticeAStar:
         library = get_library(self.config.library)
         library.check_grid(problem.grid)  # a wrong library is reported before anything else
         problem.check_endpoints()
-        graph = LatticeGraph.from_problem(problem, library, self.config.crowd_weight)
+        graph = LatticeGraph.from_problem(problem, library, self.config.cost_field_weight)
         roots, goals, info = graph.endpoints(self.config.heading_tolerance)
         nodes, prims, expansions, reached, search = self._search(graph, roots, goals, t0)
         info["goal_cost"] = reached

@@ -159,7 +159,7 @@ def _pop(keys, nodes, n):  # pragma: no cover - compiled
 def astar_run(
     g, parent, via, closed, is_goal, keys, nodes, n, expansions, budget, chunk_end,
     ptr, prims, di, dj, other_shape, base_cost, touch_ptr, touch, centre_ptr, centre, centre_len,
-    blocked, field, has_field, crowd_weight, ni, nj, n_shapes, m, pad, wp, res, gx, gy, v_max,
+    blocked, field, has_field, cost_field_weight, ni, nj, n_shapes, m, pad, wp, res, gx, gy, v_max,
 ):  # fmt: skip  # pragma: no cover - compiled
     """Run lattice A* from the heap ``keys``/``nodes`` of size ``n``.
 
@@ -206,7 +206,7 @@ def astar_run(
                 continue
             c = base_cost[e]
             if has_field:
-                c = c + crowd_weight * cells_integral(
+                c = c + cost_field_weight * cells_integral(
                     field, base, centre_ptr, centre, centre_len, e
                 )
             ng = gu + c
@@ -226,7 +226,7 @@ def astar_run(
 def best_parent(
     z, cost,
     ptr, prims, di, dj, other_shape, base_cost, touch_ptr, touch, centre_ptr, centre, centre_len,
-    blocked, field, has_field, crowd_weight, ni, nj, n_shapes, m, pad, wp,
+    blocked, field, has_field, cost_field_weight, ni, nj, n_shapes, m, pad, wp,
 ):  # fmt: skip  # pragma: no cover - compiled
     """Cheapest ``cost[x] + c(x -> z)`` over free edges into ``z`` from states of finite cost.
 
@@ -251,7 +251,8 @@ def best_parent(
             continue
         c = base_cost[e]
         if has_field:
-            c = c + crowd_weight * cells_integral(field, base, centre_ptr, centre, centre_len, e)
+            crowd = cells_integral(field, base, centre_ptr, centre, centre_len, e)
+            c = c + cost_field_weight * crowd
         total = cx + c
         if total < best:
             best, best_x, best_p = total, x, prims[e]
@@ -262,7 +263,7 @@ def best_parent(
 def improved_children(
     z, cost, rtol, out_nodes, out_prims, out_cost,
     ptr, prims, di, dj, other_shape, base_cost, touch_ptr, touch, centre_ptr, centre, centre_len,
-    blocked, field, has_field, crowd_weight, ni, nj, n_shapes, m, pad, wp,
+    blocked, field, has_field, cost_field_weight, ni, nj, n_shapes, m, pad, wp,
 ):  # fmt: skip  # pragma: no cover - compiled
     """Tree states ``y`` that ``z`` reaches over a free edge with ``cost[z] + c < cost[y]``.
 
@@ -289,7 +290,8 @@ def improved_children(
             continue
         c = base_cost[e]
         if has_field:
-            c = c + crowd_weight * cells_integral(field, base, centre_ptr, centre, centre_len, e)
+            crowd = cells_integral(field, base, centre_ptr, centre, centre_len, e)
+            c = c + cost_field_weight * crowd
         new = cz + c
         if new < old - rtol * new:
             out_nodes[k] = y
@@ -495,7 +497,7 @@ def rrt_run(
     point representative, bucket head, next point in bucket, (ni, n_shapes,
     bucket size, buckets along i, buckets along j))``;
     ``tin``/``tout`` the backward/forward :meth:`PackedTemplates.arrays`;
-    ``mapargs`` ``(blocked, field, has_field, crowd_weight, ni, nj, n_shapes,
+    ``mapargs`` ``(blocked, field, has_field, cost_field_weight, ni, nj, n_shapes,
     m, pad, wp)``; ``geo`` ``(ni, n_shapes, m, res, gx, gy, v_max)``.
     Returns ``(status, iteration)``: ``IMPROVED`` as soon as an iteration
     lowers the best goal cost below ``best_cost``, else ``ITERATIONS``.

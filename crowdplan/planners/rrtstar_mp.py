@@ -20,7 +20,7 @@ tree is a choose-parent and rewire on the existing node.  Each iteration:
 3. **choose parent** by ``cost(x) + c(x -> z)`` over free edges, then **rewire**
    the forward template's nodes that ``z`` makes cheaper.
 
-Edge cost ``c = J + crowd_weight * crowd`` (the primitive's time-plus-effort
+Edge cost ``c = J + cost_field_weight * crowd`` (the primitive's time-plus-effort
 cost plus the crowd integral along its centreline).  The library is finite, so
 on a fixed lattice the tree converges to the lattice-optimal path.  The loop is
 a numba kernel (:func:`~crowdplan.planners.lattice_kernel.rrt_run`), run in
@@ -69,8 +69,10 @@ class RRTStarMPConfig:
     ----------
     library : str, optional
         Path of a primitive library ``.npz``; the shipped default if None.
-    crowd_weight : float
-        Weight of the crowd cost against the primitive cost ``J`` (seconds).
+    cost_field_weight : float
+        Seconds of the primitive cost ``J`` worth one unit of ``Problem.cost``'s
+        integral (a metre of path for a crowd layer: ``1 / v_max`` prices it as a
+        metre of detour at cruise speed), s/m; the field itself is already weighted.
     goal_bias : float
         Probability of sampling the goal.
     expand_bias : float
@@ -109,7 +111,7 @@ class RRTStarMPConfig:
     """
 
     library: str | None = None
-    crowd_weight: float = nonnegative(1.0)
+    cost_field_weight: float = nonnegative(1.0)
     goal_bias: float = fraction(0.05)
     expand_bias: float = fraction(0.5)
     frontier_bias: float = fraction(0.0)
@@ -218,7 +220,7 @@ class RRTStarMP:
         library = get_library(cfg.library)
         library.check_grid(problem.grid)  # a wrong library is reported before anything else
         problem.check_endpoints()
-        graph = LatticeGraph.from_problem(problem, library, cfg.crowd_weight)
+        graph = LatticeGraph.from_problem(problem, library, cfg.cost_field_weight)
         roots, goals, info = graph.endpoints(cfg.heading_tolerance)
         tree, best, history, iterations = self._grow(graph, roots, goals, t0)
         if best < 0:

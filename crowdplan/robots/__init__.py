@@ -12,7 +12,7 @@ module                      model
 
 from __future__ import annotations
 
-from crowdplan.robots.geometry import RobotGeometry
+from crowdplan.robots.geometry import ONE_SHOT_PLANNING_RADIUS, RobotGeometry
 from crowdplan.robots.omni import world_to_body
 from crowdplan.robots.unicycle import unicycle_arc, wrap_angle
 from crowdplan.robots.wheelchair import (
@@ -30,6 +30,7 @@ __all__ = [
     "MU_X",
     "MU_Y_BACKWARD",
     "MU_Y_FORWARD",
+    "ONE_SHOT_PLANNING_RADIUS",
     "RobotGeometry",
     "joystick_to_velocity",
     "p_velocity_to_unicycle",

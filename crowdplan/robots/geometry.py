@@ -16,6 +16,10 @@ crowdplan reads the one it needs from the same :class:`RobotGeometry`:
 A footprint polygon, when given, replaces the body disc in the simulator's
 collision test (the disc must contain it).
 
+A one-shot plan with no closed loop behind it (``crowdplan plan``, open-loop
+campaigns) inflates by :data:`ONE_SHOT_PLANNING_RADIUS` instead: the body plus
+5 cm, as no tracker's error has to fit in the margin.
+
 Examples
 --------
 >>> geometry = RobotGeometry()
@@ -35,7 +39,10 @@ from numpy.typing import NDArray
 from crowdplan.core import InvalidArgument
 from crowdplan.core.fields import nonnegative, positive, validate
 
-__all__ = ["RobotGeometry"]
+__all__ = ["ONE_SHOT_PLANNING_RADIUS", "RobotGeometry"]
+
+#: The planning radius of a one-shot plan (the CLI's ``plan``, open-loop campaigns), m.
+ONE_SHOT_PLANNING_RADIUS = 0.45
 
 
 @dataclass(frozen=True)

@@ -140,7 +140,7 @@ class SimConfig:
         Count people with ceiling cameras tiling the map (``camera_size`` m squares)
         and hand the navigator every control step's counts
         (``Navigator.step(camera_counts=...)``), which its crowd-density layer
-        averages; None (default): cameras exactly when ``navigator.density_weight > 0``
+        averages; None (default): cameras exactly when ``navigator.crowd_weight > 0``
         (without cameras that weight has nothing to weigh). None is resolved to a
         bool when the config is made.
     people_tracks : bool
@@ -209,7 +209,7 @@ class SimConfig:
             )
         object.__setattr__(self, "boxes", tuple(tuple(b) for b in self.boxes))
         if self.cameras is None:
-            object.__setattr__(self, "cameras", self.navigator.density_weight > 0)
+            object.__setattr__(self, "cameras", self.navigator.crowd_weight > 0)
 
 
 def _divides(small: float, big: float) -> bool:

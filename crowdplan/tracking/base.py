@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
 from crowdplan.core.fields import integer, nonnegative, one_of, positive, validate
+from crowdplan.robots.geometry import RobotGeometry
 
 __all__ = [
     "STATUSES",
@@ -52,6 +53,9 @@ __all__ = [
     "as_time",
     "params_with_geometry",
 ]
+
+#: The wheelchair's geometry, whose radii are the trackers' defaults.
+_WHEELCHAIR = RobotGeometry()
 
 #: Every value :attr:`Command.status` can take.
 #:
@@ -475,7 +479,7 @@ class MPCParams(TrackerParams):
     N: int = integer(15, ge=1)
     switch_radius: float = positive(1.2)
     approach_speed: float | None = positive(0.55, none=True)
-    robot_radius: float = nonnegative(0.4)
+    robot_radius: float = nonnegative(_WHEELCHAIR.p_margin)
 
 
 @dataclass(frozen=True)
@@ -501,7 +505,7 @@ class PointPParams(MPCParams):
     epsilon: float = positive(0.5)
     K_theta: float = positive(1.0)
     w_max_heading: float = positive(0.5)
-    body_radius: float | None = positive(0.4, none=True)
+    body_radius: float | None = positive(_WHEELCHAIR.body_radius, none=True)
     body_margin: float = nonnegative(0.05)
 
     @property

@@ -95,7 +95,9 @@ class RRTXReplanner:
     goal : array_like
         Goal position ``(x, y)`` (a yaw, if given, is ignored).
     robot_radius : float
-        Radius of the robot's disc, m.
+        Radius of the robot's disc, m: the planning radius (for the wheelchair,
+        :attr:`crowdplan.robots.RobotGeometry.planning_radius`, which the navigator
+        passes); no default, as a planner cannot guess the robot it plans for.
     config : RRTXConfig
         The flat settings, kept as :attr:`cfg`. The replanner's rules read its policy part
         (:attr:`policy`, :meth:`RRTXConfig.replan_config`), the space and the people cost
@@ -129,7 +131,7 @@ class RRTXReplanner:
         self,
         grid: OccupancyGrid,
         goal: ArrayLike,
-        robot_radius: float = 0.35,
+        robot_radius: float,
         config: RRTXConfig | None = None,
     ) -> None:
         self.cfg = config or RRTXConfig(space="xyt")
