@@ -397,7 +397,9 @@ def test_simulate_runs_the_closed_loop_and_writes_outputs(capsys, tmp_path):
     code, summary, _ = run(
         capsys, "-q", "simulate", "--scenario", "none", "--time-limit", "4", "--out", str(stem)
     )
-    assert code == 0 and summary["metrics"]["speed_violations"] == 0
+    # 4 s do not reach the goal: the run's JSON is printed and the exit code says so.
+    assert code == 3 and summary["outcome"] == "timeout"
+    assert summary["metrics"]["speed_violations"] == 0
     written = json.loads((tmp_path / "run.json").read_text())
     assert written["metrics"]["peak_speed"] == summary["metrics"]["peak_speed"] <= 0.55 + 1e-3
     rows = (tmp_path / "run.csv").read_text().splitlines()
@@ -431,7 +433,7 @@ def test_simulate_warns_when_rrtx_cannot_reach_the_goal_within_its_horizon(capsy
         capsys, "-q", "simulate", "--planner", "rrtx", "--scenario", "none",
         "--rrtx-samples", "100", "10", "--rrtx-horizon", "10", "--time-limit", "0.4",
     )  # fmt: skip
-    assert code == 0 and summary["metrics"]["invalid_updates"] >= 1
+    assert code == 3 and summary["metrics"]["invalid_updates"] >= 1  # 3: did not arrive
     (warning,) = summary["warnings"]
     assert "beyond the horizon's reach of 5.0 m (10 s at 0.5 m/s)" in warning
     assert warning.endswith("(--rrtx-horizon S)") and f"warning: {warning}" in err
@@ -466,7 +468,8 @@ def test_simulate_rrtx_plans_to_the_bundled_goal_with_its_default_window(capsys)
     arrive. NOTES, "Open shortfalls".)"""
     code, summary, _ = run(capsys, "-q", "simulate", "--planner", "rrtx", "--seed", "1")
     metrics, warnings = summary["metrics"], summary.get("warnings", [])
-    assert code == 0 and metrics["outcome"] in ("success", "timeout")
+    assert metrics["outcome"] in ("success", "timeout")
+    assert code == (0 if metrics["outcome"] == "success" else 3)
     assert metrics["people_collisions"] == 0
     assert not any("beyond the horizon's reach" in w for w in warnings)
     no_path = [int(m[1]) for w in warnings if (m := re.match(r"(\d+) replanner updates had no", w))]
@@ -575,3 +578,37 @@ def test_every_option_has_help_and_says_its_default():
         ):
             silent.append(f"{name} (default {action.default!r})")
     assert missing == [] and silent == []
+
+
+def test_simulate_replays_a_recorded_crowd_and_refuses_what_does_not_apply(capsys):
+    data = str(Path(__file__).parent / "data" / "pedestrians")
+    code, summary, _ = run(
+        capsys, "-q", "simulate", "--replay", "zara1", "--data", data, "--episode", "3",
+        "--tracker", "pure_pursuit", "--time-limit", "2",
+    )  # fmt: skip
+    assert code == 3 and summary["outcome"] == "timeout" and summary["metrics"]["n_people"] > 0
+    refused = [
+        (["--replay", "zara1"], "--data DIR"),
+        (["--replay", "zara1", "--data", data, "--map", "willow"], "--map does not apply"),
+        (["--replay", "zara1", "--data", data, "--episode", "40"], r"0 \.\. 39"),
+        (["--replay", "mall", "--data", data], "scenes in"),
+        (["--episode", "2"], "needs --replay SCENE"),
+    ]
+    for flags, message in refused:
+        code, _, err = run(capsys, "simulate", *flags)
+        assert code == 14 and re.search(message, err), (flags, err)
+
+
+def test_simulate_people_blind_makes_people_ignore_the_chair(capsys, monkeypatch):
+    import crowdplan.sim
+
+    seen = []
+
+    def record(config, progress):
+        seen.append(config.people_see_robot)
+        raise KeyboardInterrupt  # stop before any simulation
+
+    monkeypatch.setattr(crowdplan.sim, "simulate", record)
+    for options in ([], ["--people-blind"]):
+        run(capsys, "-q", "simulate", "--scenario", "circle_crossing", *options)
+    assert seen == [True, False]

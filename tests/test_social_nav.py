@@ -552,7 +552,8 @@ def test_cli_simulate_rrtx_writes_an_animation(capsys, tmp_path: Path):
          "--animate", str(gif)]
     )  # fmt: skip
     out = json.loads(capsys.readouterr().out)
-    assert code == 0 and out["outputs"]["animation"] == str(gif)
+    assert code == 3 and out["outcome"] == "timeout"  # 2 s: not there yet
+    assert out["outputs"]["animation"] == str(gif)
     assert out["metrics"]["replans"] >= 5  # an update every 0.2 s
     with Image.open(gif) as im:
         assert im.format == "GIF" and im.n_frames == 10
@@ -564,4 +565,4 @@ def test_cli_simulate_astar_baseline_options(capsys):
          "--people-as-obstacles", "--replan-period", "0.2", "--time-limit", "2"]
     )  # fmt: skip
     out = json.loads(capsys.readouterr().out)
-    assert code == 0 and out["metrics"]["replans"] == 10  # 5 Hz for 2 s
+    assert code == 3 and out["metrics"]["replans"] == 10  # 5 Hz for 2 s, not arrived

@@ -156,6 +156,18 @@ _KEEP = (
     "planning_time_median",
     "planning_time_p95",
     "invalid_updates",
+    "chair_caused_collisions",
+    "passive_collisions",
+    "min_time_to_collision",
+    "discomfort_time",
+    "rms_jerk",
+    "path_irregularity",
+    "intrusions_intimate_by_chair",
+    "intrusions_intimate_by_people",
+    "intrusions_personal_by_chair",
+    "intrusions_personal_by_people",
+    "spl",
+    "time_stalled",
 )
 
 
@@ -239,6 +251,20 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     default=None,
                 ),
                 "personal_space_median": med("personal_space_time"),
+                "chair_caused": sum(int(r.get("chair_caused_collisions") or 0) for r in rs),
+                "passive": sum(int(r.get("passive_collisions") or 0) for r in rs),
+                "spl_mean": float(np.mean([r.get("spl") or 0.0 for r in rs])) if rs else None,
+                "ttc_min_median": med("min_time_to_collision"),
+                "discomfort_median": med("discomfort_time"),
+                "rms_jerk_median": med("rms_jerk"),
+                "irregularity_median": med("path_irregularity"),
+                "stalled_median": med("time_stalled"),
+                "intrusions_by_chair": sum(
+                    int(r.get("intrusions_intimate_by_chair") or 0) for r in rs
+                ),
+                "intrusions_by_people": sum(
+                    int(r.get("intrusions_intimate_by_people") or 0) for r in rs
+                ),
                 "time_to_goal_median": med("time_to_goal", ok),
                 "final_distance_median": med("final_distance"),
                 "planning_time_median": med("planning_time_median"),
@@ -258,7 +284,10 @@ def print_table(summary: list[dict[str, Any]], file: Any = None) -> None:
     head = (
         "| scenario | people | method | runs | success | collisions (people) | timeouts | "
         "min dist median / min [m] | personal space median [s] | time to goal median [s] | "
-        "final distance to goal median [m] | plan call median / p95 [s] |"
+        "final distance to goal median [m] | plan call median / p95 [s] | "
+        "contacts chair / passive | SPL mean | min TTC median [s] | discomfort median [s] | "
+        "RMS jerk median [m/s^3] | irregularity median [rad] | stalled median [s] | "
+        "intimate intrusions chair / people |"
     )
     rows = (
         f"| {s['scenario']} | {s['people']} | {s['method']} | {s['runs']} | {s['success']} | "
@@ -268,7 +297,12 @@ def print_table(summary: list[dict[str, Any]], file: Any = None) -> None:
         f"{_fmt(s['time_to_goal_median'], '.1f')} | "
         f"{_fmt(s['final_distance_median'])} | "
         f"{_fmt(s['planning_time_median'], '.3f')} / "
-        f"{_fmt(s.get('planning_time_p95_median'), '.3f')} |"
+        f"{_fmt(s.get('planning_time_p95_median'), '.3f')} | "
+        f"{s.get('chair_caused', '-')} / {s.get('passive', '-')} | "
+        f"{_fmt(s.get('spl_mean'))} | {_fmt(s.get('ttc_min_median'))} | "
+        f"{_fmt(s.get('discomfort_median'), '.1f')} | {_fmt(s.get('rms_jerk_median'))} | "
+        f"{_fmt(s.get('irregularity_median'))} | {_fmt(s.get('stalled_median'), '.1f')} | "
+        f"{s.get('intrusions_by_chair', '-')} / {s.get('intrusions_by_people', '-')} |"
         for s in summary
     )
     _print_markdown(head, rows, file)

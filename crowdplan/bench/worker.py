@@ -86,6 +86,18 @@ CLOSED_LOOP_PROPERTIES: tuple[tuple[str, str], ...] = (
     ("mpc solve time max REAL", "solve_time_max"),
     ("mpc solves INTEGER", "solve_count"),
     ("people INTEGER", "n_people"),
+    ("chair caused collisions INTEGER", "chair_caused_collisions"),
+    ("passive collisions INTEGER", "passive_collisions"),
+    ("min time to collision REAL", "min_time_to_collision"),
+    ("discomfort time REAL", "discomfort_time"),
+    ("rms jerk REAL", "rms_jerk"),
+    ("path irregularity REAL", "path_irregularity"),
+    ("intimate intrusions by chair INTEGER", "intrusions_intimate_by_chair"),
+    ("intimate intrusions by people INTEGER", "intrusions_intimate_by_people"),
+    ("personal intrusions by chair INTEGER", "intrusions_personal_by_chair"),
+    ("personal intrusions by people INTEGER", "intrusions_personal_by_people"),
+    ("spl REAL", "spl"),
+    ("time stalled REAL", "time_stalled"),
 )
 _PROGRESS_PERIOD = 1.0  # simulated seconds between progress samples
 

@@ -18,6 +18,7 @@ __all__ = [
     "DEFAULT_MAP",
     "DEFAULT_ROBOT_RADIUS",
     "EXIT_CODES",
+    "NOT_ARRIVED",
     "add_command",
     "asdict",
     "check_figure_path",
@@ -38,10 +39,14 @@ DEFAULT_MAP = "station"
 DEFAULT_ROBOT_RADIUS = ONE_SHOT_PLANNING_RADIUS  # m, the chair's body plus 5 cm
 
 
+#: ``crowdplan simulate``'s exit code for a run that did not reach the goal.
+NOT_ARRIVED = 3
+
 EXIT_CODES = """\
 exit codes:
   0    success
   2    command-line usage error
+  3    simulate: the run did not arrive (collision or timeout; its JSON is printed)
   10   map file or bundled map name not found
   11   map YAML field missing, mistyped or out of range
   12   map image missing or not an image

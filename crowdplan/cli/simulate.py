@@ -8,7 +8,15 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from crowdplan.cli.common import DEFAULT_MAP, add_command, emit, map_files, names_help, pose_arg
+from crowdplan.cli.common import (
+    DEFAULT_MAP,
+    NOT_ARRIVED,
+    add_command,
+    emit,
+    map_files,
+    names_help,
+    pose_arg,
+)
 from crowdplan.core import InvalidArgument, OutputError
 from crowdplan.core.plugins import CROWD_SIMULATORS, PLANNERS, REPLANNERS, SCENARIOS, TRACKERS
 
@@ -86,14 +94,8 @@ def run_simulate(args: argparse.Namespace) -> int:
         from crowdplan.tracking import WheelchairMPC, WheelchairParams
 
         tracker = functools.partial(WheelchairMPC, WheelchairParams(fallback_robot_radius=None))
-    config = SimConfig(
-        map=None if args.map == "none" else args.map,
-        scenario=None if args.scenario == "none" else args.scenario,
-        n_people=args.people,
+    common: dict[str, Any] = dict(
         seed=args.seed,
-        crowd_simulator=args.crowd_simulator,
-        start=tuple(pose_arg(args.start, "--start")) if args.start else None,
-        goal=tuple(pose_arg(args.goal, "--goal")) if args.goal else None,
         planner=args.planner,
         planner_options=options,
         navigator=NavigatorConfig(**nav_options),
@@ -101,6 +103,23 @@ def run_simulate(args: argparse.Namespace) -> int:
         time_limit=args.time_limit,
         record_scans=bool(args.animate or args.out),
     )
+    if args.replay is not None:
+        config = _replay_config(args, common)
+    else:
+        for flag, given in (("--data", args.data), ("--episode", args.episode),
+                            ("--episodes", args.episodes)):  # fmt: skip
+            if given is not None:
+                raise InvalidArgument(f"{flag} chooses a replay episode: it needs --replay SCENE")
+        config = SimConfig(
+            map=None if args.map == "none" else args.map,
+            scenario=None if args.scenario == "none" else args.scenario,
+            n_people=args.people,
+            crowd_simulator=args.crowd_simulator,
+            people_see_robot=False if args.people_blind else True,
+            start=tuple(pose_arg(args.start, "--start")) if args.start else None,
+            goal=tuple(pose_arg(args.goal, "--goal")) if args.goal else None,
+            **common,
+        )
     result = simulate(config, progress=not args.quiet)
     summary: dict[str, Any] = {"status": "ok", "outcome": result.outcome, "metrics": result.metrics}
     if result.replan_errors:  # the run is valid, but the user should know why it stood
@@ -119,7 +138,33 @@ def run_simulate(args: argparse.Namespace) -> int:
     if args.animate:
         summary.setdefault("outputs", {})["animation"] = str(animate_run(result, args.animate))
     emit(summary)
-    return 0
+    return 0 if result.outcome == "success" else NOT_ARRIVED
+
+
+def _replay_config(args: argparse.Namespace, common: dict[str, Any]) -> Any:
+    """The run of ``--replay SCENE --data DIR --episode N``; the episode sets the world."""
+    from crowdplan.sim.replay import replay_config
+
+    if args.data is None:
+        raise InvalidArgument(
+            "--replay needs --data DIR, the folder of the ETH/UCY scenes (DIR/SCENE/test/*.txt), "
+            "e.g. tests/data/pedestrians"
+        )
+    world_flags = (
+        ("--map", args.map != DEFAULT_MAP),
+        ("--scenario", args.scenario != "random_destinations"),
+        ("--people", args.people != 10),
+        ("--crowd-simulator", args.crowd_simulator != "orca"),
+        ("--start", args.start is not None),
+        ("--goal", args.goal is not None),
+    )
+    for flag, given in world_flags:
+        if given:
+            raise InvalidArgument(
+                f"{flag} does not apply to --replay: the episode sets the map, the people, "
+                "the start and the goal"
+            )
+    return replay_config(args.data, args.replay, args.episode or 0, args.episodes, **common)
 
 
 def add_parser(sub: Any) -> None:
@@ -143,6 +188,35 @@ def add_parser(sub: Any) -> None:
         help=names_help("crowd scenario: %(names)s, or none (default %(default)s)", SCENARIOS),
     )
     p.add_argument("--people", type=int, default=10, help="people in the crowd (default 10)")
+    p.add_argument(
+        "--people-blind",
+        action="store_true",
+        help="people do not see the chair and never make room for it (CrowdNav's invisible "
+        "setting; default: they see it)",
+    )
+    p.add_argument(
+        "--replay",
+        metavar="SCENE",
+        help="replay a recorded ETH/UCY crowd instead of a scenario: eth, hotel, univ, zara1 "
+        "or zara2 (people who ignore the chair, in an open room around the tracks)",
+    )
+    p.add_argument(
+        "--data",
+        metavar="DIR",
+        help="with --replay: the folder of the scenes, DIR/SCENE/test/*.txt (e.g. "
+        "tests/data/pedestrians)",
+    )
+    p.add_argument(
+        "--episode",
+        type=int,
+        metavar="N",
+        help="with --replay: the scene's episode (default 0; 40 or more a scene)",
+    )
+    p.add_argument(
+        "--episodes",
+        metavar="FILE.json",
+        help="with --replay: an episode file instead of the bundled episodes",
+    )
     p.add_argument(
         "--crowd-simulator",
         default="orca",

@@ -23,8 +23,12 @@ first collision's time, ``min_distance_to_people`` (boundary) and
 control instants, ``peak_speed``, ``peak_p_speed`` and ``peak_p_delta`` (point
 P's velocity and its per-axis jump, what the MPC's comfort constraint bounds),
 speed, acceleration and half-plane violations, the tracker's solve times, and
-``replans`` and ``status_counts``.  Each key's exact formula:
-``docs/design/metrics.md``.
+``replans`` and ``status_counts``; with :mod:`crowdplan.sim.contacts`, each contact
+with its cause (the chair moving or at rest) and closing speeds, the minimum
+time to collision, ``discomfort_time``, intrusions into Hall's intimate and
+personal zones by who closed in, ``path_irregularity``, ``time_stalled`` and
+``spl``.  People's NaN rows (a replay's absent people) are skipped.  Each key's
+exact formula: ``docs/design/metrics.md``.
 """
 
 from __future__ import annotations
@@ -39,9 +43,16 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
-from crowdplan.costmaps.proxemics import HALL_PERSONAL
+from crowdplan.costmaps.proxemics import HALL_INTIMATE, HALL_PERSONAL
 from crowdplan.maps.collision import FootprintChecker
 from crowdplan.maps.grid import OccupancyGrid
+from crowdplan.sim.contacts import (
+    MOVING_SPEED,
+    contact_events,
+    intrusions,
+    min_time_to_collision,
+    path_irregularity,
+)
 
 __all__ = [
     "MetricLimits",
@@ -65,6 +76,7 @@ class MetricLimits:
     epsilon: float = 0.5
     tol: float = 1e-3
     personal_space: float = HALL_PERSONAL
+    intimate_space: float = HALL_INTIMATE
 
 
 def disc_wall_distance(grid: OccupancyGrid, xy: ArrayLike, reach: float) -> NDArray[np.float64]:
@@ -194,6 +206,12 @@ def point_p_velocities(
     return np.column_stack([v * c - epsilon * w * s, v * s + epsilon * w * c])
 
 
+def _nanmin(values: NDArray) -> float | None:
+    """Smallest finite value (NaN rows are people not in the scene), None if there is none."""
+    finite = values[np.isfinite(values)]
+    return float(finite.min()) if finite.size else None
+
+
 def _rising_edges(flags: NDArray[np.bool_]) -> int:
     """Number of False -> True transitions along axis 0 (True at step 0 counts)."""
     if flags.size == 0:
@@ -251,6 +269,7 @@ def compute_metrics(
     planned_length: float | None,
     footprint: ArrayLike | None = None,
     limits: MetricLimits | None = None,
+    shortest_length: float | None = None,
 ) -> dict[str, Any]:
     """All metrics of a run (module docstring, docs/design/metrics.md) as a JSON-ready dict.
 
@@ -267,6 +286,9 @@ def compute_metrics(
     statuses, solve_times, half_planes : sequence
         Per control step: tracker status, solve time (s, NaN if none) and
         ``(normals (M, 2), offsets (M,))`` or None.
+    shortest_length : float or None
+        Length of the shortest collision-free path from start to goal on the world
+        without people, m, for ``spl`` (None: ``spl`` is None).
     """
     lim = limits or MetricLimits()
     t = np.asarray(t, dtype=np.float64)
@@ -300,7 +322,7 @@ def compute_metrics(
         "wall_collision_time": float(walls.sum() * dt),
         "people_collisions": _rising_edges(contact) if any_person else 0,
         "first_collision_time": float(min(first_hits)) if first_hits else None,
-        "min_distance_to_people": float(d.min()) if any_person else None,
+        "min_distance_to_people": _nanmin(d) if any_person else None,
         "min_wall_clearance": clearance,
         "personal_space_time": float(
             ((centre_to_fp < lim.personal_space).any(axis=1)).sum() * dt if any_person else 0.0
@@ -309,6 +331,14 @@ def compute_metrics(
         if any_person and len(d)
         else 0.0,
     }
+    out.update(_people_metrics(t, states, q, radii, robot_radius, contact, d, centre_to_fp, lim))
+    out["path_irregularity"] = path_irregularity(states, np.asarray(goal, dtype=np.float64))
+    out["time_stalled"] = float((np.abs(states[:, 3]) <= MOVING_SPEED).sum() * dt)
+    out["spl"] = (
+        float(out["success"]) * shortest_length / max(out["path_length"], shortest_length)
+        if shortest_length
+        else None
+    )
     out.update(_control_metrics(control_t, control_states, executed, lim))
     out.update(_constraint_metrics(control_states, executed, half_planes, lim))
     solve = _stats(np.asarray(solve_times, dtype=np.float64))
@@ -317,6 +347,37 @@ def compute_metrics(
     out["replans"] = int(replans)
     names, counts = np.unique(np.asarray(list(statuses), dtype=str), return_counts=True)
     out["status_counts"] = {str(n): int(c) for n, c in zip(names, counts)}
+    return out
+
+
+def _people_metrics(
+    t: NDArray,
+    states: NDArray,
+    q: NDArray,
+    radii: NDArray,
+    robot_radius: float,
+    contact: NDArray[np.bool_],
+    d: NDArray,
+    centre_to_fp: NDArray,
+    lim: MetricLimits,
+) -> dict[str, Any]:
+    """Contacts with their cause, time to collision, discomfort time and intrusions
+    (:mod:`crowdplan.sim.contacts`)."""
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    events = contact_events(t, states, q, contact) if q.shape[1] else []
+    out: dict[str, Any] = {
+        "collisions": events,
+        "chair_caused_collisions": sum(e["at_fault"] == "chair" for e in events),
+        "passive_collisions": sum(e["at_fault"] == "person" for e in events),
+        "min_time_to_collision": min_time_to_collision(t, states, q, radii, robot_radius),
+        "discomfort_time": float((d < DISCOMFORT_DISTANCE).any(axis=1).sum() * dt)
+        if q.shape[1]
+        else 0.0,
+    }
+    for zone, radius in (("intimate", lim.intimate_space), ("personal", lim.personal_space)):
+        counts = intrusions(t, states, q, centre_to_fp, radius) if q.shape[1] else {}
+        for who in ("by_chair", "by_people"):
+            out[f"intrusions_{zone}_{who}"] = int(counts.get(who, 0))
     return out
 
 

@@ -76,6 +76,9 @@ def _summary(result: SimResult) -> dict[str, Any]:
     return {
         "map": cfg.map if isinstance(cfg.map, str) or cfg.map is None else cfg.map.name,
         "scenario": cfg.scenario,
+        "replay": None
+        if cfg.replay is None
+        else {"recording": cfg.replay.recording.name, "t0": cfg.replay.t0},
         "n_people": int(result.metrics.get("n_people", 0)),
         "seed": cfg.seed,
         "planner": cfg.planner,
@@ -286,8 +289,9 @@ class _Artists:
         self.prediction.set_data(pred[:, 0], pred[:, 1])
         p = np.array([x + 0.5 * np.cos(th), y + 0.5 * np.sin(th)])
         self.planes.set_segments(_half_plane_segments(frame.get("half_planes"), p))
+        here = ~np.isnan(res.people[i, :, 0])  # a replay's absent people are NaN rows
         self.people.set_paths(
-            [Circle(tuple(q), rr) for q, rr in zip(res.people[i], res.people_radii)]
+            [Circle(tuple(q), rr) for q, rr in zip(res.people[i][here], res.people_radii[here])]
         )
         self.obstacles.set_paths(
             [Polygon(o, closed=True) for o in frame["obstacles"] if len(o) >= 3]

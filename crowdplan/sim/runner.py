@@ -48,6 +48,7 @@ from crowdplan.core import InvalidArgument
 from crowdplan.core.fields import integer, positive, validate
 from crowdplan.core.plugins import TRACKERS
 from crowdplan.costmaps.density import CameraLayout
+from crowdplan.humans.replay import Replay
 from crowdplan.humans.simulation import RobotState
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.navigation import Navigator, NavigatorConfig
@@ -158,6 +159,11 @@ class SimConfig:
         Keep every step's scan points, obstacles and MPC diagnostics (for the animation).
     limits : MetricLimits
         Speed, acceleration and personal-space limits of the metrics.
+    replay : Replay or None
+        A recorded crowd replayed instead of a scenario (:mod:`crowdplan.humans.replay`):
+        needs ``scenario=None`` and ``people_see_robot`` False or None (recorded people
+        cannot see the chair); :func:`crowdplan.sim.replay.replay_config` builds the
+        config of an episode.
     """
 
     map: str | OccupancyGrid | None = "station"
@@ -187,6 +193,7 @@ class SimConfig:
     stop_on_collision: bool = True
     record_scans: bool = True
     limits: MetricLimits = field(default_factory=MetricLimits)
+    replay: Replay | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.tracker, str) and self.tracker not in TRACKERS:
@@ -208,6 +215,21 @@ class SimConfig:
                 f"SimConfig.geometry must be a RobotGeometry, got {type(self.geometry).__name__}"
             )
         object.__setattr__(self, "boxes", tuple(tuple(b) for b in self.boxes))
+        if self.replay is not None:
+            if not isinstance(self.replay, Replay):
+                raise InvalidArgument(
+                    f"SimConfig.replay must be a Replay, got {type(self.replay).__name__}"
+                )
+            if self.scenario is not None:
+                raise InvalidArgument(
+                    f"SimConfig.replay brings its own people: set scenario=None, "
+                    f"got {self.scenario!r}"
+                )
+            if self.people_see_robot:
+                raise InvalidArgument(
+                    "SimConfig.replay: recorded people cannot see the chair: "
+                    "set people_see_robot=False"
+                )
         if self.cameras is None:
             object.__setattr__(self, "cameras", self.navigator.crowd_weight > 0)
 
@@ -384,7 +406,10 @@ def simulate(config: SimConfig, progress: bool = True) -> SimResult:
     base, map_name = _load_grid(cfg.map)
     people_scenario, base, start, goal = _crowd_and_endpoints(cfg, base, map_name)
     world = add_boxes(base, cfg.boxes)
-    crowd = CrowdWorld(people_scenario, cfg.crowd_simulator, cfg.seed, cfg.people_see_robot)
+    replay = cfg.replay.crowd() if cfg.replay is not None else None
+    crowd = CrowdWorld(
+        people_scenario, cfg.crowd_simulator, cfg.seed, cfg.people_see_robot, replay=replay
+    )
     cameras: CameraLayout | None = tile_cameras(base, cfg.camera_size) if cfg.cameras else None
     nav = Navigator(
         base,
@@ -403,7 +428,7 @@ def simulate(config: SimConfig, progress: bool = True) -> SimResult:
     log = _Log()
     log.t.append(0.0)
     log.states.append(chair.state.copy())
-    log.people.append(crowd.people.positions.copy())
+    log.people.append(crowd.positions.copy())
     outcome = _run(cfg, world, crowd, cameras, nav, chair, scanners, goal, log, progress)
     return _result(cfg, outcome, world, base, start, goal, crowd, nav, log)
 
@@ -609,6 +634,21 @@ def _collides(
     return int(np.argmax(hit)) if hit.any() else -1
 
 
+def _shortest_length(
+    world: OccupancyGrid, start: NDArray, goal: NDArray, radius: float
+) -> float | None:
+    """The shortest path's length for the chair's body on the world without people (A*
+    with shortcuts), m; None when there is none (for the metrics' ``spl``)."""
+    from crowdplan.core import PlanningError
+    from crowdplan.planners.base import Problem, make_planner
+
+    problem = Problem(world, tuple(start[:2]), tuple(goal[:2]), robot_radius=radius)
+    try:
+        return make_planner("astar", shortcut=True).plan(problem).length
+    except PlanningError:
+        return None
+
+
 def _at(chair: Wheelchair, goal: NDArray, tol: float) -> bool:
     return bool(np.hypot(*(chair.state[:2] - goal[:2])) <= tol)
 
@@ -657,6 +697,7 @@ def _result(
         planned_length=_length(log.paths[0][1]) if log.paths else None,
         footprint=cfg.geometry.footprint,
         limits=cfg.limits,
+        shortest_length=_shortest_length(world, start, goal, cfg.geometry.body_radius),
     )
     metrics["n_people"] = crowd.n
     plan_t = np.asarray(log.planning_times, dtype=np.float64)

@@ -44,6 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from crowdplan.core import InvalidArgument
 from crowdplan.costmaps.density import Camera, CameraLayout
+from crowdplan.humans.replay import ReplayCrowd
 from crowdplan.humans.scenarios import (
     Scenario,
     make_scenario,
@@ -283,16 +284,22 @@ def _keep(scenario: Scenario, rows: NDArray[np.bool_], grid: OccupancyGrid | Non
 class CrowdWorld:
     """People moving in the world, stepped at a fixed crowd period.
 
+    A simulated crowd keeps its people; a replayed one (``replay``) has a roster whose
+    members enter and leave: :attr:`positions` (N, 2) keeps a row per roster member,
+    NaN while that person is not in the scene, and :attr:`people` holds those present.
+
     Parameters
     ----------
     scenario : Scenario or None
-        The crowd; None for an empty world.
+        The crowd; None for an empty world (or a replay).
     simulator : str
         Crowd backend name (``"orca"`` or ``"social_force"``).
     seed : int
         Seed of the simulator's generator.
     robot_visible : bool or None
         Whether people see the robot (None: the scenario's setting).
+    replay : ReplayCrowd or None
+        A recorded crowd to replay instead of a scenario (people who ignore the robot).
     """
 
     def __init__(
@@ -301,27 +308,42 @@ class CrowdWorld:
         simulator: str = "orca",
         seed: int = 0,
         robot_visible: bool | None = None,
+        replay: ReplayCrowd | None = None,
     ) -> None:
+        if replay is not None and scenario is not None:
+            raise InvalidArgument("a replayed crowd brings its own people: give no scenario")
         self.scenario = scenario
         self._sim: CrowdSimulator | None = None
+        self._replay = replay
+        if replay is not None:
+            self.people = replay.people
+            self.positions = replay.positions.copy()
+            self.radii = replay.radii.copy()
+            return
         if scenario is not None and scenario.n:
             self._sim = make_simulator(simulator, robot_visible=robot_visible)
             self.people = self._sim.reset(scenario, seed)
         else:
             self.people = Pedestrians.empty()
+        self.positions = self.people.positions.copy()
         self.radii = self.people.radii.copy()
 
     @property
     def n(self) -> int:
-        """Number of people."""
-        return len(self.people)
+        """Number of people (of the roster, for a replay)."""
+        return int(self.positions.shape[0])
 
     def step(self, dt: float, robot: RobotState) -> tuple[NDArray, NDArray]:
         """Advance the crowd by ``dt``; return positions before and after (N, 2) each."""
-        before = self.people.positions.copy()
-        if self._sim is not None:
+        before = self.positions.copy()
+        if self._replay is not None:
+            self._replay.step(dt)
+            self.people = self._replay.people
+            self.positions = self._replay.positions.copy()
+        elif self._sim is not None:
             self.people = self._sim.step(dt, robot)
-        return before, self.people.positions.copy()
+            self.positions = self.people.positions.copy()
+        return before, self.positions.copy()
 
 
 def random_start_goal(
