@@ -74,8 +74,12 @@ from typing import Any
 from tqdm import tqdm
 
 from crowdplan.bench.social_nav import (
+    CROWDNAV_SCENARIOS,
     METHODS,
     PEOPLE,
+    PEOPLE_PLANES,
+    REPLAY_DATA,
+    REPLAY_SCENARIOS,
     RRTX_OPTIONS,
     SCENARIOS,
     common_rows,
@@ -154,7 +158,32 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=50, help="seeds per cell (0 .. N-1)")
     ap.add_argument("--first-seed", type=int, default=0)
-    ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=SCENARIOS)
+    ap.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=list(SCENARIOS),
+        choices=SCENARIOS + CROWDNAV_SCENARIOS + REPLAY_SCENARIOS,
+        help="cells' scenarios (default the campaign's three; crowdnav_circle and "
+        "crowdnav_square: CrowdNav's protocol, people blind to the chair; replay_SCENE: "
+        "the ETH/UCY scene's recorded crowd, seed = episode, people ignored; empty_SCENE: "
+        "the same trips with nobody)",
+    )
+    ap.add_argument(
+        "--data",
+        type=Path,
+        default=REPLAY_DATA,
+        help="folder of the ETH/UCY scenes for replay_* and empty_* (default "
+        "tests/data/pedestrians, the test splits)",
+    )
+    ap.add_argument(
+        "--trackers",
+        nargs="+",
+        default=["mpc"],
+        choices=("mpc", "people"),
+        help="mpc: the wheelchair MPC as the source has it (default); people: also with "
+        "the people's predicted planes (WheelchairParams.people_planes), as the methods "
+        "'METHOD (people planes)' beside the same runs",
+    )
     ap.add_argument("--people", nargs="+", type=int, default=list(PEOPLE))
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (1: in this process)")
@@ -229,7 +258,16 @@ def main(argv: list[str] | None = None) -> int:
         )
     done = {run_key(r) for r in rows}
     seeds = range(args.first_seed, args.first_seed + args.seeds)
-    cells = [(sc, n, m) for sc in args.scenarios for n in args.people for m in args.methods]
+    variants = [m + (PEOPLE_PLANES if t == "people" else "") for m in args.methods
+                for t in args.trackers]  # fmt: skip
+    if not args.data.is_dir() and any(sc in REPLAY_SCENARIOS for sc in args.scenarios):
+        raise SystemExit(f"--data {args.data}: no such folder (the ETH/UCY scenes)")
+    cells = [
+        (sc, n, m)
+        for sc in args.scenarios
+        for n in ([0] if sc in REPLAY_SCENARIOS else args.people)  # a replay brings its people
+        for m in variants
+    ]
     if args.order == "seed":
         todo = [(sc, n, s, m) for s in seeds for sc, n, m in cells]
     else:
@@ -254,14 +292,23 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.jobs <= 1:
             for key in todo:
-                rows.append(run_one(key, args.time_limit, args.rrtstar_iterations, tracker_params))
+                rows.append(
+                    run_one(
+                        key, args.time_limit, args.rrtstar_iterations, tracker_params, args.data
+                    )
+                )
                 save()
                 bar.update()
         else:
             with ProcessPoolExecutor(args.jobs) as pool:
                 futures = [
                     pool.submit(
-                        run_one, k, args.time_limit, args.rrtstar_iterations, tracker_params
+                        run_one,
+                        k,
+                        args.time_limit,
+                        args.rrtstar_iterations,
+                        tracker_params,
+                        args.data,
                     )
                     for k in todo
                 ]

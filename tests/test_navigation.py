@@ -102,7 +102,7 @@ def test_a_tracker_with_set_people_gets_the_grown_discs_every_step():
     handed: list = []
 
     class PeopleAware(RecordingTracker):
-        def set_people(self, discs, speeds=None) -> None:
+        def set_people(self, discs, speeds=None, velocities=None) -> None:
             handed.append(None if discs is None else (np.array(discs), np.array(speeds)))
 
     tracker = PeopleAware()

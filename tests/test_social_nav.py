@@ -272,6 +272,35 @@ def test_campaign_run_config_defaults_overrides_and_bad_names():
         social_nav.run_config("crossing", 5, 0, "dwa")
 
 
+def test_crowdnav_and_replay_cells_and_the_people_planes_variant(monkeypatch):
+    cfg = social_nav.run_config("crowdnav_circle", 5, 2, "astar_people")
+    assert (cfg.scenario, cfg.people_see_robot, cfg.start[:2], cfg.goal) == (
+        "circle_crossing", False, (0.0, -4.0), (0.0, 4.0)
+    )  # fmt: skip
+    assert social_nav.run_config("crowdnav_square", 10, 0, "rrtx").scenario == "square_crossing"
+    assert social_nav.run_config("crossing", 5, 0, "rrtx").people_see_robot is True
+    # A replay cell: the seed is the scene's episode, its people ignore the chair.
+    replay = social_nav.run_config("replay_zara1", 0, 3, "rrtx")
+    empty = social_nav.run_config("empty_zara1", 0, 3, "rrtx")
+    assert replay.replay is not None and replay.people_see_robot is False
+    assert empty.replay is None and empty.scenario is None
+    assert replay.start == empty.start and replay.goal == empty.goal
+    with pytest.raises(InvalidArgument, match=r"episodes 0 \.\. 39"):
+        social_nav.run_config("replay_zara1", 0, 40, "rrtx")
+    # "METHOD (people planes)" runs the same method with the people-aware tracker.
+    seen = []
+
+    def record(config, progress):
+        t = config.tracker
+        seen.append(t if isinstance(t, str) else t().params.people_planes)
+        raise RuntimeError("stop before the run")
+
+    monkeypatch.setattr(social_nav, "simulate", record)
+    rows = [social_nav.run_one(("crowdnav_circle", 5, 0, m), 10.0, 100)
+            for m in ("astar_people", "astar_people" + social_nav.PEOPLE_PLANES)]  # fmt: skip
+    assert seen == ["mpc", True] and all(r["outcome"] == "error" for r in rows)
+
+
 def test_campaign_script_refuses_to_resume_with_other_tracker_parameters(tmp_path: Path):
     path = Path(__file__).parents[1] / "benchmarks" / "social_nav.py"
     spec = importlib.util.spec_from_file_location("social_nav_script", path)

@@ -47,7 +47,7 @@ def test_command_is_frozen_and_info_not_compared():
 def test_statuses_are_the_documented_ones():
     assert set(STATUSES) == {
         "tracking", "tracking_relaxed", "aligning", "recovering", "final_heading", "done",
-        "braking_infeasible", "braking_solver_failed", "idle",
+        "braking_infeasible", "braking_solver_failed", "emergency", "braking_emergency", "idle",
     }  # fmt: skip
 
 

@@ -16,9 +16,11 @@ Examples
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from functools import partial
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,8 +32,13 @@ from crowdplan.sim import SimConfig, simulate
 from crowdplan.tracking import WheelchairMPC, WheelchairParams
 
 __all__ = [
+    "CROWDNAV_ROOM",
+    "CROWDNAV_SCENARIOS",
     "METHODS",
     "PEOPLE",
+    "PEOPLE_PLANES",
+    "REPLAY_DATA",
+    "REPLAY_SCENARIOS",
     "RRTX_OPTIONS",
     "SCENARIOS",
     "common_rows",
@@ -47,6 +54,18 @@ __all__ = [
 ]
 
 SCENARIOS = ("crossing", "head_on", "circle")
+#: CrowdNav's protocol (Chen et al. 2019): an open room, the chair from (0, -4) to (0, 4),
+#: people on a 4 m circle walking to the opposite point, or crossing a 10 m square.
+CROWDNAV_SCENARIOS = ("crowdnav_circle", "crowdnav_square")
+#: Recorded crowds: ``replay_SCENE`` replays episode ``seed`` of an ETH/UCY scene (people
+#: who ignore the chair); ``empty_SCENE`` is the same trip with nobody, for the time ratio.
+REPLAY_SCENARIOS = tuple(f"{kind}_{scene}" for kind in ("replay", "empty")
+                         for scene in ("eth", "hotel", "univ", "zara1", "zara2"))  # fmt: skip
+#: Where the replayed scenes are read (the test splits; ``../shared/data/pedestrians``
+#: holds the same bytes).
+REPLAY_DATA = Path(__file__).resolve().parents[2] / "tests" / "data" / "pedestrians"
+#: The open room of the CrowdNav scenarios (width, height, resolution): walls beyond reach.
+CROWDNAV_ROOM = (16.0, 16.0, 0.05)
 PEOPLE = (5, 10, 20)
 METHODS = ("rrtx", "astar_people", "rrtstar_static")
 #: The crossing and circle scenarios' room: width, height (m), resolution (m per cell).
@@ -59,6 +78,8 @@ RRTX_OPTIONS: dict[str, Any] = {
     "max_nodes": 2000,
     "time_horizon": 40.0,
 }
+#: Suffix of a method run with the people-aware tracker (``WheelchairParams.people_planes``).
+PEOPLE_PLANES = " (people planes)"
 _SCENARIO_NAMES = {"crossing": "perpendicular_crossing", "circle": "circle_crossing"}
 
 
@@ -88,6 +109,8 @@ def run_config(
     rrtx_planner: str = "rrtx",
     record_scans: bool = False,
     tracker_params: dict[str, Any] | None = None,
+    people_see_robot: bool | None = None,
+    replay_data: str | Path | None = None,
 ) -> SimConfig:
     """The :class:`SimConfig` of one run (the run is a function of it).
 
@@ -96,14 +119,30 @@ def run_config(
     ``robot_x``, RRTX options) and logs RRTX through its own registered name.
     ``tracker_params``: :class:`~crowdplan.tracking.WheelchairParams` fields for
     every method's MPC (None: the defaults), e.g. ``{"fallback_robot_radius": 0.1}``.
+    ``people_see_robot``: None gives the campaign's setting (people see the chair in
+    this campaign's scenarios, not in CrowdNav's, whose people are blind to it).
+    ``replay_data``: the folder of the ETH/UCY scenes for ``replay_*`` and ``empty_*``
+    (default :data:`REPLAY_DATA`); ``seed`` is then the scene's episode.
 
     Raises
     ------
     InvalidArgument
         An unknown scenario or method.
     """
+    see = True
     if scenario == "head_on":
         where: dict[str, Any] = {"map": None, "scenario": "corridor_head_on"}
+    elif scenario in CROWDNAV_SCENARIOS:
+        where = {
+            "map": room(*CROWDNAV_ROOM),
+            "scenario": scenario.removeprefix("crowdnav_") + "_crossing",
+            "start": (0.0, -4.0, math.pi / 2),
+            "goal": (0.0, 4.0),
+        }
+        see = False
+    elif scenario in REPLAY_SCENARIOS:
+        where = _replay_world(scenario, seed, replay_data)
+        see = False
     elif scenario in _SCENARIO_NAMES:
         where = {
             "map": room(*room_size),
@@ -112,7 +151,8 @@ def run_config(
             "goal": (robot_x, 0.0),
         }
     else:
-        raise InvalidArgument(f"unknown scenario {scenario!r}; scenarios: {', '.join(SCENARIOS)}")
+        names = ", ".join(SCENARIOS + CROWDNAV_SCENARIOS + REPLAY_SCENARIOS)
+        raise InvalidArgument(f"unknown scenario {scenario!r}; scenarios: {names}")
     if method == "rrtx":
         options = dict(RRTX_OPTIONS if rrtx_options is None else rrtx_options)
         planner, nav = rrtx_planner, NavigatorConfig()
@@ -131,11 +171,32 @@ def run_config(
         planner_options=options,
         navigator=nav,
         tracker="mpc" if tracker_params is None else partial(_mpc, dict(tracker_params)),
-        people_see_robot=True,
+        people_see_robot=see if people_see_robot is None else people_see_robot,
         time_limit=time_limit,
         record_scans=record_scans,
         **where,
     )
+
+
+def _replay_world(scenario: str, episode: int, data: str | Path | None) -> dict[str, Any]:
+    """The map, crowd and trip of a ``replay_SCENE`` or ``empty_SCENE`` run."""
+    from crowdplan.humans.replay import Recording, Replay, room_around
+    from crowdplan.sim.replay import scene_episodes
+
+    kind, scene = scenario.split("_", 1)
+    every = scene_episodes(REPLAY_DATA if data is None else data, scene)
+    if not 0 <= episode < len(every):
+        raise InvalidArgument(f"{scene} has episodes 0 .. {len(every) - 1}, not {episode}")
+    item = every[episode]
+    sets = item.episodes
+    recording = Recording.from_file(item.recording, sets.seconds_per_frame)
+    return {
+        "map": room_around(recording, sets.margin, sets.resolution),
+        "scenario": None,
+        "replay": Replay(recording, item.episode.t0) if kind == "replay" else None,
+        "start": item.episode.start,
+        "goal": item.episode.goal,
+    }
 
 
 def _mpc(params: dict[str, Any]) -> WheelchairMPC:
@@ -176,6 +237,7 @@ def run_one(
     time_limit: float,
     iterations: int,
     tracker_params: dict[str, Any] | None = None,
+    replay_data: str | Path | None = None,
 ) -> dict[str, Any]:
     """One closed-loop run; errors are recorded (outcome ``error``), not raised.
 
@@ -185,15 +247,21 @@ def run_one(
     scenario, n, seed, method = key
     tic = time.perf_counter()
     row: dict[str, Any] = {"scenario": scenario, "people": n, "seed": seed, "method": method}
+    base = method.removesuffix(PEOPLE_PLANES)
+    if base != method:  # the same method with the people-aware tracker
+        tracker_params = {**(tracker_params or {}), "people_planes": True}
     try:
-        cfg = run_config(scenario, n, seed, method, time_limit, iterations,
-                         tracker_params=tracker_params)  # fmt: skip
+        cfg = run_config(scenario, n, seed, base, time_limit, iterations,
+                         tracker_params=tracker_params, replay_data=replay_data)  # fmt: skip
         result = simulate(cfg, False)
         row.update({k: result.metrics.get(k) for k in _KEEP})
         row["final_distance"] = float(np.hypot(*(result.states[-1, :2] - result.goal[:2])))
         status = np.asarray(result.control["status"])
         row["braking_fraction"] = float(np.char.startswith(status.astype(str), "braking").mean())
         row["relaxed_fraction"] = float((status == "tracking_relaxed").mean())
+        solve = np.asarray(result.control["solve_time"], dtype=np.float64)
+        # Every step's solve time, us: the campaign's quantiles pool them over its runs.
+        row["solve_times_us"] = np.round(solve[np.isfinite(solve)] * 1e6).astype(int).tolist()
     except Exception as exc:  # a planning error of the first plan, or a bug: keep going
         row.update(outcome="error", success=False, error=f"{type(exc).__name__}: {exc}")
     row["wall_s"] = time.perf_counter() - tic
@@ -210,9 +278,11 @@ def _cell_of(row: dict[str, Any]) -> tuple[str, int, str]:
     return row["scenario"], int(row["people"]), row["method"]
 
 
-def _cell_order(cell: tuple[str, int, str]) -> tuple[int, int, int]:
+def _cell_order(cell: tuple[str, int, str]) -> tuple[int, int, int, str]:
     """Cells (scenario, people, method) in the campaign's order."""
-    return SCENARIOS.index(cell[0]), cell[1], METHODS.index(cell[2])
+    method = cell[2].split(" ")[0]  # "astar_people (people planes)": a tracker variant
+    every = SCENARIOS + CROWDNAV_SCENARIOS + REPLAY_SCENARIOS
+    return every.index(cell[0]), cell[1], METHODS.index(method), cell[2]
 
 
 def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -259,6 +329,7 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "rms_jerk_median": med("rms_jerk"),
                 "irregularity_median": med("path_irregularity"),
                 "stalled_median": med("time_stalled"),
+                **_pooled_solve_times(rs),
                 "intrusions_by_chair": sum(
                     int(r.get("intrusions_intimate_by_chair") or 0) for r in rs
                 ),
@@ -275,6 +346,15 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+def _pooled_solve_times(rows: list[dict[str, Any]]) -> dict[str, float | None]:
+    """Median and 99th percentile of every tracker step's solve time of ``rows``, ms."""
+    times = [t for r in rows for t in r.get("solve_times_us", ())]
+    if not times:
+        return {"solve_median_ms": None, "solve_p99_ms": None}
+    a = np.asarray(times, dtype=np.float64) / 1e3
+    return {"solve_median_ms": float(np.median(a)), "solve_p99_ms": float(np.percentile(a, 99))}
+
+
 def _fmt(v: Any, spec: str = ".2f") -> str:
     return "-" if v is None else format(v, spec)
 
@@ -287,7 +367,7 @@ def print_table(summary: list[dict[str, Any]], file: Any = None) -> None:
         "final distance to goal median [m] | plan call median / p95 [s] | "
         "contacts chair / passive | SPL mean | min TTC median [s] | discomfort median [s] | "
         "RMS jerk median [m/s^3] | irregularity median [rad] | stalled median [s] | "
-        "intimate intrusions chair / people |"
+        "intimate intrusions chair / people | MPC step median / p99 [ms] |"
     )
     rows = (
         f"| {s['scenario']} | {s['people']} | {s['method']} | {s['runs']} | {s['success']} | "
@@ -302,7 +382,8 @@ def print_table(summary: list[dict[str, Any]], file: Any = None) -> None:
         f"{_fmt(s.get('spl_mean'))} | {_fmt(s.get('ttc_min_median'))} | "
         f"{_fmt(s.get('discomfort_median'), '.1f')} | {_fmt(s.get('rms_jerk_median'))} | "
         f"{_fmt(s.get('irregularity_median'))} | {_fmt(s.get('stalled_median'), '.1f')} | "
-        f"{s.get('intrusions_by_chair', '-')} / {s.get('intrusions_by_people', '-')} |"
+        f"{s.get('intrusions_by_chair', '-')} / {s.get('intrusions_by_people', '-')} | "
+        f"{_fmt(s.get('solve_median_ms'))} / {_fmt(s.get('solve_p99_ms'))} |"
         for s in summary
     )
     _print_markdown(head, rows, file)

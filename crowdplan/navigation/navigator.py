@@ -360,4 +360,8 @@ class Navigator:
             set_people(None)
             return
         grown = people.radii + self.config.people_margin
-        set_people(np.column_stack((people.positions, grown)), speeds=people.speeds)
+        set_people(
+            np.column_stack((people.positions, grown)),
+            speeds=people.speeds,
+            velocities=people.velocities,
+        )

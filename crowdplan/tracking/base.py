@@ -84,6 +84,12 @@ _WHEELCHAIR = RobotGeometry()
 #:     the solver stopped without a solution accurate enough to trust (iteration
 #:     limit, or the optional wall-clock limit on a real robot; numerical trouble);
 #:     the tracker brakes the same way.
+#: ``"emergency"``
+#:     a tracked person closes in so that the people's hard planes
+#:     (``WheelchairParams.people_planes``) have no solution: the QP with them
+#:     soft, the emergency deceleration and reversing allowed, had one.
+#: ``"braking_emergency"``
+#:     that QP too had none: the tracker brakes at the emergency deceleration.
 #: ``"idle"``
 #:     no path has been set; the command is zero.
 STATUSES: tuple[str, ...] = (
@@ -95,6 +101,8 @@ STATUSES: tuple[str, ...] = (
     "done",
     "braking_infeasible",
     "braking_solver_failed",
+    "emergency",
+    "braking_emergency",
     "idle",
 )
 

@@ -525,6 +525,7 @@ class LinearMPC:
         soft_state_planes: tuple[ArrayLike, ArrayLike] | None = None,
         B: ArrayLike | None = None,
         rate_drift: ArrayLike | None = None,
+        du_max: ArrayLike | None = None,
     ) -> MPCSolution:
         """Solve for the current state; never raises on solver trouble.
 
@@ -548,6 +549,9 @@ class LinearMPC:
             omitted, every stage uses the config's ``B``.
         rate_drift : array_like (N - 1, nu), optional
             ``d_1 .. d_{N-1}`` of the rate limit (module docstring); omitted, zero.
+        du_max : array_like (nu,), optional
+            This solve's rate limit instead of the config's (e.g. an emergency
+            deceleration beyond the comfort limit); needs a config with ``du_max``.
 
         Raises
         ------
@@ -563,11 +567,20 @@ class LinearMPC:
         ))  # fmt: skip
         lo, hi = self._l.copy(), self._u.copy()
         lo[: cfg.nx] = hi[: cfg.nx] = -x0a
+        rate_limit = cfg.du_max
+        if du_max is not None:
+            if self._layout.rate is None:
+                raise InvalidArgument("du_max given but the config has no rate limit")
+            rate_limit = self._vector(du_max, cfg.nu, "du_max")
+            if np.any(rate_limit < 0):
+                raise InvalidArgument(f"du_max must be >= 0, got {rate_limit.tolist()}")
+            lo[self._layout.rate] = np.tile(-rate_limit, cfg.N)
+            hi[self._layout.rate] = np.tile(rate_limit, cfg.N)
         if u_prev is not None and self._layout.rate is not None:
             up = self._vector(u_prev, cfg.nu, "u_prev")
             r0 = self._layout.rate.start
-            lo[r0 : r0 + cfg.nu] = up - cfg.du_max
-            hi[r0 : r0 + cfg.nu] = up + cfg.du_max
+            lo[r0 : r0 + cfg.nu] = up - rate_limit
+            hi[r0 : r0 + cfg.nu] = up + rate_limit
         drift = self._rate_drift(rate_drift, lo, hi)
         data = self._A.data.copy()
         b_stages = self._fill_b(data, B)

@@ -89,6 +89,7 @@ from crowdplan.tracking.base import (
 )
 from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig, MPCSolution
 from crowdplan.tracking.obstacles import nearest_planes, pack_polygons, planes_unchecked
+from crowdplan.tracking.people_planes import people_stage_planes
 from crowdplan.tracking.wheelchair_params import WheelchairParams
 
 __all__ = [
@@ -140,6 +141,19 @@ def _into_half_planes(point, normals, offsets):
     return c[int(np.argmin(np.hypot(*(c - x).T)))]
 
 
+#: Scale of the people's rows when they are soft: their slack costs 10x (linear) and 100x
+#: (quadratic) the body's soft band per metre.
+_PEOPLE_SOFT = 1.0
+
+
+def _with_stage_rows(H, h, Hq, hq):
+    """Planes ``H (M, nx)`` of every stage followed by per-stage rows ``Hq (N, m, nx)``."""
+    n = len(Hq)
+    H3 = np.broadcast_to(H, (n, *H.shape))
+    h2 = np.broadcast_to(h, (n, len(h)))
+    return np.concatenate((H3, Hq), axis=1), np.concatenate((h2, hq), axis=1)
+
+
 def _inf_norm(u) -> float:
     """``max |u_i|`` of a 2-vector (numpy's reduction costs more than the rest of it)."""
     return max(abs(float(u[0])), abs(float(u[1])))
@@ -178,6 +192,7 @@ class WheelchairMPC:
         self.params = params if params is not None else WheelchairParams()
         p = self.params
         eye = np.eye(2)
+        movers = 2 * p.max_people if p.people_planes else 0  # per stage: the axle's and P's
         if p.body_radius is None:  # the source's model: P only
             A, B, Q, P = eye, p.tau * eye, np.array(p.Q), np.array(p.P)
         else:  # state (P, axle); the axle rows of B_k are set every step
@@ -191,8 +206,8 @@ class WheelchairMPC:
                 A=A, B=B, N=p.N, Q=Q, R=np.array(p.R), P=P,
                 n_input_planes=p.speed_polygon_sides + (p.v_reverse_max is not None),
                 du_max=np.full(2, p.du_max),
-                n_state_planes=p.max_obstacles * (1 if p.body_radius is None else 2),
-                n_soft_state_planes=0 if p.body_radius is None else p.max_obstacles,
+                n_state_planes=p.max_obstacles * (1 if p.body_radius is None else 2) + movers,
+                n_soft_state_planes=0 if p.body_radius is None else p.max_obstacles + movers,
                 soft_quadratic=p.soft_quadratic, soft_linear=p.soft_linear,
                 max_iter=p.solver_max_iter, time_limit=p.solver_time_limit,
                 eps_abs=p.solver_eps, eps_rel=p.solver_eps,
@@ -274,13 +289,20 @@ class WheelchairMPC:
         self._watch_stall(s, p, u_now, cmd)
         return cmd
 
-    def set_people(self, discs: ArrayLike | None, speeds: ArrayLike | None = None) -> None:
+    def set_people(
+        self,
+        discs: ArrayLike | None,
+        speeds: ArrayLike | None = None,
+        velocities: ArrayLike | None = None,
+    ) -> None:
         """The tracked people for the next steps: discs ``(k, 3)`` of ``x, y, r``,
         within which every point of an obstacle makes it that person's (the
         fallback QP, design notes); None: nobody.  ``speeds`` ``(k,)``, m/s: with
         the fallback on and ``fallback_person_speed`` set (then required), only
-        the discs of people slower than it count.  Not part of the Tracker protocol;
-        :class:`crowdplan.navigation.Navigator` calls it every step.
+        the discs of people slower than it count.  ``velocities`` ``(k, 2)``, m/s:
+        with ``people_planes`` (then required), every person's disc is kept off
+        the body at its predicted position over the horizon.  Not part of the
+        Tracker protocol; :class:`crowdplan.navigation.Navigator` calls it every step.
 
         Raises
         ------
@@ -290,7 +312,7 @@ class WheelchairMPC:
             ``fallback_person_speed`` are on.
         """
         if discs is None:
-            self._people = None
+            self._people = self._movers = None
             return
         d = np.asarray(discs, dtype=np.float64)
         if d.ndim != 2 or d.shape[1] != 3 or not np.all(np.isfinite(d)) or np.any(d[:, 2] < 0):
@@ -298,6 +320,18 @@ class WheelchairMPC:
                 f"people discs must be finite (k, 3) rows of x, y, r >= 0, got shape {d.shape}"
             )
         prm = self.params
+        if velocities is not None:
+            vel = np.asarray(velocities, dtype=np.float64)
+            if vel.shape != (len(d), 2) or not np.all(np.isfinite(vel)):
+                raise InvalidArgument(
+                    f"people velocities must be ({len(d)}, 2) finite values, got {vel.shape}"
+                )
+            self._movers = np.column_stack((d[:, :2], vel, d[:, 2]))
+        elif prm.people_planes:
+            raise InvalidArgument(
+                "WheelchairMPC.set_people needs the people's velocities: "
+                "WheelchairParams.people_planes is on"
+            )
         limit = prm.fallback_person_speed if prm.fallback_robot_radius is not None else None
         if speeds is not None:
             v = np.asarray(speeds, dtype=np.float64)
@@ -369,6 +403,10 @@ class WheelchairMPC:
             planes = {(k, 0) for k in counts}
         else:  # P's planes and the axle's are hard, the axle's also soft
             planes = {(mp + mb, mb) for mp in counts for mb in counts}
+            if self.params.people_planes:  # the people's planes hard, or soft in an emergency
+                people = range(1, 2 * self.params.max_people + 1)
+                planes |= {(a + q, b) for a, b in planes for q in people}
+                planes |= {(a, b + q) for a, b in planes for q in people}
         return sorted({self.mpc.slot_size(a, b) for a, b in planes})
 
     def reset(self) -> None:
@@ -390,6 +428,8 @@ class WheelchairMPC:
         self._w_cmd = 0.0
         self._u_plan: NDArray[np.float64] | None = None
         self._people: NDArray[np.float64] | None = None
+        self._movers: NDArray[np.float64] | None = None  # (k, 5): x, y, vx, vy, r
+        self._axle_plan: NDArray[np.float64] | None = None  # the last plan's axle, world
         self.mpc.reset()
 
     # -- references and switching -----------------------------------------
@@ -498,9 +538,18 @@ class WheelchairMPC:
             )  # fmt: skip
             centre = p
         else:
+            movers = self._people_rows(s) if prm.people_planes else None
             sol, centre = self._solve_with_body(
-                s, p, t, ref, u_now, obs, (G, g), normals, offsets, info, headings, drift
-            )
+                s, p, t, ref, u_now, obs, (G, g), normals, offsets, info, headings, drift,
+                people=movers,
+            )  # fmt: skip
+            if not sol.ok and movers is not None and movers[0].shape[1]:
+                info["people_planes"] = movers
+                if self._contact_unavoidable(s):  # at rest before the contact: not the chair's
+                    return self._brake(s, p, u_now, sol, info)
+                sol, centre, status = self._emergency(
+                    s, p, t, ref, u_now, obs, normals, offsets, info, movers, sol, centre
+                )
             # The fallback QP (design notes, "Fallback QP"), only once P is inside its
             # margin (a chair that cannot stop outside it in time brakes, as below):
             # P's planes of people at the smaller margin, every other plane as it was.
@@ -536,12 +585,88 @@ class WheelchairMPC:
         extra = {"prediction": sol.x[:, :2]}
         if prm.body_radius is not None:
             extra["body_prediction"] = sol.x[:, 2:]
+            self._axle_plan = sol.x
         return self._emit(s, sol.u[0], status, sol.solve_time_s, dict(info, **extra))
 
+    def _people_rows(self, s) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The people's per-stage planes (:func:`people_stage_planes`) about the axle now,
+        linearised at the last plan's axle positions shifted one stage (the axle now
+        held, without a plan)."""
+        prm = self.params
+        p = point_p(s, prm.epsilon)
+        now = np.concatenate((p, s[:2]))
+        if self._axle_plan is not None:  # (N + 1, 4): P and the axle, world frame
+            plan = np.vstack((self._axle_plan[2:], self._axle_plan[-1:]))
+        else:
+            plan = np.repeat(now[None], prm.N, axis=0)
+        movers = self._movers if self._movers is not None else np.zeros((0, 5))
+        fastest = float(np.hypot(*movers[:, 2:4].T).max(initial=0.0))
+        assert prm.body_radius is not None
+        common = dict(
+            tau=prm.tau, clearance=prm.people_clearance, growth=prm.people_growth,
+            max_people=prm.max_people, reach=(prm.v_max + fastest) * prm.N * prm.tau,
+        )  # fmt: skip
+        # The body's disc about the axle, and P (the footboard, ahead of the disc): P's
+        # rows let the QP steer the chair out of a walker's way (the axle alone moves
+        # only along the predicted headings).
+        Ha, ha = people_stage_planes(
+            now[2:], plan[:, 2:], movers, body_radius=prm.body_radius, column=2, **common
+        )
+        Hp, hp = people_stage_planes(now[:2], plan[:, :2], movers, body_radius=0.0, column=0,
+                                     **common)  # fmt: skip
+        return np.concatenate((Ha, Hp), axis=1), np.concatenate((ha, hp), axis=1)
+
+    def _contact_unavoidable(self, s) -> bool:
+        """Whether a person reaches the body (both keeping their velocities) within the
+        time the chair needs to stop at the emergency deceleration, plus one step."""
+        prm = self.params
+        assert self._movers is not None and prm.body_radius is not None
+        v = s[3] * np.array([math.cos(s[2]), math.sin(s[2])])
+        rel = self._movers[:, :2] - s[:2]
+        dv = self._movers[:, 2:4] - v
+        reach = self._movers[:, 4] + prm.body_radius
+        a, b = (dv * dv).sum(axis=1), (rel * dv).sum(axis=1)
+        c = (rel * rel).sum(axis=1) - reach**2
+        disc = b * b - a * c
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ttc = np.where((b < 0) & (disc >= 0) & (a > 0), (-b - np.sqrt(disc)) / a, np.inf)
+        ttc = np.where(c <= 0, 0.0, ttc)
+        stop = abs(float(s[3])) / prm.emergency_decel + prm.tau
+        return bool(len(ttc) and ttc.min() <= stop)
+
+    def _emergency(self, s, p, t, ref, u_now, obs, normals, offsets, info, movers, sol, centre):
+        """The QP once more with the people's planes soft, the emergency deceleration and
+        reversing allowed (design notes, "Moving people"); the main QP's result if that
+        too has no solution."""
+        prm = self.params
+        du = prm.emergency_decel * prm.tau
+        rel, off = _polygon_faces(prm.speed_polygon_sides, prm.speed_face_halfwidth)
+        # The harder rate limit is for braking: P may go no faster than now (or than the
+        # reverse speed, to back away from rest).
+        cap = min(prm.v_max, max(float(np.hypot(*u_now)), prm.emergency_reverse))
+        G, g, headings, drift = _input_planes(
+            s[2], self._ubar(u_now), np.reshape(ref, (-1, 2)), p, prm.tau / prm.epsilon,
+            cap, rel, off, prm.emergency_reverse, du, u_now,
+        )  # fmt: skip
+        info_e: dict = {"half_planes": info["half_planes"], "main_qp": sol}
+        sol_e, centre_e = self._solve_with_body(
+            s, p, t, ref, u_now, obs, (G, g), normals, offsets, info_e, headings,
+            drift if prm.turn_drift else None, people=movers, soft_people=True,
+            du_max=np.full(2, du), hold=True,
+        )  # fmt: skip
+        spent = sol.solve_time_s + sol_e.solve_time_s
+        if not sol_e.ok:
+            return dataclasses.replace(sol, solve_time_s=spent), centre, "tracking"
+        info.update(info_e)
+        return dataclasses.replace(sol_e, solve_time_s=spent), centre_e, "emergency"
+
     def _solve_with_body(
-        self, s, p, t, ref, u_now, obs, input_planes, normals, offsets, info, headings, drift
-    ):
-        """The QP with the axle as extra state (design notes, "Footprint")."""
+        self, s, p, t, ref, u_now, obs, input_planes, normals, offsets, info, headings, drift,
+        *, people=None, soft_people: bool = False, du_max=None, hold: bool = False,
+    ):  # fmt: skip
+        """The QP with the axle as extra state (design notes, "Footprint"); ``people``:
+        the people's per-stage planes, hard or (``soft_people``) soft; ``hold``: P and the
+        axle regulated to where they are now (the path given up for this step)."""
         prm = self.params
         n = prm.N
         axle = s[:2].copy()
@@ -552,15 +677,26 @@ class WheelchairMPC:
             prm.body_radius + prm.body_hard_margin, prm.body_radius + prm.body_margin,
         )  # fmt: skip
         ref4 = np.zeros((n + 1, 4))
-        if prm.axle_weight > 0:
-            axle_ref, ref = self._body_references(axle, t, ref)
-            ref4[:, 2:] = axle_ref - axle
-            info["axle_reference"] = _stages(axle_ref, n)
-            info["reference"] = _stages(ref, n)
-        ref4[:, :2] = ref - p
+        if hold:
+            info["reference"] = _stages(p, n)
+        else:
+            if prm.axle_weight > 0:
+                axle_ref, ref = self._body_references(axle, t, ref)
+                ref4[:, 2:] = axle_ref - axle
+                info["axle_reference"] = _stages(axle_ref, n)
+                info["reference"] = _stages(ref, n)
+            ref4[:, :2] = ref - p
+        if people is not None and people[0].shape[1]:
+            Hq, hq = people
+            info["people_planes"] = people
+            if soft_people:  # scaled: a metre inside a person costs 10x the body's soft band
+                S, s_rel = _with_stage_rows(S, s_rel, _PEOPLE_SOFT * Hq, _PEOPLE_SOFT * hq)
+            else:
+                H, h = _with_stage_rows(H, h, Hq, hq)
         sol = self.mpc.solve(
             np.zeros(4), ref4, u_prev=u_now, input_planes=input_planes,
             state_planes=(H, h), soft_state_planes=(S, s_rel), B=B, rate_drift=drift,
+            du_max=du_max,
         )  # fmt: skip
         info["body_half_planes"] = (bn, bl)
         info["body_soft_half_planes"] = (bn, soft_l)
@@ -599,7 +735,11 @@ class WheelchairMPC:
     def _brake(self, s, p, u_now, sol: MPCSolution, info: dict) -> Command:
         prm = self.params
         status = "braking_infeasible" if sol.status == "infeasible" else "braking_solver_failed"
-        plan = brake_plan(u_now, np.full(2, prm.du_max), prm.N)
+        du = prm.du_max
+        if "people_planes" in info:  # people close in: brake beyond the comfort limit
+            du, status = prm.emergency_decel * prm.tau, "braking_emergency"
+        plan = brake_plan(u_now, np.full(2, du), prm.N)
+        self._axle_plan = None
         pred = np.vstack((p, p + prm.tau * np.cumsum(plan, axis=0)))
         self._u_plan = None  # re-linearise the speed limit about the braking velocity
         return self._emit(s, plan[0], status, sol.solve_time_s, dict(info, prediction=pred))

@@ -127,6 +127,33 @@ class WheelchairParams(PointPParams):
         braking lets them pass where creeping keeps the chair in their way;
         :meth:`WheelchairMPC.set_people` then needs the people's speeds.
         Default 0.5; ``None``: every person given.
+    people_planes : bool
+        Keep the body off the tracked people's *predicted* positions
+        (:mod:`crowdplan.tracking.people_planes`; design notes, "Moving
+        people"): per stage, one half-plane per person of the
+        ``max_people`` nearest, at the constant-velocity prediction, grown by
+        ``people_clearance`` plus ``people_growth`` per second ahead; hard,
+        then soft with the emergency limits below when the hard QP has no
+        solution.  Needs ``body_radius`` and the people's velocities
+        (:meth:`WheelchairMPC.set_people`).  False (default): people are the
+        lasers' static half-planes only, as in the source.
+    max_people : int
+        People given planes, the nearest first.
+    people_clearance : float
+        Gap kept between the body and a person's disc, m.
+    people_growth : float
+        Growth of a person's disc with the time ahead, m/s (the constant-velocity
+        prediction's error: about 0.1 m/s over 3 s on ETH/UCY).
+    emergency_decel : float
+        Per-axis deceleration of P allowed when the people's hard planes have no
+        solution, m/s^2 (instead of the comfort ``a_max``): 1.0 m/s^2, which stops
+        the chair from 0.55 m/s in 0.55 s and 0.15 m. An assumed value for a
+        powered wheelchair's service brake, to be checked against the chair's
+        own braking test (ISO 7176-3 measures braking distance; no published
+        figure was found in the sources here).
+    emergency_reverse : float
+        Reverse speed of the axle allowed in that case, m/s (backing away from a
+        person walking at the chair).
     """
 
     Q: tuple[tuple[float, float], tuple[float, float]] = _EYE2
@@ -154,6 +181,12 @@ class WheelchairParams(PointPParams):
     fallback_robot_radius: float | None = nonnegative(0.1, none=True)
     fallback_speed: float = positive(0.2)
     fallback_person_speed: float | None = positive(0.5, none=True)
+    people_planes: bool = False
+    max_people: int = integer(4, ge=1)
+    people_clearance: float = nonnegative(0.1)
+    people_growth: float = nonnegative(0.1)
+    emergency_decel: float = positive(1.0)
+    emergency_reverse: float = nonnegative(0.3)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -168,6 +201,13 @@ class WheelchairParams(PointPParams):
             raise InvalidArgument(
                 f"{name}.fallback_speed must be in (0, v_max], got {self.fallback_speed}"
                 f" (v_max {self.v_max})"
+            )
+        if self.people_planes and self.body_radius is None:
+            raise InvalidArgument(f"{name}.people_planes needs a body_radius (the body's disc)")
+        if not self.emergency_decel >= self.a_max:
+            raise InvalidArgument(
+                f"{name}.emergency_decel must be >= a_max ({self.a_max}), got "
+                f"{self.emergency_decel}"
             )
         if self.body_hard_margin > self.body_margin:
             raise InvalidArgument(f"{name}.body_hard_margin must be <= body_margin")
