@@ -420,3 +420,37 @@ def test_rate_drift_shifts_the_later_stages_rate_limit():
     np.testing.assert_allclose(np.diff(sol.u[:4, 0]), 0.12, atol=1e-3)
     assert sol.u[0, 0] == pytest.approx(0.1, abs=1e-3)
     np.testing.assert_array_equal(mpc.last_problem.rate_drift, drift)
+
+
+def test_ctrl_c_inside_osqp_is_an_interrupt_not_solver_trouble(monkeypatch):
+    """OSQP catches SIGINT and returns OSQP_SIGINT; the tracker must not brake through it
+    and carry on (the run went on and printed a result after Ctrl-C)."""
+    import osqp
+
+    mpc = LinearMPC(_integrator_config())
+    assert mpc.solve(np.zeros(2), np.ones(2)).ok
+    real = mpc._solver.solve
+
+    def interrupted(**kw):
+        res = real(**kw)
+        res.info.status_val = osqp.SolverStatus.OSQP_SIGINT
+        return res
+
+    monkeypatch.setattr(mpc._solver, "solve", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        mpc.solve(np.zeros(2), np.ones(2))
+
+
+def test_a_per_solve_rate_limit_replaces_the_configs():
+    cfg = _integrator_config()
+    mpc = LinearMPC(cfg)
+    far = np.full(2, 10.0)
+    slow = mpc.solve(np.zeros(2), far, u_prev=np.zeros(2))
+    fast = LinearMPC(cfg).solve(np.zeros(2), far, u_prev=np.zeros(2), du_max=3 * cfg.du_max)
+    assert slow.ok and fast.ok
+    tol = 1e-3
+    assert np.abs(slow.u[0]).max() <= cfg.du_max.max() + tol
+    assert np.abs(fast.u[0]).max() > cfg.du_max.max() + tol  # the wider limit is used
+    assert np.abs(np.diff(fast.u, axis=0)).max() <= 3 * cfg.du_max.max() + tol
+    with pytest.raises(InvalidArgument, match="du_max must be >= 0"):
+        mpc.solve(np.zeros(2), far, du_max=-cfg.du_max)

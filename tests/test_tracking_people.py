@@ -78,7 +78,7 @@ def test_people_stage_planes_keep_the_predicted_discs_off_the_body():
     )  # fmt: skip
     k = np.arange(1, 16)
     centres = np.column_stack((0.5 * k * TAU, np.full(15, 2.0)))
-    radius = 0.3 + 0.4 + 0.05 + 0.1 * k * TAU
+    radius = 0.3 + 0.4 + 0.05 + 0.1 * 0.5 * k * TAU  # growth times the speed, 0.5 m/s
     normal = -H[:, 0, 2:]
     np.testing.assert_allclose(np.linalg.norm(normal, axis=1), 1.0)
     # The plane's boundary is tangent to the grown disc: n.(axle) = n.c + radius.

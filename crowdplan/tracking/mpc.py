@@ -740,9 +740,18 @@ class LinearMPC:
             raise InvalidArgument(f"{name} planes contain non-finite values")
         return g_mat, g_vec
 
+    def _run_osqp(self) -> Any:
+        """One OSQP solve; Ctrl-C during it (OSQP catches SIGINT and returns its
+        ``OSQP_SIGINT`` status) is raised as :class:`KeyboardInterrupt`, not taken
+        for solver trouble that the tracker would brake through."""
+        res = self._solver.solve(raise_error=False)
+        if res.info.status_val == osqp.SolverStatus.OSQP_SIGINT:
+            raise KeyboardInterrupt("OSQP was interrupted (SIGINT)")
+        return res
+
     def _solve(self, lo, hi, q, t0: float) -> MPCSolution:
         cfg = self.config
-        res = self._solver.solve(raise_error=False)
+        res = self._run_osqp()
         iters, attempts = int(res.info.iter), 1
         status, viol = self._classify(res, lo, hi)
         refine = status == "solved" and cfg.refine_unpolished and self._unpolished(res)
@@ -752,7 +761,7 @@ class LinearMPC:
             first = (kept, status, viol)
             # Accurate retry, warm from the first attempt; tolerances restored after.
             self._solver.update_settings(eps_abs=cfg.eps_retry, eps_rel=cfg.eps_retry)
-            res = self._solver.solve(raise_error=False)
+            res = self._run_osqp()
             self._solver.update_settings(eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel)
             iters, attempts = iters + int(res.info.iter), 2
             status, viol = self._classify(res, lo, hi)

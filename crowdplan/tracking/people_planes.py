@@ -3,13 +3,15 @@
 Each tracked person ``i`` (centre ``c_i``, velocity ``v_i``, disc radius ``r_i``) is
 predicted at constant velocity, ``c_{i,k} = c_i + v_i k tau`` at stage ``k = 1 .. N``,
 and the chair's body disc (radius ``R``, about the axle) must stay outside the disc of
-radius ``r_i + R + clearance + growth k tau`` about it: the prediction's uncertainty
-grows with the time ahead (``growth`` m per second). The disc is not convex from outside,
+radius ``r_i + R + clearance + growth |v_i| k tau`` about it: the prediction's error
+grows with the time ahead and with the person's speed (``growth`` per second; a
+standing person's disc does not grow, so a path the planner keeps clear of them stays
+feasible). The disc is not convex from outside,
 so each stage keeps the half-plane tangent to it that faces the axle's predicted
 position ``a_k`` (the previous plan's, shifted), the separating plane of the two discs:
 
 ``n_{i,k} . a >= n_{i,k} . c_{i,k} + rho_{i,k}``, ``rho_{i,k} = r_i + R + clearance +
-growth k tau``, ``n_{i,k} = unit(a_k - c_{i,k} + s (rho_{i,k} - |l|)^+ e)``
+growth |v_i| k tau``, ``n_{i,k} = unit(a_k - c_{i,k} + s (rho_{i,k} - |l|)^+ e)``
 
 where ``l`` is the axle plan's signed offset from the person's line of walk and ``e``
 the unit vector across that line towards the chair's side ``s`` (the person's right
@@ -76,7 +78,8 @@ def people_stage_planes(
         return H, h
     k = np.arange(1, n + 1)[:, None]  # stages 1 .. N
     centres = c[near][None] + v[near][None] * (k[..., None] * tau)  # (N, m, 2)
-    radius = (r[near] + body_radius + clearance)[None] + growth * k * tau  # (N, m)
+    speeds = np.hypot(v[near, 0], v[near, 1])
+    radius = (r[near] + body_radius + clearance)[None] + growth * speeds[None] * k * tau
     away = axle_plan[:, None, :] - centres
     dist = np.hypot(away[..., 0], away[..., 1])
     # Degenerate (the plan through the centre): the direction from the person to the axle now.

@@ -142,8 +142,9 @@ class WheelchairParams(PointPParams):
     people_clearance : float
         Gap kept between the body and a person's disc, m.
     people_growth : float
-        Growth of a person's disc with the time ahead, m/s (the constant-velocity
-        prediction's error: about 0.1 m/s over 3 s on ETH/UCY).
+        Growth of a person's disc per second ahead and per m/s of their speed, 1/s:
+        0.1 grows a 1 m/s walker's disc by 0.3 m over the 3 s horizon, a standing
+        person's not at all.
     emergency_decel : float
         Per-axis deceleration of P allowed when the people's hard planes have no
         solution, m/s^2 (instead of the comfort ``a_max``): 1.0 m/s^2, which stops
