@@ -100,6 +100,10 @@ def test_database_holds_every_planners_runs(process_run):
         "bestPlannerConfigsPerExperiment",
     } <= tables
     assert _rows(db, "SELECT COUNT(*) FROM experiments") == [(N_EXPERIMENTS,)]
+    # Each experiment's crowd weight is a column of its own, as the file set it (0 without
+    # a crowd): Planner Arena filters on it.
+    weights = _rows(db, "SELECT name, crowd_weight FROM experiments ORDER BY name")
+    assert sorted(w for _, w in weights) == [0.0, 4.0]
     per_planner = dict(
         _rows(
             db,
@@ -252,3 +256,47 @@ def test_local_dask_cluster_gives_the_same_results(process_run, campaign_file, t
     # A* and iteration-budgeted RRT* runs are deterministic; OMPL's time-budgeted ones are not
     assert compared == 2 * N_EXPERIMENTS * N_REPS
     assert _rows(report.database, "SELECT COUNT(*) FROM runs") == [(N_RUNS,)]
+
+
+def test_a_folder_of_one_campaign_refuses_another(process_run, campaign_file, tmp_path):
+    """Another experiment file's runs must not be mixed into a campaign folder's records."""
+    from crowdplan.core import OutputError
+
+    shutil.copy(process_run.out_dir / "runs.jsonl", tmp_path / "runs.jsonl")
+    other_text = CAMPAIGN.replace('name = "room_test"\nseed = 5', 'name = "other"\nseed = 6')
+    other = write_experiment(campaign_file.parent, other_text, "other.toml")
+    with pytest.raises(OutputError, match=r"not campaign 'other''s .* --restart"):
+        run_campaign(load_experiment(other), tmp_path, executor="serial", progress=False)
+    lines = (tmp_path / "runs.jsonl").read_text().splitlines()
+    assert len(lines) == N_RUNS  # refused before any run: the folder's records untouched
+    assert not (tmp_path / "logs").exists()
+
+
+def test_summary_numbers_on_hand_made_records():
+    """The table's numbers against hand computation: a median that is not the mean, the
+    success rate, mean +- sd over solved runs only, and the closed-loop columns."""
+    from crowdplan.bench.summary import summary_rows, summary_table
+
+    def rec(exp, planner, time, solved, length=None, kind="planning", **props):
+        p = {"time REAL": time, "solved BOOLEAN": solved, "solution length REAL": length}
+        return {"spec": {"kind": kind, "experiment": {"name": exp}, "planner": {"label": planner}},
+                "properties": {**p, **props}}  # fmt: skip
+
+    runs = [rec("e", "a", 1.0, True, 10.0), rec("e", "a", 2.0, True, 14.0),
+            rec("e", "a", 9.0, False, None)]  # fmt: skip
+    (row,) = summary_rows(runs)
+    assert row["time_median_s"] == 2.0  # the mean would be 4.0
+    assert row["success_rate"] == pytest.approx(2 / 3)
+    assert row["length_m"].tolist() == [10.0, 14.0]  # solved runs only
+    line = summary_table(runs).splitlines()[1]
+    assert "67%" in line and "2.000" in line and "12.00 +- 2.00" in line
+    loop = [
+        rec("c", "astar", 30.0, True, kind="closed_loop", **{"collision BOOLEAN": False,
+            "mpc solve time median REAL": 0.002, "time to goal REAL": 20.0}),
+        rec("c", "astar", 30.0, True, kind="closed_loop", **{"collision BOOLEAN": True,
+            "mpc solve time median REAL": 0.004, "time to goal REAL": 30.0}),
+        rec("c", "astar", 30.0, True, kind="closed_loop", **{"collision BOOLEAN": False,
+            "mpc solve time median REAL": 0.009, "time to goal REAL": 25.0}),
+    ]  # fmt: skip
+    (row,) = summary_rows(loop)
+    assert row["collisions"] == 1 and row["mpc_solve_median_ms"] == pytest.approx(4.0)

@@ -428,3 +428,49 @@ def test_closed_loop_fields_are_refused_in_planning_campaigns(experiment_file):
     with pytest.raises(ExperimentError) as info:
         load_experiment(experiment_file(plan, name="loop.toml"))
     assert info.value.field == "planners[0].tracker" and "unknown field" in info.value.reason
+
+
+BLIND = """
+name = "blind_loop"
+kind = "closed_loop"
+seed = 3
+repetitions = 2
+robot_radius = 0.6
+
+[[maps]]
+map = "station"
+queries = [{start = [20.0, 1.5], goal = [20.0, 5.0]}]
+
+[[planners]]
+planner = "astar"
+options = {shortcut = true}
+label = "astar_pp"
+tracker = "pure_pursuit"
+
+[[crowds]]
+label = "blind"
+scenario = "circle_crossing"
+people = 5
+simulator = "orca"
+people_see_robot = false
+
+[[budgets]]
+time_limit = 20.0
+"""
+
+
+def test_a_collision_is_filed_as_a_collision_in_ompls_database(tmp_path):
+    """People blind to a pure-pursuit chair (which ignores them) walk into it in both runs:
+    OMPL's columns must say so (not solved, status 8: abort, collision 1), never a timeout."""
+    path = write_experiment(tmp_path, BLIND, "blind.toml")
+    report = run_campaign(load_experiment(path), tmp_path / "out", executor="serial",
+                          progress=False, plots=False)  # fmt: skip
+    rows = _rows(
+        report.database,
+        "SELECT r.solved, r.status, r.outcome, r.collision, r.people_collisions, "
+        "r.time_to_goal FROM runs r",
+    )
+    assert len(rows) == 2
+    for solved, status, outcome, collision, hits, t_goal in rows:
+        assert OUTCOME_ENUM[outcome] == "collision"
+        assert (solved, status, collision, t_goal) == (0, 8, 1, None) and hits >= 1

@@ -85,3 +85,21 @@ def test_writer_refuses_what_the_parser_would_garble(header, block, match):
     fields = {"experiment": "e", **header}
     with pytest.raises(ValueError, match=match):
         format_log(LogHeader(**fields), [block])
+
+
+def test_a_full_disk_while_the_database_is_built_is_an_output_error(tmp_path, monkeypatch):
+    """SQLite reports a full disk as sqlite3.OperationalError: it must reach the user as
+    OutputError (exit 15) naming the file, and leave neither the database nor a temporary."""
+    import ompl.tools
+
+    from crowdplan.core import OutputError
+
+    path, _ = _log(tmp_path, [PlannerBlock("crowdplan_astar", (), ({"time REAL": 0.1},))])
+
+    def full(*args, **kwargs):
+        raise sqlite3.OperationalError("database or disk is full")
+
+    monkeypatch.setattr(ompl.tools, "readBenchmarkLog", full)
+    with pytest.raises(OutputError, match=r"cannot write .*e\.db: database or disk is full"):
+        build_database(tmp_path / "e.db", [path])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["e.log"]

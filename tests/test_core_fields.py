@@ -100,3 +100,24 @@ def test_validate_like_takes_another_class_rules_and_name():
     assert Part(0.1, 2).count == 2
     with pytest.raises(InvalidArgument, match=r"^Demo\.count must be an integer >= 1, got 0$"):
         Part(0.1, 0)
+
+
+def test_messages_show_numpy_values_as_the_user_wrote_them():
+    """Values arrive as numpy arrays and scalars from library callers; the message shows
+    ``[nan, 1.5]`` and ``nan``, not ``array([nan, 1.5])`` or ``np.float64(nan)``."""
+    from crowdplan.maps.grid import OccupancyGrid
+    from crowdplan.planners.base import Problem
+    from crowdplan.tracking import WheelchairParams
+
+    grid = OccupancyGrid(np.zeros((20, 20), np.int8), 0.1)
+    cases = [
+        (lambda: OccupancyGrid(grid.data, np.float64(np.nan)), "got nan"),
+        (lambda: OccupancyGrid(grid.data, 0.1, origin=np.array([np.nan, 0, 0])),
+         r"got \[nan, 0\.0, 0\.0\]"),
+        (lambda: Problem(grid, np.array([np.nan, 1.5]), (1, 1)), r"got \[nan, 1\.5\]"),
+        (lambda: WheelchairParams(v_max=np.float64(np.nan)), "got nan$"),
+    ]  # fmt: skip
+    for make, message in cases:
+        with pytest.raises(InvalidArgument, match=message) as err:
+            make()
+        assert "np." not in str(err.value) and "array(" not in str(err.value)

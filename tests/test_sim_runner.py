@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -145,8 +146,14 @@ def test_station_with_cameras_and_a_crowd():
         record_scans=False,
     )
     r = simulate(cfg, progress=False)
-    assert r.outcome in ("timeout", "collision", "success")
-    assert r.people.shape == (len(r.t), r.metrics["n_people"], 2)
+    # 4 s cannot cover the 30 m trip: a timeout, with no contact, the chair under way
+    # (about 1.4 m at the comfort acceleration), the cameras' layer counting people who walk.
+    assert r.outcome == "timeout" and r.t[-1] == pytest.approx(4.0)
+    assert r.metrics["people_collisions"] == 0 and not r.metrics["wall_collision"]
+    assert 0.8 < r.metrics["path_length"] < 0.55 * 4.0
+    assert r.people.shape == (len(r.t), r.metrics["n_people"], 2) and r.metrics["n_people"] == 6
+    assert np.abs(np.diff(r.people, axis=0)).max() > 0  # the people move
+    assert r.density is not None and r.density.max() > 0
 
 
 def _camera_run(cameras, crowd_weight):
@@ -334,3 +341,12 @@ def test_one_geometry_reaches_the_chair_the_navigator_and_the_tracker(tmp_path):
     written = json.loads(write_metrics(tmp_path / "run.json", result).read_text())
     settings = written["run"]
     assert (settings["robot_radius"], settings["planning_radius"]) == (0.3, 0.45)
+
+
+def test_the_progress_bar_shows_its_time_limit_rounded(capsys):
+    cfg = SimConfig(map="station", start=(20.0, 1.5, 1.5708), goal=(20.0, 5.0),
+                    tracker="pure_pursuit", scenario=None, record_scans=False)  # fmt: skip
+    simulate(cfg, progress=True)
+    err = capsys.readouterr().err
+    totals = re.findall(r"/(\d+(?:\.\d+)?) s sim", err)
+    assert totals and all(len(t.partition(".")[2]) <= 1 for t in totals), err[-300:]

@@ -101,7 +101,15 @@ def run_campaign(
     if restart:
         store_path.unlink(missing_ok=True)
     store = ResultStore(store_path)
-    before = sum(spec.key in store for spec in campaign.runs())
+    mine = {spec.key for spec in campaign.runs()}
+    foreign = [key for key in store.records if key not in mine]
+    if foreign:  # another campaign's runs (or a changed file's): never mix them in
+        raise OutputError(
+            f"{out} holds {len(foreign)} runs that are not campaign {campaign.name!r}'s (another "
+            "experiment file, or this one changed): use another output folder, or --restart to "
+            "drop them"
+        )
+    before = sum(key in store for key in mine)
     records = run_pending(campaign, store, make_executor(executor, workers, dask_address), progress)
     logs = write_logs(experiment_logs(campaign, records), out / "logs")
     database = build_database(out / f"{campaign.name}.db", logs)

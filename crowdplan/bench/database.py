@@ -25,6 +25,7 @@ import json
 import logging
 import os
 import socket
+import sqlite3
 import tempfile
 import warnings
 from collections import defaultdict
@@ -220,6 +221,8 @@ def build_database(db_path: str | Path, logs: Sequence[str | Path]) -> Path:
         os.replace(tmp, db_path)
     except OSError as exc:
         raise OutputError(f"cannot write {db_path}: {exc.strerror}") from None
+    except sqlite3.OperationalError as exc:  # a full disk or a read-only place, met by SQLite
+        raise OutputError(f"cannot write {db_path}: {exc}") from None
     finally:
         Path(tmp).unlink(missing_ok=True)
     return db_path

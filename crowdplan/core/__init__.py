@@ -28,6 +28,7 @@ from crowdplan.core.errors import (
     PlanningError,
     StartOccupied,
     StartOutsideMapBounds,
+    shown,
 )
 from crowdplan.core.registry import Entry, Registry
 
@@ -50,4 +51,5 @@ __all__ = [
     "Registry",
     "StartOccupied",
     "StartOutsideMapBounds",
+    "shown",
 ]

@@ -52,6 +52,7 @@ __all__ = [
     "PlanningError",
     "StartOccupied",
     "StartOutsideMapBounds",
+    "shown",
 ]
 
 
@@ -152,6 +153,31 @@ class NoValidPathFound(PlanningError):
     """Start and goal are not connected in the free space."""
 
     exit_code = 208
+
+
+def shown(value: object) -> str:
+    """``repr`` of a value as its user wrote it, for messages: numpy arrays and scalars as
+    plain lists and numbers (``[nan, 1.5]``, not ``array([nan, 1.5])`` or
+    ``np.float64(nan)``).
+
+    Examples
+    --------
+    >>> class Scalar:  # anything with numpy's ``tolist``
+    ...     def tolist(self):
+    ...         return 1.5
+    >>> shown((Scalar(), "a")), shown([1, 2])
+    ("(1.5, 'a')", '[1, 2]')
+    """
+    return repr(_plain(value))
+
+
+def _plain(value: object) -> object:
+    tolist = getattr(value, "tolist", None)
+    if callable(tolist):
+        return tolist()
+    if isinstance(value, list | tuple):
+        return type(value)(_plain(v) for v in value)
+    return value
 
 
 # Users meet these as ``crowdplan.core.X`` (tracebacks, docs): say so.

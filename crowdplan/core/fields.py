@@ -49,7 +49,7 @@ from collections.abc import Mapping
 from dataclasses import MISSING
 from typing import Any, NamedTuple
 
-from crowdplan.core.errors import InvalidArgument
+from crowdplan.core.errors import InvalidArgument, shown
 
 __all__ = [
     "Rule",
@@ -155,7 +155,7 @@ class Rule(NamedTuple):  # not a dataclass: made at import, a named tuple costs 
         infinite = isinstance(value, numbers.Real) and not isinstance(value, bool)
         if infinite and self.kind == "real" and self.finite and math.isinf(value):
             text = text if text.startswith("a finite") else f"finite and {text}"
-        return f"must be {text}, got {value!r}"
+        return f"must be {text}, got {shown(value)}"
 
 
 def _field(rule: Rule, default: Any) -> Any:
@@ -293,4 +293,4 @@ def problem(cls: type, name: str, value: Any) -> str | None:
     ok = isinstance(value, tuple(allowed)) and not (
         isinstance(value, bool) and "bool" not in parts  # True is an int, never a number here
     )
-    return None if ok else f"must be {text}, got {value!r}"
+    return None if ok else f"must be {text}, got {shown(value)}"

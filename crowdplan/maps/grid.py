@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from crowdplan.core import InvalidArgument
+from crowdplan.core import InvalidArgument, shown
 
 __all__ = ["FREE", "OCCUPIED", "UNKNOWN", "OccupancyGrid", "UnknownPolicy"]
 
@@ -120,11 +120,13 @@ class OccupancyGrid:
         object.__setattr__(self, "data", data)
         resolution = float(self.resolution)
         if not np.isfinite(resolution) or resolution <= 0:
-            raise InvalidArgument(f"resolution must be a positive number, got {self.resolution!r}")
+            raise InvalidArgument(
+                f"resolution must be a positive number, got {shown(self.resolution)}"
+            )
         object.__setattr__(self, "resolution", resolution)
         origin = tuple(float(v) for v in self.origin)
         if len(origin) != 3 or not all(np.isfinite(origin)):
-            raise InvalidArgument(f"origin must be three finite numbers, got {self.origin!r}")
+            raise InvalidArgument(f"origin must be three finite numbers, got {shown(self.origin)}")
         object.__setattr__(self, "origin", origin)
 
     # ------------------------------------------------------------------ shape
@@ -365,5 +367,5 @@ def _check_policy(unknown: str) -> None:
 def _check_radius(radius: float) -> float:
     radius = float(radius)
     if not np.isfinite(radius) or radius < 0:
-        raise InvalidArgument(f"robot radius must be a finite number >= 0, got {radius!r}")
+        raise InvalidArgument(f"robot radius must be a finite number >= 0, got {shown(radius)}")
     return radius

@@ -25,6 +25,7 @@ from crowdplan.core import (
     InvalidArgument,
     StartOccupied,
     StartOutsideMapBounds,
+    shown,
 )
 from crowdplan.core.fields import integer, positive, validate
 from crowdplan.core.plugins import PLANNERS
@@ -49,7 +50,9 @@ __all__ = [
 def _pose(value: ArrayLike, what: str) -> NDArray[np.float64]:
     pose = np.asarray(value, dtype=np.float64).reshape(-1)
     if pose.shape[0] not in (2, 3) or not np.all(np.isfinite(pose)):
-        raise InvalidArgument(f"{what} must be (x, y) or (x, y, yaw) finite numbers, got {value!r}")
+        raise InvalidArgument(
+            f"{what} must be (x, y) or (x, y, yaw) finite numbers, got {shown(value)}"
+        )
     pose.setflags(write=False)
     return pose
 
@@ -100,7 +103,7 @@ class Problem:
         object.__setattr__(self, "goal", _pose(self.goal, "goal"))
         radius = float(self.robot_radius)
         if not np.isfinite(radius) or radius < 0:
-            raise InvalidArgument(f"robot_radius must be >= 0, got {self.robot_radius!r}")
+            raise InvalidArgument(f"robot_radius must be >= 0, got {shown(self.robot_radius)}")
         object.__setattr__(self, "robot_radius", radius)
         if self.footprint is not None:
             fp = np.array(self.footprint, dtype=np.float64)
@@ -325,7 +328,7 @@ def corner_waypoints(path: NDArray, spacing: float) -> NDArray[np.float64]:
     """
     pts = np.asarray(path, dtype=np.float64).reshape(-1, 2)
     if not spacing > 0:
-        raise InvalidArgument(f"waypoint spacing must be > 0, got {spacing!r}")
+        raise InvalidArgument(f"waypoint spacing must be > 0, got {shown(spacing)}")
     keep = np.concatenate(([True], np.hypot(*np.diff(pts, axis=0).T) > 1e-9))
     pts = pts[keep]
     out = [pts[:1]]
@@ -353,7 +356,7 @@ def resample_path(
     """
     pts = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     if not spacing > 0:
-        raise InvalidArgument(f"waypoint spacing must be > 0, got {spacing!r}")
+        raise InvalidArgument(f"waypoint spacing must be > 0, got {shown(spacing)}")
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     total = s[-1]

@@ -499,7 +499,7 @@ def _run(
             if time_limit is None:
                 reach = max(_length(nav.path), float(np.hypot(*(goal[:2] - chair.state[:2]))))
                 time_limit = 30.0 + 3.0 * reach / cfg.limits.v_max
-                bar.total = time_limit
+                bar.total = round(time_limit, 1)  # shown as given: 198.7 s, not 198.7255...
                 bar.refresh()
             if out.command.status == "done" and _at(chair, goal, cfg.goal_tolerance):
                 return "success", t
