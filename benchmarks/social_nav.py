@@ -87,6 +87,7 @@ from crowdplan.bench.social_nav import (
     paired_changes,
     print_paired,
     print_table,
+    replay_time_ratios,
     run_key,
     run_one,
     summarise,
@@ -319,6 +320,16 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         bar.close()
     print_table(summarise(rows))
+    ratios = replay_time_ratios(rows)
+    if ratios:  # replay_SCENE beside empty_SCENE: the time the people cost
+        print(
+            "\n| scene | method | episodes | arrived | within 1.25x of no people | median ratio |"
+        )
+        print("|---|---|---|---|---|---|")
+        for c in ratios:
+            med = "-" if c["median_ratio"] is None else f"{c['median_ratio']:.2f}"
+            print(f"| {c['scene']} | {c['method']} | {c['episodes']} | {c['arrived']} | "
+                  f"{c['within_1_25']} | {med} |")  # fmt: skip
     return 0
 
 

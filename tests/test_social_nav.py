@@ -595,3 +595,21 @@ def test_cli_simulate_astar_baseline_options(capsys):
     )  # fmt: skip
     out = json.loads(capsys.readouterr().out)
     assert code == 3 and out["metrics"]["replans"] == 10  # 5 Hz for 2 s, not arrived
+
+
+def test_replay_time_ratios_pair_each_episode_with_its_empty_trip():
+    def row(scenario, seed, ok, t, method="rrtx"):
+        return dict(scenario=scenario, seed=seed, method=method, success=ok, time_to_goal=t)
+
+    rows = [
+        row("replay_zara1", 0, True, 30.0), row("empty_zara1", 0, True, 20.0),   # 1.5x
+        row("replay_zara1", 1, True, 22.0), row("empty_zara1", 1, True, 20.0),   # 1.1x
+        row("replay_zara1", 2, False, None), row("empty_zara1", 2, True, 20.0),  # not there
+        row("replay_zara1", 3, True, 21.0),  # no empty run: not counted
+        row("replay_zara1", 0, True, 24.0, "astar_people"),  # no empty run for this method
+    ]  # fmt: skip
+    (cell,) = social_nav.replay_time_ratios(rows)
+    assert (cell["scene"], cell["method"], cell["episodes"], cell["arrived"]) == (
+        "zara1", "rrtx", 3, 2
+    )  # fmt: skip
+    assert cell["within_1_25"] == 1 and cell["median_ratio"] == pytest.approx(1.3)

@@ -46,6 +46,7 @@ __all__ = [
     "paired_changes",
     "print_paired",
     "print_table",
+    "replay_time_ratios",
     "room",
     "run_config",
     "run_key",
@@ -341,6 +342,52 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "planning_time_median": med("planning_time_median"),
                 "planning_time_p95_median": med("planning_time_p95"),
                 "wall_s_median": med("wall_s"),
+            }
+        )
+    return out
+
+
+def replay_time_ratios(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per replayed scene and method: how much longer the arrivals took than the same
+    episode's trip with nobody (``empty_SCENE``, same method and seed).
+
+    ``within_1_25`` counts the episodes that arrived with people in at most 1.25 times
+    their time without; ``episodes`` those with both runs, ``arrived`` those that
+    arrived with people.
+
+    Examples
+    --------
+    >>> rows = [dict(scenario="replay_zara1", seed=0, method="rrtx", success=True,
+    ...              time_to_goal=25.0),
+    ...         dict(scenario="empty_zara1", seed=0, method="rrtx", success=True,
+    ...              time_to_goal=20.0)]
+    >>> replay_time_ratios(rows)[0]["median_ratio"], replay_time_ratios(rows)[0]["within_1_25"]
+    (1.25, 1)
+    """
+    empty = {
+        (r["scenario"].removeprefix("empty_"), r["seed"], r["method"]): r
+        for r in rows
+        if r["scenario"].startswith("empty_") and r.get("success")
+    }
+    cells: dict[tuple[str, str], list[tuple[dict[str, Any], dict[str, Any]]]] = {}
+    for r in rows:
+        if not r["scenario"].startswith("replay_"):
+            continue
+        scene = r["scenario"].removeprefix("replay_")
+        alone = empty.get((scene, r["seed"], r["method"]))
+        if alone is not None:
+            cells.setdefault((scene, r["method"]), []).append((r, alone))
+    out = []
+    for (scene, method), pairs in sorted(cells.items()):
+        ratios = [r["time_to_goal"] / e["time_to_goal"] for r, e in pairs if r.get("success")]
+        out.append(
+            {
+                "scene": scene,
+                "method": method,
+                "episodes": len(pairs),
+                "arrived": len(ratios),
+                "within_1_25": sum(x <= 1.25 + 1e-12 for x in ratios),
+                "median_ratio": float(np.median(ratios)) if ratios else None,
             }
         )
     return out
