@@ -21,8 +21,8 @@ from tests.conftest import write_experiment
 # A 3.5 m drive on the station concourse with three people crossing it: A* + MPC
 # and RRT* + pure pursuit, two seeds each (a few seconds per run). RRT* plans with an
 # iteration cap and no wall-clock budget, so every run is reproducible.
-CAMPAIGN = """
-name = "tiny_loop"
+# The station drive both campaigns of this file share (a name goes first).
+_DRIVE = """
 kind = "closed_loop"
 seed = 3
 repetitions = 2
@@ -31,7 +31,11 @@ robot_radius = 0.6
 [[maps]]
 map = "station"
 queries = [{start = [20.0, 1.5], goal = [20.0, 5.0]}]
-
+"""
+CAMPAIGN = (
+    'name = "tiny_loop"'
+    + _DRIVE
+    + """
 [[planners]]
 planner = "astar"
 options = {shortcut = true}
@@ -55,6 +59,7 @@ replan_period = 2.0
 [[budgets]]
 time_limit = 20.0
 """
+)
 N_PLANNERS, N_REPS = 2, 2
 
 
@@ -430,17 +435,10 @@ def test_closed_loop_fields_are_refused_in_planning_campaigns(experiment_file):
     assert info.value.field == "planners[0].tracker" and "unknown field" in info.value.reason
 
 
-BLIND = """
-name = "blind_loop"
-kind = "closed_loop"
-seed = 3
-repetitions = 2
-robot_radius = 0.6
-
-[[maps]]
-map = "station"
-queries = [{start = [20.0, 1.5], goal = [20.0, 5.0]}]
-
+BLIND = (
+    'name = "blind_loop"'
+    + _DRIVE
+    + """
 [[planners]]
 planner = "astar"
 options = {shortcut = true}
@@ -457,6 +455,7 @@ people_see_robot = false
 [[budgets]]
 time_limit = 20.0
 """
+)
 
 
 def test_a_collision_is_filed_as_a_collision_in_ompls_database(tmp_path):

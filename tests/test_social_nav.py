@@ -285,7 +285,7 @@ def test_crowdnav_and_replay_cells_and_the_people_planes_variant(monkeypatch):
     assert replay.replay is not None and replay.people_see_robot is False
     assert empty.replay is None and empty.scenario is None
     assert replay.start == empty.start and replay.goal == empty.goal
-    with pytest.raises(InvalidArgument, match=r"episodes 0 \.\. 39"):
+    with pytest.raises(InvalidArgument, match=r"not an episode of zara1 \(0 \.\. 39\)"):
         social_nav.run_config("replay_zara1", 0, 40, "rrtx")
     # "METHOD (people planes)" runs the same method with the people-aware tracker.
     seen = []

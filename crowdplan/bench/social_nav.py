@@ -181,23 +181,11 @@ def run_config(
 
 def _replay_world(scenario: str, episode: int, data: str | Path | None) -> dict[str, Any]:
     """The map, crowd and trip of a ``replay_SCENE`` or ``empty_SCENE`` run."""
-    from crowdplan.humans.replay import Recording, Replay, room_around
-    from crowdplan.sim.replay import scene_episodes
+    from crowdplan.sim.replay import episode_world
 
     kind, scene = scenario.split("_", 1)
-    every = scene_episodes(REPLAY_DATA if data is None else data, scene)
-    if not 0 <= episode < len(every):
-        raise InvalidArgument(f"{scene} has episodes 0 .. {len(every) - 1}, not {episode}")
-    item = every[episode]
-    sets = item.episodes
-    recording = Recording.from_file(item.recording, sets.seconds_per_frame)
-    return {
-        "map": room_around(recording, sets.margin, sets.resolution),
-        "scenario": None,
-        "replay": Replay(recording, item.episode.t0) if kind == "replay" else None,
-        "start": item.episode.start,
-        "goal": item.episode.goal,
-    }
+    return episode_world(REPLAY_DATA if data is None else data, scene, episode,
+                         people=kind == "replay")  # fmt: skip
 
 
 def _mpc(params: dict[str, Any]) -> WheelchairMPC:

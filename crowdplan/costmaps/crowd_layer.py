@@ -22,7 +22,13 @@ from crowdplan.costmaps.compose import CostLayer, people_per_metre
 from crowdplan.costmaps.density import Camera, CameraLayout, CrowdDensityMap
 from crowdplan.maps.grid import OccupancyGrid
 
-__all__ = ["CrowdLayerConfig", "camera_tiling", "crowd_layer", "simulated_density"]
+__all__ = [
+    "CrowdLayerConfig",
+    "camera_tiling",
+    "contact_band",
+    "crowd_layer",
+    "simulated_density",
+]
 
 PERSON_RADIUS = 0.3  # m, the crowd simulator's default body radius
 
@@ -95,6 +101,11 @@ def simulated_density(
     return density
 
 
+def contact_band(robot_radius: float, person_radius: float = PERSON_RADIUS) -> float:
+    """Width of the band swept per metre in which a person's centre means contact, m."""
+    return 2.0 * (robot_radius + person_radius)
+
+
 def crowd_layer(
     probabilities: NDArray[np.float64],
     grid: OccupancyGrid,
@@ -103,6 +114,7 @@ def crowd_layer(
     person_radius: float = PERSON_RADIUS,
 ) -> CostLayer:
     """The planning layer: expected people met per metre, times ``weight``."""
-    band = 2.0 * (robot_radius + person_radius)
-    values = people_per_metre(probabilities, grid.resolution**2, band)
+    values = people_per_metre(
+        probabilities, grid.resolution**2, contact_band(robot_radius, person_radius)
+    )
     return CostLayer("crowd density", values, weight=weight, part="crowd", unit="per_metre")

@@ -40,8 +40,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplan.core import InvalidArgument, PlanningError
-from crowdplan.costmaps.compose import CostLayer, PlanningCost
-from crowdplan.costmaps.crowd_layer import crowd_layer
+from crowdplan.costmaps.compose import CostLayer, PlanningCost, people_per_metre
+from crowdplan.costmaps.crowd_layer import contact_band, crowd_layer
 from crowdplan.costmaps.proxemics import proxemic_cost, proxemic_layer
 from crowdplan.humans.state import Pedestrians
 from crowdplan.maps.grid import OCCUPIED, OccupancyGrid
@@ -174,23 +174,16 @@ class PlannerNavigator(Navigator, loop="planner"):
             cost += self.config.proxemic_weight * proxemic_cost(
                 samples, people.positions, people.velocities
             )
-        crowd = self._crowd_layer()
-        if crowd is not None:
+        if self.config.crowd_weight > 0 and self.density is not None:
+            # The crowd layer's values (crowd_layer) at the sampled cells only: this runs
+            # every step.
             cells = self.grid.world_to_cell(samples)
             ok = self.grid.cells_in_bounds(cells)
-            cost[ok] += crowd.weight * crowd.values[cells[ok, 1], cells[ok, 0]]
+            p = self.density.probabilities()[cells[ok, 1], cells[ok, 0]]
+            band = contact_band(self.geometry.planning_radius)
+            met = people_per_metre(p, self.grid.resolution**2, band)
+            cost[ok] += self.config.crowd_weight * met
         return float(cost.mean())
-
-    def _crowd_layer(self) -> CostLayer | None:
-        """The cameras' layer in expected people met per metre (None: no cameras or weight)."""
-        if self.config.crowd_weight == 0 or self.density is None:
-            return None
-        return crowd_layer(
-            self.density.probabilities(),
-            self.grid,
-            self.geometry.planning_radius,
-            self.config.crowd_weight,
-        )
 
     # ------------------------------------------------------- planning
     def _cost_layer(self, people: Pedestrians | None) -> NDArray[np.float64] | None:
@@ -200,9 +193,10 @@ class PlannerNavigator(Navigator, loop="planner"):
         if cfg.proxemic_weight > 0 and people is not None and len(people):
             prox = proxemic_layer(self.grid, people.positions, people.velocities)
             layers.append(CostLayer("people", prox, cfg.proxemic_weight, "proxemic", "per_metre"))
-        crowd = self._crowd_layer()
-        if crowd is not None:
-            layers.append(crowd)
+        if cfg.crowd_weight > 0 and self.density is not None:
+            probabilities = self.density.probabilities()
+            radius = self.geometry.planning_radius
+            layers.append(crowd_layer(probabilities, self.grid, radius, cfg.crowd_weight))
         if not layers:
             return None
         layer = PlanningCost(self.grid, layers).per_metre()

@@ -38,6 +38,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from crowdplan.tracking.people_planes import time_to_contact
+
 __all__ = [
     "MOVING_SPEED",
     "closing_speeds",
@@ -66,29 +68,39 @@ def _chair_velocity(states: NDArray) -> NDArray[np.float64]:
     return states[:, 3:4] * np.column_stack([np.cos(states[:, 2]), np.sin(states[:, 2])])
 
 
+Closing = tuple[NDArray[np.float64], NDArray[np.float64]]
+
+
 def closing_speeds(
-    t: NDArray, states: NDArray, people: NDArray
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The chair's and each person's closing speed (F, N) each (module notes), m/s."""
+    t: NDArray, states: NDArray, people: NDArray, velocities: NDArray | None = None
+) -> Closing:
+    """The chair's and each person's closing speed (F, N) each (module notes), m/s;
+    ``velocities``: the people's, if already computed (:func:`people_velocities`)."""
     rel = people - states[:, None, :2]
     dist = np.linalg.norm(rel, axis=2, keepdims=True)
     u = rel / np.where(dist > 0, dist, np.inf)
+    vel = people_velocities(t, people) if velocities is None else velocities
     chair = (_chair_velocity(states)[:, None, :] * u).sum(axis=2)
-    person = -(people_velocities(t, people) * u).sum(axis=2)
+    person = -(vel * u).sum(axis=2)
     return chair, person
 
 
 def contact_events(
-    t: NDArray, states: NDArray, people: NDArray, contact: NDArray[np.bool_]
+    t: NDArray,
+    states: NDArray,
+    people: NDArray,
+    contact: NDArray[np.bool_],
+    closing: Closing | None = None,
 ) -> list[dict[str, Any]]:
     """Each contact's start (a person's False -> True step of ``contact`` (F, N)), its
     time, the person's roster index, the chair's speed and both closing speeds, and
-    ``at_fault``: ``"chair"`` (moving) or ``"person"`` (the chair at rest)."""
+    ``at_fault``: ``"chair"`` (moving) or ``"person"`` (the chair at rest).
+    ``closing``: :func:`closing_speeds`, if already computed."""
     padded = np.vstack([np.zeros((1, contact.shape[1]), bool), contact])
     ks, ids = np.nonzero(padded[1:] & ~padded[:-1])
     if ks.size == 0:
         return []
-    chair, person = closing_speeds(t, states, people)
+    chair, person = closing_speeds(t, states, people) if closing is None else closing
     out = []
     for k, i in zip(ks.tolist(), ids.tolist(), strict=True):
         speed = abs(float(states[k, 3]))
@@ -106,22 +118,23 @@ def contact_events(
 
 
 def min_time_to_collision(
-    t: NDArray, states: NDArray, people: NDArray, radii: NDArray, robot_radius: float
+    t: NDArray,
+    states: NDArray,
+    people: NDArray,
+    radii: NDArray,
+    robot_radius: float,
+    velocities: NDArray | None = None,
 ) -> float | None:
-    """The run's smallest time to collision under constant velocities (module notes), s."""
+    """The run's smallest time to collision under constant velocities (module notes), s
+    (:func:`~crowdplan.tracking.people_planes.time_to_contact` at every step)."""
     if people.shape[1] == 0 or len(t) == 0:
         return None
-    p = people - states[:, None, :2]
-    v = people_velocities(t, people) - _chair_velocity(states)[:, None, :]
-    reach = robot_radius + radii[None, :]
-    # |p + v s| = reach: a s^2 + 2 b s + c = 0 with a = |v|^2, b = p.v, c = |p|^2 - reach^2.
-    a = (v * v).sum(axis=2)
-    b = (p * v).sum(axis=2)
-    c = (p * p).sum(axis=2) - reach**2
-    disc = b * b - a * c
-    with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.where((b < 0) & (disc >= 0) & (a > 0), (-b - np.sqrt(disc)) / a, np.inf)
-    s = np.where(c <= 0, 0.0, s)
+    vel = people_velocities(t, people) if velocities is None else velocities
+    s = time_to_contact(
+        people - states[:, None, :2],
+        vel - _chair_velocity(states)[:, None, :],
+        robot_radius + radii[None, :],
+    )
     s = s[np.isfinite(s)]
     return float(s.min()) if s.size else None
 
@@ -132,14 +145,16 @@ def intrusions(
     people: NDArray,
     centre_to_footprint: NDArray,
     zone: float,
+    closing: Closing | None = None,
 ) -> dict[str, int]:
-    """Entries of people's centres into ``zone`` m of the footprint, by who closed in."""
+    """Entries of people's centres into ``zone`` m of the footprint, by who closed in;
+    ``closing``: :func:`closing_speeds`, if already computed."""
     inside = centre_to_footprint < zone
     padded = np.vstack([np.zeros((1, inside.shape[1]), bool), inside])
     ks, ids = np.nonzero(padded[1:] & ~padded[:-1])
     if ks.size == 0:
         return {"by_chair": 0, "by_people": 0}
-    chair, person = closing_speeds(t, states, people)
+    chair, person = closing_speeds(t, states, people) if closing is None else closing
     by_chair = chair[ks, ids] > np.nan_to_num(person[ks, ids])
     return {"by_chair": int(by_chair.sum()), "by_people": int((~by_chair).sum())}
 

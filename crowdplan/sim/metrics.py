@@ -48,10 +48,12 @@ from crowdplan.maps.collision import FootprintChecker
 from crowdplan.maps.grid import OccupancyGrid
 from crowdplan.sim.contacts import (
     MOVING_SPEED,
+    closing_speeds,
     contact_events,
     intrusions,
     min_time_to_collision,
     path_irregularity,
+    people_velocities,
 )
 
 __all__ = [
@@ -364,18 +366,23 @@ def _people_metrics(
     """Contacts with their cause, time to collision, discomfort time and intrusions
     (:mod:`crowdplan.sim.contacts`)."""
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    events = contact_events(t, states, q, contact) if q.shape[1] else []
+    someone = q.shape[1] > 0
+    vel = people_velocities(t, q) if someone else None
+    # Closing speeds only where someone comes within the personal zone (both metrics' steps).
+    near = someone and (contact.any() or bool((centre_to_fp < lim.personal_space).any()))
+    closing = closing_speeds(t, states, q, vel) if near else None
+    events = contact_events(t, states, q, contact, closing) if someone else []
     out: dict[str, Any] = {
         "collisions": events,
         "chair_caused_collisions": sum(e["at_fault"] == "chair" for e in events),
         "passive_collisions": sum(e["at_fault"] == "person" for e in events),
-        "min_time_to_collision": min_time_to_collision(t, states, q, radii, robot_radius),
+        "min_time_to_collision": min_time_to_collision(t, states, q, radii, robot_radius, vel),
         "discomfort_time": float((d < DISCOMFORT_DISTANCE).any(axis=1).sum() * dt)
-        if q.shape[1]
+        if someone
         else 0.0,
     }
     for zone, radius in (("intimate", lim.intimate_space), ("personal", lim.personal_space)):
-        counts = intrusions(t, states, q, centre_to_fp, radius) if q.shape[1] else {}
+        counts = intrusions(t, states, q, centre_to_fp, radius, closing) if someone else {}
         for who in ("by_chair", "by_people"):
             out[f"intrusions_{zone}_{who}"] = int(counts.get(who, 0))
     return out

@@ -29,7 +29,14 @@ from crowdplan.humans.episodes import Episode, EpisodeSet
 from crowdplan.humans.replay import Recording, Replay, room_around
 from crowdplan.sim.runner import SimConfig
 
-__all__ = ["BUNDLED_EPISODES", "SceneEpisode", "replay_config", "scene_episodes", "scene_files"]
+__all__ = [
+    "BUNDLED_EPISODES",
+    "SceneEpisode",
+    "episode_world",
+    "replay_config",
+    "scene_episodes",
+    "scene_files",
+]
 
 #: Folder of the bundled episode files, one ``<recording>.json`` per recording.
 BUNDLED_EPISODES = Path(__file__).resolve().parents[1] / "humans" / "data" / "episodes"
@@ -89,6 +96,34 @@ def scene_episodes(
     return out
 
 
+def episode_world(
+    data: str | Path,
+    scene: str,
+    episode: int,
+    episodes: str | Path | None = None,
+    *,
+    people: bool = True,
+) -> dict[str, Any]:
+    """The :class:`~crowdplan.sim.SimConfig` fields an episode of ``scene`` sets: the room
+    around the recording, the replayed crowd (none with ``people=False``: the same trip
+    with nobody), the start and the goal."""
+    every = scene_episodes(data, scene, episodes)
+    if isinstance(episode, bool) or not isinstance(episode, int) or not (0 <= episode < len(every)):
+        raise InvalidArgument(
+            f"episode {episode!r} is not an episode of {scene} (0 .. {len(every) - 1})"
+        )
+    chosen = every[episode]
+    s = chosen.episodes
+    recording = Recording.from_file(chosen.recording, s.seconds_per_frame)
+    return {
+        "map": room_around(recording, s.margin, s.resolution),
+        "scenario": None,
+        "replay": Replay(recording, chosen.episode.t0) if people else None,
+        "start": chosen.episode.start,
+        "goal": chosen.episode.goal,
+    }
+
+
 def replay_config(
     data: str | Path,
     scene: str,
@@ -99,25 +134,10 @@ def replay_config(
     """The :class:`~crowdplan.sim.SimConfig` of episode ``episode`` of ``scene``.
 
     ``options`` are further :class:`SimConfig` fields (planner, tracker, ...); the map,
-    the crowd, the start and the goal come from the episode.
+    the crowd, the start and the goal come from the episode (:func:`episode_world`).
     """
-    every = scene_episodes(data, scene, episodes)
-    if isinstance(episode, bool) or not isinstance(episode, int) or not (0 <= episode < len(every)):
-        raise InvalidArgument(
-            f"episode {episode!r} is not an episode of {scene} (0 .. {len(every) - 1})"
-        )
     for key in ("map", "scenario", "start", "goal", "replay", "people_see_robot"):
         if key in options:
             raise InvalidArgument(f"replay_config sets {key} from the episode; do not give it")
-    chosen = every[episode]
-    s = chosen.episodes
-    recording = Recording.from_file(chosen.recording, s.seconds_per_frame)
-    return SimConfig(
-        map=room_around(recording, s.margin, s.resolution),
-        scenario=None,
-        replay=Replay(recording, chosen.episode.t0),
-        people_see_robot=False,
-        start=chosen.episode.start,
-        goal=chosen.episode.goal,
-        **options,
-    )
+    world = episode_world(data, scene, episode, episodes)
+    return SimConfig(people_see_robot=False, **world, **options)

@@ -41,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["people_stage_planes"]
+__all__ = ["people_stage_planes", "time_to_contact"]
 
 
 def people_stage_planes(
@@ -101,3 +101,27 @@ def people_stage_planes(
     H[..., column : column + 2] = -normal
     h[:] = (normal * (axle[None, None, :] - centres)).sum(axis=2) - radius
     return H, h
+
+
+def time_to_contact(
+    rel: NDArray[np.float64], dv: NDArray[np.float64], reach: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Time until two discs touch if both keep their velocities, s (0 in contact, inf never).
+
+    ``rel`` (..., 2): the other disc's centre relative to this one's; ``dv`` (..., 2): its
+    velocity relative to this one's; ``reach``: the sum of the radii (broadcast). NaN
+    entries (people not in the scene) give inf.
+
+    Examples
+    --------
+    >>> time_to_contact(np.array([[3.0, 0.0]]), np.array([[-1.0, 0.0]]), 0.7).tolist()
+    [2.3]
+    """
+    # |rel + dv s| = reach: a s^2 + 2 b s + c = 0, a = |dv|^2, b = rel.dv, c = |rel|^2 - reach^2
+    a = (dv * dv).sum(axis=-1)
+    b = (rel * dv).sum(axis=-1)
+    c = (rel * rel).sum(axis=-1) - np.asarray(reach) ** 2
+    disc = b * b - a * c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where((b < 0) & (disc >= 0) & (a > 0), (-b - np.sqrt(disc)) / a, np.inf)
+    return np.where(c <= 0, 0.0, s)

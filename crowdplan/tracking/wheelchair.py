@@ -89,7 +89,7 @@ from crowdplan.tracking.base import (
 )
 from crowdplan.tracking.mpc import LinearMPC, LinearMPCConfig, MPCSolution
 from crowdplan.tracking.obstacles import nearest_planes, pack_polygons, planes_unchecked
-from crowdplan.tracking.people_planes import people_stage_planes
+from crowdplan.tracking.people_planes import people_stage_planes, time_to_contact
 from crowdplan.tracking.wheelchair_params import WheelchairParams
 
 __all__ = [
@@ -429,7 +429,7 @@ class WheelchairMPC:
         self._u_plan: NDArray[np.float64] | None = None
         self._people: NDArray[np.float64] | None = None
         self._movers: NDArray[np.float64] | None = None  # (k, 5): x, y, vx, vy, r
-        self._axle_plan: NDArray[np.float64] | None = None  # the last plan's axle, world
+        self._plan: NDArray[np.float64] | None = None  # the last plan's (P, axle) states, world
         self.mpc.reset()
 
     # -- references and switching -----------------------------------------
@@ -585,18 +585,18 @@ class WheelchairMPC:
         extra = {"prediction": sol.x[:, :2]}
         if prm.body_radius is not None:
             extra["body_prediction"] = sol.x[:, 2:]
-            self._axle_plan = sol.x
+            self._plan = sol.x
         return self._emit(s, sol.u[0], status, sol.solve_time_s, dict(info, **extra))
 
     def _people_rows(self, s) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The people's per-stage planes (:func:`people_stage_planes`) about the axle now,
-        linearised at the last plan's axle positions shifted one stage (the axle now
-        held, without a plan)."""
+        """The people's per-stage planes (:func:`people_stage_planes`) for the axle and P,
+        linearised at the last plan's positions shifted one stage (where they are now,
+        without a plan)."""
         prm = self.params
         p = point_p(s, prm.epsilon)
         now = np.concatenate((p, s[:2]))
-        if self._axle_plan is not None:  # (N + 1, 4): P and the axle, world frame
-            plan = np.vstack((self._axle_plan[2:], self._axle_plan[-1:]))
+        if self._plan is not None:  # (N + 1, 4): P and the axle, world frame
+            plan = np.vstack((self._plan[2:], self._plan[-1:]))
         else:
             plan = np.repeat(now[None], prm.N, axis=0)
         movers = self._movers if self._movers is not None else np.zeros((0, 5))
@@ -622,15 +622,8 @@ class WheelchairMPC:
         prm = self.params
         assert self._movers is not None and prm.body_radius is not None
         v = s[3] * np.array([math.cos(s[2]), math.sin(s[2])])
-        rel = self._movers[:, :2] - s[:2]
-        dv = self._movers[:, 2:4] - v
-        reach = self._movers[:, 4] + prm.body_radius
-        a, b = (dv * dv).sum(axis=1), (rel * dv).sum(axis=1)
-        c = (rel * rel).sum(axis=1) - reach**2
-        disc = b * b - a * c
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ttc = np.where((b < 0) & (disc >= 0) & (a > 0), (-b - np.sqrt(disc)) / a, np.inf)
-        ttc = np.where(c <= 0, 0.0, ttc)
+        m = self._movers
+        ttc = time_to_contact(m[:, :2] - s[:2], m[:, 2:4] - v, m[:, 4] + prm.body_radius)
         stop = abs(float(s[3])) / prm.emergency_decel + prm.tau
         return bool(len(ttc) and ttc.min() <= stop)
 
@@ -739,7 +732,7 @@ class WheelchairMPC:
         if "people_planes" in info:  # people close in: brake beyond the comfort limit
             du, status = prm.emergency_decel * prm.tau, "braking_emergency"
         plan = brake_plan(u_now, np.full(2, du), prm.N)
-        self._axle_plan = None
+        self._plan = None  # the people's planes are linearised where the chair is
         pred = np.vstack((p, p + prm.tau * np.cumsum(plan, axis=0)))
         self._u_plan = None  # re-linearise the speed limit about the braking velocity
         return self._emit(s, plan[0], status, sol.solve_time_s, dict(info, prediction=pred))
